@@ -1,0 +1,72 @@
+#version 450
+// Bundle pass, fragment stage: every fragment of every layer is appended to
+// its pixel's linked list (Yang et al. 2010), with the outgoing radiance of
+// the surface point read from the radiance cache (its lightmap, or its
+// vertices for meshes without one). No depth test, no culling, no
+// attachments. A fragment past the pool's capacity is dropped, but still
+// counted, so the host sees the overflow and never accepts it silently.
+#define GLSL_SIDE
+#include "shared.glsl"
+#include "rgb9e5.glsl"
+
+layout(std430, set = 0, binding = BINDING_LIGHTMAPS) readonly buffer Lightmaps {
+    LightmapInfo lightmaps[];
+};
+layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer RadianceCache {
+    vec4 radiance_cache[];
+};
+layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads {
+    uint heads[];
+};
+layout(std430, set = 0, binding = BINDING_NODES) writeonly buffer Nodes {
+    FragmentNode nodes[];
+};
+layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) buffer FragmentCounter {
+    uint fragment_count;
+};
+
+layout(location = 0) in float in_depth;
+layout(location = 1) in vec2 in_lightmap_uv;
+layout(location = 2) flat in uint in_radiance_source;
+layout(location = 3) flat in uint in_flags;
+layout(location = 4) in vec3 in_vertex_radiance;
+
+vec3 cache_texel(LightmapInfo info, int x, int y) {
+    x = clamp(x, 0, int(info.width) - 1);
+    y = clamp(y, 0, int(info.height) - 1);
+    return radiance_cache[info.cache_offset + uint(y) * info.width + uint(x)].rgb;
+}
+
+// Bilinear, texel centres at (i + 0.5) / size, clamped at the edges: the
+// host dilates each lightmap so that texels outside the charts hold their
+// neighbours' values instead of black.
+vec3 lightmap_radiance(uint lightmap, vec2 uv) {
+    LightmapInfo info = lightmaps[lightmap];
+    vec2 p = uv * vec2(info.width, info.height) - 0.5;
+    vec2 base = floor(p);
+    vec2 f = p - base;
+    int x = int(base.x);
+    int y = int(base.y);
+    vec3 top = mix(cache_texel(info, x, y), cache_texel(info, x + 1, y), f.x);
+    vec3 bottom = mix(cache_texel(info, x, y + 1), cache_texel(info, x + 1, y + 1), f.x);
+    return mix(top, bottom, f.y);
+}
+
+void main() {
+    vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
+        ? in_vertex_radiance
+        : lightmap_radiance(in_radiance_source, in_lightmap_uv);
+    uint depth = min(uint(clamp(in_depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
+    uint key = (depth << NODE_DEPTH_SHIFT)
+        | ((in_flags & VERTEX_FLAG_TWO_SIDED) != 0u ? NODE_TWO_SIDED_BIT : 0u)
+        | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);
+
+    uint index = atomicAdd(fragment_count, 1u);
+    if (index >= bundle.node_capacity) {
+        return;
+    }
+    uvec2 pixel = uvec2(gl_FragCoord.xy);
+    nodes[index].key = key;
+    nodes[index].radiance = pack_rgb9e5(radiance);
+    nodes[index].next = atomicExchange(heads[pixel.y * bundle.resolution + pixel.x], index);
+}

@@ -1,0 +1,36 @@
+#version 450
+// Bundle pass, vertex stage: orthographic projection along the bundle
+// direction. Vertices are pulled from a storage buffer so that the same
+// buffers serve the gather and, later, the tessellation stages.
+#define GLSL_SIDE
+#include "shared.glsl"
+
+layout(std430, set = 0, binding = BINDING_VERTICES) readonly buffer Vertices {
+    BundleVertex vertices[];
+};
+layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer RadianceCache {
+    vec4 radiance_cache[];
+};
+
+layout(location = 0) out float out_depth;
+layout(location = 1) out vec2 out_lightmap_uv;
+layout(location = 2) flat out uint out_radiance_source;
+layout(location = 3) flat out uint out_flags;
+layout(location = 4) out vec3 out_vertex_radiance;
+
+void main() {
+    BundleVertex v = vertices[gl_VertexIndex];
+    vec3 rel = v.position - bundle.center_radius.xyz;
+    float inv_radius = 1.0 / bundle.center_radius.w;
+    float depth = dot(rel, bundle.axis_d.xyz) * inv_radius * 0.5 + 0.5;
+    gl_Position = vec4(dot(rel, bundle.axis_u.xyz) * inv_radius,
+                       dot(rel, bundle.axis_v.xyz) * inv_radius,
+                       depth, 1.0);
+    out_depth = depth;
+    out_lightmap_uv = v.lightmap_uv;
+    out_radiance_source = v.radiance_source;
+    out_flags = v.flags;
+    out_vertex_radiance = (v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
+        ? radiance_cache[v.radiance_source].rgb
+        : vec3(0.0);
+}

@@ -1,0 +1,88 @@
+// The one source of truth for what the GLSL stages and the Rust host share:
+// binding numbers, layout sizes and bit fields. build.rs turns every
+// `#define NAME NUMBER` line into a Rust constant (crate::gpu::shared), and a
+// test checks the Rust struct sizes against the *_BYTES values here.
+// Only plain `#define NAME NUMBER` lines are exported; keep them that way.
+
+#define BINDING_VERTICES 0
+#define BINDING_LIGHTMAPS 1
+#define BINDING_RADIANCE_CACHE 2
+#define BINDING_HEADS 3
+#define BINDING_NODES 4
+#define BINDING_FRAGMENT_COUNTER 5
+#define BINDING_TEXEL_SAMPLES 6
+#define BINDING_ACCUMULATORS 7
+#define BINDING_COUNT 8
+
+#define BUNDLE_VERTEX_BYTES 32
+#define LIGHTMAP_INFO_BYTES 16
+#define RADIANCE_ENTRY_BYTES 16
+#define FRAGMENT_NODE_BYTES 12
+#define TEXEL_SAMPLE_BYTES 48
+#define ACCUMULATOR_BYTES 16
+#define BUNDLE_PUSH_BYTES 96
+
+// Each texel carries this many sample points spread over its footprint;
+// direction k uses sample (k + texel) mod SAMPLES_PER_TEXEL, so the texel
+// value averages its footprint over the directions.
+#define SAMPLES_PER_TEXEL 4
+
+#define GATHER_WORKGROUP_SIZE 64
+
+// BundleVertex.flags
+#define VERTEX_FLAG_PER_VERTEX_RADIANCE 1
+#define VERTEX_FLAG_TWO_SIDED 2
+
+// Fragment node key: depth in the high 30 bits, then the two-sided bit, then
+// the facing bit (1 = back-facing as seen along +d), so one unsigned compare
+// orders fragments by depth.
+#define NODE_DEPTH_SHIFT 2
+#define NODE_TWO_SIDED_BIT 2
+#define NODE_BACK_FACING_BIT 1
+#define NODE_DEPTH_MAX 0x3fffffff
+#define LIST_END 0xffffffff
+
+#ifdef GLSL_SIDE
+
+struct BundleVertex {
+    vec3 position;        // world space
+    uint radiance_source; // lightmap index, or radiance-cache entry for per-vertex radiance
+    vec2 lightmap_uv;
+    uint flags;
+    uint padding;
+};
+
+struct LightmapInfo {
+    uint cache_offset; // first radiance-cache entry of this lightmap's texel grid
+    uint width;
+    uint height;
+    uint padding;
+};
+
+struct FragmentNode {
+    uint key;      // depth << 2 | two_sided << 1 | back_facing
+    uint radiance; // RGB9E5 outgoing radiance
+    uint next;     // next node of this pixel's list, or LIST_END
+};
+
+struct TexelSample {
+    vec4 position;          // xyz world position
+    vec4 shading_normal;    // xyz
+    vec4 geometric_normal;  // xyz; the hemisphere never goes below it
+};
+
+// One bundle (one global direction): an orthographic screen perpendicular to
+// axis_d covering the scene's bounding sphere.
+layout(push_constant) uniform BundlePush {
+    vec4 axis_u;        // screen x; axis_u x axis_v = axis_d
+    vec4 axis_v;        // screen y
+    vec4 axis_d;        // viewing direction: depth grows along it
+    vec4 center_radius; // bounding sphere
+    vec4 sky_radiance;  // rgb
+    uint resolution;    // bundle is resolution x resolution rays
+    uint node_capacity;
+    uint direction_index;
+    uint texel_count;
+} bundle;
+
+#endif
