@@ -58,6 +58,9 @@ pub enum BakeError {
     #[error("no Vulkan device matches --device {requested}; available:\n{available}")]
     DeviceNotFound { requested: String, available: String },
 
+    #[error("{resource}: {problem}")]
+    Gpu { resource: String, problem: String },
+
     #[error("shader {name}: {problem}")]
     Shader { name: String, problem: String },
 

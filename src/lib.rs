@@ -2,6 +2,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod error;
+pub mod gpu;
 pub mod scene;
 
 pub use error::{BakeError, Result};

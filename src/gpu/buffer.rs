@@ -1,0 +1,186 @@
+//! Buffers, each with its own dedicated memory and a stated memory intent.
+//!
+//! The bake's memory must be exact and reportable, so every buffer gets a
+//! dedicated allocation of its own (no sub-allocation slack to account for)
+//! and a name that appears in validation messages, debuggers and the memory
+//! plan.
+
+use std::sync::Arc;
+
+use ash::vk;
+use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
+use gpu_allocator::MemoryLocation;
+
+use crate::error::{BakeError, Result};
+use crate::gpu::device::Device;
+
+/// Where a buffer's memory lives, by how it is used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MemoryIntent {
+    /// Written and read by the GPU only (device-local).
+    GpuOnly,
+    /// Written by the CPU, read by the GPU (upload, staging).
+    CpuToGpu,
+    /// Written by the GPU, read back by the CPU.
+    GpuToCpu,
+}
+
+impl MemoryIntent {
+    fn location(self) -> MemoryLocation {
+        match self {
+            MemoryIntent::GpuOnly => MemoryLocation::GpuOnly,
+            MemoryIntent::CpuToGpu => MemoryLocation::CpuToGpu,
+            MemoryIntent::GpuToCpu => MemoryLocation::GpuToCpu,
+        }
+    }
+}
+
+/// What a buffer was created from.
+#[derive(Debug, Clone)]
+pub struct BufferDesc {
+    pub name: String,
+    pub size: u64,
+    pub usage: vk::BufferUsageFlags,
+    pub memory: MemoryIntent,
+}
+
+impl BufferDesc {
+    /// A device-local storage buffer that transfers can fill and copy.
+    pub fn storage(name: impl Into<String>, size: u64) -> Self {
+        BufferDesc {
+            name: name.into(),
+            size,
+            usage: vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::TRANSFER_DST
+                | vk::BufferUsageFlags::TRANSFER_SRC,
+            memory: MemoryIntent::GpuOnly,
+        }
+    }
+
+    /// A host-visible buffer that uploads come from.
+    pub fn staging(name: impl Into<String>, size: u64) -> Self {
+        BufferDesc {
+            name: name.into(),
+            size,
+            usage: vk::BufferUsageFlags::TRANSFER_SRC,
+            memory: MemoryIntent::CpuToGpu,
+        }
+    }
+
+    /// A host-visible buffer that the GPU copies results into.
+    pub fn readback(name: impl Into<String>, size: u64) -> Self {
+        BufferDesc {
+            name: name.into(),
+            size,
+            usage: vk::BufferUsageFlags::TRANSFER_DST,
+            memory: MemoryIntent::GpuToCpu,
+        }
+    }
+}
+
+/// A buffer and its memory.
+pub struct Buffer {
+    allocation: Option<Allocation>,
+    pub raw: vk::Buffer,
+    pub desc: BufferDesc,
+    device: Arc<Device>,
+}
+
+impl Buffer {
+    pub fn new(device: &Arc<Device>, desc: BufferDesc) -> Result<Self> {
+        let size = desc.size.max(4);
+        let create_info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(desc.usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: valid create info; the handle goes straight into `Buffer`,
+        // whose Drop destroys it.
+        let raw = unsafe { device.raw.create_buffer(&create_info, None) }.map_err(|result| {
+            BakeError::Vulkan {
+                call: "vkCreateBuffer",
+                resource: desc.name.clone(),
+                result,
+            }
+        })?;
+        let mut buffer = Buffer {
+            allocation: None,
+            raw,
+            desc,
+            device: device.clone(),
+        };
+        device.set_name(raw, &buffer.desc.name);
+        // SAFETY: `raw` is a live buffer of this device.
+        let requirements = unsafe { device.raw.get_buffer_memory_requirements(raw) };
+        let allocation = device.allocate(&AllocationCreateDesc {
+            name: &buffer.desc.name,
+            requirements,
+            location: buffer.desc.memory.location(),
+            linear: true,
+            allocation_scheme: AllocationScheme::DedicatedBuffer(raw),
+        })?;
+        // SAFETY: the allocation was made for this buffer's requirements
+        // and is bound once, at its own offset.
+        let bound = unsafe { device.raw.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) };
+        buffer.allocation = Some(allocation);
+        bound.map_err(|result| BakeError::Vulkan {
+            call: "vkBindBufferMemory",
+            resource: buffer.desc.name.clone(),
+            result,
+        })?;
+        if let Some(allocation) = &buffer.allocation {
+            // SAFETY: naming a live memory object has no other effect.
+            device.set_name(unsafe { allocation.memory() }, &format!("{} memory", buffer.desc.name));
+        }
+        Ok(buffer)
+    }
+
+    /// The size of the buffer in bytes.
+    pub fn size(&self) -> u64 {
+        self.desc.size
+    }
+
+    /// Copies `bytes` to the start of a host-visible buffer.
+    pub fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        let name = self.desc.name.clone();
+        let slice = self
+            .allocation
+            .as_mut()
+            .and_then(|a| a.mapped_slice_mut())
+            .ok_or_else(|| BakeError::Gpu {
+                resource: name.clone(),
+                problem: "buffer is not host-visible".into(),
+            })?;
+        if bytes.len() > slice.len() {
+            return Err(BakeError::Gpu {
+                resource: name,
+                problem: format!("{} bytes do not fit in {} bytes", bytes.len(), slice.len()),
+            });
+        }
+        slice[..bytes.len()].copy_from_slice(bytes);
+        Ok(())
+    }
+
+    /// The contents of a host-visible buffer (its first `desc.size` bytes).
+    pub fn read(&self) -> Result<&[u8]> {
+        self.allocation
+            .as_ref()
+            .and_then(|a| a.mapped_slice())
+            .map(|slice| &slice[..self.desc.size as usize])
+            .ok_or_else(|| BakeError::Gpu {
+                resource: self.desc.name.clone(),
+                problem: "buffer is not host-visible".into(),
+            })
+    }
+}
+
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        // SAFETY: the owner drops a buffer only after the work using it has
+        // completed (every submission is waited on); the handle and its
+        // allocation belong to this device.
+        unsafe { self.device.raw.destroy_buffer(self.raw, None) };
+        if let Some(allocation) = self.allocation.take() {
+            self.device.free(allocation);
+        }
+    }
+}

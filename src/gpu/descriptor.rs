@@ -1,0 +1,132 @@
+//! Descriptor set layouts and sets, bound by explicit binding number.
+//!
+//! The bake uses one set of storage buffers shared by all its stages; each
+//! buffer is written to the binding number that `glsl/shared.glsl` gives it,
+//! never by call order.
+
+use std::sync::Arc;
+
+use ash::vk;
+
+use crate::error::{BakeError, Result};
+use crate::gpu::buffer::Buffer;
+use crate::gpu::device::Device;
+
+/// A layout of storage-buffer bindings visible to every stage.
+pub struct DescriptorSetLayout {
+    pub raw: vk::DescriptorSetLayout,
+    pub bindings: Vec<u32>,
+    device: Arc<Device>,
+}
+
+impl DescriptorSetLayout {
+    pub fn storage_buffers(device: &Arc<Device>, name: &str, bindings: &[u32]) -> Result<Self> {
+        let layout_bindings: Vec<_> = bindings
+            .iter()
+            .map(|&binding| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::ALL)
+            })
+            .collect();
+        let create_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings);
+        // SAFETY: valid create info built from locals.
+        let raw = unsafe { device.raw.create_descriptor_set_layout(&create_info, None) }.map_err(
+            |result| BakeError::Vulkan {
+                call: "vkCreateDescriptorSetLayout",
+                resource: name.into(),
+                result,
+            },
+        )?;
+        device.set_name(raw, name);
+        Ok(DescriptorSetLayout { raw, bindings: bindings.to_vec(), device: device.clone() })
+    }
+}
+
+impl Drop for DescriptorSetLayout {
+    fn drop(&mut self) {
+        // SAFETY: sets and pipeline layouts made from it hold no reference
+        // that outlives their own use, which has completed.
+        unsafe { self.device.raw.destroy_descriptor_set_layout(self.raw, None) };
+    }
+}
+
+/// One descriptor set, in a pool of its own.
+pub struct DescriptorSet {
+    pool: vk::DescriptorPool,
+    pub raw: vk::DescriptorSet,
+    device: Arc<Device>,
+}
+
+impl DescriptorSet {
+    pub fn new(device: &Arc<Device>, name: &str, layout: &DescriptorSetLayout) -> Result<Self> {
+        let pool_sizes = [vk::DescriptorPoolSize::default()
+            .ty(vk::DescriptorType::STORAGE_BUFFER)
+            .descriptor_count(layout.bindings.len() as u32)];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&pool_sizes);
+        // SAFETY: valid create info; the pool goes into `DescriptorSet`.
+        let pool = unsafe { device.raw.create_descriptor_pool(&pool_info, None) }.map_err(|result| {
+            BakeError::Vulkan {
+                call: "vkCreateDescriptorPool",
+                resource: name.into(),
+                result,
+            }
+        })?;
+        let mut set = DescriptorSet { pool, raw: vk::DescriptorSet::null(), device: device.clone() };
+        device.set_name(pool, &format!("{name} pool"));
+        let layouts = [layout.raw];
+        let allocate_info = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool has room for exactly this one set.
+        let sets = unsafe { device.raw.allocate_descriptor_sets(&allocate_info) }.map_err(|result| {
+            BakeError::Vulkan {
+                call: "vkAllocateDescriptorSets",
+                resource: name.into(),
+                result,
+            }
+        })?;
+        set.raw = sets[0];
+        device.set_name(set.raw, name);
+        Ok(set)
+    }
+
+    /// Points each binding at a whole buffer.
+    pub fn write_buffers(&self, buffers: &[(u32, &Buffer)]) {
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+            .iter()
+            .map(|(_, buffer)| {
+                [vk::DescriptorBufferInfo::default()
+                    .buffer(buffer.raw)
+                    .offset(0)
+                    .range(vk::WHOLE_SIZE)]
+            })
+            .collect();
+        let writes: Vec<_> = buffers
+            .iter()
+            .zip(&infos)
+            .map(|((binding, _), info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.raw)
+                    .dst_binding(*binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is not in use by any pending command buffer when
+        // it is written (the bake writes it before recording), and the
+        // buffers outlive every use of the set.
+        unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
+    }
+}
+
+impl Drop for DescriptorSet {
+    fn drop(&mut self) {
+        // SAFETY: destroying the pool frees its set; no pending work uses it.
+        unsafe { self.device.raw.destroy_descriptor_pool(self.pool, None) };
+    }
+}

@@ -1,0 +1,177 @@
+//! Pipeline layouts and the bake's two kinds of pipeline: the bundle
+//! rasterizer (graphics, no attachments) and compute passes.
+//!
+//! The bundle pipeline keeps every surface layer: no depth test, no
+//! culling, no colour attachments (fragments only write storage buffers),
+//! counter-clockwise front faces as glTF defines them. Viewport and scissor
+//! are dynamic so that one pipeline serves any bundle tile.
+
+use std::sync::Arc;
+
+use ash::vk;
+
+use crate::error::{BakeError, Result};
+use crate::gpu::descriptor::DescriptorSetLayout;
+use crate::gpu::device::Device;
+use crate::gpu::shader::{ShaderModule, SpirvSource};
+
+/// A pipeline layout: one descriptor set and one push-constant block
+/// visible to all stages.
+pub struct PipelineLayout {
+    pub raw: vk::PipelineLayout,
+    pub push_constant_bytes: u32,
+    device: Arc<Device>,
+}
+
+impl PipelineLayout {
+    pub fn new(
+        device: &Arc<Device>,
+        name: &str,
+        set_layout: &DescriptorSetLayout,
+        push_constant_bytes: u32,
+    ) -> Result<Self> {
+        let set_layouts = [set_layout.raw];
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::ALL)
+            .offset(0)
+            .size(push_constant_bytes)];
+        let create_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&set_layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: valid create info built from locals.
+        let raw = unsafe { device.raw.create_pipeline_layout(&create_info, None) }.map_err(|result| {
+            BakeError::Vulkan {
+                call: "vkCreatePipelineLayout",
+                resource: name.into(),
+                result,
+            }
+        })?;
+        device.set_name(raw, name);
+        Ok(PipelineLayout { raw, push_constant_bytes, device: device.clone() })
+    }
+}
+
+impl Drop for PipelineLayout {
+    fn drop(&mut self) {
+        // SAFETY: no pending work uses the layout when its owner drops it.
+        unsafe { self.device.raw.destroy_pipeline_layout(self.raw, None) };
+    }
+}
+
+fn pipeline_error(call: &'static str, name: &str) -> impl FnOnce((Vec<vk::Pipeline>, vk::Result)) -> BakeError {
+    let resource = name.to_owned();
+    move |(_, result)| BakeError::Vulkan { call, resource, result }
+}
+
+/// A compute pipeline.
+pub struct ComputePipeline {
+    pub raw: vk::Pipeline,
+    pub name: String,
+    device: Arc<Device>,
+}
+
+impl ComputePipeline {
+    pub fn new(device: &Arc<Device>, layout: &PipelineLayout, shader: SpirvSource) -> Result<Self> {
+        let module = ShaderModule::new(device, shader)?;
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module.raw)
+            .name(c"main");
+        let create_info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout.raw)];
+        // SAFETY: the module and layout are live; the returned pipeline goes
+        // straight into `ComputePipeline`.
+        let raw = unsafe {
+            device
+                .raw
+                .create_compute_pipelines(vk::PipelineCache::null(), &create_info, None)
+        }
+        .map_err(pipeline_error("vkCreateComputePipelines", shader.name))?[0];
+        device.set_name(raw, shader.name);
+        Ok(ComputePipeline { raw, name: shader.name.into(), device: device.clone() })
+    }
+}
+
+impl Drop for ComputePipeline {
+    fn drop(&mut self) {
+        // SAFETY: no pending work uses the pipeline when its owner drops it.
+        unsafe { self.device.raw.destroy_pipeline(self.raw, None) };
+    }
+}
+
+/// A graphics pipeline that rasterizes into storage buffers only.
+pub struct GraphicsPipeline {
+    pub raw: vk::Pipeline,
+    pub name: String,
+    device: Arc<Device>,
+}
+
+impl GraphicsPipeline {
+    /// The bundle rasterizer: all layers, both faces, no attachments.
+    pub fn attachmentless(
+        device: &Arc<Device>,
+        name: &str,
+        layout: &PipelineLayout,
+        vertex: SpirvSource,
+        fragment: SpirvSource,
+    ) -> Result<Self> {
+        let vertex_module = ShaderModule::new(device, vertex)?;
+        let fragment_module = ShaderModule::new(device, fragment)?;
+        let stages = [
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::VERTEX)
+                .module(vertex_module.raw)
+                .name(c"main"),
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(fragment_module.raw)
+                .name(c"main"),
+        ];
+        let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
+        let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport = vk::PipelineViewportStateCreateInfo::default()
+            .viewport_count(1)
+            .scissor_count(1);
+        let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
+            .polygon_mode(vk::PolygonMode::FILL)
+            .cull_mode(vk::CullModeFlags::NONE)
+            .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+            .line_width(1.0);
+        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let depth_stencil = vk::PipelineDepthStencilStateCreateInfo::default();
+        let color_blend = vk::PipelineColorBlendStateCreateInfo::default();
+        let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+        let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+        let mut rendering = vk::PipelineRenderingCreateInfo::default();
+        let create_info = [vk::GraphicsPipelineCreateInfo::default()
+            .stages(&stages)
+            .vertex_input_state(&vertex_input)
+            .input_assembly_state(&input_assembly)
+            .viewport_state(&viewport)
+            .rasterization_state(&rasterization)
+            .multisample_state(&multisample)
+            .depth_stencil_state(&depth_stencil)
+            .color_blend_state(&color_blend)
+            .dynamic_state(&dynamic)
+            .layout(layout.raw)
+            .push_next(&mut rendering)];
+        // SAFETY: all referenced state structs and modules are live locals;
+        // the pipeline goes straight into `GraphicsPipeline`.
+        let raw = unsafe {
+            device
+                .raw
+                .create_graphics_pipelines(vk::PipelineCache::null(), &create_info, None)
+        }
+        .map_err(pipeline_error("vkCreateGraphicsPipelines", name))?[0];
+        device.set_name(raw, name);
+        Ok(GraphicsPipeline { raw, name: name.into(), device: device.clone() })
+    }
+}
+
+impl Drop for GraphicsPipeline {
+    fn drop(&mut self) {
+        // SAFETY: no pending work uses the pipeline when its owner drops it.
+        unsafe { self.device.raw.destroy_pipeline(self.raw, None) };
+    }
+}
