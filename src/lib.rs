@@ -2,7 +2,12 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod error;
+pub mod directions;
 pub mod gpu;
 pub mod scene;
+pub mod texels;
+pub mod resolve;
+pub mod bake;
+pub mod output;
 
 pub use error::{BakeError, Result};

@@ -1,1 +1,239 @@
-fn main(){}
+//! The `bundlebake` command line.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use glam::Vec3;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use bundlebake::bake::{bake, BakeSettings};
+use bundlebake::gpu::{device, DeviceSelection, Instance};
+use bundlebake::output::{report, write_bake};
+use bundlebake::scene::Scene;
+use bundlebake::texels::LayoutSettings;
+use bundlebake::BakeError;
+
+#[derive(Parser)]
+#[command(name = "bundlebake", version, about = "Bakes glTF lightmaps with ray bundles on any Vulkan device")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List Vulkan devices and whether each can run the bake.
+    Devices {
+        /// Print the list as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Bake lightmaps for a glTF scene.
+    Bake(BakeArgs),
+}
+
+#[derive(Args)]
+struct BakeArgs {
+    /// The glTF 2.0 scene (.gltf or .glb).
+    scene: PathBuf,
+    /// Output directory for the lightmaps and bake.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Global directions per bounce pass.
+    #[arg(long, default_value_t = 512)]
+    directions: u32,
+    /// Indirect bounces (0 = direct light from sky and emitters only).
+    #[arg(long, default_value_t = 3)]
+    bounces: u32,
+    /// Seed of the direction sets; the same seed gives the same lightmaps.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Rays on a side of each bundle (ray spacing = scene diameter / this).
+    #[arg(long, default_value_t = 512)]
+    bundle_resolution: u32,
+    /// Size of the fragment pool in MiB (12 bytes per fragment).
+    #[arg(long, default_value_t = 64)]
+    fragment_pool_mib: u64,
+    /// Directions recorded into one GPU submission.
+    #[arg(long, default_value_t = 16)]
+    directions_per_submit: u32,
+    /// Uniform sky radiance R,G,B seen by rays that leave the scene.
+    #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
+    sky: Vec3,
+    /// Lightmap texels per metre of surface.
+    #[arg(long, default_value_t = 32.0)]
+    texels_per_meter: f32,
+    /// Smallest lightmap side when sizing by density.
+    #[arg(long, default_value_t = 16)]
+    min_resolution: u32,
+    /// Largest lightmap side when sizing by density.
+    #[arg(long, default_value_t = 1024)]
+    max_resolution: u32,
+    /// Every lightmap this many texels on a side (overrides the density).
+    #[arg(long)]
+    resolution: Option<u32>,
+    /// The lightmap UV set: TEXCOORD_<n>.
+    #[arg(long, default_value_t = 1)]
+    uv_set: u32,
+    /// Vulkan device by index or name (see `bundlebake devices`).
+    #[arg(long)]
+    device: Option<String>,
+    /// Enable the Vulkan validation layer; any message fails the bake.
+    #[arg(long)]
+    validate: bool,
+    /// No progress bar or log.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the bake report as JSON on stdout (implies --quiet).
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_rgb(text: &str) -> Result<Vec3, String> {
+    let parts: Vec<f32> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f32>().map_err(|e| format!("'{p}': {e}")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [r, g, b] => Ok(Vec3::new(r, g, b)),
+        [l] => Ok(Vec3::splat(l)),
+        _ => Err(format!("expected R,G,B, got '{text}'")),
+    }
+}
+
+fn list_devices(json: bool) -> Result<(), BakeError> {
+    let instance = Instance::new(false)?;
+    let infos = device::enumerate(&instance)?;
+    if json {
+        let list: Vec<_> = infos
+            .iter()
+            .map(|i| {
+                serde_json::json!({
+                    "index": i.index, "name": i.name, "type": i.device_type,
+                    "api_version": i.api_version, "driver": i.driver,
+                    "suitable": i.is_suitable(), "missing": i.missing,
+                    "max_storage_buffer_range": i.max_storage_buffer_range,
+                    "device_local_bytes": i.device_local_bytes,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&list).unwrap_or_default());
+        return Ok(());
+    }
+    if infos.is_empty() {
+        println!("no Vulkan devices (is a driver installed? Debian: mesa-vulkan-drivers)");
+    }
+    for i in &infos {
+        let status = if i.is_suitable() { "suitable".to_owned() } else { format!("missing: {}", i.missing.join(", ")) };
+        println!(
+            "[{}] {} ({}, Vulkan {}, {}; max storage binding {} MiB): {}",
+            i.index,
+            i.name,
+            i.device_type,
+            i.api_version,
+            i.driver,
+            i.max_storage_buffer_range >> 20,
+            status
+        );
+    }
+    Ok(())
+}
+
+fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
+    let quiet = args.quiet || args.json;
+    let scene = Scene::load(&args.scene, args.uv_set)?;
+    if !quiet {
+        for warning in &scene.warnings {
+            eprintln!("warning: {warning}");
+        }
+        for instance in scene.instances.iter().filter(|i| i.lightmap_uv.is_none()) {
+            eprintln!(
+                "note: {} (mesh {}) has no TEXCOORD_{}: it occludes, reflects and emits, but gets no lightmap",
+                instance.node_name, instance.mesh_name, args.uv_set
+            );
+        }
+    }
+    let settings = BakeSettings {
+        directions: args.directions,
+        bounces: args.bounces,
+        seed: args.seed,
+        bundle_resolution: args.bundle_resolution,
+        fragment_pool_mib: args.fragment_pool_mib,
+        directions_per_submit: args.directions_per_submit,
+        sky: args.sky,
+        layout: LayoutSettings {
+            texels_per_meter: args.texels_per_meter,
+            min_resolution: args.min_resolution,
+            max_resolution: args.max_resolution,
+            fixed_resolution: args.resolution,
+        },
+        device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
+        validate: args.validate,
+    };
+    let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(settings.bounces + 1));
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} directions, {per_sec}, ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let output = bake(&scene, &settings, &mut |p| {
+        bar.set_message(format!("pass {}/{}", p.pass + 1, p.passes));
+        bar.set_position(p.directions_done);
+    })?;
+    bar.finish_and_clear();
+    let report = report(&scene, &output);
+    write_bake(&args.out, &report, &output)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+    } else if !quiet {
+        let stats = &report.bake;
+        eprintln!(
+            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es), peak {} fragments per direction",
+            report.lightmaps.len(),
+            stats.device,
+            stats.timings.total,
+            stats.directions,
+            stats.passes,
+            stats.peak_fragments_per_direction
+        );
+        for l in &report.lightmaps {
+            eprintln!(
+                "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",
+                args.out.display(),
+                l.file,
+                l.width,
+                l.height,
+                l.texel_count,
+                l.coverage * 100.0,
+                l.invalid_texels
+            );
+        }
+    }
+    if settings.validate && output.stats.validation_messages > 0 {
+        return Err(BakeError::Validation {
+            count: output.stats.validation_messages,
+            first: output.validation_messages.first().cloned().unwrap_or_default(),
+        });
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Devices { json } => list_devices(json).map(|_| ExitCode::SUCCESS),
+        Command::Bake(args) => run_bake(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error}");
+            ExitCode::FAILURE
+        }
+    }
+}

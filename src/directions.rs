@@ -1,0 +1,87 @@
+//! The global directions of the ray bundles.
+//!
+//! A bundle is a set of parallel lines, and each line serves a texel in the
+//! orientation that points into its hemisphere, so what matters is the
+//! distribution of *lines*: directions on one hemisphere, uniform in solid
+//! angle. They come from a spherical Fibonacci lattice (low discrepancy:
+//! the cosine integral converges far faster than with random directions),
+//! turned by a random rotation and visited in a random order, both drawn
+//! from the seed, so a bake is reproducible and different seeds give
+//! independent estimates. Every bounce pass draws its own rotation, so the
+//! passes' errors do not line up.
+
+use glam::{Quat, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// `count` unit directions on the hemisphere around a random axis, for
+/// bounce pass `pass` of a bake seeded with `seed`.
+pub fn bundle_directions(count: u32, seed: u64, pass: u32) -> Vec<Vec3> {
+    let mut rng = Pcg64::seed_from_u64(seed ^ (u64::from(pass) + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let rotation = random_rotation(&mut rng);
+    let golden_angle = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    let n = count.max(1) as f32;
+    let mut directions: Vec<Vec3> = (0..count)
+        .map(|i| {
+            let z = 1.0 - (i as f32 + 0.5) / n;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = golden_angle * i as f32;
+            rotation * Vec3::new(r * phi.cos(), r * phi.sin(), z)
+        })
+        .collect();
+    for i in (1..directions.len()).rev() {
+        let j = rng.random_range(0..=i);
+        directions.swap(i, j);
+    }
+    directions
+}
+
+/// A rotation uniform over SO(3) (Shoemake's method).
+fn random_rotation(rng: &mut Pcg64) -> Quat {
+    let (u1, u2, u3): (f32, f32, f32) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f32::consts::TAU;
+    let a = (1.0 - u1).sqrt();
+    let b = u1.sqrt();
+    Quat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos())
+        .normalize()
+}
+
+/// A right-handed screen basis for direction `d`: `u × v = d`.
+pub fn screen_basis(d: Vec3) -> (Vec3, Vec3) {
+    let helper = if d.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
+    let u = d.cross(helper).normalize();
+    let v = d.cross(u);
+    (u, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn basis_is_right_handed_and_orthonormal() {
+        for d in bundle_directions(64, 7, 0) {
+            let (u, v) = screen_basis(d);
+            assert!((u.cross(v) - d).length() < 1e-5);
+            assert!(u.dot(d).abs() < 1e-5 && v.dot(d).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn lines_cover_the_sphere_uniformly() {
+        // Folded onto any hemisphere, the lines integrate cos exactly 1/2
+        // on average (the Fibonacci lattice gets within a fraction of 1%).
+        let directions = bundle_directions(256, 3, 1);
+        for normal in [Vec3::Y, Vec3::new(1.0, 2.0, -3.0).normalize(), Vec3::Z] {
+            let mean_cos: f32 = directions.iter().map(|d| d.dot(normal).abs()).sum::<f32>() / 256.0;
+            assert!((mean_cos - 0.5).abs() < 0.005, "mean cos {mean_cos} for {normal}");
+        }
+    }
+
+    #[test]
+    fn seeds_and_passes_are_reproducible_and_distinct() {
+        assert_eq!(bundle_directions(32, 5, 0), bundle_directions(32, 5, 0));
+        assert_ne!(bundle_directions(32, 5, 0), bundle_directions(32, 5, 1));
+        assert_ne!(bundle_directions(32, 5, 0), bundle_directions(32, 6, 0));
+    }
+}

@@ -1,0 +1,185 @@
+//! Writing a bake: one OpenEXR lightmap per receiving instance and a
+//! `bake.json` that describes them.
+//!
+//! Nothing is half-written: every file goes to a temporary name in the
+//! output directory first and is renamed into place only once all of them
+//! were written, so a failed or interrupted bake leaves no partial output.
+//! Lightmaps are RGB float32 irradiance, linear, row 0 at v = 0 (glTF's UV
+//! origin is the image's first row), so they apply with TEXCOORD_1 as is.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::bake::{BakeOutput, BakeStats};
+use crate::error::{BakeError, Result};
+use crate::resolve::INVALID_BACK_FACE_FRACTION;
+use crate::scene::Scene;
+use crate::texels::ReceiverKind;
+
+/// One lightmap's entry in `bake.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct LightmapRecord {
+    pub node: String,
+    pub mesh: String,
+    pub file: String,
+    pub width: u32,
+    pub height: u32,
+    /// Texels with at least one sample on the mesh.
+    pub texel_count: usize,
+    /// Fraction of the charts' UV area inside texels that baked validly.
+    pub coverage: f64,
+    /// Texels whose rays mostly met back faces (inside geometry); their
+    /// values were filled from valid neighbours.
+    pub invalid_texels: usize,
+    pub mean_irradiance: [f32; 3],
+}
+
+/// The whole `bake.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct BakeReport {
+    pub scene: String,
+    pub lightmaps: Vec<LightmapRecord>,
+    /// Meshes baked without a lightmap (no lightmap UV set): they still
+    /// occlude, reflect and emit.
+    pub meshes_without_lightmap: Vec<String>,
+    pub warnings: Vec<String>,
+    pub invalid_back_face_fraction: f32,
+    pub bake: BakeStats,
+}
+
+/// A name safe in any file system, made unique against `taken`
+/// (case-insensitively, for case-insensitive file systems).
+pub fn file_safe_name(name: &str, taken: &mut HashSet<String>) -> String {
+    let mut base: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
+        .collect();
+    base = base.trim_matches('.').to_owned();
+    if base.is_empty() {
+        base = "lightmap".into();
+    }
+    let mut candidate = base.clone();
+    let mut n = 2;
+    while !taken.insert(candidate.to_lowercase()) {
+        candidate = format!("{base}-{n}");
+        n += 1;
+    }
+    candidate
+}
+
+/// Builds the report for a bake.
+pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
+    let texels = &output.texels;
+    let mut taken = HashSet::new();
+    let mut texel_counts = vec![0usize; texels.lightmaps.len()];
+    let mut invalid = vec![0usize; texels.lightmaps.len()];
+    let mut covered_area = vec![0f64; texels.lightmaps.len()];
+    let mut valid_area = vec![0f64; texels.lightmaps.len()];
+    for (r, kind) in texels.receivers.kinds.iter().enumerate() {
+        if let ReceiverKind::Texel { lightmap, .. } = kind {
+            let l = *lightmap as usize;
+            texel_counts[l] += 1;
+            let area = f64::from(texels.receivers.coverage[r]);
+            covered_area[l] += area;
+            if output.resolved.invalid[r] {
+                invalid[l] += 1;
+            } else {
+                valid_area[l] += area;
+            }
+        }
+    }
+    let lightmaps = texels
+        .lightmaps
+        .iter()
+        .enumerate()
+        .map(|(l, lightmap)| {
+            let instance = &scene.instances[lightmap.instance];
+            let image = &output.lightmaps[l];
+            let mean = image.iter().copied().sum::<glam::Vec3>() / image.len().max(1) as f32;
+            LightmapRecord {
+                node: instance.node_name.clone(),
+                mesh: instance.mesh_name.clone(),
+                file: format!("{}.exr", file_safe_name(&instance.node_name, &mut taken)),
+                width: lightmap.width,
+                height: lightmap.height,
+                texel_count: texel_counts[l],
+                coverage: if covered_area[l] > 0.0 { valid_area[l] / covered_area[l] } else { 0.0 },
+                invalid_texels: invalid[l],
+                mean_irradiance: mean.to_array(),
+            }
+        })
+        .collect();
+    BakeReport {
+        scene: scene.path.display().to_string(),
+        lightmaps,
+        meshes_without_lightmap: scene
+            .instances
+            .iter()
+            .filter(|i| i.lightmap_uv.is_none())
+            .map(|i| format!("{} (mesh {})", i.node_name, i.mesh_name))
+            .collect(),
+        warnings: scene.warnings.clone(),
+        invalid_back_face_fraction: INVALID_BACK_FACE_FRACTION,
+        bake: output.stats.clone(),
+    }
+}
+
+struct PendingFile {
+    temporary: PathBuf,
+    destination: PathBuf,
+}
+
+impl Drop for PendingFile {
+    fn drop(&mut self) {
+        // Still here means it was never renamed into place.
+        let _ = std::fs::remove_file(&self.temporary);
+    }
+}
+
+fn pending(dir: &Path, file: &str) -> PendingFile {
+    PendingFile {
+        temporary: dir.join(format!(".{file}.{}.tmp", std::process::id())),
+        destination: dir.join(file),
+    }
+}
+
+/// Writes every lightmap and `bake.json` into `dir`, atomically.
+pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
+    let mut files = Vec::new();
+    for (record, image) in report.lightmaps.iter().zip(&output.lightmaps) {
+        let file = pending(dir, &record.file);
+        let width = record.width as usize;
+        exr::prelude::write_rgb_file(&file.temporary, width, record.height as usize, |x, y| {
+            let v = image[y * width + x];
+            (v.x, v.y, v.z)
+        })
+        .map_err(|e| BakeError::Output { path: file.destination.clone(), message: e.to_string() })?;
+        files.push(file);
+    }
+    let json = pending(dir, "bake.json");
+    let text = serde_json::to_string_pretty(report)
+        .map_err(|e| BakeError::Output { path: json.destination.clone(), message: e.to_string() })?;
+    std::fs::write(&json.temporary, text + "\n").map_err(|e| BakeError::io(&json.temporary, e))?;
+    files.push(json);
+    for file in &files {
+        std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_file_safe_and_unique() {
+        let mut taken = HashSet::new();
+        assert_eq!(file_safe_name("wall/left:1", &mut taken), "wall_left_1");
+        assert_eq!(file_safe_name("Wall", &mut taken), "Wall");
+        assert_eq!(file_safe_name("wall", &mut taken), "wall-2");
+        assert_eq!(file_safe_name("..", &mut taken), "lightmap");
+    }
+}

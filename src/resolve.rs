@@ -1,0 +1,161 @@
+//! Bake stage "resolve": accumulators to irradiance, and irradiance to the
+//! radiance cache that the next bounce pass rasterizes.
+//!
+//! A receiver's estimate is E = 2π/N · Σ L·cos θ over its N hemisphere
+//! samples. A receiver whose rays mostly met back faces sits inside
+//! geometry: it is flagged invalid and, like texels outside every chart,
+//! takes the average of its valid neighbours (dilation), so that bilinear
+//! filtering at chart borders never pulls in black.
+
+use glam::Vec3;
+
+use crate::texels::{ReceiverKind, TexelData};
+
+/// A receiver is invalid when more than this fraction of its rays hit back
+/// faces of one-sided surfaces.
+pub const INVALID_BACK_FACE_FRACTION: f32 = 0.5;
+
+/// Irradiance per receiver after one pass.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    pub irradiance: Vec<Vec3>,
+    pub back_face_fraction: Vec<f32>,
+    pub invalid: Vec<bool>,
+}
+
+/// Turns accumulated `L·cos` sums over `directions` bundles into irradiance.
+pub fn resolve(accumulators: &[[f32; 4]], directions: u32) -> Resolved {
+    let weight = std::f32::consts::TAU / directions.max(1) as f32;
+    let back_face_fraction: Vec<f32> = accumulators.iter().map(|a| a[3] / directions.max(1) as f32).collect();
+    Resolved {
+        irradiance: accumulators.iter().map(|a| Vec3::new(a[0], a[1], a[2]) * weight).collect(),
+        invalid: back_face_fraction.iter().map(|&f| f > INVALID_BACK_FACE_FRACTION).collect(),
+        back_face_fraction,
+    }
+}
+
+/// Fills every unknown cell of a grid with the mean of its known
+/// 8-neighbours, ring by ring, until all are filled. A grid with no known
+/// cell becomes zero.
+pub fn dilate(width: usize, height: usize, values: &mut [Vec3], known: &mut [bool]) {
+    if !known.iter().any(|&k| k) {
+        values.iter_mut().for_each(|v| *v = Vec3::ZERO);
+        return;
+    }
+    loop {
+        let mut filled = Vec::new();
+        for y in 0..height {
+            for x in 0..width {
+                if known[y * width + x] {
+                    continue;
+                }
+                let mut sum = Vec3::ZERO;
+                let mut count = 0;
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                        if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+                            continue;
+                        }
+                        let n = ny as usize * width + nx as usize;
+                        if known[n] {
+                            sum += values[n];
+                            count += 1;
+                        }
+                    }
+                }
+                if count > 0 {
+                    filled.push((y * width + x, sum / count as f32));
+                }
+            }
+        }
+        if filled.is_empty() {
+            return;
+        }
+        for (cell, value) in filled {
+            values[cell] = value;
+            known[cell] = true;
+        }
+    }
+}
+
+/// Per-receiver values spread over the cache layout: each lightmap grid
+/// dilated, vertex entries as they are.
+fn spread_over_cache(texels: &TexelData, values: &[Vec3], valid: &[bool]) -> Vec<Vec3> {
+    let mut cache = vec![Vec3::ZERO; texels.cache_len as usize];
+    let mut known = vec![false; texels.cache_len as usize];
+    for (r, &entry) in texels.receivers.cache_index.iter().enumerate() {
+        if valid[r] || matches!(texels.receivers.kinds[r], ReceiverKind::Vertex { .. }) {
+            cache[entry as usize] = values[r];
+            known[entry as usize] = true;
+        }
+    }
+    for lightmap in &texels.lightmaps {
+        let range = lightmap.cache_offset as usize..(lightmap.cache_offset + lightmap.width * lightmap.height) as usize;
+        dilate(
+            lightmap.width as usize,
+            lightmap.height as usize,
+            &mut cache[range.clone()],
+            &mut known[range],
+        );
+    }
+    cache
+}
+
+/// The radiance cache for the bundle pass: outgoing radiance
+/// `Le + ρ/π · E` per entry (emission alone when `irradiance` is `None`).
+pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
+    let receivers = &texels.receivers;
+    let outgoing: Vec<Vec3> = (0..receivers.len())
+        .map(|r| {
+            let reflected = irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
+            receivers.emission[r] + reflected
+        })
+        .collect();
+    let valid: Vec<bool> = match irradiance {
+        Some(e) => e.invalid.iter().map(|&i| !i).collect(),
+        None => vec![true; receivers.len()],
+    };
+    spread_over_cache(texels, &outgoing, &valid)
+        .into_iter()
+        .map(|v| v.extend(0.0).to_array())
+        .collect()
+}
+
+/// The final lightmaps: irradiance per texel, row-major, dilated past the
+/// charts and over invalid texels.
+pub fn lightmap_images(texels: &TexelData, resolved: &Resolved) -> Vec<Vec<Vec3>> {
+    let valid: Vec<bool> = resolved.invalid.iter().map(|&i| !i).collect();
+    let cache = spread_over_cache(texels, &resolved.irradiance, &valid);
+    texels
+        .lightmaps
+        .iter()
+        .map(|l| cache[l.cache_offset as usize..(l.cache_offset + l.width * l.height) as usize].to_vec())
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dilation_fills_from_known_neighbours() {
+        let mut values = vec![Vec3::ZERO; 9];
+        let mut known = vec![false; 9];
+        values[0] = Vec3::splat(2.0);
+        known[0] = true;
+        values[8] = Vec3::splat(4.0);
+        known[8] = true;
+        dilate(3, 3, &mut values, &mut known);
+        assert!(known.iter().all(|&k| k));
+        assert_eq!(values[4], Vec3::splat(3.0));
+        assert_eq!(values[1], Vec3::splat(2.0));
+    }
+
+    #[test]
+    fn resolve_weights_by_two_pi_over_n() {
+        let resolved = resolve(&[[1.0, 2.0, 0.0, 3.0]], 4);
+        assert!((resolved.irradiance[0].x - std::f32::consts::TAU / 4.0).abs() < 1e-6);
+        assert!(resolved.invalid[0]);
+    }
+}

@@ -1,0 +1,402 @@
+//! Bake stage "rasterize texels": lightmap layout, and the receivers the
+//! gather computes irradiance for.
+//!
+//! Each mesh instance with the lightmap UV set gets one lightmap, sized from
+//! a texel density (its world area against the UV area its charts cover) or
+//! a fixed resolution. Its triangles are rasterized in UV space on the CPU
+//! with 4×4 subsamples per texel: a texel stands for the patch of surface
+//! its square covers, so it keeps [`SAMPLES_PER_TEXEL`] sample points spread
+//! over its footprint (one per quadrant), and its albedo and emission are
+//! the footprint averages. A triangle that touches a texel without covering
+//! any of its subsamples (a chart thinner than a texel) still gives the
+//! texel one sample, at the triangle point nearest the texel centre, so thin
+//! charts are not lost.
+//!
+//! Every surface reflects light, with or without a lightmap: the vertices of
+//! instances without the UV set become receivers too, and the bundle pass
+//! interpolates their radiance across their triangles.
+//!
+//! This stage also builds the bundle geometry (world-space vertices tagged
+//! with where their radiance comes from), since it assigns the
+//! radiance-cache entries.
+
+use glam::{Vec2, Vec3, Vec4};
+
+use crate::gpu::shared;
+use crate::scene::{MeshInstance, Scene};
+
+pub const SAMPLES_PER_TEXEL: usize = shared::SAMPLES_PER_TEXEL as usize;
+const SUBSAMPLES: usize = 4;
+
+/// How lightmap resolutions are chosen.
+#[derive(Debug, Clone)]
+pub struct LayoutSettings {
+    pub texels_per_meter: f32,
+    pub min_resolution: u32,
+    pub max_resolution: u32,
+    /// Every lightmap at this size, ignoring the density.
+    pub fixed_resolution: Option<u32>,
+}
+
+impl Default for LayoutSettings {
+    fn default() -> Self {
+        LayoutSettings {
+            texels_per_meter: 32.0,
+            min_resolution: 16,
+            max_resolution: 1024,
+            fixed_resolution: None,
+        }
+    }
+}
+
+/// One point of a receiver's footprint, as the gather reads it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct TexelSample {
+    pub position: [f32; 4],
+    pub shading_normal: [f32; 4],
+    pub geometric_normal: [f32; 4],
+}
+
+/// A vertex of the bundle geometry.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BundleVertex {
+    pub position: [f32; 3],
+    /// Lightmap index, or the radiance-cache entry of this vertex.
+    pub radiance_source: u32,
+    pub lightmap_uv: [f32; 2],
+    pub flags: u32,
+    pub padding: u32,
+}
+
+/// Where a lightmap sits in the radiance cache.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LightmapInfo {
+    pub cache_offset: u32,
+    pub width: u32,
+    pub height: u32,
+    pub padding: u32,
+}
+
+/// One lightmap of the layout.
+#[derive(Debug, Clone)]
+pub struct Lightmap {
+    /// Index into `Scene::instances`.
+    pub instance: usize,
+    pub width: u32,
+    pub height: u32,
+    /// First radiance-cache entry of its texel grid (row-major, row 0 at v = 0).
+    pub cache_offset: u32,
+    /// Area of its triangles in UV space (fraction of the unit square).
+    pub uv_area: f32,
+    pub world_area: f32,
+}
+
+/// What a receiver is: a lightmap texel or a vertex of a mesh without one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReceiverKind {
+    Texel { lightmap: u32, x: u32, y: u32 },
+    Vertex { instance: u32, vertex: u32 },
+}
+
+/// Everything the bake computes irradiance for, one entry per receiver.
+#[derive(Debug, Clone, Default)]
+pub struct Receivers {
+    /// `SAMPLES_PER_TEXEL` consecutive samples per receiver.
+    pub samples: Vec<TexelSample>,
+    pub kinds: Vec<ReceiverKind>,
+    /// The radiance-cache entry the receiver's outgoing radiance goes to.
+    pub cache_index: Vec<u32>,
+    /// Footprint-averaged diffuse albedo and emitted radiance.
+    pub albedo: Vec<Vec3>,
+    pub emission: Vec<Vec3>,
+    /// Fraction of the texel's square inside its triangles (1 for vertices).
+    pub coverage: Vec<f32>,
+}
+
+impl Receivers {
+    pub fn len(&self) -> usize {
+        self.kinds.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.kinds.is_empty()
+    }
+
+    fn push(&mut self, kind: ReceiverKind, cache_index: u32, samples: &[TexelSample], albedo: Vec3, emission: Vec3, coverage: f32) {
+        for k in 0..SAMPLES_PER_TEXEL {
+            self.samples.push(samples[k % samples.len()]);
+        }
+        self.kinds.push(kind);
+        self.cache_index.push(cache_index);
+        self.albedo.push(albedo);
+        self.emission.push(emission);
+        self.coverage.push(coverage);
+    }
+}
+
+/// The output of the texel stage.
+#[derive(Debug, Clone)]
+pub struct TexelData {
+    pub lightmaps: Vec<Lightmap>,
+    pub receivers: Receivers,
+    /// Entries of the radiance cache: every lightmap grid, then vertices.
+    pub cache_len: u32,
+    pub vertices: Vec<BundleVertex>,
+    pub indices: Vec<u32>,
+    /// The scene's bounding sphere.
+    pub center: Vec3,
+    pub radius: f32,
+}
+
+impl TexelData {
+    pub fn lightmap_infos(&self) -> Vec<LightmapInfo> {
+        self.lightmaps
+            .iter()
+            .map(|l| LightmapInfo { cache_offset: l.cache_offset, width: l.width, height: l.height, padding: 0 })
+            .collect()
+    }
+}
+
+fn triangle_world_area(instance: &MeshInstance, t: [u32; 3]) -> f32 {
+    let p = t.map(|i| instance.positions[i as usize]);
+    0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+}
+
+fn triangle_uv_area(uv: &[Vec2], t: [u32; 3]) -> f32 {
+    let q = t.map(|i| uv[i as usize]);
+    0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs()
+}
+
+/// The lightmap side length for an instance.
+fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
+    if let Some(fixed) = settings.fixed_resolution {
+        return fixed;
+    }
+    let side = if uv_area > 0.0 {
+        (world_area / uv_area).sqrt() * settings.texels_per_meter
+    } else {
+        0.0
+    };
+    (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
+}
+
+/// The attributes of a surface point, from barycentric coordinates.
+struct SurfacePoint {
+    sample: TexelSample,
+    albedo: Vec3,
+    emission: Vec3,
+}
+
+fn surface_point(scene: &Scene, instance: &MeshInstance, triangle: usize, b: [f32; 3]) -> SurfacePoint {
+    let t = instance.triangles[triangle];
+    let corners = t.map(|i| i as usize);
+    let p = corners.map(|i| instance.positions[i]);
+    let position = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
+    let face = (p[1] - p[0]).cross(p[2] - p[0]);
+    let interpolated = corners
+        .iter()
+        .zip(b)
+        .map(|(&i, w)| instance.normals[i] * w)
+        .sum::<Vec3>();
+    let geometric = face.try_normalize().or_else(|| interpolated.try_normalize()).unwrap_or(Vec3::Y);
+    // A shading normal on the wrong side of its face would put the cosine
+    // lobe under the surface: fall back to the face normal there.
+    let shading = interpolated
+        .try_normalize()
+        .filter(|n| n.dot(geometric) > 0.0)
+        .unwrap_or(geometric);
+    let texcoords: Vec<Vec2> = instance
+        .texcoords
+        .iter()
+        .map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum())
+        .collect();
+    let color: Vec4 = corners.iter().zip(b).map(|(&i, w)| instance.colors[i] * w).sum();
+    let material = &scene.materials[instance.triangle_materials[triangle] as usize];
+    SurfacePoint {
+        sample: TexelSample {
+            position: position.extend(1.0).to_array(),
+            shading_normal: shading.extend(0.0).to_array(),
+            geometric_normal: geometric.extend(0.0).to_array(),
+        },
+        albedo: material.diffuse_albedo(&texcoords, color),
+        emission: material.emission(&texcoords),
+    }
+}
+
+/// Barycentric coordinates of `q` in the 2D triangle `p`, given twice its
+/// signed area.
+fn barycentric(p: [Vec2; 3], double_area: f32, q: Vec2) -> [f32; 3] {
+    let b0 = (p[1] - q).perp_dot(p[2] - q) / double_area;
+    let b1 = (p[2] - q).perp_dot(p[0] - q) / double_area;
+    [b0, b1, 1.0 - b0 - b1]
+}
+
+fn closest_on_segment(a: Vec2, b: Vec2, q: Vec2) -> Vec2 {
+    let ab = b - a;
+    let t = if ab.length_squared() > 0.0 { ((q - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    a + ab * t
+}
+
+/// The point of the 2D triangle nearest to `q`.
+fn closest_on_triangle(p: [Vec2; 3], double_area: f32, q: Vec2) -> Vec2 {
+    if barycentric(p, double_area, q).iter().all(|&b| b >= 0.0) {
+        return q;
+    }
+    [(p[0], p[1]), (p[1], p[2]), (p[2], p[0])]
+        .into_iter()
+        .map(|(a, b)| closest_on_segment(a, b, q))
+        .min_by(|x, y| x.distance_squared(q).total_cmp(&y.distance_squared(q)))
+        .unwrap_or(q)
+}
+
+/// Footprint accumulation for one texel.
+#[derive(Default)]
+struct TexelFootprint {
+    covered: u16,
+    quadrants: [Option<TexelSample>; SAMPLES_PER_TEXEL],
+    albedo_sum: Vec3,
+    emission_sum: Vec3,
+    fallback: Option<SurfacePoint>,
+}
+
+fn rasterize_lightmap(scene: &Scene, instance: &MeshInstance, uv: &[Vec2], width: u32, height: u32) -> Vec<TexelFootprint> {
+    let mut grid: Vec<TexelFootprint> = (0..width * height).map(|_| TexelFootprint::default()).collect();
+    let size = Vec2::new(width as f32, height as f32);
+    for (triangle, t) in instance.triangles.iter().enumerate() {
+        let p = t.map(|i| uv[i as usize] * size);
+        let double_area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+        if double_area.abs() < 1e-12 {
+            continue;
+        }
+        let min = p[0].min(p[1]).min(p[2]).floor().max(Vec2::ZERO);
+        let max = p[0].max(p[1]).max(p[2]).ceil().min(size);
+        for y in min.y as u32..max.y as u32 {
+            for x in min.x as u32..max.x as u32 {
+                let footprint = &mut grid[(y * width + x) as usize];
+                let mut hit_here = false;
+                for j in 0..SUBSAMPLES {
+                    for i in 0..SUBSAMPLES {
+                        let bit = 1u16 << (j * SUBSAMPLES + i);
+                        if footprint.covered & bit != 0 {
+                            continue;
+                        }
+                        let q = Vec2::new(
+                            x as f32 + (i as f32 + 0.5) / SUBSAMPLES as f32,
+                            y as f32 + (j as f32 + 0.5) / SUBSAMPLES as f32,
+                        );
+                        let b = barycentric(p, double_area, q);
+                        if b.iter().any(|&w| w < 0.0) {
+                            continue;
+                        }
+                        let point = surface_point(scene, instance, triangle, b);
+                        footprint.covered |= bit;
+                        footprint.albedo_sum += point.albedo;
+                        footprint.emission_sum += point.emission;
+                        let quadrant = (i * 2 / SUBSAMPLES) + 2 * (j * 2 / SUBSAMPLES);
+                        footprint.quadrants[quadrant].get_or_insert(point.sample);
+                        hit_here = true;
+                    }
+                }
+                if !hit_here && footprint.covered == 0 && footprint.fallback.is_none() {
+                    let centre = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                    let nearest = closest_on_triangle(p, double_area, centre);
+                    let offset = (nearest - centre).abs();
+                    if offset.x <= 0.5 && offset.y <= 0.5 {
+                        let b = barycentric(p, double_area, nearest).map(|w| w.clamp(0.0, 1.0));
+                        let sum = b[0] + b[1] + b[2];
+                        footprint.fallback = Some(surface_point(scene, instance, triangle, b.map(|w| w / sum)));
+                    }
+                }
+            }
+        }
+    }
+    grid
+}
+
+/// Bake stage "rasterize texels": lays out the lightmaps and lists every
+/// receiver with its footprint samples and material, and builds the bundle
+/// geometry.
+pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
+    let mut lightmaps = Vec::new();
+    let mut receivers = Receivers::default();
+    let mut cache_len = 0u32;
+    for (index, instance) in scene.instances.iter().enumerate() {
+        let Some(uv) = &instance.lightmap_uv else {
+            continue;
+        };
+        let world_area: f32 = instance.triangles.iter().map(|&t| triangle_world_area(instance, t)).sum();
+        let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
+        let side = resolution(settings, world_area, uv_area);
+        let lightmap_index = lightmaps.len() as u32;
+        lightmaps.push(Lightmap { instance: index, width: side, height: side, cache_offset: cache_len, uv_area, world_area });
+        let grid = rasterize_lightmap(scene, instance, uv, side, side);
+        for (cell, footprint) in grid.into_iter().enumerate() {
+            let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % side, y: cell as u32 / side };
+            let cache_index = cache_len + cell as u32;
+            let count = footprint.covered.count_ones();
+            if count > 0 {
+                let samples: Vec<TexelSample> = footprint.quadrants.iter().flatten().copied().collect();
+                let n = count as f32;
+                let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
+                receivers.push(kind, cache_index, &samples, footprint.albedo_sum / n, footprint.emission_sum / n, coverage);
+            } else if let Some(point) = footprint.fallback {
+                receivers.push(kind, cache_index, &[point.sample], point.albedo, point.emission, 0.0);
+            }
+        }
+        cache_len += side * side;
+    }
+
+    let mut vertices = Vec::new();
+    let mut indices = Vec::new();
+    let lightmap_of = |instance: usize| lightmaps.iter().position(|l: &Lightmap| l.instance == instance);
+    for (index, instance) in scene.instances.iter().enumerate() {
+        let base = vertices.len() as u32;
+        let mut vertex_triangle = vec![None; instance.positions.len()];
+        for (triangle, t) in instance.triangles.iter().enumerate() {
+            for &v in t {
+                vertex_triangle[v as usize].get_or_insert(triangle);
+            }
+            indices.extend(t.iter().map(|&v| base + v));
+        }
+        let lightmap = lightmap_of(index);
+        for (v, position) in instance.positions.iter().enumerate() {
+            let material = vertex_triangle[v].map(|t| &scene.materials[instance.triangle_materials[t] as usize]);
+            let mut flags = if material.is_some_and(|m| m.double_sided) { shared::VERTEX_FLAG_TWO_SIDED } else { 0 };
+            let (radiance_source, lightmap_uv) = match (lightmap, &instance.lightmap_uv) {
+                (Some(l), Some(uv)) => (l as u32, uv[v].to_array()),
+                _ => {
+                    flags |= shared::VERTEX_FLAG_PER_VERTEX_RADIANCE;
+                    let entry = cache_len;
+                    cache_len += 1;
+                    let texcoords: Vec<Vec2> = instance.texcoords.iter().map(|set| set[v]).collect();
+                    let (albedo, emission) = material
+                        .map(|m| (m.diffuse_albedo(&texcoords, instance.colors[v]), m.emission(&texcoords)))
+                        .unwrap_or((Vec3::ZERO, Vec3::ZERO));
+                    let normal = instance.normals[v].try_normalize().unwrap_or(Vec3::Y);
+                    let sample = TexelSample {
+                        position: position.extend(1.0).to_array(),
+                        shading_normal: normal.extend(0.0).to_array(),
+                        geometric_normal: normal.extend(0.0).to_array(),
+                    };
+                    let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
+                    receivers.push(kind, entry, &[sample], albedo, emission, 1.0);
+                    (entry, [0.0, 0.0])
+                }
+            };
+            vertices.push(BundleVertex { position: position.to_array(), radiance_source, lightmap_uv, flags, padding: 0 });
+        }
+    }
+
+    let (min, max) = scene
+        .instances
+        .iter()
+        .flat_map(|i| i.positions.iter())
+        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let center = (min + max) * 0.5;
+    // A margin keeps every vertex strictly inside the depth range.
+    let radius = ((max - min).length() * 0.5).max(1e-3) * 1.01;
+    TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+}
