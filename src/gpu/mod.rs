@@ -23,6 +23,7 @@ pub mod command;
 pub mod descriptor;
 pub mod device;
 pub mod instance;
+mod layout_check;
 pub mod pipeline;
 pub mod shader;
 

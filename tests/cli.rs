@@ -1,0 +1,137 @@
+//! The `bundlebake` binary: bad input fails cleanly and writes nothing; a
+//! good bake writes what the README promises.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use common::*;
+use glam::Vec3;
+
+fn bundlebake(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bundlebake")).args(args).output().expect("run bundlebake")
+}
+
+fn small_bake_args<'a>(scene: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec![
+        "bake", scene, "--out", out, "--directions", "64", "--bounces", "1", "--bundle-resolution", "128",
+        "--resolution", "8", "--fragment-pool-mib", "8", "--validate", "--quiet",
+    ]
+}
+
+/// Runs a bake that must fail, and checks the message names the file and
+/// the problem, that it did not panic, and that no output appeared.
+fn assert_fails_cleanly(scene: &Path, problem: &str) {
+    let out = scene.parent().unwrap().join("out");
+    let scene_arg = scene.to_str().unwrap();
+    let result = bundlebake(&small_bake_args(scene_arg, out.to_str().unwrap()));
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "panicked: {stderr}");
+    assert!(stderr.contains(scene.file_name().unwrap().to_str().unwrap()), "message does not name the file: {stderr}");
+    assert!(stderr.contains(problem), "message does not say '{problem}': {stderr}");
+    assert!(!out.exists(), "output written for bad input");
+}
+
+fn plane(dir: &Path) -> (MeshSpec, PathBuf) {
+    let mesh = MeshSpec::quad("plane", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let path = write_gltf(dir, "plane", std::slice::from_ref(&mesh));
+    (mesh, path)
+}
+
+#[test]
+fn missing_file_is_reported() {
+    let dir = test_dir("cli_missing");
+    assert_fails_cleanly(&dir.join("nowhere.gltf"), "No such file");
+}
+
+#[test]
+fn malformed_gltf_is_reported() {
+    let dir = test_dir("cli_malformed");
+    let path = dir.join("broken.gltf");
+    std::fs::write(&path, "{ \"asset\": { \"version\": \"2.0\" }, \"meshes\": [ {").unwrap();
+    assert_fails_cleanly(&path, "not a valid glTF");
+}
+
+#[test]
+fn out_of_range_index_is_reported() {
+    let dir = test_dir("cli_indices");
+    let (mut mesh, _) = plane(&dir);
+    mesh.indices[4] = 17;
+    let path = write_gltf(&dir, "bad_indices", &[mesh]);
+    assert_fails_cleanly(&path, "17");
+}
+
+#[test]
+fn nan_position_is_reported() {
+    let dir = test_dir("cli_nan");
+    let (mut mesh, _) = plane(&dir);
+    mesh.positions[2][1] = f32::NAN;
+    let path = write_gltf(&dir, "nan", &[mesh]);
+    assert_fails_cleanly(&path, "vertex 2");
+}
+
+#[test]
+fn overflowing_fragment_pool_is_an_error_that_says_what_to_change() {
+    let dir = test_dir("cli_overflow");
+    let layers: Vec<MeshSpec> = (0..40)
+        .map(|i| MeshSpec::quad(&format!("layer{i}"), Vec3::new(-1.0, i as f32 * 0.05, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5)))
+        .collect();
+    let path = write_gltf(&dir, "layers", &layers);
+    let out = dir.join("out");
+    let result = bundlebake(&[
+        "bake", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--directions", "4", "--bounces", "0",
+        "--bundle-resolution", "1024", "--resolution", "4", "--fragment-pool-mib", "1", "--validate", "--quiet",
+    ]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("fragment pool overflowed") && stderr.contains("--fragment-pool-mib"), "{stderr}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn bake_writes_lightmaps_and_report_with_v0_in_row_0() {
+    let dir = test_dir("cli_bake");
+    // A plane whose v = 1 edge runs along a tall wall: texels near v = 1
+    // see less sky than those near v = 0.
+    let (plane_mesh, _) = plane(&dir);
+    let wall = MeshSpec::quad("wall", Vec3::new(-1.0, 0.0, -1.0), Vec3::X * 2.0, Vec3::Y * 2.0, MaterialSpec::diffuse(0.0)).without_lightmap();
+    let path = write_gltf(&dir, "walled", &[plane_mesh, wall]);
+    let out = dir.join("out");
+    let mut args = small_bake_args(path.to_str().unwrap(), out.to_str().unwrap());
+    args.retain(|a| *a != "--quiet");
+    args.extend(["--json", "--sky", "1,1,1"]);
+    let result = bundlebake(&args);
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).expect("--json prints the report");
+    assert_eq!(report["lightmaps"][0]["file"], "plane.exr");
+    assert_eq!(report["lightmaps"][0]["texel_count"], 64);
+    assert_eq!(report["bake"]["directions"], 64);
+    assert_eq!(report["bake"]["validation_messages"], 0);
+    assert_eq!(report["meshes_without_lightmap"][0], "wall (mesh wall)");
+    let on_disk: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("bake.json")).unwrap()).unwrap();
+    assert_eq!(on_disk, report);
+
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        out.join("plane.exr"),
+        |resolution, _| vec![vec![0f32; resolution.width()]; resolution.height()],
+        |rows, position, (r, _g, _b, _a): (f32, f32, f32, f32)| rows[position.y()][position.x()] = r,
+    )
+    .unwrap();
+    let rows = &image.layer_data.channel_data.pixels;
+    assert_eq!((rows.len(), rows[0].len()), (8, 8));
+    let row_mean = |y: usize| rows[y].iter().sum::<f32>() / 8.0;
+    println!("row 0 (v = 0) {} vs row 7 (v = 1, by the wall) {}", row_mean(0), row_mean(7));
+    assert!(row_mean(0) > row_mean(7) * 1.2);
+    let leftovers: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n.to_string_lossy().ends_with(".tmp")).collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+#[test]
+fn devices_lists_a_suitable_device() {
+    let result = bundlebake(&["devices", "--json"]);
+    assert!(result.status.success());
+    let list: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    assert!(list.as_array().unwrap().iter().any(|d| d["suitable"] == true), "{list}");
+}
