@@ -1,4 +1,6 @@
 #version 450
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_buffer_reference_uvec2 : require
 // Bundle pass, fragment stage: every fragment of every layer is appended to
 // its pixel's linked list (Yang et al. 2010), with the outgoing radiance of
 // the surface point read from the radiance cache (its lightmap, or its
@@ -17,9 +19,6 @@ layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer Radian
 };
 layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads {
     uint heads[];
-};
-layout(std430, set = 0, binding = BINDING_NODES) writeonly buffer Nodes {
-    FragmentNode nodes[];
 };
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) buffer FragmentCounter {
     uint fragment_count;
@@ -65,8 +64,9 @@ void main() {
     if (index >= bundle.node_capacity) {
         return;
     }
-    uvec2 pixel = uvec2(gl_FragCoord.xy);
-    nodes[index].key = key;
-    nodes[index].radiance = pack_rgb9e5(radiance);
-    nodes[index].next = atomicExchange(heads[pixel.y * bundle.resolution + pixel.x], index);
+    uvec2 pixel = uvec2(gl_FragCoord.xy) - bundle.tile_origin;
+    FragmentPool pool = FragmentPool(bundle.pool_address);
+    pool.nodes[index].key = key;
+    pool.nodes[index].radiance = pack_rgb9e5(radiance);
+    pool.nodes[index].next = atomicExchange(heads[pixel.y * bundle.tile_extent.x + pixel.x], index);
 }

@@ -1,4 +1,6 @@
 #version 450
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_buffer_reference_uvec2 : require
 // Bundle pass, vertex stage: orthographic projection along the bundle
 // direction. Vertices are pulled from a storage buffer so that the same
 // buffers serve the gather and, later, the tessellation stages.
@@ -23,6 +25,8 @@ void main() {
     vec3 rel = v.position - bundle.center_radius.xyz;
     float inv_radius = 1.0 / bundle.center_radius.w;
     float depth = dot(rel, bundle.axis_d.xyz) * inv_radius * 0.5 + 0.5;
+    // The whole virtual screen, for every tile: the render area selects
+    // the tile, so each ray is rasterized the same in any tiling.
     gl_Position = vec4(dot(rel, bundle.axis_u.xyz) * inv_radius,
                        dot(rel, bundle.axis_v.xyz) * inv_radius,
                        depth, 1.0);

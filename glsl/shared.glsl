@@ -8,11 +8,10 @@
 #define BINDING_LIGHTMAPS 1
 #define BINDING_RADIANCE_CACHE 2
 #define BINDING_HEADS 3
-#define BINDING_NODES 4
-#define BINDING_FRAGMENT_COUNTER 5
-#define BINDING_TEXEL_SAMPLES 6
-#define BINDING_ACCUMULATORS 7
-#define BINDING_COUNT 8
+#define BINDING_FRAGMENT_COUNTER 4
+#define BINDING_TEXEL_SAMPLES 5
+#define BINDING_ACCUMULATORS 6
+#define BINDING_COUNT 7
 
 #define BUNDLE_VERTEX_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
@@ -20,7 +19,7 @@
 #define FRAGMENT_NODE_BYTES 12
 #define TEXEL_SAMPLE_BYTES 48
 #define ACCUMULATOR_BYTES 16
-#define BUNDLE_PUSH_BYTES 96
+#define BUNDLE_PUSH_BYTES 128
 
 // Each texel carries this many sample points spread over its footprint;
 // direction k uses sample (k + texel) mod SAMPLES_PER_TEXEL, so the texel
@@ -65,24 +64,37 @@ struct FragmentNode {
     uint next;     // next node of this pixel's list, or LIST_END
 };
 
+// The fragment pool is reached through its device address, not a
+// descriptor, so that it can be larger than maxStorageBufferRange.
+layout(buffer_reference, std430, buffer_reference_align = 4) buffer FragmentPool {
+    FragmentNode nodes[];
+};
+
 struct TexelSample {
     vec4 position;          // xyz world position
     vec4 shading_normal;    // xyz
     vec4 geometric_normal;  // xyz; the hemisphere never goes below it
 };
 
-// One bundle (one global direction): an orthographic screen perpendicular to
-// axis_d covering the scene's bounding sphere.
+// One pass of one bundle: a global direction's orthographic screen,
+// perpendicular to axis_d and covering the scene's bounding sphere, is
+// virtual_resolution rays on a side; this pass renders the tile of it at
+// tile_origin, tile_extent rays wide, into lists of its own.
 layout(push_constant) uniform BundlePush {
     vec4 axis_u;        // screen x; axis_u x axis_v = axis_d
     vec4 axis_v;        // screen y
     vec4 axis_d;        // viewing direction: depth grows along it
     vec4 center_radius; // bounding sphere
     vec4 sky_radiance;  // rgb
-    uint resolution;    // bundle is resolution x resolution rays
+    uint virtual_resolution;
     uint node_capacity;
     uint direction_index;
     uint texel_count;
+    uvec2 pool_address; // device address of the FragmentPool
+    uvec2 tile_origin;
+    uvec2 tile_extent;
+    uint padding0;
+    uint padding1;
 } bundle;
 
 #endif

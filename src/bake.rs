@@ -20,6 +20,7 @@
 //! holds stops the bake with an error that says what to change, since its
 //! lists lost fragments.
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -32,11 +33,10 @@ use crate::gpu::{
     shaders, shared, Buffer, BufferDesc, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     DeviceSelection, GraphicsPipeline, Instance, PipelineLayout, Submitter,
 };
+use crate::memory::{MemoryPlan, MIB};
 use crate::resolve::{lightmap_images, radiance_cache, resolve, Resolved};
 use crate::scene::Scene;
 use crate::texels::{rasterize_texels, LayoutSettings, TexelData};
-
-const MIB: u64 = 1 << 20;
 
 /// Everything a bake can be told.
 #[derive(Debug, Clone)]
@@ -50,8 +50,15 @@ pub struct BakeSettings {
     pub bundle_resolution: u32,
     /// Size of the fragment (linked-list node) pool.
     pub fragment_pool_mib: u64,
-    /// Directions recorded into one submission.
+    /// Bundle passes (a direction, or one tile of it) per submission.
     pub directions_per_submit: u32,
+    /// Refuse to start if the device memory the bake plans exceeds this.
+    pub vram_budget_mib: Option<u64>,
+    /// Tile each direction so that its rays are at most this far apart.
+    pub ray_spacing: Option<f32>,
+    /// Tile each direction so that the smallest lightmap texel gets at
+    /// least this many rays across.
+    pub rays_per_texel: Option<f32>,
     /// Uniform sky radiance for escaped rays.
     pub sky: Vec3,
     pub layout: LayoutSettings,
@@ -68,6 +75,9 @@ impl Default for BakeSettings {
             bundle_resolution: 512,
             fragment_pool_mib: 64,
             directions_per_submit: 16,
+            vram_budget_mib: None,
+            ray_spacing: None,
+            rays_per_texel: None,
             sky: Vec3::ZERO,
             layout: LayoutSettings::default(),
             device: DeviceSelection::Auto,
@@ -91,6 +101,15 @@ impl BakeSettings {
         if self.directions_per_submit == 0 {
             return invalid("--directions-per-submit", "must be at least 1");
         }
+        if self.ray_spacing.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
+            return invalid("--ray-spacing", "must be a positive length in metres");
+        }
+        if self.rays_per_texel.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+            return invalid("--rays-per-texel", "must be a positive number");
+        }
+        if self.ray_spacing.is_some() && self.rays_per_texel.is_some() {
+            return invalid("--ray-spacing", "give --ray-spacing or --rays-per-texel, not both");
+        }
         if !self.sky.is_finite() || self.sky.min_element() < 0.0 {
             return invalid("--sky", "must be three finite, non-negative radiances");
         }
@@ -103,6 +122,14 @@ impl BakeSettings {
         }
         Ok(())
     }
+}
+
+/// What a bake reports while it runs.
+#[derive(Debug, Clone, Copy)]
+pub enum BakeEvent<'a> {
+    /// The memory plan, once checked, before any GPU work.
+    Plan(&'a MemoryPlan),
+    Progress(BakeProgress),
 }
 
 /// How far a bake has come.
@@ -139,6 +166,18 @@ pub struct BakeStats {
     pub fragment_pool_capacity: u64,
     pub peak_fragments_per_direction: u64,
     pub mean_fragments_per_direction: f64,
+    /// Most fragments one pass put in the pool, as a fraction of it.
+    pub peak_pool_occupancy: f64,
+    /// Tiles each direction's screen was split into for ray density.
+    pub tiles_per_direction: u32,
+    /// Distance between neighbouring rays of a bundle, in metres.
+    pub ray_spacing: f32,
+    /// Bundle passes run, overflowed (and so split and redone), and run
+    /// again as smaller tiles.
+    pub bundle_passes: u64,
+    pub overflowed_passes: u64,
+    pub retried_passes: u64,
+    pub memory: MemoryPlan,
     pub receivers: usize,
     pub vertex_receivers: usize,
     pub triangles: usize,
@@ -168,10 +207,14 @@ pub struct BundlePush {
     pub axis_d: [f32; 4],
     pub center_radius: [f32; 4],
     pub sky_radiance: [f32; 4],
-    pub resolution: u32,
+    pub virtual_resolution: u32,
     pub node_capacity: u32,
     pub direction_index: u32,
     pub texel_count: u32,
+    pub pool_address: [u32; 2],
+    pub tile_origin: [u32; 2],
+    pub tile_extent: [u32; 2],
+    pub padding: [u32; 2],
 }
 
 /// The GPU side of a bake: buffers, descriptors and pipelines.
@@ -185,7 +228,7 @@ struct BundleTracer {
     radiance_cache: Buffer,
     accumulators: Buffer,
     heads: Buffer,
-    _nodes: Buffer,
+    pool: Buffer,
     fragment_counter: Buffer,
     counter_log: Buffer,
     indices: Buffer,
@@ -202,32 +245,37 @@ fn storage_with(device: &Arc<Device>, submitter: &mut Submitter, name: &str, byt
 }
 
 impl BundleTracer {
-    fn new(device: &Arc<Device>, texels: &TexelData, settings: &BakeSettings) -> Result<Self> {
+    fn new(device: &Arc<Device>, texels: &TexelData, settings: &BakeSettings, virtual_resolution: u32) -> Result<Self> {
         let max_range = device.info.max_storage_buffer_range;
         let pool_bytes = settings.fragment_pool_mib * MIB;
-        if pool_bytes > max_range {
+        let resolution = settings.bundle_resolution;
+        let head_bytes = u64::from(resolution) * u64::from(resolution) * 4;
+        let info = &device.info;
+        let max_screen = info.max_viewport_dimensions[0]
+            .min(info.max_viewport_dimensions[1])
+            .min(info.max_framebuffer_size);
+        if head_bytes > max_range {
             return Err(BakeError::InvalidSetting {
-                setting: "--fragment-pool-mib",
+                setting: "--bundle-resolution",
+                problem: format!("{resolution}² list heads exceed the largest storage buffer {} binds", info.name),
+            });
+        }
+        if virtual_resolution > max_screen {
+            return Err(BakeError::InvalidSetting {
+                setting: "--bundle-resolution/--ray-spacing/--rays-per-texel",
                 problem: format!(
-                    "{} MiB exceeds the largest storage buffer {} can bind ({} MiB); choose at most {}",
-                    settings.fragment_pool_mib,
-                    device.info.name,
-                    max_range / MIB,
-                    max_range / MIB
+                    "a bundle of {virtual_resolution}² rays (tiles included) is more than {} can rasterize ({max_screen}); ask for fewer rays",
+                    info.name
                 ),
             });
         }
-        let resolution = settings.bundle_resolution;
-        let head_bytes = u64::from(resolution) * u64::from(resolution) * 4;
-        if resolution > device.info.max_viewport_dimensions[0].min(device.info.max_viewport_dimensions[1])
-            || head_bytes > max_range
-        {
+        let node_capacity = pool_bytes / u64::from(shared::FRAGMENT_NODE_BYTES);
+        if node_capacity >= 1 << 31 {
             return Err(BakeError::InvalidSetting {
-                setting: "--bundle-resolution",
-                problem: format!("{resolution} is beyond what {} can render in one pass", device.info.name),
+                setting: "--fragment-pool-mib",
+                problem: format!("node indices are 31-bit: at most {} MiB", ((1u64 << 31) - 1) * 12 / MIB),
             });
         }
-        let node_capacity = pool_bytes / u64::from(shared::FRAGMENT_NODE_BYTES);
 
         let mut submitter = Submitter::new(device, "bake")?;
         let vertices = storage_with(device, &mut submitter, "bundle vertices", bytemuck::cast_slice(&texels.vertices))?;
@@ -246,7 +294,7 @@ impl BundleTracer {
             BufferDesc::storage("accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
         )?;
         let heads = Buffer::new(device, BufferDesc::storage("list heads", head_bytes))?;
-        let nodes = Buffer::new(device, BufferDesc::storage("fragment pool", pool_bytes))?;
+        let pool = Buffer::new(device, BufferDesc::addressable("fragment pool", pool_bytes))?;
         let fragment_counter = Buffer::new(device, BufferDesc::storage("fragment counter", 4))?;
         let counter_log = Buffer::new(
             device,
@@ -261,7 +309,6 @@ impl BundleTracer {
                 shared::BINDING_LIGHTMAPS,
                 shared::BINDING_RADIANCE_CACHE,
                 shared::BINDING_HEADS,
-                shared::BINDING_NODES,
                 shared::BINDING_FRAGMENT_COUNTER,
                 shared::BINDING_TEXEL_SAMPLES,
                 shared::BINDING_ACCUMULATORS,
@@ -273,7 +320,6 @@ impl BundleTracer {
             (shared::BINDING_LIGHTMAPS, &lightmap_infos),
             (shared::BINDING_RADIANCE_CACHE, &radiance_cache),
             (shared::BINDING_HEADS, &heads),
-            (shared::BINDING_NODES, &nodes),
             (shared::BINDING_FRAGMENT_COUNTER, &fragment_counter),
             (shared::BINDING_TEXEL_SAMPLES, &samples),
             (shared::BINDING_ACCUMULATORS, &accumulators),
@@ -297,7 +343,7 @@ impl BundleTracer {
             radiance_cache,
             accumulators,
             heads,
-            _nodes: nodes,
+            pool,
             fragment_counter,
             counter_log,
             indices,
@@ -308,12 +354,12 @@ impl BundleTracer {
         })
     }
 
-    /// Records "trace a bundle" and "gather" for each direction of a batch,
-    /// submits, and returns each direction's fragment count.
+    /// Records "trace a bundle" and "gather" for each pass of a batch,
+    /// submits, and returns each pass's fragment count (more than the
+    /// pool's capacity: the pass overflowed and gathered nothing).
     fn trace_batch(&mut self, pushes: &[BundlePush], receivers: u32) -> Result<Vec<u64>> {
         let groups = receivers.div_ceil(shared::GATHER_WORKGROUP_SIZE);
         let index_count = self.indices.size() as u32 / 4;
-        let resolution = pushes.first().map_or(0, |p| p.resolution);
         let Self {
             submitter,
             gather,
@@ -340,8 +386,9 @@ impl BundleTracer {
                     bytes,
                     &*indices,
                     index_count,
-                    resolution,
-                    resolution,
+                    push.virtual_resolution,
+                    push.tile_origin,
+                    push.tile_extent,
                 );
                 recorder.end_label();
                 recorder.barrier();
@@ -358,8 +405,61 @@ impl BundleTracer {
     }
 }
 
+/// One bundle pass: a direction's tile of the virtual screen.
+#[derive(Debug, Clone, Copy)]
+struct TilePass {
+    direction: u32,
+    origin: [u32; 2],
+    extent: [u32; 2],
+}
+
+impl TilePass {
+    /// The tile split into `k` × `k` tiles (fewer along a side shorter
+    /// than `k` rays).
+    fn split(&self, k: u32) -> Vec<TilePass> {
+        let parts = |origin: u32, extent: u32| {
+            let n = k.min(extent);
+            (0..n)
+                .map(|i| (origin + extent * i / n, extent * (i + 1) / n - extent * i / n))
+                .collect::<Vec<_>>()
+        };
+        let mut children = Vec::new();
+        for (y, h) in parts(self.origin[1], self.extent[1]) {
+            for (x, w) in parts(self.origin[0], self.extent[0]) {
+                children.push(TilePass { direction: self.direction, origin: [x, y], extent: [w, h] });
+            }
+        }
+        children
+    }
+}
+
+/// How many tiles a side each direction needs for the requested ray
+/// density, and the ray spacing that gives.
+fn density_tiles(texels: &TexelData, settings: &BakeSettings) -> (u32, f32) {
+    let diameter = 2.0 * texels.radius;
+    let smallest_texel = texels
+        .lightmaps
+        .iter()
+        .filter(|l| l.uv_area > 0.0)
+        .map(|l| (l.world_area / l.uv_area).sqrt() / l.width as f32)
+        .fold(f32::INFINITY, f32::min);
+    let wanted = match (settings.ray_spacing, settings.rays_per_texel) {
+        (Some(spacing), _) => Some(spacing),
+        (None, Some(rays)) if smallest_texel.is_finite() => Some(smallest_texel / rays),
+        _ => None,
+    };
+    let tiles = wanted.map_or(1, |spacing| {
+        ((diameter / (settings.bundle_resolution as f32 * spacing)).ceil() as u32).clamp(1, MAX_DENSITY_TILES)
+    });
+    (tiles, diameter / (tiles * settings.bundle_resolution) as f32)
+}
+
+/// Tiles per side beyond which a density request is refused rather than
+/// silently costing hours.
+const MAX_DENSITY_TILES: u32 = 64;
+
 /// Runs a whole bake of `scene`.
-pub fn bake(scene: &Scene, settings: &BakeSettings, progress: &mut dyn FnMut(&BakeProgress)) -> Result<BakeOutput> {
+pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
     settings.check()?;
     let start = Instant::now();
     let mut timings = StageTimings::default();
@@ -372,19 +472,37 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, progress: &mut dyn FnMut(&Ba
             problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set)".into(),
         });
     }
+    let (tiles, ray_spacing) = density_tiles(&texels, settings);
+    if tiles == MAX_DENSITY_TILES {
+        return Err(BakeError::InvalidSetting {
+            setting: "--ray-spacing/--rays-per-texel",
+            problem: format!(
+                "that density needs {MAX_DENSITY_TILES}² or more tiles per direction; raise --bundle-resolution or ask for fewer rays"
+            ),
+        });
+    }
+    let memory = MemoryPlan::new(&texels, settings.fragment_pool_mib, settings.bundle_resolution, settings.directions_per_submit);
+    memory.check(settings.vram_budget_mib, None)?;
 
     let setup_start = Instant::now();
     let instance = Instance::new(settings.validate)?;
     let device = Device::new(instance.clone(), &settings.device)?;
-    let mut tracer = BundleTracer::new(&device, &texels, settings)?;
+    memory.check(settings.vram_budget_mib, Some(&device.info))?;
+    events(BakeEvent::Plan(&memory));
+    let mut tracer = BundleTracer::new(&device, &texels, settings, tiles * settings.bundle_resolution)?;
     timings.gpu_setup = setup_start.elapsed().as_secs_f64();
 
     let passes = settings.bounces + 1;
     let directions_total = u64::from(passes) * u64::from(settings.directions);
     let receivers = texels.receivers.len() as u32;
+    let virtual_resolution = tiles * settings.bundle_resolution;
+    let pool_address = tracer.pool.device_address();
+    let node_capacity = tracer.node_capacity;
     let mut directions_done = 0u64;
     let mut peak_fragments = 0u64;
+    let mut peak_pass_fragments = 0u64;
     let mut fragments_sum = 0u64;
+    let (mut bundle_passes, mut overflowed_passes, mut retried_passes) = (0u64, 0u64, 0u64);
     let mut resolved: Option<Resolved> = None;
 
     for pass in 0..passes {
@@ -401,45 +519,78 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, progress: &mut dyn FnMut(&Ba
 
         let trace_start = Instant::now();
         let directions = bundle_directions(settings.directions, settings.seed, pass);
-        let pushes: Vec<BundlePush> = directions
-            .iter()
-            .enumerate()
-            .map(|(k, &d)| {
-                let (u, v) = screen_basis(d);
-                BundlePush {
-                    axis_u: u.extend(0.0).to_array(),
-                    axis_v: v.extend(0.0).to_array(),
-                    axis_d: d.extend(0.0).to_array(),
-                    center_radius: texels.center.extend(texels.radius).to_array(),
-                    sky_radiance: settings.sky.extend(0.0).to_array(),
-                    resolution: settings.bundle_resolution,
-                    node_capacity: tracer.node_capacity.min(u64::from(u32::MAX)) as u32,
-                    direction_index: k as u32,
-                    texel_count: receivers,
-                }
+        let push_for = |tile: &TilePass| {
+            let d = directions[tile.direction as usize];
+            let (u, v) = screen_basis(d);
+            BundlePush {
+                axis_u: u.extend(0.0).to_array(),
+                axis_v: v.extend(0.0).to_array(),
+                axis_d: d.extend(0.0).to_array(),
+                center_radius: texels.center.extend(texels.radius).to_array(),
+                sky_radiance: settings.sky.extend(0.0).to_array(),
+                virtual_resolution,
+                node_capacity: node_capacity as u32,
+                direction_index: tile.direction,
+                texel_count: receivers,
+                pool_address: [pool_address as u32, (pool_address >> 32) as u32],
+                tile_origin: tile.origin,
+                tile_extent: tile.extent,
+                padding: [0; 2],
+            }
+        };
+        let mut queue: VecDeque<TilePass> = (0..settings.directions)
+            .flat_map(|direction| {
+                (0..tiles * tiles).map(move |t| TilePass {
+                    direction,
+                    origin: [(t % tiles) * settings.bundle_resolution, (t / tiles) * settings.bundle_resolution],
+                    extent: [settings.bundle_resolution; 2],
+                })
             })
             .collect();
-        for (batch_index, batch) in pushes.chunks(settings.directions_per_submit as usize).enumerate() {
-            let counts = tracer.trace_batch(batch, receivers)?;
-            for (slot, &count) in counts.iter().enumerate() {
-                if count > tracer.node_capacity {
-                    let needed_mib = (count * u64::from(shared::FRAGMENT_NODE_BYTES)).div_ceil(MIB);
-                    return Err(BakeError::FragmentPoolOverflow {
-                        direction: (batch_index * settings.directions_per_submit as usize + slot) as u32,
-                        needed: count,
-                        capacity: tracer.node_capacity,
-                        pool_mib: settings.fragment_pool_mib,
-                        suggested_mib: needed_mib + needed_mib / 4 + 1,
-                    });
+        let mut pending_passes = vec![tiles * tiles; settings.directions as usize];
+        let mut direction_fragments = vec![0u64; settings.directions as usize];
+        while !queue.is_empty() {
+            let take = queue.len().min(settings.directions_per_submit as usize);
+            let batch: Vec<TilePass> = queue.drain(..take).collect();
+            let pushes: Vec<BundlePush> = batch.iter().map(push_for).collect();
+            let counts = tracer.trace_batch(&pushes, receivers)?;
+            bundle_passes += batch.len() as u64;
+            for (tile, &count) in batch.iter().zip(&counts).rev() {
+                let direction = tile.direction as usize;
+                if count > node_capacity {
+                    overflowed_passes += 1;
+                    if tile.extent == [1, 1] {
+                        return Err(BakeError::FragmentPoolOverflow {
+                            direction: tile.direction,
+                            needed: count,
+                            capacity: node_capacity,
+                            pool_mib: settings.fragment_pool_mib,
+                        });
+                    }
+                    // Fragments spread unevenly over a tile: aim for a
+                    // half of the pool per child, so one split is
+                    // usually enough.
+                    let k = ((2.0 * count as f64 / node_capacity as f64).sqrt().ceil() as u32).max(2);
+                    let children = tile.split(k);
+                    retried_passes += children.len() as u64;
+                    pending_passes[direction] += children.len() as u32 - 1;
+                    for child in children.into_iter().rev() {
+                        queue.push_front(child);
+                    }
+                    continue;
                 }
-                peak_fragments = peak_fragments.max(count);
-                fragments_sum += count;
+                peak_pass_fragments = peak_pass_fragments.max(count);
+                direction_fragments[direction] += count;
+                pending_passes[direction] -= 1;
+                if pending_passes[direction] == 0 {
+                    peak_fragments = peak_fragments.max(direction_fragments[direction]);
+                    fragments_sum += direction_fragments[direction];
+                    directions_done += 1;
+                }
             }
-            directions_done += batch.len() as u64;
-            progress(&BakeProgress { pass, passes, directions_done, directions_total });
+            events(BakeEvent::Progress(BakeProgress { pass, passes, directions_done, directions_total }));
         }
         timings.trace_and_gather += trace_start.elapsed().as_secs_f64();
-
         let resolve_start = Instant::now();
         let bytes = tracer.submitter.download(&tracer.accumulators)?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
@@ -466,6 +617,13 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, progress: &mut dyn FnMut(&Ba
         fragment_pool_capacity: settings.fragment_pool_mib * MIB / u64::from(shared::FRAGMENT_NODE_BYTES),
         peak_fragments_per_direction: peak_fragments,
         mean_fragments_per_direction: fragments_sum as f64 / directions_total.max(1) as f64,
+        peak_pool_occupancy: peak_pass_fragments as f64 / (settings.fragment_pool_mib * MIB / u64::from(shared::FRAGMENT_NODE_BYTES)) as f64,
+        tiles_per_direction: tiles * tiles,
+        ray_spacing,
+        bundle_passes,
+        overflowed_passes,
+        retried_passes,
+        memory,
         receivers: texels.receivers.len(),
         vertex_receivers: texels
             .receivers

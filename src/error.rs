@@ -65,16 +65,14 @@ pub enum BakeError {
     Shader { name: String, problem: String },
 
     #[error(
-        "the fragment pool overflowed on direction {direction}: it needed {needed} fragments \
-         but holds {capacity} ({pool_mib} MiB); rerun with --fragment-pool-mib {suggested_mib} \
-         or more, or lower --bundle-resolution"
+        "the fragment pool overflowed on direction {direction}: a single bundle ray met {needed} \
+         fragments but the pool holds {capacity} ({pool_mib} MiB); raise --fragment-pool-mib"
     )]
     FragmentPoolOverflow {
         direction: u32,
         needed: u64,
         capacity: u64,
         pool_mib: u64,
-        suggested_mib: u64,
     },
 
     #[error("{} validation-layer message(s) were reported (first: {first})", count)]

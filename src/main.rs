@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use bundlebake::bake::{bake, BakeSettings};
+use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::Scene;
@@ -56,9 +56,18 @@ struct BakeArgs {
     /// Size of the fragment pool in MiB (12 bytes per fragment).
     #[arg(long, default_value_t = 64)]
     fragment_pool_mib: u64,
-    /// Directions recorded into one GPU submission.
+    /// Bundle passes (a direction, or a tile of one) per GPU submission.
     #[arg(long, default_value_t = 16)]
     directions_per_submit: u32,
+    /// Refuse to start if the bake's device memory would exceed this (MiB).
+    #[arg(long)]
+    vram_budget_mib: Option<u64>,
+    /// Tile each direction so bundle rays are at most this many metres apart.
+    #[arg(long, conflicts_with = "rays_per_texel")]
+    ray_spacing: Option<f32>,
+    /// Tile each direction so the smallest lightmap texel gets this many rays across.
+    #[arg(long)]
+    rays_per_texel: Option<f32>,
     /// Uniform sky radiance R,G,B seen by rays that leave the scene.
     #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
     sky: Vec3,
@@ -162,6 +171,9 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         bundle_resolution: args.bundle_resolution,
         fragment_pool_mib: args.fragment_pool_mib,
         directions_per_submit: args.directions_per_submit,
+        vram_budget_mib: args.vram_budget_mib,
+        ray_spacing: args.ray_spacing,
+        rays_per_texel: args.rays_per_texel,
         sky: args.sky,
         layout: LayoutSettings {
             texels_per_meter: args.texels_per_meter,
@@ -181,9 +193,13 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let output = bake(&scene, &settings, &mut |p| {
-        bar.set_message(format!("pass {}/{}", p.pass + 1, p.passes));
-        bar.set_position(p.directions_done);
+    let output = bake(&scene, &settings, &mut |event| match event {
+        BakeEvent::Plan(plan) if !quiet => bar.suspend(|| eprintln!("{}", plan.table())),
+        BakeEvent::Plan(_) => {}
+        BakeEvent::Progress(p) => {
+            bar.set_message(format!("pass {}/{}", p.pass + 1, p.passes));
+            bar.set_position(p.directions_done);
+        }
     })?;
     bar.finish_and_clear();
     let report = report(&scene, &output);
@@ -193,13 +209,18 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     } else if !quiet {
         let stats = &report.bake;
         eprintln!(
-            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es), peak {} fragments per direction",
+            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es), {} tile(s) per direction, \
+             ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), {} overflowed pass(es) redone",
             report.lightmaps.len(),
             stats.device,
             stats.timings.total,
             stats.directions,
             stats.passes,
-            stats.peak_fragments_per_direction
+            stats.tiles_per_direction,
+            stats.ray_spacing,
+            stats.peak_fragments_per_direction,
+            stats.peak_pool_occupancy * 100.0,
+            stats.overflowed_passes
         );
         for l in &report.lightmaps {
             eprintln!(

@@ -6,7 +6,8 @@
 //! a fixed resolution. Its triangles are rasterized in UV space on the CPU
 //! with 4×4 subsamples per texel: a texel stands for the patch of surface
 //! its square covers, so it keeps [`SAMPLES_PER_TEXEL`] sample points spread
-//! over its footprint (one per quadrant), and its albedo and emission are
+//! over its footprint (one per quadrant, at the quadrant's centre where the
+//! surface covers it), and its albedo and emission are
 //! the footprint averages. A triangle that touches a texel without covering
 //! any of its subsamples (a chart thinner than a texel) still gives the
 //! texel one sample, at the triangle point nearest the texel centre, so thin
@@ -256,6 +257,9 @@ fn closest_on_triangle(p: [Vec2; 3], double_area: f32, q: Vec2) -> Vec2 {
 #[derive(Default)]
 struct TexelFootprint {
     covered: u16,
+    /// The surface at each quadrant's centre, where a triangle covers it.
+    centres: [Option<TexelSample>; SAMPLES_PER_TEXEL],
+    /// Otherwise the first covered subsample of the quadrant.
     quadrants: [Option<TexelSample>; SAMPLES_PER_TEXEL],
     albedo_sum: Vec3,
     emission_sum: Vec3,
@@ -277,6 +281,13 @@ fn rasterize_lightmap(scene: &Scene, instance: &MeshInstance, uv: &[Vec2], width
             for x in min.x as u32..max.x as u32 {
                 let footprint = &mut grid[(y * width + x) as usize];
                 let mut hit_here = false;
+                for (quadrant, centre) in footprint.centres.iter_mut().enumerate() {
+                    let q = Vec2::new(x as f32 + 0.25 + 0.5 * (quadrant % 2) as f32, y as f32 + 0.25 + 0.5 * (quadrant / 2) as f32);
+                    let b = barycentric(p, double_area, q);
+                    if centre.is_none() && b.iter().all(|&w| w >= 0.0) {
+                        *centre = Some(surface_point(scene, instance, triangle, b).sample);
+                    }
+                }
                 for j in 0..SUBSAMPLES {
                     for i in 0..SUBSAMPLES {
                         let bit = 1u16 << (j * SUBSAMPLES + i);
@@ -338,7 +349,15 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
             let cache_index = cache_len + cell as u32;
             let count = footprint.covered.count_ones();
             if count > 0 {
-                let samples: Vec<TexelSample> = footprint.quadrants.iter().flatten().copied().collect();
+                // Quadrant centres keep samples a quarter texel from chart
+                // edges, where bundle rays are least likely to clip
+                // neighbouring geometry.
+                let samples: Vec<TexelSample> = footprint
+                    .centres
+                    .iter()
+                    .zip(&footprint.quadrants)
+                    .filter_map(|(centre, first)| centre.or(*first))
+                    .collect();
                 let n = count as f32;
                 let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
                 receivers.push(kind, cache_index, &samples, footprint.albedo_sum / n, footprint.emission_sum / n, coverage);

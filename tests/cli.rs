@@ -73,7 +73,7 @@ fn nan_position_is_reported() {
 }
 
 #[test]
-fn overflowing_fragment_pool_is_an_error_that_says_what_to_change() {
+fn overflowing_fragment_pool_is_recovered_and_reported() {
     let dir = test_dir("cli_overflow");
     let layers: Vec<MeshSpec> = (0..40)
         .map(|i| MeshSpec::quad(&format!("layer{i}"), Vec3::new(-1.0, i as f32 * 0.05, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5)))
@@ -82,11 +82,30 @@ fn overflowing_fragment_pool_is_an_error_that_says_what_to_change() {
     let out = dir.join("out");
     let result = bundlebake(&[
         "bake", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--directions", "4", "--bounces", "0",
-        "--bundle-resolution", "1024", "--resolution", "4", "--fragment-pool-mib", "1", "--validate", "--quiet",
+        "--bundle-resolution", "1024", "--resolution", "4", "--fragment-pool-mib", "1", "--validate", "--json",
     ]);
     let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(result.status.success(), "{stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let bake = &report["bake"];
+    println!("{}", serde_json::to_string_pretty(bake).unwrap());
+    assert!(bake["overflowed_passes"].as_u64().unwrap() > 0);
+    assert!(bake["retried_passes"].as_u64().unwrap() >= 4 * bake["overflowed_passes"].as_u64().unwrap() - 4);
+    assert!(bake["peak_fragments_per_direction"].as_u64().unwrap() > bake["fragment_pool_capacity"].as_u64().unwrap());
+    assert!(bake["peak_pool_occupancy"].as_f64().unwrap() <= 1.0);
+}
+
+#[test]
+fn impossible_budget_is_refused_with_the_setting_to_change() {
+    let dir = test_dir("cli_budget");
+    let (_, path) = plane(&dir);
+    let out = dir.join("out");
+    let mut args = small_bake_args(path.to_str().unwrap(), out.to_str().unwrap());
+    args.extend(["--vram-budget-mib", "4"]);
+    let result = bundlebake(&args);
+    let stderr = String::from_utf8_lossy(&result.stderr);
     assert_eq!(result.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("fragment pool overflowed") && stderr.contains("--fragment-pool-mib"), "{stderr}");
+    assert!(stderr.contains("--vram-budget-mib") && stderr.contains("--fragment-pool-mib to at most"), "{stderr}");
     assert!(!out.exists());
 }
 

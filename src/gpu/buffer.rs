@@ -57,6 +57,13 @@ impl BufferDesc {
         }
     }
 
+    /// A device-local buffer that shaders reach through its device address.
+    pub fn addressable(name: impl Into<String>, size: u64) -> Self {
+        let mut desc = BufferDesc::storage(name, size);
+        desc.usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS;
+        desc
+    }
+
     /// A host-visible buffer that uploads come from.
     pub fn staging(name: impl Into<String>, size: u64) -> Self {
         BufferDesc {
@@ -132,6 +139,14 @@ impl Buffer {
             device.set_name(unsafe { allocation.memory() }, &format!("{} memory", buffer.desc.name));
         }
         Ok(buffer)
+    }
+
+    /// The buffer's device address (it must have been created `addressable`).
+    pub fn device_address(&self) -> u64 {
+        let info = vk::BufferDeviceAddressInfo::default().buffer(self.raw);
+        // SAFETY: the buffer is live and, being addressable, was created
+        // with SHADER_DEVICE_ADDRESS usage on a device with the feature on.
+        unsafe { self.device.raw.get_buffer_device_address(&info) }
     }
 
     /// The size of the buffer in bytes.

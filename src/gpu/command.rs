@@ -203,8 +203,11 @@ impl CommandRecorder<'_> {
         }
     }
 
-    /// Rasterizes `index_count` indices of `indices` with `pipeline` into a
-    /// `width` × `height` attachment-less render area.
+    /// Rasterizes `index_count` indices of `indices` with `pipeline` over a
+    /// `viewport_size`² viewport, keeping only the fragments inside the
+    /// render area at `area_origin` of size `area_extent` (no attachments).
+    /// The viewport is the same for every area, so a pixel is rasterized
+    /// identically whichever area it falls in.
     #[allow(clippy::too_many_arguments)]
     pub fn draw_attachmentless(
         &mut self,
@@ -214,14 +217,17 @@ impl CommandRecorder<'_> {
         push_constants: &[u8],
         indices: &Buffer,
         index_count: u32,
-        width: u32,
-        height: u32,
+        viewport_size: u32,
+        area_origin: [u32; 2],
+        area_extent: [u32; 2],
     ) {
-        let area = vk::Rect2D::default().extent(vk::Extent2D { width, height });
+        let area = vk::Rect2D::default()
+            .offset(vk::Offset2D { x: area_origin[0] as i32, y: area_origin[1] as i32 })
+            .extent(vk::Extent2D { width: area_extent[0], height: area_extent[1] });
         let rendering = vk::RenderingInfo::default().render_area(area).layer_count(1);
         let viewport = [vk::Viewport::default()
-            .width(width as f32)
-            .height(height as f32)
+            .width(viewport_size as f32)
+            .height(viewport_size as f32)
             .min_depth(0.0)
             .max_depth(1.0)];
         // SAFETY: recording is in progress; the pipeline was created for

@@ -3,7 +3,8 @@
 //!
 //! The bake needs: Vulkan 1.3 (dynamic rendering without attachments,
 //! synchronization2), fragment-stage stores and atomics (the linked-list
-//! append), tessellation shaders (the bundle pass reproduces run-time
+//! append), buffer device addresses (a fragment pool larger than one
+//! storage-buffer binding may be), tessellation shaders (the bundle pass reproduces run-time
 //! tessellation), and one queue family with graphics and compute. Among the
 //! devices that have all of it, a discrete GPU is preferred, then an
 //! integrated one, then anything else (lavapipe is a CPU device).
@@ -50,7 +51,10 @@ pub struct DeviceInfo {
     pub missing: Vec<String>,
     pub max_storage_buffer_range: u64,
     pub max_push_constants_size: u32,
+    /// The largest single allocation (and so fragment pool) the device makes.
+    pub max_memory_allocation_size: u64,
     pub max_viewport_dimensions: [u32; 2],
+    pub max_framebuffer_size: u32,
     pub device_local_bytes: u64,
     queue_family: Option<u32>,
     physical: vk::PhysicalDevice,
@@ -85,9 +89,15 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
     let mut infos = Vec::with_capacity(physicals.len());
     for (index, &physical) in physicals.iter().enumerate() {
         let mut driver_properties = vk::PhysicalDeviceDriverProperties::default();
-        let mut properties2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver_properties);
+        let mut properties11 = vk::PhysicalDeviceVulkan11Properties::default();
+        let mut properties2 = vk::PhysicalDeviceProperties2::default()
+            .push_next(&mut driver_properties)
+            .push_next(&mut properties11);
+        let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
-        let mut features2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut features13);
+        let mut features2 = vk::PhysicalDeviceFeatures2::default()
+            .push_next(&mut features12)
+            .push_next(&mut features13);
         // SAFETY: `physical` came from this instance; the output structs
         // are valid, correctly chained locals.
         let (queue_families, memory) = unsafe {
@@ -114,6 +124,9 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
         }
         if features.tessellation_shader == vk::FALSE {
             missing.push("tessellationShader".into());
+        }
+        if features12.buffer_device_address == vk::FALSE {
+            missing.push("bufferDeviceAddress (fragment pools beyond one binding's range)".into());
         }
         if features13.dynamic_rendering == vk::FALSE {
             missing.push("dynamicRendering".into());
@@ -171,7 +184,9 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             missing,
             max_storage_buffer_range: u64::from(properties.limits.max_storage_buffer_range),
             max_push_constants_size: properties.limits.max_push_constants_size,
+            max_memory_allocation_size: properties11.max_memory_allocation_size,
             max_viewport_dimensions: properties.limits.max_viewport_dimensions,
+            max_framebuffer_size: properties.limits.max_framebuffer_width.min(properties.limits.max_framebuffer_height),
             device_local_bytes,
             queue_family,
             physical,
@@ -252,11 +267,13 @@ impl Device {
         let features = vk::PhysicalDeviceFeatures::default()
             .fragment_stores_and_atomics(true)
             .tessellation_shader(true);
+        let mut features12 = vk::PhysicalDeviceVulkan12Features::default().buffer_device_address(true);
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
             .synchronization2(true);
         let mut features2 = vk::PhysicalDeviceFeatures2::default()
             .features(features)
+            .push_next(&mut features12)
             .push_next(&mut features13);
         let create_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_infos)
@@ -288,7 +305,7 @@ impl Device {
             device: device.raw.clone(),
             physical_device: device.info.physical,
             debug_settings: Default::default(),
-            buffer_device_address: false,
+            buffer_device_address: true,
             allocation_sizes: Default::default(),
         })
         .map_err(|source| BakeError::Allocation { resource: "allocator".into(), source })?;

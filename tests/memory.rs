@@ -1,0 +1,140 @@
+//! The fragment pool: overflow is recovered exactly, pools beyond one
+//! binding's range work, density tiling removes leaks, and budgets are
+//! enforced before any GPU work.
+
+mod common;
+
+use bundlebake::bake::bake;
+use bundlebake::gpu::DeviceSelection;
+use bundlebake::scene::Scene;
+use bundlebake::BakeError;
+use common::*;
+use glam::Vec3;
+
+fn stacked_layers(dir: &std::path::Path) -> Scene {
+    let layers: Vec<MeshSpec> = (0..24)
+        .map(|i| {
+            MeshSpec::quad(&format!("layer{i}"), Vec3::new(-1.0, i as f32 * 0.08, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5))
+                .two_sided_material()
+        })
+        .collect();
+    Scene::load(&write_gltf(dir, "layers", &layers), 1).unwrap()
+}
+
+trait TwoSided {
+    fn two_sided_material(self) -> Self;
+}
+
+impl TwoSided for MeshSpec {
+    fn two_sided_material(mut self) -> Self {
+        self.material = self.material.two_sided();
+        self
+    }
+}
+
+#[test]
+fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
+    let scene = stacked_layers(&test_dir("tiny_pool"));
+    let mut settings = test_settings();
+    settings.directions = 32;
+    settings.bounces = 1;
+    settings.bundle_resolution = 384;
+    settings.sky = Vec3::new(1.0, 0.8, 0.6);
+    settings.layout.fixed_resolution = Some(8);
+
+    settings.fragment_pool_mib = 256;
+    let big = bake_checked(&scene, &settings);
+    settings.fragment_pool_mib = 1;
+    let tiny = bake_checked(&scene, &settings);
+
+    println!(
+        "256 MiB pool: {} passes, {} overflowed, peak {} fragments/direction ({:.1}% of pool)",
+        big.stats.bundle_passes, big.stats.overflowed_passes, big.stats.peak_fragments_per_direction, big.stats.peak_pool_occupancy * 100.0
+    );
+    println!(
+        "1 MiB pool: {} passes, {} overflowed, {} retried, peak pass {:.1}% of pool",
+        tiny.stats.bundle_passes, tiny.stats.overflowed_passes, tiny.stats.retried_passes, tiny.stats.peak_pool_occupancy * 100.0
+    );
+    assert_eq!(big.stats.overflowed_passes, 0);
+    assert!(tiny.stats.overflowed_passes > 0 && tiny.stats.retried_passes > 0);
+    assert!(big.stats.peak_fragments_per_direction > tiny.stats.fragment_pool_capacity, "the scene must overflow the tiny pool");
+    // Tiles rasterize the same rays, up to float rounding at tile edges.
+    let (a, b) = (big.stats.peak_fragments_per_direction as f64, tiny.stats.peak_fragments_per_direction as f64);
+    assert!((a - b).abs() / a < 1e-3, "fragments per direction: {a} untiled vs {b} tiled");
+
+    let mut worst = 0f32;
+    for (a, b) in big.lightmaps.iter().flatten().zip(tiny.lightmaps.iter().flatten()) {
+        let scale = a.max_element().max(1e-6);
+        worst = worst.max((*a - *b).abs().max_element() / scale);
+    }
+    println!("max relative difference {worst:e}");
+    assert!(worst <= 1e-5, "lightmaps differ by {worst}");
+    assert!(big.lightmaps[0].iter().all(|v| v.x > 0.0));
+}
+
+/// A closed room with walls 1 cm thick standing on open ground under a
+/// uniform sky: inside, the physics says darkness.
+fn thin_walled_room(dir: &std::path::Path) -> Scene {
+    let t = 0.01;
+    let mut meshes = vec![MeshSpec::quad("ground", Vec3::new(-10.0, 0.0, 10.0), Vec3::X * 20.0, Vec3::Z * -20.0, MaterialSpec::diffuse(0.0)).without_lightmap()];
+    for m in closed_box("inner_", Vec3::new(-1.0, t, -1.0), Vec3::new(1.0, 2.0, 1.0), MaterialSpec::diffuse(0.0)) {
+        meshes.push(if m.name == "inner_floor" { m } else { m.without_lightmap() });
+    }
+    for mut m in closed_box("outer_", Vec3::new(-1.0 - t, 0.0, -1.0 - t), Vec3::new(1.0 + t, 2.0 + t, 1.0 + t), MaterialSpec::diffuse(0.0)) {
+        for tri in m.indices.chunks_mut(3) {
+            tri.swap(1, 2);
+        }
+        m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
+        meshes.push(if m.name == "outer_ceiling" { m } else { m.without_lightmap() });
+    }
+    Scene::load(&write_gltf(dir, "room", &meshes), 1).unwrap()
+}
+
+#[test]
+fn density_tiling_removes_the_thin_wall_leak() {
+    let scene = thin_walled_room(&test_dir("thin_wall"));
+    let mut settings = test_settings();
+    settings.directions = 64;
+    settings.bundle_resolution = 128;
+    settings.sky = Vec3::ONE;
+    settings.layout.fixed_resolution = Some(16);
+
+    let coarse = bake_checked(&scene, &settings);
+    settings.rays_per_texel = Some(4.0);
+    let fine = bake_checked(&scene, &settings);
+    let inside = |o: &bundlebake::bake::BakeOutput| mean_texel_irradiance(o, lightmap_of(&scene, o, "inner_floor")).x;
+    let roof = |o: &bundlebake::bake::BakeOutput| mean_texel_irradiance(o, lightmap_of(&scene, o, "outer_ceiling")).x;
+    let pi = std::f32::consts::PI;
+    println!(
+        "coarse: ray spacing {:.3} m, dark floor {:.4}, roof {:.4}; tiled {}x: spacing {:.4} m, dark floor {:.5}, roof {:.4}",
+        coarse.stats.ray_spacing,
+        inside(&coarse),
+        roof(&coarse),
+        fine.stats.tiles_per_direction,
+        fine.stats.ray_spacing,
+        inside(&fine),
+        roof(&fine)
+    );
+    assert!(coarse.stats.ray_spacing > 0.1 && fine.stats.ray_spacing < 0.125 / 4.0 + 1e-4);
+    assert!(inside(&coarse) > 0.01 * pi, "the coarse bundle should leak through a 1 cm wall");
+    assert!(inside(&fine) < 1e-3 * pi, "the tiled bundle still leaks: {}", inside(&fine));
+    assert!((roof(&fine) - pi).abs() < 0.01 * pi, "the roof sees the open sky: E = π·L");
+}
+
+#[test]
+fn impossible_budget_fails_before_any_gpu_work() {
+    let scene = stacked_layers(&test_dir("budget"));
+    let mut settings = test_settings();
+    settings.vram_budget_mib = Some(8);
+    // A device that does not exist: reaching device creation would fail
+    // differently, so the budget error proves it came first.
+    settings.device = DeviceSelection::Name("no such device".into());
+    match bake(&scene, &settings, &mut |_| {}) {
+        Err(BakeError::InvalidSetting { setting, problem }) => {
+            assert_eq!(setting, "--vram-budget-mib");
+            assert!(problem.contains("lower --fragment-pool-mib to at most"), "{problem}");
+        }
+        Err(other) => panic!("expected the budget error, got {other}"),
+        Ok(_) => panic!("the bake should not start"),
+    }
+}
