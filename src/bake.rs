@@ -54,6 +54,9 @@ pub struct BakeSettings {
     pub directions_per_submit: u32,
     /// Refuse to start if the device memory the bake plans exceeds this.
     pub vram_budget_mib: Option<u64>,
+    /// Split each direction's screen into T × T tiles, each rendered at the
+    /// full bundle resolution (ray spacing shrinks by T).
+    pub tiles: Option<u32>,
     /// Tile each direction so that its rays are at most this far apart.
     pub ray_spacing: Option<f32>,
     /// Tile each direction so that the smallest lightmap texel gets at
@@ -76,6 +79,7 @@ impl Default for BakeSettings {
             fragment_pool_mib: 64,
             directions_per_submit: 16,
             vram_budget_mib: None,
+            tiles: None,
             ray_spacing: None,
             rays_per_texel: None,
             sky: Vec3::ZERO,
@@ -107,8 +111,12 @@ impl BakeSettings {
         if self.rays_per_texel.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
             return invalid("--rays-per-texel", "must be a positive number");
         }
-        if self.ray_spacing.is_some() && self.rays_per_texel.is_some() {
-            return invalid("--ray-spacing", "give --ray-spacing or --rays-per-texel, not both");
+        let density_options = [self.tiles.is_some(), self.ray_spacing.is_some(), self.rays_per_texel.is_some()];
+        if density_options.iter().filter(|&&given| given).count() > 1 {
+            return invalid("--tiles", "give one of --tiles, --ray-spacing and --rays-per-texel");
+        }
+        if self.tiles == Some(0) {
+            return invalid("--tiles", "must be at least 1");
         }
         if !self.sky.is_finite() || self.sky.min_element() < 0.0 {
             return invalid("--sky", "must be three finite, non-negative radiances");
@@ -448,8 +456,10 @@ fn density_tiles(texels: &TexelData, settings: &BakeSettings) -> (u32, f32) {
         (None, Some(rays)) if smallest_texel.is_finite() => Some(smallest_texel / rays),
         _ => None,
     };
-    let tiles = wanted.map_or(1, |spacing| {
-        ((diameter / (settings.bundle_resolution as f32 * spacing)).ceil() as u32).clamp(1, MAX_DENSITY_TILES)
+    let tiles = settings.tiles.unwrap_or_else(|| {
+        wanted.map_or(1, |spacing| {
+            ((diameter / (settings.bundle_resolution as f32 * spacing)).ceil() as u32).clamp(1, MAX_DENSITY_TILES)
+        })
     });
     (tiles, diameter / (tiles * settings.bundle_resolution) as f32)
 }
@@ -473,7 +483,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         });
     }
     let (tiles, ray_spacing) = density_tiles(&texels, settings);
-    if tiles == MAX_DENSITY_TILES {
+    if tiles >= MAX_DENSITY_TILES {
         return Err(BakeError::InvalidSetting {
             setting: "--ray-spacing/--rays-per-texel",
             problem: format!(

@@ -8,6 +8,7 @@ pub mod scene;
 pub mod texels;
 pub mod resolve;
 pub mod bake;
+pub mod bench;
 pub mod memory;
 pub mod output;
 

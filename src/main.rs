@@ -32,6 +32,32 @@ enum Command {
     },
     /// Bake lightmaps for a glTF scene.
     Bake(BakeArgs),
+    /// Measure bake throughput against fragment pool size and tiling.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// The glTF 2.0 scene.
+    scene: PathBuf,
+    /// Directions per configuration (one pass, no bounces).
+    #[arg(long, default_value_t = 64)]
+    directions: u32,
+    #[arg(long, default_value_t = 512)]
+    bundle_resolution: u32,
+    #[arg(long, default_value_t = 16.0)]
+    texels_per_meter: f32,
+    /// Fragment pool sizes to compare (MiB); the first, untiled, is the baseline.
+    #[arg(long, value_delimiter = ',', default_value = "64,4,1")]
+    pools: Vec<u64>,
+    /// Tiles per side to compare.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+    tiles: Vec<u32>,
+    #[arg(long)]
+    device: Option<String>,
+    /// Print the rows as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -62,6 +88,9 @@ struct BakeArgs {
     /// Refuse to start if the bake's device memory would exceed this (MiB).
     #[arg(long)]
     vram_budget_mib: Option<u64>,
+    /// Split each direction into T×T tiles at full bundle resolution.
+    #[arg(long, conflicts_with_all = ["ray_spacing", "rays_per_texel"])]
+    tiles: Option<u32>,
     /// Tile each direction so bundle rays are at most this many metres apart.
     #[arg(long, conflicts_with = "rays_per_texel")]
     ray_spacing: Option<f32>,
@@ -172,6 +201,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         fragment_pool_mib: args.fragment_pool_mib,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
+        tiles: args.tiles,
         ray_spacing: args.ray_spacing,
         rays_per_texel: args.rays_per_texel,
         sky: args.sky,
@@ -244,11 +274,37 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
+    let scene = Scene::load(&args.scene, 1)?;
+    let base = BakeSettings {
+        directions: args.directions,
+        bounces: 0,
+        bundle_resolution: args.bundle_resolution,
+        layout: LayoutSettings { texels_per_meter: args.texels_per_meter, ..LayoutSettings::default() },
+        device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
+        ..BakeSettings::default()
+    };
+    let rows = bundlebake::bench::pool_and_tiling(&scene, &base, &args.pools, &args.tiles)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows).unwrap_or_default());
+    } else {
+        println!(
+            "{}: {} directions, bundle {}², ratios against the first row\n{}",
+            args.scene.display(),
+            args.directions,
+            args.bundle_resolution,
+            bundlebake::bench::table(&rows)
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Devices { json } => list_devices(json).map(|_| ExitCode::SUCCESS),
         Command::Bake(args) => run_bake(args),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(code) => code,
