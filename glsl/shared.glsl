@@ -11,7 +11,9 @@
 #define BINDING_FRAGMENT_COUNTER 4
 #define BINDING_TEXEL_SAMPLES 5
 #define BINDING_ACCUMULATORS 6
-#define BINDING_COUNT 7
+#define BINDING_PROBE_POSITIONS 7
+#define BINDING_PROBE_ACCUMULATORS 8
+#define BINDING_COUNT 9
 
 #define BUNDLE_VERTEX_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
@@ -20,6 +22,11 @@
 #define TEXEL_SAMPLE_BYTES 48
 #define ACCUMULATOR_BYTES 16
 #define BUNDLE_PUSH_BYTES 128
+#define PROBE_POSITION_BYTES 16
+// Nine vec4 per probe: rgb = SH coefficient k of incident radiance; the
+// first one's w counts back-face hits.
+#define SH_COEFFICIENTS 9
+#define PROBE_ACCUMULATOR_BYTES 144
 
 // Each texel carries this many sample points spread over its footprint;
 // direction k uses sample (k + texel) mod SAMPLES_PER_TEXEL, so the texel
@@ -93,8 +100,8 @@ layout(push_constant) uniform BundlePush {
     uvec2 pool_address; // device address of the FragmentPool
     uvec2 tile_origin;
     uvec2 tile_extent;
-    uint padding0;
-    uint padding1;
+    uint probe_count;
+    uint padding;
 } bundle;
 
 #endif

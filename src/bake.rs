@@ -36,7 +36,8 @@ use crate::gpu::{
 use crate::memory::{MemoryPlan, MIB};
 use crate::resolve::{lightmap_images, radiance_cache, resolve, Resolved};
 use crate::scene::Scene;
-use crate::texels::{rasterize_texels, LayoutSettings, TexelData};
+use crate::texels::{bounding_sphere, rasterize_texels, LayoutSettings, TexelData};
+use crate::volume::{IrradianceVolume, VolumeGrid};
 
 /// Everything a bake can be told.
 #[derive(Debug, Clone)]
@@ -65,6 +66,8 @@ pub struct BakeSettings {
     /// Uniform sky radiance for escaped rays.
     pub sky: Vec3,
     pub layout: LayoutSettings,
+    /// An irradiance volume to bake with the same bundles.
+    pub volume: Option<VolumeGrid>,
     pub device: DeviceSelection,
     pub validate: bool,
 }
@@ -84,6 +87,7 @@ impl Default for BakeSettings {
             rays_per_texel: None,
             sky: Vec3::ZERO,
             layout: LayoutSettings::default(),
+            volume: None,
             device: DeviceSelection::Auto,
             validate: false,
         }
@@ -188,6 +192,7 @@ pub struct BakeStats {
     pub memory: MemoryPlan,
     pub receivers: usize,
     pub vertex_receivers: usize,
+    pub probes: usize,
     pub triangles: usize,
     pub validation_messages: u64,
     pub timings: StageTimings,
@@ -200,6 +205,7 @@ pub struct BakeOutput {
     pub resolved: Resolved,
     /// Irradiance per lightmap texel (row-major, dilated), per lightmap.
     pub lightmaps: Vec<Vec<Vec3>>,
+    pub volume: Option<IrradianceVolume>,
     pub stats: BakeStats,
     /// What the validation layer said, if anything.
     pub validation_messages: Vec<String>,
@@ -222,19 +228,23 @@ pub struct BundlePush {
     pub pool_address: [u32; 2],
     pub tile_origin: [u32; 2],
     pub tile_extent: [u32; 2],
-    pub padding: [u32; 2],
+    pub probe_count: u32,
+    pub padding: u32,
 }
 
 /// The GPU side of a bake: buffers, descriptors and pipelines.
 struct BundleTracer {
     submitter: Submitter,
     gather: ComputePipeline,
+    probe_gather: ComputePipeline,
     raster: GraphicsPipeline,
     pipeline_layout: PipelineLayout,
     descriptor_set: DescriptorSet,
     _set_layout: DescriptorSetLayout,
     radiance_cache: Buffer,
     accumulators: Buffer,
+    probe_accumulators: Buffer,
+    _probe_positions: Buffer,
     heads: Buffer,
     pool: Buffer,
     fragment_counter: Buffer,
@@ -253,7 +263,7 @@ fn storage_with(device: &Arc<Device>, submitter: &mut Submitter, name: &str, byt
 }
 
 impl BundleTracer {
-    fn new(device: &Arc<Device>, texels: &TexelData, settings: &BakeSettings, virtual_resolution: u32) -> Result<Self> {
+    fn new(device: &Arc<Device>, texels: &TexelData, probes: &[Vec3], settings: &BakeSettings, virtual_resolution: u32) -> Result<Self> {
         let max_range = device.info.max_storage_buffer_range;
         let pool_bytes = settings.fragment_pool_mib * MIB;
         let resolution = settings.bundle_resolution;
@@ -301,6 +311,12 @@ impl BundleTracer {
             device,
             BufferDesc::storage("accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
         )?;
+        let probe_positions: Vec<[f32; 4]> = probes.iter().map(|p| p.extend(1.0).to_array()).collect();
+        let probe_positions = storage_with(device, &mut submitter, "probe positions", bytemuck::cast_slice(&probe_positions))?;
+        let probe_accumulators = Buffer::new(
+            device,
+            BufferDesc::storage("probe accumulators", (probes.len().max(1) as u64) * u64::from(shared::PROBE_ACCUMULATOR_BYTES)),
+        )?;
         let heads = Buffer::new(device, BufferDesc::storage("list heads", head_bytes))?;
         let pool = Buffer::new(device, BufferDesc::addressable("fragment pool", pool_bytes))?;
         let fragment_counter = Buffer::new(device, BufferDesc::storage("fragment counter", 4))?;
@@ -320,6 +336,8 @@ impl BundleTracer {
                 shared::BINDING_FRAGMENT_COUNTER,
                 shared::BINDING_TEXEL_SAMPLES,
                 shared::BINDING_ACCUMULATORS,
+                shared::BINDING_PROBE_POSITIONS,
+                shared::BINDING_PROBE_ACCUMULATORS,
             ],
         )?;
         let descriptor_set = DescriptorSet::new(device, "bake bindings", &set_layout)?;
@@ -331,6 +349,8 @@ impl BundleTracer {
             (shared::BINDING_FRAGMENT_COUNTER, &fragment_counter),
             (shared::BINDING_TEXEL_SAMPLES, &samples),
             (shared::BINDING_ACCUMULATORS, &accumulators),
+            (shared::BINDING_PROBE_POSITIONS, &probe_positions),
+            (shared::BINDING_PROBE_ACCUMULATORS, &probe_accumulators),
         ]);
         let pipeline_layout = PipelineLayout::new(device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
         let raster = GraphicsPipeline::attachmentless(
@@ -341,15 +361,19 @@ impl BundleTracer {
             shaders::BUNDLE_FRAG,
         )?;
         let gather = ComputePipeline::new(device, &pipeline_layout, shaders::GATHER_COMP)?;
+        let probe_gather = ComputePipeline::new(device, &pipeline_layout, shaders::PROBE_COMP)?;
         Ok(BundleTracer {
             submitter,
             gather,
+            probe_gather,
             raster,
             pipeline_layout,
             descriptor_set,
             _set_layout: set_layout,
             radiance_cache,
             accumulators,
+            probe_accumulators,
+            _probe_positions: probe_positions,
             heads,
             pool,
             fragment_counter,
@@ -367,10 +391,12 @@ impl BundleTracer {
     /// pool's capacity: the pass overflowed and gathered nothing).
     fn trace_batch(&mut self, pushes: &[BundlePush], receivers: u32) -> Result<Vec<u64>> {
         let groups = receivers.div_ceil(shared::GATHER_WORKGROUP_SIZE);
+        let probe_groups = pushes.first().map_or(0, |p| p.probe_count).div_ceil(shared::GATHER_WORKGROUP_SIZE);
         let index_count = self.indices.size() as u32 / 4;
         let Self {
             submitter,
             gather,
+            probe_gather,
             raster,
             pipeline_layout,
             descriptor_set,
@@ -403,6 +429,9 @@ impl BundleTracer {
                 recorder.copy(&*fragment_counter, 0, &*counter_log, slot as u64 * 4, 4);
                 recorder.begin_label("gather");
                 recorder.dispatch(&*gather, &*pipeline_layout, &*descriptor_set, bytes, groups);
+                if probe_groups > 0 {
+                    recorder.dispatch(&*probe_gather, &*pipeline_layout, &*descriptor_set, bytes, probe_groups);
+                }
                 recorder.end_label();
                 recorder.barrier();
             }
@@ -474,9 +503,18 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let start = Instant::now();
     let mut timings = StageTimings::default();
 
-    let texels = rasterize_texels(scene, &settings.layout);
+    let mut texels = rasterize_texels(scene, &settings.layout);
+    let probes = settings.volume.as_ref().map(VolumeGrid::positions).unwrap_or_default();
+    if let Some(grid) = &settings.volume {
+        let (lo, hi) = texels
+            .vertices
+            .iter()
+            .map(|v| Vec3::from(v.position))
+            .fold((Vec3::from(grid.min), Vec3::from(grid.max)), |(lo, hi), p| (lo.min(p), hi.max(p)));
+        (texels.center, texels.radius) = bounding_sphere(lo, hi);
+    }
     timings.rasterize_texels = start.elapsed().as_secs_f64();
-    if texels.lightmaps.is_empty() {
+    if texels.lightmaps.is_empty() && probes.is_empty() {
         return Err(BakeError::InvalidScene {
             path: scene.path.clone(),
             problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set)".into(),
@@ -491,7 +529,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             ),
         });
     }
-    let memory = MemoryPlan::new(&texels, settings.fragment_pool_mib, settings.bundle_resolution, settings.directions_per_submit);
+    let memory = MemoryPlan::new(&texels, probes.len(), settings.fragment_pool_mib, settings.bundle_resolution, settings.directions_per_submit);
     memory.check(settings.vram_budget_mib, None)?;
 
     let setup_start = Instant::now();
@@ -499,7 +537,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let device = Device::new(instance.clone(), &settings.device)?;
     memory.check(settings.vram_budget_mib, Some(&device.info))?;
     events(BakeEvent::Plan(&memory));
-    let mut tracer = BundleTracer::new(&device, &texels, settings, tiles * settings.bundle_resolution)?;
+    let mut tracer = BundleTracer::new(&device, &texels, &probes, settings, tiles * settings.bundle_resolution)?;
     timings.gpu_setup = setup_start.elapsed().as_secs_f64();
 
     let passes = settings.bounces + 1;
@@ -519,12 +557,17 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         let resolve_start = Instant::now();
         let cache = radiance_cache(&texels, resolved.as_ref());
         tracer.submitter.upload(&tracer.radiance_cache, bytemuck::cast_slice(&cache))?;
-        let accumulators = &tracer.accumulators;
+        let last_pass = pass + 1 == passes;
+        let (accumulators, probe_accumulators) = (&tracer.accumulators, &tracer.probe_accumulators);
         tracer.submitter.submit("clear accumulators", |recorder| {
             recorder.fill(accumulators, 0);
+            recorder.fill(probe_accumulators, 0);
             recorder.barrier();
             Ok(())
         })?;
+        // Probes gather once, in the last pass, when the fragments carry
+        // every bounce.
+        let probe_count = if last_pass { probes.len() as u32 } else { 0 };
         timings.resolve += resolve_start.elapsed().as_secs_f64();
 
         let trace_start = Instant::now();
@@ -545,7 +588,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
                 pool_address: [pool_address as u32, (pool_address >> 32) as u32],
                 tile_origin: tile.origin,
                 tile_extent: tile.extent,
-                padding: [0; 2],
+                probe_count,
+                padding: 0,
             }
         };
         let mut queue: VecDeque<TilePass> = (0..settings.directions)
@@ -610,6 +654,14 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
 
     let resolved = resolved.unwrap_or_else(|| resolve(&[], settings.directions));
     let lightmaps = lightmap_images(&texels, &resolved);
+    let volume = match &settings.volume {
+        Some(grid) => {
+            let bytes = tracer.submitter.download(&tracer.probe_accumulators)?;
+            let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+            Some(IrradianceVolume::resolve(grid.clone(), sums, settings.directions))
+        }
+        None => None,
+    };
     device.wait_idle()?;
     drop(tracer);
     timings.total = start.elapsed().as_secs_f64();
@@ -641,10 +693,11 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             .iter()
             .filter(|k| matches!(k, crate::texels::ReceiverKind::Vertex { .. }))
             .count(),
+        probes: probes.len(),
         triangles: texels.indices.len() / 3,
         validation_messages: instance.validation_log().count(),
         timings,
     };
     let validation_messages = instance.validation_log().messages();
-    Ok(BakeOutput { texels, resolved, lightmaps, stats, validation_messages })
+    Ok(BakeOutput { texels, resolved, lightmaps, volume, stats, validation_messages })
 }

@@ -6,6 +6,7 @@ pub mod directions;
 pub mod gpu;
 pub mod scene;
 pub mod texels;
+pub mod volume;
 pub mod resolve;
 pub mod bake;
 pub mod bench;

@@ -13,6 +13,7 @@ use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::Scene;
 use bundlebake::texels::LayoutSettings;
+use bundlebake::volume::VolumeGrid;
 use bundlebake::BakeError;
 
 #[derive(Parser)]
@@ -112,6 +113,18 @@ struct BakeArgs {
     /// Every lightmap this many texels on a side (overrides the density).
     #[arg(long)]
     resolution: Option<u32>,
+    /// Bake an irradiance volume over the box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z.
+    #[arg(long, value_parser = parse_box, conflicts_with = "volume_node")]
+    volume: Option<(Vec3, Vec3)>,
+    /// Bake an irradiance volume where this glTF node says (see README).
+    #[arg(long)]
+    volume_node: Option<String>,
+    /// Probes at most this many metres apart (default: 8 per axis).
+    #[arg(long, conflicts_with = "probe_counts")]
+    probe_spacing: Option<f32>,
+    /// Probes per axis, NX,NY,NZ.
+    #[arg(long, value_parser = parse_counts)]
+    probe_counts: Option<[u32; 3]>,
     /// The lightmap UV set: TEXCOORD_<n>.
     #[arg(long, default_value_t = 1)]
     uv_set: u32,
@@ -138,6 +151,23 @@ fn parse_rgb(text: &str) -> Result<Vec3, String> {
         [r, g, b] => Ok(Vec3::new(r, g, b)),
         [l] => Ok(Vec3::splat(l)),
         _ => Err(format!("expected R,G,B, got '{text}'")),
+    }
+}
+
+fn parse_box(text: &str) -> Result<(Vec3, Vec3), String> {
+    let (min, max) = text.split_once(':').ok_or_else(|| format!("expected MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z, got '{text}'"))?;
+    Ok((parse_rgb(min)?, parse_rgb(max)?))
+}
+
+fn parse_counts(text: &str) -> Result<[u32; 3], String> {
+    let parts: Vec<u32> = text
+        .split(',')
+        .map(|p| p.trim().parse::<u32>().map_err(|e| format!("'{p}': {e}")))
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [x, y, z] => Ok([x, y, z]),
+        [n] => Ok([n; 3]),
+        _ => Err(format!("expected NX,NY,NZ, got '{text}'")),
     }
 }
 
@@ -193,6 +223,11 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             );
         }
     }
+    let volume = match (&args.volume, &args.volume_node) {
+        (Some((min, max)), _) => Some(VolumeGrid::new(*min, *max, args.probe_spacing, args.probe_counts)?),
+        (None, Some(name)) => Some(VolumeGrid::from_node(&scene, name, args.probe_spacing, args.probe_counts)?),
+        (None, None) => None,
+    };
     let settings = BakeSettings {
         directions: args.directions,
         bounces: args.bounces,
@@ -211,6 +246,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             max_resolution: args.max_resolution,
             fixed_resolution: args.resolution,
         },
+        volume,
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,
     };
@@ -252,6 +288,16 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             stats.peak_pool_occupancy * 100.0,
             stats.overflowed_passes
         );
+        if let Some(v) = &report.volume {
+            eprintln!(
+                "  {}/volume.exr {}x{}x{} probes, {} invalid (filled from neighbours)",
+                args.out.display(),
+                v.grid.counts[0],
+                v.grid.counts[1],
+                v.grid.counts[2],
+                v.invalid_probes
+            );
+        }
         for l in &report.lightmaps {
             eprintln!(
                 "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",

@@ -29,9 +29,9 @@ pub struct MemoryPlan {
 }
 
 impl MemoryPlan {
-    /// The plan for baking `texels` with a `pool_mib` fragment pool, lists
+    /// The plan for baking `texels` and `probes` with a `pool_mib` fragment pool, lists
     /// of `heads_side`² heads, and `passes_per_submit` counters read back.
-    pub fn new(texels: &TexelData, pool_mib: u64, heads_side: u32, passes_per_submit: u32) -> Self {
+    pub fn new(texels: &TexelData, probes: usize, pool_mib: u64, heads_side: u32, passes_per_submit: u32) -> Self {
         let receivers = texels.receivers.len().max(1) as u64;
         let device = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: true };
         let host = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: false };
@@ -51,6 +51,8 @@ impl MemoryPlan {
             device("radiance cache", "lightmaps", cache_bytes),
             device("texel samples", "texel data", sample_bytes),
             device("accumulators", "accumulators", accumulator_bytes),
+            device("probe positions", "volume", probes as u64 * u64::from(shared::PROBE_POSITION_BYTES)),
+            device("probe accumulators", "volume", probes as u64 * u64::from(shared::PROBE_ACCUMULATOR_BYTES)),
             host("largest staging upload", "staging", largest_upload),
             host("accumulator readback", "readback", accumulator_bytes),
             host("fragment counts per pass", "readback", u64::from(passes_per_submit) * 4),

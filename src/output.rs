@@ -1,4 +1,5 @@
-//! Writing a bake: one OpenEXR lightmap per receiving instance and a
+//! Writing a bake: one OpenEXR lightmap per receiving instance, the
+//! irradiance volume (`volume.exr`, `volume.json`) when one was baked, and a
 //! `bake.json` that describes them.
 //!
 //! Nothing is half-written: every file goes to a temporary name in the
@@ -17,6 +18,7 @@ use crate::error::{BakeError, Result};
 use crate::resolve::INVALID_BACK_FACE_FRACTION;
 use crate::scene::Scene;
 use crate::texels::ReceiverKind;
+use crate::volume::{write_exr, VolumeReport};
 
 /// One lightmap's entry in `bake.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -46,6 +48,8 @@ pub struct BakeReport {
     pub meshes_without_lightmap: Vec<String>,
     pub warnings: Vec<String>,
     pub invalid_back_face_fraction: f32,
+    /// The irradiance volume, when one was baked (also in `volume.json`).
+    pub volume: Option<VolumeReport>,
     pub bake: BakeStats,
 }
 
@@ -122,6 +126,7 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
             .collect(),
         warnings: scene.warnings.clone(),
         invalid_back_face_fraction: INVALID_BACK_FACE_FRACTION,
+        volume: output.volume.as_ref().map(VolumeReport::new),
         bake: output.stats.clone(),
     }
 }
@@ -158,6 +163,17 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput) -> Resul
         })
         .map_err(|e| BakeError::Output { path: file.destination.clone(), message: e.to_string() })?;
         files.push(file);
+    }
+    if let (Some(volume), Some(volume_report)) = (&output.volume, &report.volume) {
+        let exr_file = pending(dir, &volume_report.file);
+        write_exr(&exr_file.temporary, volume)
+            .map_err(|message| BakeError::Output { path: exr_file.destination.clone(), message })?;
+        files.push(exr_file);
+        let json_file = pending(dir, "volume.json");
+        let text = serde_json::to_string_pretty(volume_report)
+            .map_err(|e| BakeError::Output { path: json_file.destination.clone(), message: e.to_string() })?;
+        std::fs::write(&json_file.temporary, text + "\n").map_err(|e| BakeError::io(&json_file.temporary, e))?;
+        files.push(json_file);
     }
     let json = pending(dir, "bake.json");
     let text = serde_json::to_string_pretty(report)

@@ -30,9 +30,21 @@ pub struct Scene {
     pub path: PathBuf,
     pub instances: Vec<MeshInstance>,
     pub materials: Vec<Material>,
+    /// Every node of the scene with its world transform, meshes or not
+    /// (empties such as an `IrradianceVolume` marker included).
+    pub nodes: Vec<SceneNode>,
     /// Warnings met while importing (skipped primitives, and so on), each
     /// naming the mesh it concerns.
     pub warnings: Vec<String>,
+}
+
+/// A node of the scene and where it sits.
+#[derive(Debug, Clone)]
+pub struct SceneNode {
+    /// The node's name, or `node<index>` when it has none.
+    pub name: String,
+    pub index: usize,
+    pub world: glam::Mat4,
 }
 
 /// One mesh referenced by one node: the unit that owns a lightmap.
@@ -139,6 +151,7 @@ impl Scene {
             materials,
             default_material: None,
             warnings: Vec::new(),
+            nodes: Vec::new(),
         };
         let instances = importer.walk(&document)?;
         if instances.is_empty() {
@@ -151,6 +164,7 @@ impl Scene {
             path: path.to_owned(),
             instances,
             materials: importer.materials,
+            nodes: importer.nodes,
             warnings: importer.warnings,
         })
     }
@@ -368,6 +382,7 @@ struct Importer<'a> {
     /// without a material has needed it.
     default_material: Option<usize>,
     warnings: Vec<String>,
+    nodes: Vec<SceneNode>,
 }
 
 /// A node's world transform and what follows from it.
@@ -538,6 +553,11 @@ impl Importer<'_> {
                 )));
             }
             let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+            self.nodes.push(SceneNode {
+                name: node.name().map_or_else(|| format!("node{}", node.index()), str::to_owned),
+                index: node.index(),
+                world,
+            });
             if let Some(mesh) = node.mesh() {
                 if let Some(instance) = self.instance(&node, &mesh, world)? {
                     instances.push(instance);

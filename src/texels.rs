@@ -414,8 +414,15 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
         .iter()
         .flat_map(|i| i.positions.iter())
         .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
-    let center = (min + max) * 0.5;
-    // A margin keeps every vertex strictly inside the depth range.
-    let radius = ((max - min).length() * 0.5).max(1e-3) * 1.01;
+    let (center, radius) = bounding_sphere(min, max);
     TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+}
+
+/// The sphere that the bundles cover for the box `[min, max]`; a margin
+/// keeps every point strictly inside the depth range.
+pub fn bounding_sphere(min: Vec3, max: Vec3) -> (Vec3, f32) {
+    if min.cmpgt(max).any() {
+        return (Vec3::ZERO, 1.0);
+    }
+    ((min + max) * 0.5, ((max - min).length() * 0.5).max(1e-3) * 1.01)
 }

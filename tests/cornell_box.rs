@@ -5,7 +5,8 @@ mod common;
 
 use std::path::PathBuf;
 
-use bundlebake::output::report;
+use bundlebake::output::{report, write_bake};
+use bundlebake::volume::VolumeGrid;
 use bundlebake::scene::Scene;
 use bundlebake::texels::{LayoutSettings, ReceiverKind};
 use common::*;
@@ -23,8 +24,30 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     settings.bounces = 1;
     settings.bundle_resolution = 384;
     settings.layout = LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() };
+    settings.volume = Some(VolumeGrid::from_node(&scene, "IrradianceVolume", None, Some([4, 3, 4])).unwrap());
     let output = bake_checked(&scene, &settings);
     let report = report(&scene, &output);
+    let out = test_dir("cornell_out");
+    write_bake(&out, &report, &output).unwrap();
+    for file in report.lightmaps.iter().map(|l| l.file.as_str()).chain(["bake.json", "volume.exr", "volume.json"]) {
+        assert!(out.join(file).is_file(), "{file} not written");
+    }
+
+    // The IrradianceVolume empty has unit scale: the volume spans the
+    // scene's bounds, centred on the node (0, 1.5, 0).
+    let volume = output.volume.as_ref().unwrap();
+    assert_eq!(volume.grid.min, [-2.0, 0.0, -2.0]);
+    assert_eq!(volume.grid.max, [2.0, 3.0, 2.0]);
+    assert!(volume.coefficients.iter().flatten().all(|c| c.is_finite()));
+    // A probe near the red wall (x = −2) facing it gets more red than
+    // green light, and the other way round near the green wall (x = +2).
+    let near_red = volume.irradiance(Vec3::new(-1.5, 1.5, 0.0), Vec3::NEG_X);
+    let near_green = volume.irradiance(Vec3::new(1.5, 1.5, 0.0), Vec3::X);
+    println!("volume: facing the red wall {near_red}, facing the green wall {near_green}");
+    assert!(near_red.x > near_red.y && near_green.y > near_green.x);
+    // Light comes from the ceiling lamp: facing up beats facing down.
+    let centre = Vec3::new(0.0, 1.0, 0.5);
+    assert!(volume.irradiance(centre, Vec3::Y).length() > volume.irradiance(centre, Vec3::NEG_Y).length());
 
     let names: Vec<&str> = report.lightmaps.iter().map(|l| l.node.as_str()).collect();
     assert_eq!(names, ["bloc.000", "suzanne.000", "cornellBox.000", "BJS-3D-logo_red01.000"]);
