@@ -23,14 +23,24 @@ layout(location = 4) out vec3 out_vertex_radiance;
 void main() {
     BundleVertex v = vertices[gl_VertexIndex];
     vec3 rel = v.position - bundle.center_radius.xyz;
-    float inv_radius = 1.0 / bundle.center_radius.w;
-    float depth = dot(rel, bundle.axis_d.xyz) * inv_radius * 0.5 + 0.5;
+    vec3 view = vec3(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz), dot(rel, bundle.axis_d.xyz));
     // The whole virtual screen, for every tile: the render area selects
     // the tile, so each ray is rasterized the same in any tiling.
-    gl_Position = vec4(dot(rel, bundle.axis_u.xyz) * inv_radius,
-                       dot(rel, bundle.axis_v.xyz) * inv_radius,
-                       depth, 1.0);
-    out_depth = depth;
+    if (bundle.mode == MODE_POINT_FACE) {
+        // A 90-degree frustum from the light; depth is the view-axis
+        // distance over the far distance, linear in world space, so its
+        // perspective-correct interpolation is exact.
+        float far_distance = bundle.center_radius.w;
+        float near_distance = far_distance * 1e-5;
+        float a = far_distance / (far_distance - near_distance);
+        gl_Position = vec4(view.x, view.y, a * (view.z - near_distance), view.z);
+        out_depth = view.z / far_distance;
+    } else {
+        float inv_radius = 1.0 / bundle.center_radius.w;
+        float depth = view.z * inv_radius * 0.5 + 0.5;
+        gl_Position = vec4(view.xy * inv_radius, depth, 1.0);
+        out_depth = depth;
+    }
     out_lightmap_uv = v.lightmap_uv;
     out_radiance_source = v.radiance_source;
     out_flags = v.flags;

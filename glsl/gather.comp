@@ -1,15 +1,22 @@
 #version 450
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_buffer_reference_uvec2 : require
-// Gather: one invocation per texel. The texel projects itself onto the
-// bundle screen, walks its pixel's list (unsorted, so a full search), and
-// adds the radiance of the first surface its ray meets, times the cosine,
-// to its accumulator. Each global line serves both orientations: the texel
-// takes the one in its geometric hemisphere, so N directions give every
-// texel N hemisphere samples. A pass covers one tile of the bundle screen:
-// texels that project outside it wait for the pass of their own tile. If
-// the pass overflowed the pool its lists are incomplete, so nobody
-// gathers from it; the host redoes the tile split in four.
+// Gather: one invocation per receiver (lightmap texel or vertex).
+//
+// MODE_SAMPLE: the receiver projects itself onto the bundle screen, walks
+// its pixel's list (unsorted, so a full search), and adds the radiance of
+// the first surface its ray meets, times the cosine, to its accumulator.
+// Each global line serves both orientations: the receiver takes the one in
+// its geometric hemisphere, so N directions give it N hemisphere samples.
+//
+// MODE_DIRECTIONAL and MODE_POINT_FACE: the receiver checks, for each of
+// its footprint samples, whether anything lies between it and the light,
+// and adds the light's exact irradiance where nothing does.
+//
+// A pass covers one tile of the bundle screen: receivers that project
+// outside it wait for the pass of their own tile. If the pass overflowed
+// the pool its lists are incomplete, so nobody gathers from it; the host
+// redoes the tile split smaller.
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "rgb9e5.glsl"
@@ -28,6 +35,15 @@ layout(std430, set = 0, binding = BINDING_TEXEL_SAMPLES) readonly buffer TexelSa
 layout(std430, set = 0, binding = BINDING_ACCUMULATORS) buffer Accumulators {
     vec4 accumulators[];
 };
+layout(std430, set = 0, binding = BINDING_DIRECT_ACCUMULATORS) buffer DirectAccumulators {
+    vec4 direct_accumulators[];
+};
+layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights {
+    LightParams lights[];
+};
+layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadiance {
+    vec4 sky_radiance[]; // per direction: along +d, then along -d
+};
 
 // Depths are quantized to 30 bits, interpolated in float32 (24-bit
 // mantissa): a front-facing surface closer than this is the texel's own.
@@ -37,11 +53,37 @@ uint quantize_depth(float depth) {
     return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
 }
 
-void main() {
-    uint texel = gl_GlobalInvocationID.x;
-    if (texel >= bundle.texel_count || fragment_count > bundle.node_capacity) {
-        return;
+// The pixel of this pass's tile that `virtual_pixel` falls in, or false.
+bool tile_pixel(uvec2 virtual_pixel, out uint head) {
+    if (any(lessThan(virtual_pixel, bundle.tile_origin))
+        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
+        return false;
     }
+    uvec2 pixel = virtual_pixel - bundle.tile_origin;
+    head = heads[pixel.y * bundle.tile_extent.x + pixel.x];
+    return true;
+}
+
+uvec2 virtual_pixel_of(vec2 screen) {
+    return uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0), vec2(bundle.virtual_resolution - 1u)));
+}
+
+// Whether any fragment of the list lies at a quantized depth in (lo, hi).
+bool any_between(uint head, uint lo, uint hi) {
+    FragmentPool pool = FragmentPool(bundle.pool_address);
+    uint node_index = head;
+    while (node_index != LIST_END) {
+        FragmentNode node = pool.nodes[node_index];
+        node_index = node.next;
+        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
+        if (node_depth > lo && node_depth < hi) {
+            return true;
+        }
+    }
+    return false;
+}
+
+void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
         + (bundle.direction_index + texel) % SAMPLES_PER_TEXEL;
     TexelSample s = samples[sample_index];
@@ -56,13 +98,11 @@ void main() {
     vec3 rel = s.position.xyz - bundle.center_radius.xyz;
     vec2 screen = vec2(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz)) * inv_radius * 0.5 + 0.5;
     float depth = dot(rel, d) * inv_radius * 0.5 + 0.5;
-    uvec2 virtual_pixel = uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0),
-                                      vec2(bundle.virtual_resolution - 1u)));
-    if (any(lessThan(virtual_pixel, bundle.tile_origin))
-        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
+    uvec2 virtual_pixel = virtual_pixel_of(screen);
+    uint node_index;
+    if (!tile_pixel(virtual_pixel, node_index)) {
         return;
     }
-    uvec2 pixel = virtual_pixel - bundle.tile_origin;
 
     // The ray that this pixel's list holds runs through the pixel centre,
     // up to 0.71 ray spacings beside the texel. Its origin is where that
@@ -94,7 +134,6 @@ void main() {
     uint best_key = 0u;
     uint best_radiance = 0u;
     FragmentPool pool = FragmentPool(bundle.pool_address);
-    uint node_index = heads[pixel.y * bundle.tile_extent.x + pixel.x];
     while (node_index != LIST_END) {
         FragmentNode node = pool.nodes[node_index];
         node_index = node.next;
@@ -121,7 +160,7 @@ void main() {
     vec3 radiance;
     float back_face_hits = 0.0;
     if (!found) {
-        radiance = bundle.sky_radiance.rgb;
+        radiance = sky_radiance[2u * bundle.direction_index + (along_d ? 0u : 1u)].rgb;
     } else {
         bool back_facing_along_d = (best_key & NODE_BACK_FACING_BIT) != 0u;
         bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
@@ -134,4 +173,134 @@ void main() {
         }
     }
     accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
+}
+
+// Directional light: axis_d points toward the light. Light reaches a
+// sample if no fragment lies ahead of where the pixel's line crosses the
+// sample's tangent plane.
+vec3 directional_sample(TexelSample s) {
+    vec3 d = bundle.axis_d.xyz;
+    vec3 ng = s.geometric_normal.xyz;
+    float cos_geometric = dot(d, ng);
+    float cos_shading = dot(d, s.shading_normal.xyz);
+    if (cos_geometric <= 0.0 || cos_shading <= 0.0) {
+        return vec3(0.0);
+    }
+    float inv_radius = 1.0 / bundle.center_radius.w;
+    vec3 rel = s.position.xyz - bundle.center_radius.xyz;
+    vec2 lateral_texel = vec2(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz));
+    vec2 screen = lateral_texel * inv_radius * 0.5 + 0.5;
+    uvec2 virtual_pixel = virtual_pixel_of(screen);
+    uint head;
+    if (!tile_pixel(virtual_pixel, head)) {
+        return vec3(-1.0);
+    }
+    vec2 pixel_centre = ((vec2(virtual_pixel) + 0.5) / float(bundle.virtual_resolution)) * 2.0 - 1.0;
+    vec2 lateral = pixel_centre * bundle.center_radius.w - lateral_texel;
+    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float along = clamp(-dot(offset, ng) / max(cos_geometric, 1e-4), -64.0 * ray_spacing, 64.0 * ray_spacing);
+    float origin_depth = (dot(rel, d) + along) * inv_radius * 0.5 + 0.5;
+    bool shadowed = any_between(head, quantize_depth(origin_depth + FRONT_EPSILON), uint(NODE_DEPTH_MAX) + 1u);
+    return shadowed ? vec3(0.0) : bundle.light.rgb * cos_shading;
+}
+
+// Which cube face (+X, -X, +Y, -Y, +Z, -Z) a direction from the light
+// falls in: one face each, ties broken the same way everywhere.
+uint cube_face(vec3 rel) {
+    vec3 a = abs(rel);
+    if (a.x >= a.y && a.x >= a.z) {
+        return rel.x >= 0.0 ? 0u : 1u;
+    }
+    if (a.y >= a.z) {
+        return rel.y >= 0.0 ? 2u : 3u;
+    }
+    return rel.z >= 0.0 ? 4u : 5u;
+}
+
+// The glTF KHR_lights_punctual falloff: inverse square, the range window,
+// and the spot cone.
+vec3 point_light_irradiance(LightParams light, vec3 to_point, float cos_shading) {
+    float distance_squared = dot(to_point, to_point);
+    float range = light.position_range.w;
+    float window = 1.0;
+    if (range > 0.0) {
+        float ratio = distance_squared / (range * range);
+        window = clamp(1.0 - ratio * ratio, 0.0, 1.0);
+    }
+    float cone = 1.0;
+    float cos_outer = light.direction_cos_outer.w;
+    if (cos_outer > -1.5) {
+        float cos_inner = light.intensity_cos_inner.w;
+        float cd = dot(light.direction_cos_outer.xyz, to_point * inversesqrt(distance_squared));
+        float t = clamp((cd - cos_outer) / max(cos_inner - cos_outer, 1e-3), 0.0, 1.0);
+        cone = t * t;
+    }
+    return light.intensity_cos_inner.rgb * (cos_shading * window * cone / distance_squared);
+}
+
+vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
+    vec3 light_position = bundle.center_radius.xyz;
+    vec3 rel = s.position.xyz - light_position;
+    if (cube_face(rel) != face) {
+        return vec3(-1.0);
+    }
+    vec3 to_light = -normalize(rel);
+    vec3 ng = s.geometric_normal.xyz;
+    float cos_geometric = dot(to_light, ng);
+    float cos_shading = dot(to_light, s.shading_normal.xyz);
+    if (cos_geometric <= 0.0 || cos_shading <= 0.0) {
+        return vec3(0.0);
+    }
+    vec3 view = vec3(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz), dot(rel, bundle.axis_d.xyz));
+    vec2 screen = (view.xy / view.z) * 0.5 + 0.5;
+    uvec2 virtual_pixel = virtual_pixel_of(screen);
+    uint head;
+    if (!tile_pixel(virtual_pixel, head)) {
+        return vec3(-1.0);
+    }
+    // The pixel's ray from the light crosses the sample's tangent plane at
+    // the view-axis depth `z`; anything closer to the light casts a shadow.
+    vec2 centre = ((vec2(virtual_pixel) + 0.5) / float(bundle.virtual_resolution)) * 2.0 - 1.0;
+    vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
+    float t = dot(rel, ng) / min(dot(ray, ng), -1e-6);
+    float z = clamp(t, 0.5 * view.z, 2.0 * view.z);
+    float far_distance = bundle.center_radius.w;
+    bool shadowed = any_between(head, 0u, quantize_depth(z / far_distance * (1.0 - 4.0 * FRONT_EPSILON)));
+    return shadowed ? vec3(0.0) : point_light_irradiance(light, rel, cos_shading);
+}
+
+void gather_light(uint texel) {
+    vec3 sum = vec3(0.0);
+    bool in_pass = false;
+    for (uint k = 0u; k < SAMPLES_PER_TEXEL; ++k) {
+        TexelSample s = samples[texel * SAMPLES_PER_TEXEL + k];
+        vec3 e;
+        if (bundle.mode == MODE_DIRECTIONAL) {
+            e = directional_sample(s);
+        } else {
+            uint light = bundle.direction_index / 6u;
+            e = point_face_sample(s, lights[light], bundle.direction_index % 6u);
+            e.rgb *= bundle.light.rgb;
+        }
+        if (e.x >= 0.0) {
+            in_pass = true;
+            sum += e;
+        }
+    }
+    if (in_pass) {
+        direct_accumulators[texel] += vec4(sum / float(SAMPLES_PER_TEXEL), 0.0);
+    }
+}
+
+void main() {
+    uint texel = gl_GlobalInvocationID.x;
+    if (texel >= bundle.texel_count || fragment_count > bundle.node_capacity) {
+        return;
+    }
+    if (bundle.mode == MODE_SAMPLE) {
+        gather_sample(texel);
+    } else {
+        gather_light(texel);
+    }
 }

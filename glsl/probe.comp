@@ -26,6 +26,12 @@ layout(std430, set = 0, binding = BINDING_PROBE_POSITIONS) readonly buffer Probe
 layout(std430, set = 0, binding = BINDING_PROBE_ACCUMULATORS) buffer ProbeAccumulators {
     vec4 probe_sh[];
 };
+layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights {
+    LightParams lights[];
+};
+layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadiance {
+    vec4 sky_radiance[]; // per direction: along +d, then along -d
+};
 
 const float DEPTH_EPSILON = 1.0 / 262144.0;
 
@@ -37,7 +43,7 @@ uint quantize_depth(float depth) {
 // two-sided), nothing from the back of a one-sided surface.
 vec3 hit_radiance(bool found, uint key, uint radiance, bool along_d, inout float back_face_hits) {
     if (!found) {
-        return bundle.sky_radiance.rgb;
+        return sky_radiance[2u * bundle.direction_index + (along_d ? 0u : 1u)].rgb;
     }
     bool back_facing_along_d = (key & NODE_BACK_FACING_BIT) != 0u;
     bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
@@ -48,9 +54,111 @@ vec3 hit_radiance(bool found, uint key, uint radiance, bool along_d, inout float
     return vec3(0.0);
 }
 
+// Adds light of irradiance `e` (on a surface facing it) arriving from
+// unit direction `from`: a delta in incident radiance, so c_k += e·Y_k.
+// The host's resolve weighs every accumulator by 2π/N; light.w undoes it.
+void add_light(uint probe, vec3 from, vec3 e) {
+    float y[9];
+    sh_basis(from, y);
+    uint base = probe * SH_COEFFICIENTS;
+    for (uint k = 0u; k < 9u; ++k) {
+        probe_sh[base + k].rgb += e * (y[k] * bundle.light.w);
+    }
+}
+
+uint cube_face(vec3 rel) {
+    vec3 a = abs(rel);
+    if (a.x >= a.y && a.x >= a.z) {
+        return rel.x >= 0.0 ? 0u : 1u;
+    }
+    if (a.y >= a.z) {
+        return rel.y >= 0.0 ? 2u : 3u;
+    }
+    return rel.z >= 0.0 ? 4u : 5u;
+}
+
+bool any_between(uint head, uint lo, uint hi) {
+    FragmentPool pool = FragmentPool(bundle.pool_address);
+    uint node_index = head;
+    while (node_index != LIST_END) {
+        FragmentNode node = pool.nodes[node_index];
+        node_index = node.next;
+        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
+        if (node_depth > lo && node_depth < hi) {
+            return true;
+        }
+    }
+    return false;
+}
+
+bool tile_head(vec2 screen, out uint head) {
+    uvec2 virtual_pixel = uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0),
+                                      vec2(bundle.virtual_resolution - 1u)));
+    if (any(lessThan(virtual_pixel, bundle.tile_origin))
+        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
+        return false;
+    }
+    uvec2 pixel = virtual_pixel - bundle.tile_origin;
+    head = heads[pixel.y * bundle.tile_extent.x + pixel.x];
+    return true;
+}
+
+void gather_directional(uint probe) {
+    vec3 d = bundle.axis_d.xyz;
+    vec3 rel = probe_positions[probe].xyz - bundle.center_radius.xyz;
+    float inv_radius = 1.0 / bundle.center_radius.w;
+    uint head;
+    if (!tile_head(vec2(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz)) * inv_radius * 0.5 + 0.5, head)) {
+        return;
+    }
+    float depth = dot(rel, d) * inv_radius * 0.5 + 0.5;
+    if (!any_between(head, quantize_depth(depth + DEPTH_EPSILON), uint(NODE_DEPTH_MAX) + 1u)) {
+        add_light(probe, d, bundle.light.rgb);
+    }
+}
+
+void gather_point_face(uint probe) {
+    vec3 rel = probe_positions[probe].xyz - bundle.center_radius.xyz;
+    if (cube_face(rel) != bundle.direction_index % 6u) {
+        return;
+    }
+    vec3 view = vec3(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz), dot(rel, bundle.axis_d.xyz));
+    uint head;
+    if (!tile_head((view.xy / view.z) * 0.5 + 0.5, head)) {
+        return;
+    }
+    float far_distance = bundle.center_radius.w;
+    if (!any_between(head, 0u, quantize_depth(view.z / far_distance * (1.0 - 4.0 * DEPTH_EPSILON)))) {
+        LightParams light = lights[bundle.direction_index / 6u];
+        float distance_squared = dot(rel, rel);
+        float range = light.position_range.w;
+        float window = 1.0;
+        if (range > 0.0) {
+            float ratio = distance_squared / (range * range);
+            window = clamp(1.0 - ratio * ratio, 0.0, 1.0);
+        }
+        float cone = 1.0;
+        if (light.direction_cos_outer.w > -1.5) {
+            float cd = dot(light.direction_cos_outer.xyz, rel * inversesqrt(distance_squared));
+            float t = clamp((cd - light.direction_cos_outer.w)
+                            / max(light.intensity_cos_inner.w - light.direction_cos_outer.w, 1e-3), 0.0, 1.0);
+            cone = t * t;
+        }
+        add_light(probe, -normalize(rel), light.intensity_cos_inner.rgb * bundle.light.rgb * (window * cone / distance_squared));
+    }
+}
+
 void main() {
     uint probe = gl_GlobalInvocationID.x;
     if (probe >= bundle.probe_count || fragment_count > bundle.node_capacity) {
+        return;
+    }
+    if (bundle.mode == MODE_DIRECTIONAL) {
+        gather_directional(probe);
+        return;
+    }
+    if (bundle.mode == MODE_POINT_FACE) {
+        gather_point_face(probe);
         return;
     }
     vec3 d = bundle.axis_d.xyz;

@@ -13,7 +13,10 @@
 #define BINDING_ACCUMULATORS 6
 #define BINDING_PROBE_POSITIONS 7
 #define BINDING_PROBE_ACCUMULATORS 8
-#define BINDING_COUNT 9
+#define BINDING_DIRECT_ACCUMULATORS 9
+#define BINDING_LIGHTS 10
+#define BINDING_SKY_RADIANCE 11
+#define BINDING_COUNT 12
 
 #define BUNDLE_VERTEX_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
@@ -27,6 +30,18 @@
 // first one's w counts back-face hits.
 #define SH_COEFFICIENTS 9
 #define PROBE_ACCUMULATOR_BYTES 144
+#define LIGHT_BYTES 48
+
+// BundlePush.mode: what a pass computes.
+// Sample: a global direction; receivers gather radiance from both
+// orientations of its lines (escaped rays see the sky buffer).
+#define MODE_SAMPLE 0
+// Directional light: axis_d points toward the light; receivers that see
+// past every fragment get light_irradiance * cos.
+#define MODE_DIRECTIONAL 1
+// Point light, one cube face: a perspective bundle from the light at
+// center_radius.xyz along axis_d; direction_index = light * 6 + face.
+#define MODE_POINT_FACE 2
 
 // Each texel carries this many sample points spread over its footprint;
 // direction k uses sample (k + texel) mod SAMPLES_PER_TEXEL, so the texel
@@ -77,6 +92,12 @@ layout(buffer_reference, std430, buffer_reference_align = 4) buffer FragmentPool
     FragmentNode nodes[];
 };
 
+struct LightParams {
+    vec4 position_range;      // xyz; w = range, 0 for none
+    vec4 direction_cos_outer; // xyz travel direction; w = cos(outer cone), -2 for a point light
+    vec4 intensity_cos_inner; // rgb candela; w = cos(inner cone)
+};
+
 struct TexelSample {
     vec4 position;          // xyz world position
     vec4 shading_normal;    // xyz
@@ -92,7 +113,7 @@ layout(push_constant) uniform BundlePush {
     vec4 axis_v;        // screen y
     vec4 axis_d;        // viewing direction: depth grows along it
     vec4 center_radius; // bounding sphere
-    vec4 sky_radiance;  // rgb
+    vec4 light;         // rgb: lux (directional) or candela (point) times the pass weight; w: N/2pi for probes
     uint virtual_resolution;
     uint node_capacity;
     uint direction_index;
@@ -101,7 +122,7 @@ layout(push_constant) uniform BundlePush {
     uvec2 tile_origin;
     uvec2 tile_extent;
     uint probe_count;
-    uint padding;
+    uint mode;
 } bundle;
 
 #endif

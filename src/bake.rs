@@ -35,7 +35,8 @@ use crate::gpu::{
 };
 use crate::memory::{MemoryPlan, MIB};
 use crate::resolve::{lightmap_images, radiance_cache, resolve, Resolved};
-use crate::scene::Scene;
+use crate::scene::{LightKind, PunctualLight, Scene};
+use crate::sky::{EnvironmentMap, Sky};
 use crate::texels::{bounding_sphere, rasterize_texels, LayoutSettings, TexelData};
 use crate::volume::{IrradianceVolume, VolumeGrid};
 
@@ -63,8 +64,18 @@ pub struct BakeSettings {
     /// Tile each direction so that the smallest lightmap texel gets at
     /// least this many rays across.
     pub rays_per_texel: Option<f32>,
-    /// Uniform sky radiance for escaped rays.
+    /// Uniform sky radiance for escaped rays (when there is no sky map).
     pub sky: Vec3,
+    /// An equirectangular environment for escaped rays instead.
+    pub sky_map: Option<EnvironmentMap>,
+    /// Directional lights added to the scene's own (`--sun`).
+    pub suns: Vec<PunctualLight>,
+    /// Angular diameter of directional lights, degrees (0: sharp shadows).
+    pub sun_angle: f32,
+    /// Bundles inside the disc of a directional light with an angle.
+    pub sun_samples: u32,
+    /// Also keep direct (punctual-light) and bundle-gathered light apart.
+    pub split_direct: bool,
     pub layout: LayoutSettings,
     /// An irradiance volume to bake with the same bundles.
     pub volume: Option<VolumeGrid>,
@@ -86,6 +97,11 @@ impl Default for BakeSettings {
             ray_spacing: None,
             rays_per_texel: None,
             sky: Vec3::ZERO,
+            sky_map: None,
+            suns: Vec::new(),
+            sun_angle: 0.0,
+            sun_samples: 16,
+            split_direct: false,
             layout: LayoutSettings::default(),
             volume: None,
             device: DeviceSelection::Auto,
@@ -121,6 +137,15 @@ impl BakeSettings {
         }
         if self.tiles == Some(0) {
             return invalid("--tiles", "must be at least 1");
+        }
+        if !(self.sun_angle.is_finite() && (0.0..90.0).contains(&self.sun_angle)) {
+            return invalid("--sun-angle", "must be an angle in degrees in [0, 90)");
+        }
+        if self.sun_samples == 0 {
+            return invalid("--sun-samples", "must be at least 1");
+        }
+        if self.suns.iter().any(|s| !s.intensity.is_finite() || s.intensity.min_element() < 0.0 || !s.direction.is_finite()) {
+            return invalid("--sun", "needs a finite direction and a non-negative illuminance");
         }
         if !self.sky.is_finite() || self.sky.min_element() < 0.0 {
             return invalid("--sky", "must be three finite, non-negative radiances");
@@ -189,6 +214,9 @@ pub struct BakeStats {
     pub bundle_passes: u64,
     pub overflowed_passes: u64,
     pub retried_passes: u64,
+    /// Punctual lights baked as direct light, and the bundles they took.
+    pub lights: Vec<String>,
+    pub light_passes: u32,
     pub memory: MemoryPlan,
     pub receivers: usize,
     pub vertex_receivers: usize,
@@ -205,6 +233,8 @@ pub struct BakeOutput {
     pub resolved: Resolved,
     /// Irradiance per lightmap texel (row-major, dilated), per lightmap.
     pub lightmaps: Vec<Vec<Vec3>>,
+    /// With `split_direct`: (direct, everything else) per lightmap.
+    pub direct_lightmaps: Option<(Vec<Vec<Vec3>>, Vec<Vec<Vec3>>)>,
     pub volume: Option<IrradianceVolume>,
     pub stats: BakeStats,
     /// What the validation layer said, if anything.
@@ -220,7 +250,7 @@ pub struct BundlePush {
     pub axis_v: [f32; 4],
     pub axis_d: [f32; 4],
     pub center_radius: [f32; 4],
-    pub sky_radiance: [f32; 4],
+    pub light: [f32; 4],
     pub virtual_resolution: u32,
     pub node_capacity: u32,
     pub direction_index: u32,
@@ -229,7 +259,30 @@ pub struct BundlePush {
     pub tile_origin: [u32; 2],
     pub tile_extent: [u32; 2],
     pub probe_count: u32,
-    pub padding: u32,
+    pub mode: u32,
+}
+
+/// A point or spot light as the shaders read it; mirrors `LightParams`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LightParams {
+    pub position_range: [f32; 4],
+    pub direction_cos_outer: [f32; 4],
+    pub intensity_cos_inner: [f32; 4],
+}
+
+impl LightParams {
+    fn new(light: &PunctualLight) -> Self {
+        let (cos_outer, cos_inner) = match light.kind {
+            LightKind::Spot { inner_cone_angle, outer_cone_angle } => (outer_cone_angle.cos(), inner_cone_angle.cos()),
+            _ => (-2.0, -2.0),
+        };
+        LightParams {
+            position_range: light.position.extend(light.range.unwrap_or(0.0)).to_array(),
+            direction_cos_outer: light.direction.extend(cos_outer).to_array(),
+            intensity_cos_inner: light.intensity.extend(cos_inner).to_array(),
+        }
+    }
 }
 
 /// The GPU side of a bake: buffers, descriptors and pipelines.
@@ -243,6 +296,9 @@ struct BundleTracer {
     _set_layout: DescriptorSetLayout,
     radiance_cache: Buffer,
     accumulators: Buffer,
+    direct_accumulators: Buffer,
+    sky_radiance: Buffer,
+    _lights: Buffer,
     probe_accumulators: Buffer,
     _probe_positions: Buffer,
     heads: Buffer,
@@ -263,7 +319,14 @@ fn storage_with(device: &Arc<Device>, submitter: &mut Submitter, name: &str, byt
 }
 
 impl BundleTracer {
-    fn new(device: &Arc<Device>, texels: &TexelData, probes: &[Vec3], settings: &BakeSettings, virtual_resolution: u32) -> Result<Self> {
+    fn new(
+        device: &Arc<Device>,
+        texels: &TexelData,
+        probes: &[Vec3],
+        lights: &[LightParams],
+        settings: &BakeSettings,
+        virtual_resolution: u32,
+    ) -> Result<Self> {
         let max_range = device.info.max_storage_buffer_range;
         let pool_bytes = settings.fragment_pool_mib * MIB;
         let resolution = settings.bundle_resolution;
@@ -311,6 +374,15 @@ impl BundleTracer {
             device,
             BufferDesc::storage("accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
         )?;
+        let direct_accumulators = Buffer::new(
+            device,
+            BufferDesc::storage("direct accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
+        )?;
+        let sky_radiance = Buffer::new(
+            device,
+            BufferDesc::storage("sky radiance per direction", u64::from(settings.directions) * 2 * 16),
+        )?;
+        let lights = storage_with(device, &mut submitter, "point lights", bytemuck::cast_slice(lights))?;
         let probe_positions: Vec<[f32; 4]> = probes.iter().map(|p| p.extend(1.0).to_array()).collect();
         let probe_positions = storage_with(device, &mut submitter, "probe positions", bytemuck::cast_slice(&probe_positions))?;
         let probe_accumulators = Buffer::new(
@@ -338,6 +410,9 @@ impl BundleTracer {
                 shared::BINDING_ACCUMULATORS,
                 shared::BINDING_PROBE_POSITIONS,
                 shared::BINDING_PROBE_ACCUMULATORS,
+                shared::BINDING_DIRECT_ACCUMULATORS,
+                shared::BINDING_LIGHTS,
+                shared::BINDING_SKY_RADIANCE,
             ],
         )?;
         let descriptor_set = DescriptorSet::new(device, "bake bindings", &set_layout)?;
@@ -351,6 +426,9 @@ impl BundleTracer {
             (shared::BINDING_ACCUMULATORS, &accumulators),
             (shared::BINDING_PROBE_POSITIONS, &probe_positions),
             (shared::BINDING_PROBE_ACCUMULATORS, &probe_accumulators),
+            (shared::BINDING_DIRECT_ACCUMULATORS, &direct_accumulators),
+            (shared::BINDING_LIGHTS, &lights),
+            (shared::BINDING_SKY_RADIANCE, &sky_radiance),
         ]);
         let pipeline_layout = PipelineLayout::new(device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
         let raster = GraphicsPipeline::attachmentless(
@@ -372,6 +450,9 @@ impl BundleTracer {
             _set_layout: set_layout,
             radiance_cache,
             accumulators,
+            direct_accumulators,
+            sky_radiance,
+            _lights: lights,
             probe_accumulators,
             _probe_positions: probe_positions,
             heads,
@@ -389,9 +470,7 @@ impl BundleTracer {
     /// Records "trace a bundle" and "gather" for each pass of a batch,
     /// submits, and returns each pass's fragment count (more than the
     /// pool's capacity: the pass overflowed and gathered nothing).
-    fn trace_batch(&mut self, pushes: &[BundlePush], receivers: u32) -> Result<Vec<u64>> {
-        let groups = receivers.div_ceil(shared::GATHER_WORKGROUP_SIZE);
-        let probe_groups = pushes.first().map_or(0, |p| p.probe_count).div_ceil(shared::GATHER_WORKGROUP_SIZE);
+    fn trace_batch(&mut self, pushes: &[BundlePush]) -> Result<Vec<u64>> {
         let index_count = self.indices.size() as u32 / 4;
         let Self {
             submitter,
@@ -409,6 +488,8 @@ impl BundleTracer {
         submitter.submit("trace bundles", |recorder| {
             for (slot, push) in pushes.iter().enumerate() {
                 let bytes = bytemuck::bytes_of(push);
+                let groups = push.texel_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
+                let probe_groups = push.probe_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
                 recorder.begin_label("trace bundle");
                 recorder.fill(&*heads, shared::LIST_END);
                 recorder.fill(&*fragment_counter, 0);
@@ -428,7 +509,9 @@ impl BundleTracer {
                 recorder.barrier();
                 recorder.copy(&*fragment_counter, 0, &*counter_log, slot as u64 * 4, 4);
                 recorder.begin_label("gather");
-                recorder.dispatch(&*gather, &*pipeline_layout, &*descriptor_set, bytes, groups);
+                if groups > 0 {
+                    recorder.dispatch(&*gather, &*pipeline_layout, &*descriptor_set, bytes, groups);
+                }
                 if probe_groups > 0 {
                     recorder.dispatch(&*probe_gather, &*pipeline_layout, &*descriptor_set, bytes, probe_groups);
                 }
@@ -442,10 +525,10 @@ impl BundleTracer {
     }
 }
 
-/// One bundle pass: a direction's tile of the virtual screen.
+/// One bundle pass: a tile of one pass template's virtual screen.
 #[derive(Debug, Clone, Copy)]
 struct TilePass {
-    direction: u32,
+    template: usize,
     origin: [u32; 2],
     extent: [u32; 2],
 }
@@ -463,11 +546,87 @@ impl TilePass {
         let mut children = Vec::new();
         for (y, h) in parts(self.origin[1], self.extent[1]) {
             for (x, w) in parts(self.origin[0], self.extent[0]) {
-                children.push(TilePass { direction: self.direction, origin: [x, y], extent: [w, h] });
+                children.push(TilePass { template: self.template, origin: [x, y], extent: [w, h] });
             }
         }
         children
     }
+}
+
+/// Counts over every bundle pass of a bake.
+#[derive(Debug, Default)]
+struct PassCounts {
+    bundle_passes: u64,
+    overflowed_passes: u64,
+    retried_passes: u64,
+    peak_pass_fragments: u64,
+}
+
+/// Runs every template (a direction, a light or a light's cube face) as
+/// `tiles` × `tiles` tile passes, redoing overflowed tiles split smaller;
+/// `done(template, fragments)` hears when all of a template's tiles have
+/// gathered.
+fn run_templates(
+    tracer: &mut BundleTracer,
+    templates: &[BundlePush],
+    tiles: u32,
+    settings: &BakeSettings,
+    counts: &mut PassCounts,
+    done: &mut dyn FnMut(usize, u64),
+) -> Result<()> {
+    let side = settings.bundle_resolution;
+    let mut queue: VecDeque<TilePass> = (0..templates.len())
+        .flat_map(|template| {
+            (0..tiles * tiles).map(move |t| TilePass {
+                template,
+                origin: [(t % tiles) * side, (t / tiles) * side],
+                extent: [side; 2],
+            })
+        })
+        .collect();
+    let mut pending = vec![tiles * tiles; templates.len()];
+    let mut fragments = vec![0u64; templates.len()];
+    let capacity = tracer.node_capacity;
+    while !queue.is_empty() {
+        let take = queue.len().min(settings.directions_per_submit as usize);
+        let batch: Vec<TilePass> = queue.drain(..take).collect();
+        let pushes: Vec<BundlePush> = batch
+            .iter()
+            .map(|tile| BundlePush { tile_origin: tile.origin, tile_extent: tile.extent, ..templates[tile.template] })
+            .collect();
+        let pass_counts = tracer.trace_batch(&pushes)?;
+        counts.bundle_passes += batch.len() as u64;
+        for (tile, &count) in batch.iter().zip(&pass_counts).rev() {
+            if count > capacity {
+                counts.overflowed_passes += 1;
+                if tile.extent == [1, 1] {
+                    return Err(BakeError::FragmentPoolOverflow {
+                        direction: tile.template as u32,
+                        needed: count,
+                        capacity,
+                        pool_mib: settings.fragment_pool_mib,
+                    });
+                }
+                // Fragments spread unevenly over a tile: aim for half of
+                // the pool per child, so one split is usually enough.
+                let k = ((2.0 * count as f64 / capacity as f64).sqrt().ceil() as u32).max(2);
+                let children = tile.split(k);
+                counts.retried_passes += children.len() as u64;
+                pending[tile.template] += children.len() as u32 - 1;
+                for child in children.into_iter().rev() {
+                    queue.push_front(child);
+                }
+                continue;
+            }
+            counts.peak_pass_fragments = counts.peak_pass_fragments.max(count);
+            fragments[tile.template] += count;
+            pending[tile.template] -= 1;
+            if pending[tile.template] == 0 {
+                done(tile.template, fragments[tile.template]);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// How many tiles a side each direction needs for the requested ray
@@ -496,6 +655,29 @@ fn density_tiles(texels: &TexelData, settings: &BakeSettings) -> (u32, f32) {
 /// Tiles per side beyond which a density request is refused rather than
 /// silently costing hours.
 const MAX_DENSITY_TILES: u32 = 64;
+
+/// The six cube faces of a point light, in the order the shaders number
+/// them: +X, −X, +Y, −Y, +Z, −Z.
+const CUBE_FACES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
+
+/// Directions within a cone of half-angle `half_angle` around `axis`,
+/// uniform in solid angle (a Fibonacci spiral on the cap).
+fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {
+    if half_angle <= 0.0 || count <= 1 {
+        return vec![axis];
+    }
+    let (t, b) = axis.any_orthonormal_pair();
+    let cos_max = half_angle.cos();
+    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    (0..count)
+        .map(|i| {
+            let z = 1.0 - (1.0 - cos_max) * (i as f32 + 0.5) / count as f32;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = golden * i as f32;
+            (t * (r * phi.cos()) + b * (r * phi.sin()) + axis * z).normalize()
+        })
+        .collect()
+}
 
 /// Runs a whole bake of `scene`.
 pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
@@ -529,7 +711,19 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             ),
         });
     }
-    let memory = MemoryPlan::new(&texels, probes.len(), settings.fragment_pool_mib, settings.bundle_resolution, settings.directions_per_submit);
+    let mut lights: Vec<PunctualLight> = scene.lights.clone();
+    lights.extend(settings.suns.iter().cloned());
+    let point_lights: Vec<&PunctualLight> = lights.iter().filter(|l| l.kind != LightKind::Directional).collect();
+    let light_params: Vec<LightParams> = point_lights.iter().map(|l| LightParams::new(l)).collect();
+    let memory = MemoryPlan::new(
+        &texels,
+        probes.len(),
+        light_params.len(),
+        settings.directions,
+        settings.fragment_pool_mib,
+        settings.bundle_resolution,
+        settings.directions_per_submit,
+    );
     memory.check(settings.vram_budget_mib, None)?;
 
     let setup_start = Instant::now();
@@ -537,27 +731,79 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let device = Device::new(instance.clone(), &settings.device)?;
     memory.check(settings.vram_budget_mib, Some(&device.info))?;
     events(BakeEvent::Plan(&memory));
-    let mut tracer = BundleTracer::new(&device, &texels, &probes, settings, tiles * settings.bundle_resolution)?;
+    let virtual_resolution = tiles * settings.bundle_resolution;
+    let mut tracer = BundleTracer::new(&device, &texels, &probes, &light_params, settings, virtual_resolution)?;
     timings.gpu_setup = setup_start.elapsed().as_secs_f64();
 
     let passes = settings.bounces + 1;
     let directions_total = u64::from(passes) * u64::from(settings.directions);
     let receivers = texels.receivers.len() as u32;
-    let virtual_resolution = tiles * settings.bundle_resolution;
     let pool_address = tracer.pool.device_address();
-    let node_capacity = tracer.node_capacity;
+    let template = BundlePush {
+        axis_u: [0.0; 4],
+        axis_v: [0.0; 4],
+        axis_d: [0.0; 4],
+        center_radius: texels.center.extend(texels.radius).to_array(),
+        light: [0.0; 4],
+        virtual_resolution,
+        node_capacity: tracer.node_capacity as u32,
+        direction_index: 0,
+        texel_count: receivers,
+        pool_address: [pool_address as u32, (pool_address >> 32) as u32],
+        tile_origin: [0; 2],
+        tile_extent: [0; 2],
+        probe_count: 0,
+        mode: shared::MODE_SAMPLE,
+    };
+    let oriented = |d: Vec3, push: BundlePush| {
+        let (u, v) = screen_basis(d);
+        BundlePush { axis_u: u.extend(0.0).to_array(), axis_v: v.extend(0.0).to_array(), axis_d: d.extend(0.0).to_array(), ..push }
+    };
+
+    // Direct light: one bundle toward each directional light (or a few
+    // inside its disc), six perspective faces for each point light.
+    let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
+    let mut light_templates = Vec::new();
+    for light in lights.iter().filter(|l| l.kind == LightKind::Directional) {
+        let toward = -light.direction;
+        let samples = if settings.sun_angle > 0.0 { settings.sun_samples } else { 1 };
+        let cone = cone_directions(toward, 0.5 * settings.sun_angle.to_radians(), samples);
+        let weight = 1.0 / cone.len() as f32;
+        for d in cone {
+            let light = (light.intensity * weight).extend(probe_scale).to_array();
+            light_templates.push(oriented(d, BundlePush { light, mode: shared::MODE_DIRECTIONAL, ..template }));
+        }
+    }
+    for (index, light) in point_lights.iter().enumerate() {
+        let far = (light.position - texels.center).length() + texels.radius;
+        for (face, &d) in CUBE_FACES.iter().enumerate() {
+            light_templates.push(oriented(
+                d,
+                BundlePush {
+                    center_radius: light.position.extend(far).to_array(),
+                    light: [1.0, 1.0, 1.0, probe_scale],
+                    direction_index: (index * 6 + face) as u32,
+                    mode: shared::MODE_POINT_FACE,
+                    ..template
+                },
+            ));
+        }
+    }
+
+    let mut counts = PassCounts::default();
     let mut directions_done = 0u64;
     let mut peak_fragments = 0u64;
-    let mut peak_pass_fragments = 0u64;
     let mut fragments_sum = 0u64;
-    let (mut bundle_passes, mut overflowed_passes, mut retried_passes) = (0u64, 0u64, 0u64);
     let mut resolved: Option<Resolved> = None;
+    let mut direct = vec![Vec3::ZERO; receivers as usize];
+    let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
 
     for pass in 0..passes {
         let resolve_start = Instant::now();
-        let cache = radiance_cache(&texels, resolved.as_ref());
-        tracer.submitter.upload(&tracer.radiance_cache, bytemuck::cast_slice(&cache))?;
         let last_pass = pass + 1 == passes;
+        // Probes gather once, in the last pass, when the fragments carry
+        // every bounce.
+        let probe_count = if last_pass { probes.len() as u32 } else { 0 };
         let (accumulators, probe_accumulators) = (&tracer.accumulators, &tracer.probe_accumulators);
         tracer.submitter.submit("clear accumulators", |recorder| {
             recorder.fill(accumulators, 0);
@@ -565,86 +811,62 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             recorder.barrier();
             Ok(())
         })?;
-        // Probes gather once, in the last pass, when the fragments carry
-        // every bounce.
-        let probe_count = if last_pass { probes.len() as u32 } else { 0 };
+        timings.resolve += resolve_start.elapsed().as_secs_f64();
+
+        // Texels need direct light from the start (it feeds the first
+        // bounce); probes in the last pass, after their accumulators were
+        // cleared.
+        let light_texels = if pass == 0 { receivers } else { 0 };
+        if !light_templates.is_empty() && (light_texels > 0 || probe_count > 0) {
+            let trace_start = Instant::now();
+            let templates: Vec<BundlePush> = light_templates
+                .iter()
+                .map(|t| BundlePush { texel_count: light_texels, probe_count, ..*t })
+                .collect();
+            run_templates(&mut tracer, &templates, tiles, settings, &mut counts, &mut |_, _| {})?;
+            if light_texels > 0 {
+                let bytes = tracer.submitter.download(&tracer.direct_accumulators)?;
+                let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+                direct = sums[..receivers as usize].iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect();
+            }
+            timings.trace_and_gather += trace_start.elapsed().as_secs_f64();
+        }
+
+        let resolve_start = Instant::now();
+        // Pass k rasterizes the light of pass k−1, direct light included:
+        // pass 0 carries emission only, so b bounce passes give exactly b
+        // bounces of sky, emitter and sun light alike.
+        let cache = match &resolved {
+            Some(previous) => radiance_cache(&texels, Some(&with_direct(previous, &direct))),
+            None => radiance_cache(&texels, None),
+        };
+        tracer.submitter.upload(&tracer.radiance_cache, bytemuck::cast_slice(&cache))?;
+        let directions = bundle_directions(settings.directions, settings.seed, pass);
+        let solid_angle = std::f32::consts::TAU / settings.directions as f32;
+        let sky_values: Vec<[f32; 4]> = directions
+            .iter()
+            .flat_map(|&d| [sky.radiance(d, solid_angle), sky.radiance(-d, solid_angle)])
+            .map(|l| l.extend(0.0).to_array())
+            .collect();
+        tracer.submitter.upload(&tracer.sky_radiance, bytemuck::cast_slice(&sky_values))?;
         timings.resolve += resolve_start.elapsed().as_secs_f64();
 
         let trace_start = Instant::now();
-        let directions = bundle_directions(settings.directions, settings.seed, pass);
-        let push_for = |tile: &TilePass| {
-            let d = directions[tile.direction as usize];
-            let (u, v) = screen_basis(d);
-            BundlePush {
-                axis_u: u.extend(0.0).to_array(),
-                axis_v: v.extend(0.0).to_array(),
-                axis_d: d.extend(0.0).to_array(),
-                center_radius: texels.center.extend(texels.radius).to_array(),
-                sky_radiance: settings.sky.extend(0.0).to_array(),
-                virtual_resolution,
-                node_capacity: node_capacity as u32,
-                direction_index: tile.direction,
-                texel_count: receivers,
-                pool_address: [pool_address as u32, (pool_address >> 32) as u32],
-                tile_origin: tile.origin,
-                tile_extent: tile.extent,
-                probe_count,
-                padding: 0,
-            }
-        };
-        let mut queue: VecDeque<TilePass> = (0..settings.directions)
-            .flat_map(|direction| {
-                (0..tiles * tiles).map(move |t| TilePass {
-                    direction,
-                    origin: [(t % tiles) * settings.bundle_resolution, (t / tiles) * settings.bundle_resolution],
-                    extent: [settings.bundle_resolution; 2],
-                })
-            })
+        let templates: Vec<BundlePush> = directions
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| oriented(d, BundlePush { direction_index: k as u32, probe_count, ..template }))
             .collect();
-        let mut pending_passes = vec![tiles * tiles; settings.directions as usize];
-        let mut direction_fragments = vec![0u64; settings.directions as usize];
-        while !queue.is_empty() {
-            let take = queue.len().min(settings.directions_per_submit as usize);
-            let batch: Vec<TilePass> = queue.drain(..take).collect();
-            let pushes: Vec<BundlePush> = batch.iter().map(push_for).collect();
-            let counts = tracer.trace_batch(&pushes, receivers)?;
-            bundle_passes += batch.len() as u64;
-            for (tile, &count) in batch.iter().zip(&counts).rev() {
-                let direction = tile.direction as usize;
-                if count > node_capacity {
-                    overflowed_passes += 1;
-                    if tile.extent == [1, 1] {
-                        return Err(BakeError::FragmentPoolOverflow {
-                            direction: tile.direction,
-                            needed: count,
-                            capacity: node_capacity,
-                            pool_mib: settings.fragment_pool_mib,
-                        });
-                    }
-                    // Fragments spread unevenly over a tile: aim for a
-                    // half of the pool per child, so one split is
-                    // usually enough.
-                    let k = ((2.0 * count as f64 / node_capacity as f64).sqrt().ceil() as u32).max(2);
-                    let children = tile.split(k);
-                    retried_passes += children.len() as u64;
-                    pending_passes[direction] += children.len() as u32 - 1;
-                    for child in children.into_iter().rev() {
-                        queue.push_front(child);
-                    }
-                    continue;
-                }
-                peak_pass_fragments = peak_pass_fragments.max(count);
-                direction_fragments[direction] += count;
-                pending_passes[direction] -= 1;
-                if pending_passes[direction] == 0 {
-                    peak_fragments = peak_fragments.max(direction_fragments[direction]);
-                    fragments_sum += direction_fragments[direction];
-                    directions_done += 1;
-                }
+        run_templates(&mut tracer, &templates, tiles, settings, &mut counts, &mut |_, fragments| {
+            peak_fragments = peak_fragments.max(fragments);
+            fragments_sum += fragments;
+            directions_done += 1;
+            if directions_done % u64::from(settings.directions_per_submit) == 0 || directions_done == directions_total {
+                events(BakeEvent::Progress(BakeProgress { pass, passes, directions_done, directions_total }));
             }
-            events(BakeEvent::Progress(BakeProgress { pass, passes, directions_done, directions_total }));
-        }
+        })?;
         timings.trace_and_gather += trace_start.elapsed().as_secs_f64();
+
         let resolve_start = Instant::now();
         let bytes = tracer.submitter.download(&tracer.accumulators)?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
@@ -652,8 +874,13 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         timings.resolve += resolve_start.elapsed().as_secs_f64();
     }
 
-    let resolved = resolved.unwrap_or_else(|| resolve(&[], settings.directions));
+    let bundle_light = resolved.unwrap_or_else(|| resolve(&[], settings.directions));
+    let resolved = with_direct(&bundle_light, &direct);
     let lightmaps = lightmap_images(&texels, &resolved);
+    let direct_lightmaps = settings.split_direct.then(|| {
+        let direct_only = Resolved { irradiance: direct.clone(), ..resolved.clone() };
+        (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
+    });
     let volume = match &settings.volume {
         Some(grid) => {
             let bytes = tracer.submitter.download(&tracer.probe_accumulators)?;
@@ -666,6 +893,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     drop(tracer);
     timings.total = start.elapsed().as_secs_f64();
     let info = &device.info;
+    let capacity = settings.fragment_pool_mib * MIB / u64::from(shared::FRAGMENT_NODE_BYTES);
     let stats = BakeStats {
         device: info.name.clone(),
         device_type: info.device_type.into(),
@@ -676,15 +904,17 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         seed: settings.seed,
         bundle_resolution: settings.bundle_resolution,
         fragment_pool_mib: settings.fragment_pool_mib,
-        fragment_pool_capacity: settings.fragment_pool_mib * MIB / u64::from(shared::FRAGMENT_NODE_BYTES),
+        fragment_pool_capacity: capacity,
         peak_fragments_per_direction: peak_fragments,
         mean_fragments_per_direction: fragments_sum as f64 / directions_total.max(1) as f64,
-        peak_pool_occupancy: peak_pass_fragments as f64 / (settings.fragment_pool_mib * MIB / u64::from(shared::FRAGMENT_NODE_BYTES)) as f64,
+        peak_pool_occupancy: counts.peak_pass_fragments as f64 / capacity as f64,
         tiles_per_direction: tiles * tiles,
         ray_spacing,
-        bundle_passes,
-        overflowed_passes,
-        retried_passes,
+        bundle_passes: counts.bundle_passes,
+        overflowed_passes: counts.overflowed_passes,
+        retried_passes: counts.retried_passes,
+        lights: lights.iter().map(|l| l.name.clone()).collect(),
+        light_passes: light_templates.len() as u32,
         memory,
         receivers: texels.receivers.len(),
         vertex_receivers: texels
@@ -699,5 +929,14 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         timings,
     };
     let validation_messages = instance.validation_log().messages();
-    Ok(BakeOutput { texels, resolved, lightmaps, volume, stats, validation_messages })
+    Ok(BakeOutput { texels, resolved, lightmaps, direct_lightmaps, volume, stats, validation_messages })
+}
+
+/// Bundle-gathered irradiance plus the direct light of the punctual lights.
+fn with_direct(bundle_light: &Resolved, direct: &[Vec3]) -> Resolved {
+    let mut total = bundle_light.clone();
+    for (e, d) in total.irradiance.iter_mut().zip(direct) {
+        *e += *d;
+    }
+    total
 }

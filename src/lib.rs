@@ -5,6 +5,7 @@ pub mod error;
 pub mod directions;
 pub mod gpu;
 pub mod scene;
+pub mod sky;
 pub mod texels;
 pub mod volume;
 pub mod resolve;

@@ -11,7 +11,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_bake};
-use bundlebake::scene::Scene;
+use bundlebake::scene::{LightKind, PunctualLight, Scene};
+use bundlebake::sky::EnvironmentMap;
 use bundlebake::texels::LayoutSettings;
 use bundlebake::volume::VolumeGrid;
 use bundlebake::BakeError;
@@ -101,6 +102,30 @@ struct BakeArgs {
     /// Uniform sky radiance R,G,B seen by rays that leave the scene.
     #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
     sky: Vec3,
+    /// Equirectangular OpenEXR environment for rays that leave the scene
+    /// (row 0 up, −Z at the centre; replaces --sky).
+    #[arg(long)]
+    sky_map: Option<PathBuf>,
+    /// Turn the sky map about +Y, degrees.
+    #[arg(long, default_value_t = 0.0)]
+    sky_rotation: f32,
+    /// Scale the sky map.
+    #[arg(long, default_value_t = 1.0)]
+    sky_intensity: f32,
+    /// A sun: DIR_X,DIR_Y,DIR_Z:R,G,B, the direction its light travels and
+    /// its illuminance in lux (repeatable; glTF directional lights count too).
+    #[arg(long, value_parser = parse_sun)]
+    sun: Vec<(Vec3, Vec3)>,
+    /// Angular diameter of directional lights in degrees, for soft shadows.
+    #[arg(long, default_value_t = 0.0)]
+    sun_angle: f32,
+    /// Bundles inside the sun's disc when --sun-angle is set.
+    #[arg(long, default_value_t = 16)]
+    sun_samples: u32,
+    /// Also write direct light (sun, point and spot lights) and the rest
+    /// (sky, emitters, bounces) as extra channels of each lightmap.
+    #[arg(long)]
+    split_direct: bool,
     /// Lightmap texels per metre of surface.
     #[arg(long, default_value_t = 32.0)]
     texels_per_meter: f32,
@@ -157,6 +182,15 @@ fn parse_rgb(text: &str) -> Result<Vec3, String> {
 fn parse_box(text: &str) -> Result<(Vec3, Vec3), String> {
     let (min, max) = text.split_once(':').ok_or_else(|| format!("expected MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z, got '{text}'"))?;
     Ok((parse_rgb(min)?, parse_rgb(max)?))
+}
+
+fn parse_sun(text: &str) -> Result<(Vec3, Vec3), String> {
+    let (direction, colour) = text.split_once(':').ok_or_else(|| format!("expected DIR_X,DIR_Y,DIR_Z:R,G,B, got '{text}'"))?;
+    let direction = parse_rgb(direction)?;
+    if !direction.is_finite() || direction.length() == 0.0 {
+        return Err(format!("'{text}': the direction must be non-zero"));
+    }
+    Ok((direction.normalize(), parse_rgb(colour)?))
 }
 
 fn parse_counts(text: &str) -> Result<[u32; 3], String> {
@@ -247,6 +281,27 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             fixed_resolution: args.resolution,
         },
         volume,
+        sky_map: args
+            .sky_map
+            .as_deref()
+            .map(|path| EnvironmentMap::load(path, args.sky_rotation, args.sky_intensity))
+            .transpose()?,
+        suns: args
+            .sun
+            .iter()
+            .enumerate()
+            .map(|(i, &(direction, intensity))| PunctualLight {
+                name: format!("--sun {}", i + 1),
+                kind: LightKind::Directional,
+                intensity,
+                range: None,
+                position: Vec3::ZERO,
+                direction,
+            })
+            .collect(),
+        sun_angle: args.sun_angle,
+        sun_samples: args.sun_samples,
+        split_direct: args.split_direct,
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,
     };

@@ -29,9 +29,18 @@ pub struct MemoryPlan {
 }
 
 impl MemoryPlan {
-    /// The plan for baking `texels` and `probes` with a `pool_mib` fragment pool, lists
+    /// The plan for baking `texels` and `probes` lit by `point_lights`
+    /// over `directions` per pass, with a `pool_mib` fragment pool, lists
     /// of `heads_side`² heads, and `passes_per_submit` counters read back.
-    pub fn new(texels: &TexelData, probes: usize, pool_mib: u64, heads_side: u32, passes_per_submit: u32) -> Self {
+    pub fn new(
+        texels: &TexelData,
+        probes: usize,
+        point_lights: usize,
+        directions: u32,
+        pool_mib: u64,
+        heads_side: u32,
+        passes_per_submit: u32,
+    ) -> Self {
         let receivers = texels.receivers.len().max(1) as u64;
         let device = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: true };
         let host = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: false };
@@ -51,6 +60,9 @@ impl MemoryPlan {
             device("radiance cache", "lightmaps", cache_bytes),
             device("texel samples", "texel data", sample_bytes),
             device("accumulators", "accumulators", accumulator_bytes),
+            device("direct accumulators", "accumulators", accumulator_bytes),
+            device("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
+            device("sky radiance per direction", "lights", u64::from(directions) * 32),
             device("probe positions", "volume", probes as u64 * u64::from(shared::PROBE_POSITION_BYTES)),
             device("probe accumulators", "volume", probes as u64 * u64::from(shared::PROBE_ACCUMULATOR_BYTES)),
             host("largest staging upload", "staging", largest_upload),

@@ -150,18 +150,35 @@ fn pending(dir: &Path, file: &str) -> PendingFile {
     }
 }
 
+/// Writes RGB float images as one EXR: each `(prefix, image)` becomes the
+/// channels `prefixR`, `prefixG`, `prefixB`.
+fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Vec<glam::Vec3>)]) -> Result<(), String> {
+    use exr::prelude::*;
+    let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+    for (prefix, image) in layers {
+        for (c, name) in ["R", "G", "B"].iter().enumerate() {
+            let samples: Vec<f32> = image.iter().map(|v| v[c]).collect();
+            channels.push(AnyChannel::new(format!("{prefix}{name}").as_str(), FlatSamples::F32(samples)));
+        }
+    }
+    let layer = Layer::new((width, height), LayerAttributes::named("lightmap"), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
+    Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
+}
+
 /// Writes every lightmap and `bake.json` into `dir`, atomically.
 pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
     let mut files = Vec::new();
-    for (record, image) in report.lightmaps.iter().zip(&output.lightmaps) {
+    for (l, (record, image)) in report.lightmaps.iter().zip(&output.lightmaps).enumerate() {
         let file = pending(dir, &record.file);
-        let width = record.width as usize;
-        exr::prelude::write_rgb_file(&file.temporary, width, record.height as usize, |x, y| {
-            let v = image[y * width + x];
-            (v.x, v.y, v.z)
-        })
-        .map_err(|e| BakeError::Output { path: file.destination.clone(), message: e.to_string() })?;
+        let (width, height) = (record.width as usize, record.height as usize);
+        let mut layers = vec![("", image)];
+        if let Some((direct, rest)) = &output.direct_lightmaps {
+            layers.push(("direct.", &direct[l]));
+            layers.push(("indirect.", &rest[l]));
+        }
+        write_channels(&file.temporary, width, height, &layers)
+            .map_err(|message| BakeError::Output { path: file.destination.clone(), message })?;
         files.push(file);
     }
     if let (Some(volume), Some(volume_report)) = (&output.volume, &report.volume) {

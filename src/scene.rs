@@ -30,12 +30,39 @@ pub struct Scene {
     pub path: PathBuf,
     pub instances: Vec<MeshInstance>,
     pub materials: Vec<Material>,
+    /// KHR_lights_punctual lights placed by the scene's nodes.
+    pub lights: Vec<PunctualLight>,
     /// Every node of the scene with its world transform, meshes or not
     /// (empties such as an `IrradianceVolume` marker included).
     pub nodes: Vec<SceneNode>,
     /// Warnings met while importing (skipped primitives, and so on), each
     /// naming the mesh it concerns.
     pub warnings: Vec<String>,
+}
+
+/// What kind of KHR_lights_punctual light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LightKind {
+    /// Infinitely far away; `intensity` is illuminance in lux.
+    Directional,
+    /// `intensity` is luminous intensity in candela.
+    Point,
+    /// A point light limited to a cone around `direction`, angles in radians.
+    Spot { inner_cone_angle: f32, outer_cone_angle: f32 },
+}
+
+/// A punctual light in world space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PunctualLight {
+    pub name: String,
+    pub kind: LightKind,
+    /// Linear RGB colour times intensity.
+    pub intensity: Vec3,
+    /// Distance where the light's influence ends (the spec's smooth window).
+    pub range: Option<f32>,
+    pub position: Vec3,
+    /// The direction the light travels (the node's −Z), unit length.
+    pub direction: Vec3,
 }
 
 /// A node of the scene and where it sits.
@@ -152,6 +179,7 @@ impl Scene {
             default_material: None,
             warnings: Vec::new(),
             nodes: Vec::new(),
+            lights: Vec::new(),
         };
         let instances = importer.walk(&document)?;
         if instances.is_empty() {
@@ -165,6 +193,7 @@ impl Scene {
             instances,
             materials: importer.materials,
             nodes: importer.nodes,
+            lights: importer.lights,
             warnings: importer.warnings,
         })
     }
@@ -383,6 +412,24 @@ struct Importer<'a> {
     default_material: Option<usize>,
     warnings: Vec<String>,
     nodes: Vec<SceneNode>,
+    lights: Vec<PunctualLight>,
+}
+
+fn punctual_light(light: &gltf::khr_lights_punctual::Light, world: Mat4) -> PunctualLight {
+    use gltf::khr_lights_punctual::Kind;
+    let kind = match light.kind() {
+        Kind::Directional => LightKind::Directional,
+        Kind::Point => LightKind::Point,
+        Kind::Spot { inner_cone_angle, outer_cone_angle } => LightKind::Spot { inner_cone_angle, outer_cone_angle },
+    };
+    PunctualLight {
+        name: light.name().map_or_else(|| format!("light{}", light.index()), str::to_owned),
+        kind,
+        intensity: Vec3::from(light.color()) * light.intensity(),
+        range: light.range(),
+        position: world.transform_point3(Vec3::ZERO),
+        direction: world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Y),
+    }
 }
 
 /// A node's world transform and what follows from it.
@@ -558,6 +605,9 @@ impl Importer<'_> {
                 index: node.index(),
                 world,
             });
+            if let Some(light) = node.light() {
+                self.lights.push(punctual_light(&light, world));
+            }
             if let Some(mesh) = node.mesh() {
                 if let Some(instance) = self.instance(&node, &mesh, world)? {
                     instances.push(instance);
