@@ -226,15 +226,18 @@ pub struct BakeStats {
     pub timings: StageTimings,
 }
 
+/// Irradiance per texel of one lightmap, row-major, row 0 at v = 0.
+pub type LightmapImage = Vec<Vec3>;
+
 /// A finished bake.
 pub struct BakeOutput {
     pub texels: TexelData,
     /// The last pass's irradiance per receiver.
     pub resolved: Resolved,
-    /// Irradiance per lightmap texel (row-major, dilated), per lightmap.
-    pub lightmaps: Vec<Vec<Vec3>>,
+    /// Irradiance per lightmap texel (dilated), per lightmap.
+    pub lightmaps: Vec<LightmapImage>,
     /// With `split_direct`: (direct, everything else) per lightmap.
-    pub direct_lightmaps: Option<(Vec<Vec<Vec3>>, Vec<Vec<Vec3>>)>,
+    pub direct_lightmaps: Option<(Vec<LightmapImage>, Vec<LightmapImage>)>,
     pub volume: Option<IrradianceVolume>,
     pub stats: BakeStats,
     /// What the validation layer said, if anything.
@@ -804,10 +807,14 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         // Probes gather once, in the last pass, when the fragments carry
         // every bounce.
         let probe_count = if last_pass { probes.len() as u32 } else { 0 };
-        let (accumulators, probe_accumulators) = (&tracer.accumulators, &tracer.probe_accumulators);
+        let (accumulators, probe_accumulators, direct_accumulators) =
+            (&tracer.accumulators, &tracer.probe_accumulators, &tracer.direct_accumulators);
         tracer.submitter.submit("clear accumulators", |recorder| {
             recorder.fill(accumulators, 0);
             recorder.fill(probe_accumulators, 0);
+            if pass == 0 {
+                recorder.fill(direct_accumulators, 0);
+            }
             recorder.barrier();
             Ok(())
         })?;

@@ -33,7 +33,7 @@ enum Command {
         json: bool,
     },
     /// Bake lightmaps for a glTF scene.
-    Bake(BakeArgs),
+    Bake(Box<BakeArgs>),
     /// Measure bake throughput against fragment pool size and tiling.
     Bench(BenchArgs),
 }
@@ -404,7 +404,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Devices { json } => list_devices(json).map(|_| ExitCode::SUCCESS),
-        Command::Bake(args) => run_bake(args),
+        Command::Bake(args) => run_bake(*args),
         Command::Bench(args) => run_bench(args),
     };
     match result {

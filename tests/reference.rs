@@ -60,11 +60,7 @@ fn intersect(t: &Triangle, origin: Vec3, dir: Vec3) -> Option<f32> {
 /// Radiance along a ray with direct light only: emission of the first
 /// surface met (nothing from the back of a one-sided one), or the sky.
 fn trace(tris: &[Triangle], origin: Vec3, dir: Vec3, sky: Vec3) -> Vec3 {
-    let hit = tris
-        .iter()
-        .filter_map(|t| intersect(t, origin, dir).map(|d| (d, t)))
-        .min_by(|a, b| a.0.total_cmp(&b.0));
-    match hit {
+    match first_hit(tris, origin, dir) {
         None => sky,
         Some((_, t)) if t.two_sided || t.normal.dot(dir) < 0.0 => t.emission,
         Some(_) => Vec3::ZERO,
@@ -184,4 +180,120 @@ fn same_scene_and_seed_give_bit_identical_lightmaps() {
     settings.seed = 2;
     let other = bake_checked(&scene, &settings);
     assert_ne!(bits(&first), bits(&other), "a different seed should draw different directions");
+}
+
+/// A closed room whose only opening is a window in the ceiling.
+fn room_with_skylight(dir: &std::path::Path, albedo: f32) -> Scene {
+    let m = MaterialSpec::diffuse(albedo);
+    let (lo, hi) = (Vec3::new(-2.0, 0.0, -2.0), Vec3::new(2.0, 3.0, 2.0));
+    let mut meshes: Vec<MeshSpec> = closed_box("room_", lo, hi, m).into_iter().filter(|w| w.name != "room_ceiling").collect();
+    let y = Vec3::Y * 3.0;
+    // The ceiling around a 1 m window, facing down (u × v = −Y).
+    for (name, x0, x1, z0, z1) in [
+        ("ceiling_a", -2.0, 2.0, -2.0, -0.5),
+        ("ceiling_b", -2.0, 2.0, 0.5, 2.0),
+        ("ceiling_c", -2.0, -0.5, -0.5, 0.5),
+        ("ceiling_d", 0.5, 2.0, -0.5, 0.5),
+    ] {
+        meshes.push(MeshSpec::quad(name, y + Vec3::new(x0, 0.0, z0), Vec3::X * (x1 - x0), Vec3::Z * (z1 - z0), m));
+    }
+    Scene::load(&write_gltf(dir, "room", &meshes), 1).unwrap()
+}
+
+/// The first surface a ray meets.
+fn first_hit(tris: &[Triangle], origin: Vec3, dir: Vec3) -> Option<(f32, &Triangle)> {
+    tris.iter()
+        .filter_map(|t| intersect(t, origin, dir).map(|d| (d, t)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Sun irradiance at a surface point: E0·cos where the sun is unoccluded.
+fn sun_irradiance(tris: &[Triangle], p: Vec3, n: Vec3, toward_sun: Vec3, e0: f32) -> f32 {
+    let cos = n.dot(toward_sun);
+    if cos <= 0.0 || first_hit(tris, p, toward_sun).is_some() {
+        return 0.0;
+    }
+    e0 * cos
+}
+
+/// A room lit by a uniform sky and a sun, every wall of one albedo.
+struct Lighting {
+    sky: f32,
+    albedo: f32,
+    toward_sun: Vec3,
+    e0: f32,
+}
+
+/// Everything but direct sun at `p`: sky seen directly plus up to
+/// `bounces` diffuse bounces of sun and sky light (one path).
+fn indirect_irradiance(tris: &[Triangle], p: Vec3, n: Vec3, bounces: u32, light: &Lighting, rng: &mut rand_pcg::Pcg64) -> f32 {
+    let dir = cosine_direction(n, rng);
+    let radiance = match first_hit(tris, p, dir) {
+        None => light.sky,
+        Some((_, t)) if t.normal.dot(dir) >= 0.0 => 0.0,
+        Some(_) if bounces == 0 => 0.0,
+        Some((d, t)) => {
+            let y = p + dir * d;
+            let e = sun_irradiance(tris, y, t.normal, light.toward_sun, light.e0)
+                + indirect_irradiance(tris, y, t.normal, bounces - 1, light, rng);
+            light.albedo / std::f32::consts::PI * e
+        }
+    };
+    std::f32::consts::PI * radiance
+}
+
+#[test]
+fn skylit_room_indirect_light_agrees_with_a_cpu_path_tracer() {
+    let dir = test_dir("skylit_room");
+    let albedo = 0.6;
+    let scene = room_with_skylight(&dir, albedo);
+    let (e0, sky) = (100.0f32, 0.5f32);
+    let travel = Vec3::new(0.3, -1.0, 0.2).normalize();
+    let mut settings = test_settings();
+    settings.directions = 512;
+    settings.bounces = 3;
+    settings.sky = Vec3::splat(sky);
+    settings.split_direct = true;
+    settings.suns = vec![bundlebake::scene::PunctualLight {
+        name: "sun".into(),
+        kind: bundlebake::scene::LightKind::Directional,
+        intensity: Vec3::splat(e0),
+        range: None,
+        position: Vec3::ZERO,
+        direction: travel,
+    }];
+    let output = bake_checked(&scene, &settings);
+    let floor = lightmap_of(&scene, &output, "room_floor") as usize;
+    let (direct, rest) = output.direct_lightmaps.as_ref().unwrap();
+    let gpu_indirect = rest[floor].iter().map(|e| e.x).sum::<f32>() / rest[floor].len() as f32;
+    let gpu_direct = direct[floor].iter().map(|e| e.x).sum::<f32>() / direct[floor].len() as f32;
+
+    let tris = triangles(&scene);
+    let lighting = Lighting { sky, albedo, toward_sun: -travel, e0 };
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+    let receivers = &output.texels.receivers;
+    let (mut sum, mut sun_sum, mut n) = (0f64, 0f64, 0);
+    for (r, kind) in receivers.kinds.iter().enumerate() {
+        let ReceiverKind::Texel { lightmap, .. } = *kind else { continue };
+        if lightmap as usize != floor {
+            continue;
+        }
+        for s in &receivers.samples[r * 4..r * 4 + 4] {
+            let p = Vec3::from_slice(&s.position[..3]);
+            let normal = Vec3::from_slice(&s.shading_normal[..3]);
+            sun_sum += f64::from(sun_irradiance(&tris, p, normal, -travel, e0)) / 4.0;
+            for _ in 0..64 {
+                sum += f64::from(indirect_irradiance(&tris, p, normal, settings.bounces, &lighting, &mut rng)) / 256.0;
+            }
+        }
+        n += 1;
+    }
+    let cpu_indirect = (sum / n as f64) as f32;
+    let cpu_direct = (sun_sum / n as f64) as f32;
+    let error = (gpu_indirect - cpu_indirect).abs() / cpu_indirect;
+    println!(
+        "skylit room floor: indirect GPU {gpu_indirect:.4} vs CPU {cpu_indirect:.4} (error {error:.4}); direct sun GPU {gpu_direct:.3} vs CPU {cpu_direct:.3}"
+    );
+    assert!((gpu_direct - cpu_direct).abs() < 0.03 * cpu_direct);
+    assert!(error < 0.03);
 }

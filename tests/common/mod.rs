@@ -78,6 +78,21 @@ pub fn closed_box(prefix: &str, lo: Vec3, hi: Vec3, material: MaterialSpec) -> V
 /// Writes `meshes` (one node each, identity transforms) as `name.gltf` and
 /// `name.bin` in `dir`.
 pub fn write_gltf(dir: &Path, name: &str, meshes: &[MeshSpec]) -> PathBuf {
+    write_gltf_with_lights(dir, name, meshes, &[])
+}
+
+/// A KHR_lights_punctual light on a node of its own.
+#[derive(Clone, Debug)]
+pub struct LightSpec {
+    /// The light's JSON (type, color, intensity, range, spot).
+    pub light: serde_json::Value,
+    pub translation: Vec3,
+    /// The node's rotation as a quaternion (the light shines along its −Z).
+    pub rotation: glam::Quat,
+}
+
+/// Like [`write_gltf`], with punctual lights.
+pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], lights: &[LightSpec]) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
@@ -131,12 +146,20 @@ pub fn write_gltf(dir: &Path, name: &str, meshes: &[MeshSpec]) -> PathBuf {
             "primitives": [{"attributes": attributes, "indices": indices, "material": materials.len() - 1}],
         }));
     }
-    let nodes: Vec<_> = meshes.iter().enumerate().map(|(i, m)| json!({"name": m.name, "mesh": i})).collect();
+    let mut nodes: Vec<_> = meshes.iter().enumerate().map(|(i, m)| json!({"name": m.name, "mesh": i})).collect();
+    for (i, light) in lights.iter().enumerate() {
+        nodes.push(json!({
+            "name": format!("light{i}"),
+            "translation": light.translation.to_array(),
+            "rotation": light.rotation.to_array(),
+            "extensions": {"KHR_lights_punctual": {"light": i}},
+        }));
+    }
     let bin_name = format!("{name}.bin");
-    let document = json!({
+    let mut document = json!({
         "asset": {"version": "2.0", "generator": "bundlebake tests"},
         "scene": 0,
-        "scenes": [{"nodes": (0..meshes.len()).collect::<Vec<_>>()}],
+        "scenes": [{"nodes": (0..meshes.len() + lights.len()).collect::<Vec<_>>()}],
         "nodes": nodes,
         "meshes": gltf_meshes,
         "materials": materials,
@@ -144,6 +167,10 @@ pub fn write_gltf(dir: &Path, name: &str, meshes: &[MeshSpec]) -> PathBuf {
         "bufferViews": views,
         "buffers": [{"uri": bin_name, "byteLength": bin.len()}],
     });
+    if !lights.is_empty() {
+        document["extensionsUsed"] = json!(["KHR_lights_punctual"]);
+        document["extensions"] = json!({"KHR_lights_punctual": {"lights": lights.iter().map(|l| l.light.clone()).collect::<Vec<_>>()}});
+    }
     std::fs::write(dir.join(&bin_name), &bin).unwrap();
     let path = dir.join(format!("{name}.gltf"));
     std::fs::write(&path, serde_json::to_string_pretty(&document).unwrap()).unwrap();

@@ -1,0 +1,196 @@
+//! Sun, point and spot lights and sky maps against closed forms.
+
+mod common;
+
+use bundlebake::bake::BakeOutput;
+use bundlebake::scene::{LightKind, PunctualLight, Scene};
+use bundlebake::sky::EnvironmentMap;
+use bundlebake::texels::ReceiverKind;
+use common::*;
+use glam::{Quat, Vec3};
+use serde_json::json;
+
+fn floor(size: f32) -> MeshSpec {
+    MeshSpec::quad("floor", Vec3::new(-size / 2.0, 0.0, size / 2.0), Vec3::X * size, Vec3::Z * -size, MaterialSpec::diffuse(0.5))
+}
+
+fn sun(direction: Vec3, lux: f32) -> PunctualLight {
+    PunctualLight {
+        name: "sun".into(),
+        kind: LightKind::Directional,
+        intensity: Vec3::splat(lux),
+        range: None,
+        position: Vec3::ZERO,
+        direction: direction.normalize(),
+    }
+}
+
+/// Per valid texel of lightmap `l`: (mean of its sample positions, E).
+fn texels_of(output: &BakeOutput, l: u32) -> Vec<(usize, Vec3, Vec3)> {
+    let receivers = &output.texels.receivers;
+    receivers
+        .kinds
+        .iter()
+        .enumerate()
+        .filter(|(r, k)| matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == l) && !output.resolved.invalid[*r])
+        .map(|(r, _)| {
+            let centre = receivers.samples[r * 4..r * 4 + 4].iter().map(|s| Vec3::from_slice(&s.position[..3])).sum::<Vec3>() / 4.0;
+            (r, centre, output.resolved.irradiance[r])
+        })
+        .collect()
+}
+
+#[test]
+fn sun_at_sixty_degrees_gives_e0_cos_theta_and_a_projected_shadow() {
+    let dir = test_dir("sun");
+    let size = 4.0;
+    let (half, height) = (0.25f32, 0.5f32);
+    let mut meshes = vec![floor(size)];
+    meshes.extend(closed_box("box_", Vec3::new(-half, 0.0, -half), Vec3::new(half, height, half), MaterialSpec::diffuse(0.5)).into_iter().map(|mut m| {
+        for tri in m.indices.chunks_mut(3) {
+            tri.swap(1, 2);
+        }
+        m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
+        m.without_lightmap()
+    }));
+    let scene = Scene::load(&write_gltf(&dir, "sun", &meshes), 1).unwrap();
+    let e0 = 1000.0f32;
+    let theta = 60f32.to_radians();
+    let travel = Vec3::new(theta.sin(), -theta.cos(), 0.0);
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.suns = vec![sun(travel, e0)];
+    settings.layout.fixed_resolution = Some(64);
+    settings.rays_per_texel = Some(4.0);
+    let output = bake_checked(&scene, &settings);
+    let texel = size / 64.0;
+
+    let expected = e0 * theta.cos();
+    let lit: Vec<f32> = texels_of(&output, 0).iter().filter(|(_, p, _)| p.x < -1.0).map(|t| t.2.x).collect();
+    let mean = lit.iter().sum::<f32>() / lit.len() as f32;
+    let error = (mean - expected).abs() / expected;
+    println!("sun: lit floor E {mean} vs E0·cos60 {expected}, error {error:.5}");
+    assert!(error < 0.005);
+
+    // The shadow beside the box: the top face projected along the sun,
+    // minus the box's own base, spans h·tan60 × 2·half.
+    let in_base = |p: Vec3| p.x.abs() < half && p.z.abs() < half;
+    let dark = texels_of(&output, 0).iter().filter(|(_, p, e)| !in_base(*p) && e.x < 0.5 * expected).count();
+    let shadow_area = dark as f32 * texel * texel;
+    let expected_area = height * theta.tan() * 2.0 * half;
+    let band = (2.0 * height * theta.tan() + 2.0 * half) * texel;
+    println!("sun: shadow {shadow_area:.4} m² vs {expected_area:.4} m² (band ±{band:.4})");
+    assert!((shadow_area - expected_area).abs() <= band);
+}
+
+fn point_light_scene(dir: &std::path::Path, light: serde_json::Value, position: Vec3, rotation: Quat) -> Scene {
+    let path = write_gltf_with_lights(dir, "point", &[floor(4.0)], &[LightSpec { light, translation: position, rotation }]);
+    Scene::load(&path, 1).unwrap()
+}
+
+#[test]
+fn point_light_gives_i_cos_over_d_squared() {
+    let dir = test_dir("point");
+    let (intensity, h) = (50.0f32, 1.0f32);
+    let light_position = Vec3::new(0.3, h, -0.2);
+    let scene = point_light_scene(&dir, json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}), light_position, Quat::IDENTITY);
+    assert_eq!(scene.lights.len(), 1);
+    let mut settings = test_settings();
+    settings.directions = 8;
+    let output = bake_checked(&scene, &settings);
+    let mut worst = 0f32;
+    for (r, _, e) in texels_of(&output, 0) {
+        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
+            .iter()
+            .map(|s| {
+                let to_point = Vec3::from_slice(&s.position[..3]) - light_position;
+                intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
+            })
+            .sum::<f32>()
+            / 4.0;
+        worst = worst.max((e.x - analytic).abs() / analytic);
+        assert!((e.y / e.x - 0.5).abs() < 1e-3, "light colour: {e} vs analytic {analytic}");
+    }
+    println!("point light: worst texel error {worst:.6}");
+    assert!(worst < 0.01);
+}
+
+#[test]
+fn spot_light_is_dark_outside_its_cone_and_falls_off_inside() {
+    let dir = test_dir("spot");
+    let (intensity, h) = (80.0f32, 1.5f32);
+    let (inner, outer) = (0.3f32, 0.6f32);
+    // Pointing straight down: the node's −Z turned onto −Y.
+    let rotation = Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+    let scene = point_light_scene(
+        &dir,
+        json!({"type": "spot", "intensity": intensity, "spot": {"innerConeAngle": inner, "outerConeAngle": outer}}),
+        Vec3::new(0.0, h, 0.0),
+        rotation,
+    );
+    let light = &scene.lights[0];
+    assert!((light.direction - Vec3::NEG_Y).length() < 1e-5);
+    let mut settings = test_settings();
+    settings.directions = 8;
+    settings.layout.fixed_resolution = Some(32);
+    let output = bake_checked(&scene, &settings);
+    let (mut outside, mut inside, mut worst) = (0, 0, 0f32);
+    for (r, _, e) in texels_of(&output, 0) {
+        let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
+        let analytic: f32 = samples
+            .iter()
+            .map(|s| {
+                let to_point = Vec3::from_slice(&s.position[..3]) - light.position;
+                let cd = light.direction.dot(to_point.normalize());
+                let t = ((cd - outer.cos()) / (inner.cos() - outer.cos())).clamp(0.0, 1.0);
+                intensity * t * t * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
+            })
+            .sum::<f32>()
+            / 4.0;
+        if analytic == 0.0 {
+            outside += 1;
+            assert_eq!(e.x, 0.0, "light outside the outer cone");
+        } else {
+            inside += 1;
+            worst = worst.max((e.x - analytic).abs() / analytic.max(1e-3 * intensity));
+        }
+    }
+    println!("spot: {outside} texels outside the cone (all zero), {inside} inside, worst error {worst:.6}");
+    assert!(outside > 100 && inside > 50);
+    assert!(worst < 0.01);
+}
+
+fn write_env(path: &std::path::Path, width: usize, height: usize, radiance: impl Fn(usize) -> f32 + Sync) {
+    exr::prelude::write_rgb_file(path, width, height, |_, y| {
+        let l = radiance(y);
+        (l, l, l)
+    })
+    .unwrap();
+}
+
+#[test]
+fn sky_maps_match_the_uniform_sky_and_light_a_wall_by_the_upper_half() {
+    let dir = test_dir("sky_map");
+    let wall = MeshSpec::quad("wall", Vec3::new(0.0, -1.0, 1.0), Vec3::Y * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let scene = Scene::load(&write_gltf(&dir, "wall", &[wall]), 1).unwrap();
+    let l = 1.5f32;
+    let mut settings = test_settings();
+    settings.sky = Vec3::splat(l);
+    let uniform = mean_texel_irradiance(&bake_checked(&scene, &settings), 0).x;
+
+    let constant = dir.join("constant.exr");
+    write_env(&constant, 64, 32, |_| l);
+    settings.sky = Vec3::ZERO;
+    settings.sky_map = Some(EnvironmentMap::load(&constant, 30.0, 1.0).unwrap());
+    let mapped = mean_texel_irradiance(&bake_checked(&scene, &settings), 0).x;
+
+    let upper = dir.join("upper.exr");
+    write_env(&upper, 64, 32, |y| if y < 16 { l } else { 0.0 });
+    settings.sky_map = Some(EnvironmentMap::load(&upper, 0.0, 1.0).unwrap());
+    let half_sky = mean_texel_irradiance(&bake_checked(&scene, &settings), 0).x;
+    let pi = std::f32::consts::PI;
+    println!("vertical wall: uniform sky {uniform}, constant map {mapped}, upper-half map {half_sky} (π·L/2 = {})", pi * l / 2.0);
+    assert!((mapped - uniform).abs() < 1e-4 * uniform);
+    assert!((uniform - pi * l).abs() < 0.01 * pi * l);
+    assert!((half_sky - pi * l / 2.0).abs() < 0.02 * pi * l / 2.0);
+}
