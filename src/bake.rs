@@ -665,7 +665,7 @@ const CUBE_FACES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3:
 
 /// Directions within a cone of half-angle `half_angle` around `axis`,
 /// uniform in solid angle (a Fibonacci spiral on the cap).
-fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {
+pub(crate) fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {
     if half_angle <= 0.0 || count <= 1 {
         return vec![axis];
     }
@@ -940,7 +940,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
 }
 
 /// Bundle-gathered irradiance plus the direct light of the punctual lights.
-fn with_direct(bundle_light: &Resolved, direct: &[Vec3]) -> Resolved {
+pub(crate) fn with_direct(bundle_light: &Resolved, direct: &[Vec3]) -> Resolved {
     let mut total = bundle_light.clone();
     for (e, d) in total.irradiance.iter_mut().zip(direct) {
         *e += *d;

@@ -1,13 +1,24 @@
-//! `bundlebake bench`: bake throughput against the fragment pool size and
-//! the tiling, as ratios to a baseline run in the same process (run-to-run
-//! noise on shared machines is ±25%, so absolute rates across runs mean
-//! little).
+//! `bundlebake bench`: measurements, always as ratios within one process
+//! (run-to-run noise on shared machines is ±25%, so absolute rates across
+//! runs mean little).
+//!
+//! - `methods`: ray bundles against the texel-major CPU baker on the same
+//!   scene, interleaved, with error against a high-sample reference, and
+//!   the time each needs for equal error.
+//! - `scaling`: how each method's cost grows with texels, triangles and
+//!   samples.
+//! - `pool`: bake throughput against fragment pool size and tiling.
 
+use std::path::Path;
+
+use glam::Vec3;
 use serde::Serialize;
 
-use crate::bake::{bake, BakeSettings};
-use crate::error::Result;
+use crate::bake::{bake, BakeOutput, BakeSettings, StageTimings};
+use crate::cpu::bake_cpu;
+use crate::error::{BakeError, Result};
 use crate::scene::Scene;
+use crate::texels::ReceiverKind;
 
 /// One configuration's measurement.
 #[derive(Debug, Clone, Serialize)]
@@ -79,6 +90,327 @@ pub fn table(rows: &[PoolBenchRow]) -> String {
             r.directions_ratio,
             r.fragments_per_second / 1e6,
             r.fragments_ratio
+        );
+    }
+    text
+}
+
+/// One bake of a method at one sample count.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodRow {
+    pub method: &'static str,
+    /// Directions (bundles) or rays per texel, per pass.
+    pub samples: u32,
+    pub texels: usize,
+    /// Median over the repetitions of the sampling work (the bake less
+    /// one-time setup: Vulkan device and pipelines, or the BVH build).
+    pub seconds: f64,
+    pub setup_seconds: f64,
+    pub texel_samples_per_second: f64,
+    /// Relative RMSE of texel irradiance against the reference.
+    pub relative_rmse: f64,
+    /// Per-stage seconds of the median run.
+    pub timings: StageTimings,
+}
+
+/// Time at equal error, from each method's error-versus-time power law.
+#[derive(Debug, Clone, Serialize)]
+pub struct EqualError {
+    pub target_relative_rmse: f64,
+    pub bundle_seconds: f64,
+    pub texel_major_seconds: f64,
+    /// Texel-major time over ray-bundle time: above 1, bundles are faster.
+    pub speedup: f64,
+    /// The target lies outside one method's measured errors.
+    pub extrapolated: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodsReport {
+    pub scene: String,
+    pub device: String,
+    pub reference_samples: u32,
+    pub reference_cached: bool,
+    pub rows: Vec<MethodRow>,
+    pub equal_error: Option<EqualError>,
+}
+
+pub const BUNDLES: &str = "ray bundles (Vulkan)";
+pub const TEXEL_MAJOR: &str = "texel-major (CPU)";
+
+/// Luminance-like scalar of each valid lightmap texel, in receiver order.
+fn texel_values(output: &BakeOutput) -> Vec<Option<f64>> {
+    output
+        .texels
+        .receivers
+        .kinds
+        .iter()
+        .enumerate()
+        .map(|(r, k)| {
+            (matches!(k, ReceiverKind::Texel { .. }) && !output.resolved.invalid[r])
+                .then(|| f64::from(output.resolved.irradiance[r].dot(Vec3::splat(1.0 / 3.0))))
+        })
+        .collect()
+}
+
+fn relative_rmse(values: &[Option<f64>], reference: &[Option<f64>]) -> f64 {
+    let pairs: Vec<(f64, f64)> = values.iter().zip(reference).filter_map(|(v, r)| Some(((*v)?, (*r)?))).collect();
+    let mean = pairs.iter().map(|p| p.1).sum::<f64>() / pairs.len().max(1) as f64;
+    let mse = pairs.iter().map(|(v, r)| (v - r).powi(2)).sum::<f64>() / pairs.len().max(1) as f64;
+    mse.sqrt() / mean.max(1e-30)
+}
+
+/// The reference texel values: a texel-major bake with many samples,
+/// cached in `cache_dir` under a key of everything that changes them.
+fn reference(scene: &Scene, base: &BakeSettings, samples: u32, cache_dir: &Path) -> Result<(Vec<Option<f64>>, bool)> {
+    let modified = std::fs::metadata(&scene.path).and_then(|m| m.modified()).ok();
+    let key = format!(
+        "{:?} {:?} bounces {} seed {} sky {:?} tpm {} res {:?} samples {samples} v1",
+        scene.path, modified, base.bounces, base.seed, base.sky, base.layout.texels_per_meter, base.layout.fixed_resolution
+    );
+    let hash = key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+    let path = cache_dir.join(format!("reference-{hash:016x}.json"));
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        if let Ok(values) = serde_json::from_str::<Vec<Option<f64>>>(&text) {
+            return Ok((values, true));
+        }
+    }
+    let settings = BakeSettings { directions: samples, ..base.clone() };
+    let values = texel_values(&bake_cpu(scene, &settings, &mut |_| {})?);
+    std::fs::create_dir_all(cache_dir).map_err(|e| BakeError::io(cache_dir, e))?;
+    let temporary = path.with_extension("tmp");
+    let text = serde_json::to_string(&values).unwrap_or_default();
+    std::fs::write(&temporary, text).and_then(|_| std::fs::rename(&temporary, &path)).map_err(|e| BakeError::io(&path, e))?;
+    Ok((values, false))
+}
+
+/// Least-squares fit of log(error) = a + b·log(time).
+fn power_law(rows: &[&MethodRow]) -> Option<(f64, f64)> {
+    let points: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.seconds > 0.0 && r.relative_rmse > 0.0)
+        .map(|r| (r.seconds.ln(), r.relative_rmse.ln()))
+        .collect();
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let (sx, sy) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (mx, my) = (sx / n, sy / n);
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let b = sxy / sxx;
+    (b < 0.0).then_some((my - b * mx, b))
+}
+
+fn equal_error(rows: &[MethodRow]) -> Option<EqualError> {
+    let of = |m: &str| rows.iter().filter(|r| r.method == m).collect::<Vec<_>>();
+    let (bundles, texel_major) = (of(BUNDLES), of(TEXEL_MAJOR));
+    let (fit_b, fit_t) = (power_law(&bundles)?, power_law(&texel_major)?);
+    let range = |rs: &[&MethodRow]| {
+        rs.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| (lo.min(r.relative_rmse), hi.max(r.relative_rmse)))
+    };
+    let (rb, rt) = (range(&bundles), range(&texel_major));
+    let (lo, hi) = (rb.0.max(rt.0), rb.1.min(rt.1));
+    let target = if lo <= hi { (lo * hi).sqrt() } else { (rb.0 * rb.1 * rt.0 * rt.1).powf(0.25) };
+    let time = |(a, b): (f64, f64)| ((target.ln() - a) / b).exp();
+    let (tb, tt) = (time(fit_b), time(fit_t));
+    Some(EqualError {
+        target_relative_rmse: target,
+        bundle_seconds: tb,
+        texel_major_seconds: tt,
+        speedup: tt / tb,
+        extrapolated: lo > hi,
+    })
+}
+
+fn run(scene: &Scene, settings: &BakeSettings, method: &'static str) -> Result<BakeOutput> {
+    if method == BUNDLES {
+        bake(scene, settings, &mut |_| {})
+    } else {
+        bake_cpu(scene, settings, &mut |_| {})
+    }
+}
+
+/// What the methods comparison runs.
+#[derive(Debug, Clone)]
+pub struct MethodsPlan {
+    /// Directions per pass for the ray bundles, one bake each.
+    pub bundle_counts: Vec<u32>,
+    /// Rays per texel per pass for the texel-major baker.
+    pub texel_major_counts: Vec<u32>,
+    pub repetitions: u32,
+    pub reference_samples: u32,
+    /// Where the reference is cached between runs.
+    pub cache_dir: std::path::PathBuf,
+}
+
+/// Ray bundles against the texel-major CPU baker on one scene: each at
+/// several sample counts, interleaved, `repetitions` times, timed, and
+/// measured against a high-sample reference.
+pub fn methods(scene: &Scene, base: &BakeSettings, plan: &MethodsPlan, progress: &mut dyn FnMut(&str)) -> Result<MethodsReport> {
+    let MethodsPlan { bundle_counts, texel_major_counts, repetitions, reference_samples, cache_dir } = plan;
+    let (repetitions, reference_samples) = (*repetitions, *reference_samples);
+    progress("reference");
+    let (reference_values, reference_cached) = reference(scene, base, reference_samples, cache_dir)?;
+    let configs: Vec<(&'static str, u32)> = bundle_counts
+        .iter()
+        .map(|&n| (BUNDLES, n))
+        .zip(texel_major_counts.iter().map(|&n| (TEXEL_MAJOR, n)))
+        .flat_map(|(a, b)| [a, b])
+        .collect();
+    let mut runs: Vec<Vec<(f64, BakeOutput)>> = configs.iter().map(|_| Vec::new()).collect();
+    let mut device = String::new();
+    for repetition in 0..repetitions {
+        for (i, &(method, samples)) in configs.iter().enumerate() {
+            progress(&format!("{method}, {samples} samples, repetition {}", repetition + 1));
+            let output = run(scene, &BakeSettings { directions: samples, ..base.clone() }, method)?;
+            if method == BUNDLES {
+                device = format!("{} ({})", output.stats.device, output.stats.driver);
+            }
+            runs[i].push((output.stats.timings.total - output.stats.timings.gpu_setup, output));
+        }
+    }
+    let rows = configs
+        .iter()
+        .zip(runs.iter_mut())
+        .map(|(&(method, samples), outputs)| {
+            outputs.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (seconds, median) = &outputs[outputs.len() / 2];
+            let passes = f64::from(median.stats.passes);
+            let texels = median.texels.receivers.len();
+            MethodRow {
+                method,
+                samples,
+                texels,
+                seconds: *seconds,
+                setup_seconds: median.stats.timings.gpu_setup,
+                texel_samples_per_second: texels as f64 * f64::from(samples) * passes / seconds.max(1e-9),
+                relative_rmse: relative_rmse(&texel_values(median), &reference_values),
+                timings: median.stats.timings.clone(),
+            }
+        })
+        .collect::<Vec<_>>();
+    Ok(MethodsReport {
+        scene: scene.path.display().to_string(),
+        device,
+        reference_samples,
+        reference_cached,
+        equal_error: equal_error(&rows),
+        rows,
+    })
+}
+
+/// The methods report as a table.
+pub fn methods_table(report: &MethodsReport) -> String {
+    let mut text = format!(
+        "{} on {}; reference: texel-major, {} rays/texel/pass{}\n\
+         method                 samples  receivers  seconds  setup s  texel-samples/s  rel. RMSE\n",
+        report.scene,
+        report.device,
+        report.reference_samples,
+        if report.reference_cached { " (cached)" } else { "" }
+    );
+    for r in &report.rows {
+        text += &format!(
+            "{:<22} {:>7}  {:>9}  {:>7.2}  {:>7.2}  {:>15.3e}  {:>9.4}\n",
+            r.method, r.samples, r.texels, r.seconds, r.setup_seconds, r.texel_samples_per_second, r.relative_rmse
+        );
+    }
+    if let Some(e) = &report.equal_error {
+        text += &format!(
+            "equal error (rel. RMSE {:.4}{}): ray bundles {:.2} s, texel-major {:.2} s, texel-major/bundles = {:.2}\n",
+            e.target_relative_rmse,
+            if e.extrapolated { ", extrapolated" } else { "" },
+            e.bundle_seconds,
+            e.texel_major_seconds,
+            e.speedup
+        );
+    }
+    text
+}
+
+/// Each triangle split in four at its edge midpoints, every attribute
+/// interpolated: the same surfaces with 4× the triangles.
+pub fn subdivided(scene: &Scene) -> Scene {
+    let mut out = scene.clone();
+    for instance in &mut out.instances {
+        let mut triangles = Vec::with_capacity(instance.triangles.len() * 4);
+        let mut materials = Vec::with_capacity(instance.triangles.len() * 4);
+        for (t, &[a, b, c]) in instance.triangles.clone().iter().enumerate() {
+            let mut midpoint = |i: u32, j: u32| {
+                let (i, j) = (i as usize, j as usize);
+                instance.positions.push((instance.positions[i] + instance.positions[j]) * 0.5);
+                instance.normals.push((instance.normals[i] + instance.normals[j]).normalize_or(instance.normals[i]));
+                for set in &mut instance.texcoords {
+                    set.push((set[i] + set[j]) * 0.5);
+                }
+                if let Some(uv) = &mut instance.lightmap_uv {
+                    uv.push((uv[i] + uv[j]) * 0.5);
+                }
+                instance.colors.push((instance.colors[i] + instance.colors[j]) * 0.5);
+                (instance.positions.len() - 1) as u32
+            };
+            let (ab, bc, ca) = (midpoint(a, b), midpoint(b, c), midpoint(c, a));
+            triangles.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+            materials.extend([instance.triangle_materials[t]; 4]);
+        }
+        instance.triangles = triangles;
+        instance.triangle_materials = materials;
+    }
+    out
+}
+
+/// One configuration of the scaling series.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScalingRow {
+    pub method: &'static str,
+    pub grown: &'static str,
+    pub receivers: usize,
+    pub triangles: usize,
+    pub samples: u32,
+    pub seconds: f64,
+    /// Seconds over the same method's base configuration.
+    pub ratio: f64,
+}
+
+/// How each method's cost grows as texels, triangles and samples grow 4×.
+pub fn scaling(scene: &Scene, base: &BakeSettings, progress: &mut dyn FnMut(&str)) -> Result<Vec<ScalingRow>> {
+    let dense = BakeSettings {
+        layout: crate::texels::LayoutSettings { texels_per_meter: base.layout.texels_per_meter * 2.0, ..base.layout.clone() },
+        ..base.clone()
+    };
+    let more = BakeSettings { directions: base.directions * 4, ..base.clone() };
+    let fine = subdivided(scene);
+    let cases: [(&'static str, &Scene, &BakeSettings); 4] =
+        [("base", scene, base), ("texels ×4", scene, &dense), ("triangles ×4", &fine, base), ("samples ×4", scene, &more)];
+    let mut rows: Vec<ScalingRow> = Vec::new();
+    for method in [BUNDLES, TEXEL_MAJOR] {
+        for (grown, s, settings) in cases {
+            progress(&format!("{method}: {grown}"));
+            let output = run(s, settings, method)?;
+            let seconds = output.stats.timings.total - output.stats.timings.gpu_setup;
+            let base_seconds = rows.iter().find(|r| r.method == method).map_or(seconds, |r| r.seconds);
+            rows.push(ScalingRow {
+                method,
+                grown,
+                receivers: output.texels.receivers.len(),
+                triangles: output.stats.triangles,
+                samples: settings.directions,
+                seconds,
+                ratio: seconds / base_seconds,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+pub fn scaling_table(rows: &[ScalingRow]) -> String {
+    let mut text = String::from("method                 grown         receivers  triangles  samples  seconds  ratio\n");
+    for r in rows {
+        text += &format!(
+            "{:<22} {:<12} {:>10}  {:>9}  {:>7}  {:>7.2}  {:>5.2}\n",
+            r.method, r.grown, r.receivers, r.triangles, r.samples, r.seconds, r.ratio
         );
     }
     text

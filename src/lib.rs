@@ -11,6 +11,7 @@ pub mod volume;
 pub mod resolve;
 pub mod bake;
 pub mod bench;
+pub mod cpu;
 pub mod memory;
 pub mod output;
 

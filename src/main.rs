@@ -38,28 +38,59 @@ enum Command {
     Bench(BenchArgs),
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Suite {
+    /// Ray bundles against the texel-major CPU baker, with error.
+    Methods,
+    /// Cost as texels, triangles and samples grow 4×.
+    Scaling,
+    /// Throughput against fragment pool size and tiling.
+    Pool,
+}
+
 #[derive(Args)]
 struct BenchArgs {
     /// The glTF 2.0 scene.
     scene: PathBuf,
-    /// Directions per configuration (one pass, no bounces).
+    #[arg(long, value_enum, default_value_t = Suite::Methods)]
+    suite: Suite,
+    /// Directions (or rays per texel) per pass where one count is used.
     #[arg(long, default_value_t = 64)]
     directions: u32,
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 1)]
+    bounces: u32,
+    #[arg(long, default_value_t = 384)]
     bundle_resolution: u32,
-    #[arg(long, default_value_t = 16.0)]
+    #[arg(long, default_value_t = 8.0)]
     texels_per_meter: f32,
-    /// Fragment pool sizes to compare (MiB); the first, untiled, is the baseline.
+    /// Directions per pass for the ray-bundle runs of the methods suite.
+    #[arg(long, value_delimiter = ',', default_value = "32,64,128,256")]
+    bundle_counts: Vec<u32>,
+    /// Rays per texel per pass for the texel-major runs of the methods suite.
+    #[arg(long, value_delimiter = ',', default_value = "16,32,64,128")]
+    cpu_counts: Vec<u32>,
+    #[arg(long, default_value_t = 2)]
+    repetitions: u32,
+    /// Rays per texel per pass of the cached reference.
+    #[arg(long, default_value_t = 2048)]
+    reference_samples: u32,
+    /// Fragment pool sizes (MiB) for the pool suite; the first, untiled, is the baseline.
     #[arg(long, value_delimiter = ',', default_value = "64,4,1")]
     pools: Vec<u64>,
-    /// Tiles per side to compare.
+    /// Tiles per side for the pool suite.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
     tiles: Vec<u32>,
     #[arg(long)]
     device: Option<String>,
-    /// Print the rows as JSON.
+    /// Print the results as JSON.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Backend {
+    Vulkan,
+    Cpu,
 }
 
 #[derive(Args)]
@@ -156,6 +187,10 @@ struct BakeArgs {
     /// Vulkan device by index or name (see `bundlebake devices`).
     #[arg(long)]
     device: Option<String>,
+    /// `vulkan` (ray bundles) or `cpu` (texel-major ray casting on all
+    /// cores; --directions is then rays per texel per pass).
+    #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
+    backend: Backend,
     /// Enable the Vulkan validation layer; any message fails the bake.
     #[arg(long)]
     validate: bool,
@@ -314,7 +349,11 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let output = bake(&scene, &settings, &mut |event| match event {
+    let backend_bake = match args.backend {
+        Backend::Vulkan => bake,
+        Backend::Cpu => bundlebake::cpu::bake_cpu,
+    };
+    let output = backend_bake(&scene, &settings, &mut |event| match event {
         BakeEvent::Plan(plan) if !quiet => bar.suspend(|| eprintln!("{}", plan.table())),
         BakeEvent::Plan(_) => {}
         BakeEvent::Progress(p) => {
@@ -379,23 +418,48 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let scene = Scene::load(&args.scene, 1)?;
     let base = BakeSettings {
         directions: args.directions,
-        bounces: 0,
+        bounces: args.bounces,
         bundle_resolution: args.bundle_resolution,
         layout: LayoutSettings { texels_per_meter: args.texels_per_meter, ..LayoutSettings::default() },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         ..BakeSettings::default()
     };
-    let rows = bundlebake::bench::pool_and_tiling(&scene, &base, &args.pools, &args.tiles)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows).unwrap_or_default());
-    } else {
-        println!(
-            "{}: {} directions, bundle {}², ratios against the first row\n{}",
-            args.scene.display(),
-            args.directions,
-            args.bundle_resolution,
-            bundlebake::bench::table(&rows)
-        );
+    let quiet = args.json;
+    let mut progress = |what: &str| {
+        if !quiet {
+            eprintln!("bench: {what}");
+        }
+    };
+    let print = |json: String, table: String| {
+        if args.json {
+            println!("{json}");
+        } else {
+            println!("{table}");
+        }
+    };
+    match args.suite {
+        Suite::Methods => {
+            let plan = bundlebake::bench::MethodsPlan {
+                bundle_counts: args.bundle_counts.clone(),
+                texel_major_counts: args.cpu_counts.clone(),
+                repetitions: args.repetitions.max(1),
+                reference_samples: args.reference_samples,
+                cache_dir: PathBuf::from("target/bench-reference"),
+            };
+            let report = bundlebake::bench::methods(&scene, &base, &plan, &mut progress)?;
+            print(serde_json::to_string_pretty(&report).unwrap_or_default(), bundlebake::bench::methods_table(&report));
+        }
+        Suite::Scaling => {
+            let rows = bundlebake::bench::scaling(&scene, &base, &mut progress)?;
+            print(serde_json::to_string_pretty(&rows).unwrap_or_default(), bundlebake::bench::scaling_table(&rows));
+        }
+        Suite::Pool => {
+            let rows = bundlebake::bench::pool_and_tiling(&scene, &BakeSettings { bounces: 0, ..base }, &args.pools, &args.tiles)?;
+            print(
+                serde_json::to_string_pretty(&rows).unwrap_or_default(),
+                format!("{}: ratios against the first row\n{}", args.scene.display(), bundlebake::bench::table(&rows)),
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

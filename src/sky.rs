@@ -86,10 +86,11 @@ const CAP_SAMPLES: u32 = 64;
 
 impl Sky {
     /// The radiance seen along `d`, averaged over the cap of `solid_angle`
-    /// steradians around it.
+    /// steradians around it (a point lookup for 0).
     pub fn radiance(&self, d: Vec3, solid_angle: f32) -> Vec3 {
         match self {
             Sky::Uniform(l) => *l,
+            Sky::Map(map) if solid_angle <= 0.0 => map.lookup(d),
             Sky::Map(map) => {
                 let cos_max = (1.0 - solid_angle / std::f32::consts::TAU).clamp(-1.0, 1.0);
                 let (t, b) = d.any_orthonormal_pair();
