@@ -30,7 +30,7 @@ use serde::Serialize;
 use crate::directions::{bundle_directions, screen_basis};
 use crate::error::{BakeError, Result};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
+    shaders, shared, Buffer, BufferDesc, TimestampQueries, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     DeviceSelection, GraphicsPipeline, Instance, PipelineLayout, Submitter,
 };
 use crate::memory::{MemoryPlan, MIB};
@@ -178,13 +178,22 @@ pub struct BakeProgress {
     pub directions_total: u64,
 }
 
-/// Wall-clock seconds per stage.
+/// Seconds per stage: wall clock on the host, and GPU time from timestamp
+/// queries where the device has them.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct StageTimings {
     pub rasterize_texels: f64,
     pub gpu_setup: f64,
+    /// Wall time of the submissions that trace bundles and gather.
     pub trace_and_gather: f64,
-    pub resolve: f64,
+    /// Radiance cache and sky values computed and uploaded.
+    pub cache_update: f64,
+    /// Accumulators read back and resolved to irradiance.
+    pub readback: f64,
+    /// GPU time rasterizing bundles into linked lists.
+    pub gpu_bundle_raster: Option<f64>,
+    /// GPU time of the gathers (texels and probes).
+    pub gpu_gather: Option<f64>,
     pub total: f64,
 }
 
@@ -290,6 +299,10 @@ impl LightParams {
 
 /// The GPU side of a bake: buffers, descriptors and pipelines.
 struct BundleTracer {
+    /// Dropped before the submitter's device work could use it again.
+    timestamps: Option<TimestampQueries>,
+    /// GPU seconds in bundle raster and in gather (both gathers).
+    gpu_seconds: (f64, f64),
     submitter: Submitter,
     gather: ComputePipeline,
     probe_gather: ComputePipeline,
@@ -444,6 +457,8 @@ impl BundleTracer {
         let gather = ComputePipeline::new(device, &pipeline_layout, shaders::GATHER_COMP)?;
         let probe_gather = ComputePipeline::new(device, &pipeline_layout, shaders::PROBE_COMP)?;
         Ok(BundleTracer {
+            timestamps: TimestampQueries::new(device, "stage timestamps", settings.directions_per_submit * 3)?,
+            gpu_seconds: (0.0, 0.0),
             submitter,
             gather,
             probe_gather,
@@ -476,6 +491,8 @@ impl BundleTracer {
     fn trace_batch(&mut self, pushes: &[BundlePush]) -> Result<Vec<u64>> {
         let index_count = self.indices.size() as u32 / 4;
         let Self {
+            timestamps,
+            gpu_seconds,
             submitter,
             gather,
             probe_gather,
@@ -489,6 +506,14 @@ impl BundleTracer {
             ..
         } = self;
         submitter.submit("trace bundles", |recorder| {
+            if let Some(queries) = timestamps.as_ref() {
+                recorder.reset_timestamps(queries);
+            }
+            let stamp = |recorder: &mut crate::gpu::CommandRecorder<'_>, index: usize| {
+                if let Some(queries) = timestamps.as_ref() {
+                    recorder.timestamp(queries, index as u32);
+                }
+            };
             for (slot, push) in pushes.iter().enumerate() {
                 let bytes = bytemuck::bytes_of(push);
                 let groups = push.texel_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
@@ -497,6 +522,7 @@ impl BundleTracer {
                 recorder.fill(&*heads, shared::LIST_END);
                 recorder.fill(&*fragment_counter, 0);
                 recorder.barrier();
+                stamp(recorder, slot * 3);
                 recorder.draw_attachmentless(
                     &*raster,
                     &*pipeline_layout,
@@ -510,6 +536,7 @@ impl BundleTracer {
                 );
                 recorder.end_label();
                 recorder.barrier();
+                stamp(recorder, slot * 3 + 1);
                 recorder.copy(&*fragment_counter, 0, &*counter_log, slot as u64 * 4, 4);
                 recorder.begin_label("gather");
                 if groups > 0 {
@@ -520,9 +547,18 @@ impl BundleTracer {
                 }
                 recorder.end_label();
                 recorder.barrier();
+                stamp(recorder, slot * 3 + 2);
             }
             Ok(())
         })?;
+        if let Some(queries) = timestamps.as_ref() {
+            let ticks = queries.read(pushes.len() as u32 * 3)?;
+            let seconds = |from: u64, to: u64| to.saturating_sub(from) as f64 * queries.period_ns * 1e-9;
+            for t in ticks.chunks_exact(3) {
+                gpu_seconds.0 += seconds(t[0], t[1]);
+                gpu_seconds.1 += seconds(t[1], t[2]);
+            }
+        }
         let counts: &[u32] = bytemuck::cast_slice(&counter_log.read()?[..pushes.len() * 4]);
         Ok(counts.iter().map(|&c| u64::from(c)).collect())
     }
@@ -818,7 +854,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             recorder.barrier();
             Ok(())
         })?;
-        timings.resolve += resolve_start.elapsed().as_secs_f64();
+        timings.cache_update += resolve_start.elapsed().as_secs_f64();
 
         // Texels need direct light from the start (it feeds the first
         // bounce); probes in the last pass, after their accumulators were
@@ -856,7 +892,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             .map(|l| l.extend(0.0).to_array())
             .collect();
         tracer.submitter.upload(&tracer.sky_radiance, bytemuck::cast_slice(&sky_values))?;
-        timings.resolve += resolve_start.elapsed().as_secs_f64();
+        timings.cache_update += resolve_start.elapsed().as_secs_f64();
 
         let trace_start = Instant::now();
         let templates: Vec<BundlePush> = directions
@@ -878,7 +914,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         let bytes = tracer.submitter.download(&tracer.accumulators)?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
         resolved = Some(resolve(&sums[..receivers as usize], settings.directions));
-        timings.resolve += resolve_start.elapsed().as_secs_f64();
+        timings.readback += resolve_start.elapsed().as_secs_f64();
     }
 
     let bundle_light = resolved.unwrap_or_else(|| resolve(&[], settings.directions));
@@ -897,6 +933,9 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         None => None,
     };
     device.wait_idle()?;
+    if tracer.timestamps.is_some() {
+        (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(tracer.gpu_seconds.0), Some(tracer.gpu_seconds.1));
+    }
     drop(tracer);
     timings.total = start.elapsed().as_secs_f64();
     let info = &device.info;

@@ -305,16 +305,25 @@ pub fn methods(scene: &Scene, base: &BakeSettings, plan: &MethodsPlan, progress:
 pub fn methods_table(report: &MethodsReport) -> String {
     let mut text = format!(
         "{} on {}; reference: texel-major, {} rays/texel/pass{}\n\
-         method                 samples  receivers  seconds  setup s  texel-samples/s  rel. RMSE\n",
+         method                 samples  receivers  seconds  setup s  texel-samples/s  rel. RMSE  GPU raster s  GPU gather s\n",
         report.scene,
         report.device,
         report.reference_samples,
         if report.reference_cached { " (cached)" } else { "" }
     );
     for r in &report.rows {
+        let gpu = |t: Option<f64>| t.map_or("-".to_owned(), |t| format!("{t:.2}"));
         text += &format!(
-            "{:<22} {:>7}  {:>9}  {:>7.2}  {:>7.2}  {:>15.3e}  {:>9.4}\n",
-            r.method, r.samples, r.texels, r.seconds, r.setup_seconds, r.texel_samples_per_second, r.relative_rmse
+            "{:<22} {:>7}  {:>9}  {:>7.2}  {:>7.2}  {:>15.3e}  {:>9.4}  {:>12}  {:>12}\n",
+            r.method,
+            r.samples,
+            r.texels,
+            r.seconds,
+            r.setup_seconds,
+            r.texel_samples_per_second,
+            r.relative_rmse,
+            gpu(r.timings.gpu_bundle_raster),
+            gpu(r.timings.gpu_gather)
         );
     }
     if let Some(e) = &report.equal_error {

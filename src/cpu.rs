@@ -220,7 +220,7 @@ pub fn bake_cpu(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(B
             Some(previous) => radiance_cache(&texels, Some(&with_direct(previous, &direct))),
             None => radiance_cache(&texels, None),
         };
-        timings.resolve += resolve_start.elapsed().as_secs_f64();
+        timings.cache_update += resolve_start.elapsed().as_secs_f64();
         let trace_start = Instant::now();
         let gathered: Vec<(Vec3, f32)> = (0..receivers.len())
             .into_par_iter()

@@ -18,6 +18,7 @@ use crate::gpu::buffer::{Buffer, BufferDesc};
 use crate::gpu::descriptor::DescriptorSet;
 use crate::gpu::device::Device;
 use crate::gpu::pipeline::{ComputePipeline, GraphicsPipeline, PipelineLayout};
+use crate::gpu::query::TimestampQueries;
 
 /// A command pool, one primary command buffer and a fence.
 pub struct Submitter {
@@ -185,6 +186,26 @@ impl CommandRecorder<'_> {
         // SAFETY: both buffers are alive until the submission completes and
         // the caller passes ranges inside them.
         unsafe { self.device.raw.cmd_copy_buffer(self.raw, source.raw, destination.raw, &region) };
+    }
+
+    /// Resets every query of `queries` before they are written again.
+    pub fn reset_timestamps(&mut self, queries: &TimestampQueries) {
+        // SAFETY: recording is in progress; the pool is live and no other
+        // submission is using it.
+        unsafe { self.device.raw.cmd_reset_query_pool(self.raw, queries.raw, 0, queries.count) };
+    }
+
+    /// Writes timestamp `index` once all earlier commands have completed.
+    pub fn timestamp(&mut self, queries: &TimestampQueries, index: u32) {
+        if index < queries.count {
+            // SAFETY: recording is in progress; the query was reset in this
+            // command buffer and is written once.
+            unsafe {
+                self.device
+                    .raw
+                    .cmd_write_timestamp2(self.raw, vk::PipelineStageFlags2::ALL_COMMANDS, queries.raw, index)
+            };
+        }
     }
 
     /// Opens a named region for debuggers and profilers.

@@ -55,6 +55,9 @@ pub struct DeviceInfo {
     pub max_memory_allocation_size: u64,
     pub max_viewport_dimensions: [u32; 2],
     pub max_framebuffer_size: u32,
+    /// Whether the bake's queue can write timestamps, and their tick.
+    pub timestamps: bool,
+    pub timestamp_period_ns: f32,
     pub device_local_bytes: u64,
     queue_family: Option<u32>,
     physical: vk::PhysicalDevice,
@@ -187,6 +190,9 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             max_memory_allocation_size: properties11.max_memory_allocation_size,
             max_viewport_dimensions: properties.limits.max_viewport_dimensions,
             max_framebuffer_size: properties.limits.max_framebuffer_width.min(properties.limits.max_framebuffer_height),
+            timestamps: queue_family.is_some_and(|f| queue_families[f as usize].timestamp_valid_bits > 0)
+                && properties.limits.timestamp_period > 0.0,
+            timestamp_period_ns: properties.limits.timestamp_period,
             device_local_bytes,
             queue_family,
             physical,

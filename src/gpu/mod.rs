@@ -25,6 +25,7 @@ pub mod device;
 pub mod instance;
 mod layout_check;
 pub mod pipeline;
+pub mod query;
 pub mod shader;
 
 /// Binding numbers, layout sizes and bit fields shared with the GLSL side,
@@ -44,3 +45,4 @@ pub use descriptor::{DescriptorSet, DescriptorSetLayout};
 pub use device::{Device, DeviceInfo, DeviceSelection};
 pub use instance::{Instance, ValidationLog};
 pub use pipeline::{ComputePipeline, GraphicsPipeline, PipelineLayout};
+pub use query::TimestampQueries;
