@@ -63,6 +63,22 @@
 #define NODE_DEPTH_MAX 0x3fffffff
 #define LIST_END 0xffffffff
 
+// The preview renderer's own descriptor set.
+#define PREVIEW_BINDING_VERTICES 0
+#define PREVIEW_BINDING_MATERIALS 1
+#define PREVIEW_BINDING_TEXTURES 2
+#define PREVIEW_BINDING_LIGHTMAPS 3
+#define PREVIEW_BINDING_IRRADIANCE 4
+#define PREVIEW_VERTEX_BYTES 64
+#define PREVIEW_MATERIAL_BYTES 48
+#define PREVIEW_PUSH_BYTES 96
+#define PREVIEW_NO_LIGHTMAP 0xffffffff
+#define PREVIEW_NO_TEXTURE 0xffffffff
+// PreviewPush.mode
+#define PREVIEW_MODE_SHADED 0
+#define PREVIEW_MODE_IRRADIANCE 1
+#define PREVIEW_MODE_TEXELS 2
+
 #ifdef GLSL_SIDE
 
 struct BundleVertex {
@@ -86,6 +102,7 @@ struct FragmentNode {
     uint next;     // next node of this pixel's list, or LIST_END
 };
 
+#ifndef PREVIEW_SIDE
 // The fragment pool is reached through its device address, not a
 // descriptor, so that it can be larger than maxStorageBufferRange.
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer FragmentPool {
@@ -124,5 +141,25 @@ layout(push_constant) uniform BundlePush {
     uint probe_count;
     uint mode;
 } bundle;
+#endif
+
+struct PreviewVertex {
+    vec3 position;
+    uint material;
+    vec3 normal;
+    uint lightmap;     // index into the lightmap infos, or PREVIEW_NO_LIGHTMAP
+    vec2 material_uv;  // the texcoord set the base colour texture uses
+    vec2 lightmap_uv;
+    vec4 color;        // COLOR_0
+};
+
+struct PreviewMaterial {
+    vec4 base_color;
+    vec4 emissive_two_sided; // rgb emitted radiance; w = 1 for double-sided
+    uint texture_offset;     // first texel in the texture buffer, or PREVIEW_NO_TEXTURE
+    uint texture_width;
+    uint texture_height;
+    float metallic;
+};
 
 #endif

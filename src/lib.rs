@@ -14,5 +14,6 @@ pub mod bench;
 pub mod cpu;
 pub mod memory;
 pub mod output;
+pub mod preview;
 
 pub use error::{BakeError, Result};

@@ -12,6 +12,7 @@ use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
+use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
 use bundlebake::sky::EnvironmentMap;
 use bundlebake::texels::LayoutSettings;
 use bundlebake::volume::VolumeGrid;
@@ -36,6 +37,47 @@ enum Command {
     Bake(Box<BakeArgs>),
     /// Measure bake throughput against fragment pool size and tiling.
     Bench(BenchArgs),
+    /// Render the scene lit by a bake's lightmaps to a PNG.
+    Preview(PreviewArgs),
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum View {
+    /// albedo × E/π + emission.
+    Shaded,
+    /// The lightmap irradiance alone.
+    Irradiance,
+    /// Lightmap texels as a checkerboard (density); meshes without a lightmap in purple.
+    Texels,
+}
+
+#[derive(Args)]
+struct PreviewArgs {
+    /// The glTF 2.0 scene that was baked.
+    scene: PathBuf,
+    /// The bake's output directory (with bake.json).
+    #[arg(long)]
+    lightmaps: PathBuf,
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// EYE_X,EYE_Y,EYE_Z:TARGET_X,TARGET_Y,TARGET_Z[:FOV_DEGREES] (default:
+    /// the scene's first camera, or a view along −Z framing the scene).
+    #[arg(long, value_parser = parse_camera)]
+    camera: Option<CameraSpec>,
+    /// Image size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x480", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Exposure multiplier before the ACES tone curve.
+    #[arg(long, default_value_t = 1.0)]
+    exposure: f32,
+    #[arg(long, value_enum, default_value_t = View::Shaded)]
+    view: View,
+    #[arg(long)]
+    device: Option<String>,
+    /// Enable the Vulkan validation layer; any message fails the preview.
+    #[arg(long)]
+    validate: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -226,6 +268,47 @@ fn parse_sun(text: &str) -> Result<(Vec3, Vec3), String> {
         return Err(format!("'{text}': the direction must be non-zero"));
     }
     Ok((direction.normalize(), parse_rgb(colour)?))
+}
+
+fn parse_camera(text: &str) -> Result<CameraSpec, String> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let fov_degrees = match parts.get(2) {
+        Some(f) => f.trim().parse::<f32>().map_err(|e| format!("'{f}': {e}"))?,
+        None => 45.0,
+    };
+    if !(parts.len() == 2 || parts.len() == 3) || !(1.0..179.0).contains(&fov_degrees) {
+        return Err(format!("expected EYE:TARGET[:FOV] with FOV in degrees, got '{text}'"));
+    }
+    Ok(CameraSpec { eye: parse_rgb(parts[0])?, target: parse_rgb(parts[1])?, fov_degrees })
+}
+
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text.split_once('x').ok_or_else(|| format!("expected WIDTHxHEIGHT, got '{text}'"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("'{v}': {e}"));
+    Ok((parse(w)?, parse(h)?))
+}
+
+fn run_preview(args: PreviewArgs) -> Result<ExitCode, BakeError> {
+    let scene = Scene::load(&args.scene, 1)?;
+    let settings = PreviewSettings {
+        width: args.size.0,
+        height: args.size.1,
+        exposure: args.exposure,
+        mode: match args.view {
+            View::Shaded => PreviewMode::Shaded,
+            View::Irradiance => PreviewMode::Irradiance,
+            View::Texels => PreviewMode::Texels,
+        },
+        camera: args.camera,
+        device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
+        validate: args.validate,
+    };
+    let preview = render_preview(&scene, &args.lightmaps, &settings)?;
+    if args.validate && preview.validation_messages > 0 {
+        return Err(BakeError::Validation { count: preview.validation_messages, first: "see stderr".into() });
+    }
+    write_png(&args.out, &preview)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn parse_counts(text: &str) -> Result<[u32; 3], String> {
@@ -470,6 +553,7 @@ fn main() -> ExitCode {
         Command::Devices { json } => list_devices(json).map(|_| ExitCode::SUCCESS),
         Command::Bake(args) => run_bake(*args),
         Command::Bench(args) => run_bench(args),
+        Command::Preview(args) => run_preview(args),
     };
     match result {
         Ok(code) => code,

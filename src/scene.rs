@@ -30,6 +30,8 @@ pub struct Scene {
     pub path: PathBuf,
     pub instances: Vec<MeshInstance>,
     pub materials: Vec<Material>,
+    /// Perspective cameras placed by the scene's nodes, in node order.
+    pub cameras: Vec<SceneCamera>,
     /// KHR_lights_punctual lights placed by the scene's nodes.
     pub lights: Vec<PunctualLight>,
     /// Every node of the scene with its world transform, meshes or not
@@ -38,6 +40,17 @@ pub struct Scene {
     /// Warnings met while importing (skipped primitives, and so on), each
     /// naming the mesh it concerns.
     pub warnings: Vec<String>,
+}
+
+/// A perspective camera: it looks along its node's −Z, +Y up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneCamera {
+    pub name: String,
+    pub world: Mat4,
+    /// Vertical field of view, radians.
+    pub yfov: f32,
+    pub aspect_ratio: Option<f32>,
+    pub znear: f32,
 }
 
 /// What kind of KHR_lights_punctual light.
@@ -180,6 +193,7 @@ impl Scene {
             warnings: Vec::new(),
             nodes: Vec::new(),
             lights: Vec::new(),
+            cameras: Vec::new(),
         };
         let instances = importer.walk(&document)?;
         if instances.is_empty() {
@@ -194,6 +208,7 @@ impl Scene {
             materials: importer.materials,
             nodes: importer.nodes,
             lights: importer.lights,
+            cameras: importer.cameras,
             warnings: importer.warnings,
         })
     }
@@ -413,6 +428,7 @@ struct Importer<'a> {
     warnings: Vec<String>,
     nodes: Vec<SceneNode>,
     lights: Vec<PunctualLight>,
+    cameras: Vec<SceneCamera>,
 }
 
 fn punctual_light(light: &gltf::khr_lights_punctual::Light, world: Mat4) -> PunctualLight {
@@ -605,6 +621,17 @@ impl Importer<'_> {
                 index: node.index(),
                 world,
             });
+            if let Some(camera) = node.camera() {
+                if let gltf::camera::Projection::Perspective(p) = camera.projection() {
+                    self.cameras.push(SceneCamera {
+                        name: camera.name().map_or_else(|| format!("camera{}", camera.index()), str::to_owned),
+                        world,
+                        yfov: p.yfov(),
+                        aspect_ratio: p.aspect_ratio(),
+                        znear: p.znear(),
+                    });
+                }
+            }
             if let Some(light) = node.light() {
                 self.lights.push(punctual_light(&light, world));
             }

@@ -22,7 +22,7 @@ fn random_normals(count: usize) -> Vec<Vec3> {
 
 #[test]
 fn uniform_sky_in_an_empty_scene_gives_pi_l_for_every_normal() {
-    let scene = Scene { path: "empty".into(), instances: vec![], materials: vec![], lights: vec![], nodes: vec![], warnings: vec![] };
+    let scene = Scene { path: "empty".into(), instances: vec![], materials: vec![], lights: vec![], cameras: vec![], nodes: vec![], warnings: vec![] };
     let mut settings = test_settings();
     settings.sky = Vec3::new(0.5, 1.0, 2.0);
     settings.volume = Some(VolumeGrid::new(Vec3::splat(-1.0), Vec3::ONE, None, Some([3, 3, 3])).unwrap());

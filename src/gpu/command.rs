@@ -17,6 +17,7 @@ use crate::error::{BakeError, Result};
 use crate::gpu::buffer::{Buffer, BufferDesc};
 use crate::gpu::descriptor::DescriptorSet;
 use crate::gpu::device::Device;
+use crate::gpu::image::Image;
 use crate::gpu::pipeline::{ComputePipeline, GraphicsPipeline, PipelineLayout};
 use crate::gpu::query::TimestampQueries;
 
@@ -267,6 +268,89 @@ impl CommandRecorder<'_> {
             d.cmd_draw_indexed(self.raw, index_count, 1, 0, 0, 0);
             d.cmd_end_rendering(self.raw);
         }
+    }
+
+    /// Moves `image` from `from` to `to`, after all earlier work.
+    pub fn transition(&mut self, image: &Image, from: vk::ImageLayout, to: vk::ImageLayout) {
+        let barriers = [vk::ImageMemoryBarrier2::default()
+            .src_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+            .src_access_mask(vk::AccessFlags2::MEMORY_WRITE)
+            .dst_stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)
+            .dst_access_mask(vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE)
+            .old_layout(from)
+            .new_layout(to)
+            .image(image.raw)
+            .subresource_range(image.subresource_range())];
+        let dependency = vk::DependencyInfo::default().image_memory_barriers(&barriers);
+        // SAFETY: recording is in progress; the image is live and in `from`.
+        unsafe { self.device.raw.cmd_pipeline_barrier2(self.raw, &dependency) };
+    }
+
+    /// Draws `index_count` indices into `color` and `depth` (cleared first;
+    /// both must be in their attachment layouts).
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw_to(
+        &mut self,
+        color: &Image,
+        depth: &Image,
+        clear: [f32; 4],
+        pipeline: &GraphicsPipeline,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push_constants: &[u8],
+        indices: &Buffer,
+        index_count: u32,
+    ) {
+        let (width, height) = (color.desc.width, color.desc.height);
+        let area = vk::Rect2D::default().extent(vk::Extent2D { width, height });
+        let color_attachments = [vk::RenderingAttachmentInfo::default()
+            .image_view(color.view())
+            .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::STORE)
+            .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: clear } })];
+        let depth_attachment = vk::RenderingAttachmentInfo::default()
+            .image_view(depth.view())
+            .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::DONT_CARE)
+            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
+        let rendering = vk::RenderingInfo::default()
+            .render_area(area)
+            .layer_count(1)
+            .color_attachments(&color_attachments)
+            .depth_attachment(&depth_attachment);
+        let viewport = [vk::Viewport::default().width(width as f32).height(height as f32).min_depth(0.0).max_depth(1.0)];
+        // SAFETY: recording is in progress; the attachments are in the
+        // layouts named above, the pipeline was made for their formats, and
+        // everything bound lives until the submission completes.
+        unsafe {
+            let d = &self.device.raw;
+            d.cmd_begin_rendering(self.raw, &rendering);
+            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, pipeline.raw);
+            d.cmd_set_viewport(self.raw, 0, &viewport);
+            d.cmd_set_scissor(self.raw, 0, &[area]);
+            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::GRAPHICS, layout.raw, 0, &[set.raw], &[]);
+            d.cmd_push_constants(self.raw, layout.raw, vk::ShaderStageFlags::ALL, 0, push_constants);
+            d.cmd_bind_index_buffer(self.raw, indices.raw, 0, vk::IndexType::UINT32);
+            d.cmd_draw_indexed(self.raw, index_count, 1, 0, 0, 0);
+            d.cmd_end_rendering(self.raw);
+        }
+    }
+
+    /// Copies a colour image (in TRANSFER_SRC_OPTIMAL) into a buffer, rows
+    /// tightly packed.
+    pub fn copy_image_to_buffer(&mut self, image: &Image, buffer: &Buffer) {
+        let region = [vk::BufferImageCopy::default()
+            .image_subresource(vk::ImageSubresourceLayers::default().aspect_mask(image.desc.aspect).layer_count(1))
+            .image_extent(vk::Extent3D { width: image.desc.width, height: image.desc.height, depth: 1 })];
+        // SAFETY: recording is in progress; the buffer is large enough for
+        // the image's texels and both live until the submission completes.
+        unsafe {
+            self.device
+                .raw
+                .cmd_copy_image_to_buffer(self.raw, image.raw, vk::ImageLayout::TRANSFER_SRC_OPTIMAL, buffer.raw, &region)
+        };
     }
 
     /// Runs `pipeline` over `groups` workgroups.

@@ -4,7 +4,8 @@
 //! The bundle pipeline keeps every surface layer: no depth test, no
 //! culling, no colour attachments (fragments only write storage buffers),
 //! counter-clockwise front faces as glTF defines them. Viewport and scissor
-//! are dynamic so that one pipeline serves any bundle tile.
+//! are dynamic so that one pipeline serves any bundle tile. The preview
+//! pipeline is the same with a depth test and a colour target.
 
 use std::sync::Arc;
 
@@ -98,7 +99,23 @@ impl Drop for ComputePipeline {
     }
 }
 
-/// A graphics pipeline that rasterizes into storage buffers only.
+/// What a graphics pipeline draws and into what.
+#[derive(Debug, Clone, Copy)]
+pub struct GraphicsDesc<'a> {
+    pub name: &'a str,
+    pub vertex: SpirvSource,
+    pub fragment: SpirvSource,
+    /// The colour attachment's format; none for attachment-less passes.
+    pub color_format: Option<vk::Format>,
+    /// The depth attachment's format; depth testing is on when there is one.
+    pub depth_format: Option<vk::Format>,
+    /// Which winding is front-facing as seen through the caller's projection.
+    pub front_face: vk::FrontFace,
+}
+
+/// A graphics pipeline: both faces rasterized (the shaders decide what a
+/// back face means), triangle lists pulled from storage buffers (no vertex
+/// input), dynamic viewport and scissor.
 pub struct GraphicsPipeline {
     pub raw: vk::Pipeline,
     pub name: String,
@@ -106,16 +123,9 @@ pub struct GraphicsPipeline {
 }
 
 impl GraphicsPipeline {
-    /// The bundle rasterizer: all layers, both faces, no attachments.
-    pub fn attachmentless(
-        device: &Arc<Device>,
-        name: &str,
-        layout: &PipelineLayout,
-        vertex: SpirvSource,
-        fragment: SpirvSource,
-    ) -> Result<Self> {
-        let vertex_module = ShaderModule::new(device, vertex)?;
-        let fragment_module = ShaderModule::new(device, fragment)?;
+    pub fn new(device: &Arc<Device>, layout: &PipelineLayout, desc: &GraphicsDesc<'_>) -> Result<Self> {
+        let vertex_module = ShaderModule::new(device, desc.vertex)?;
+        let fragment_module = ShaderModule::new(device, desc.fragment)?;
         let stages = [
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::VERTEX)
@@ -135,15 +145,26 @@ impl GraphicsPipeline {
         let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
             .polygon_mode(vk::PolygonMode::FILL)
             .cull_mode(vk::CullModeFlags::NONE)
-            .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+            .front_face(desc.front_face)
             .line_width(1.0);
         let multisample = vk::PipelineMultisampleStateCreateInfo::default()
             .rasterization_samples(vk::SampleCountFlags::TYPE_1);
-        let depth_stencil = vk::PipelineDepthStencilStateCreateInfo::default();
-        let color_blend = vk::PipelineColorBlendStateCreateInfo::default();
+        let depth_stencil = vk::PipelineDepthStencilStateCreateInfo::default()
+            .depth_test_enable(desc.depth_format.is_some())
+            .depth_write_enable(desc.depth_format.is_some())
+            .depth_compare_op(vk::CompareOp::LESS);
+        let blend_attachments: Vec<_> = desc
+            .color_format
+            .iter()
+            .map(|_| vk::PipelineColorBlendAttachmentState::default().color_write_mask(vk::ColorComponentFlags::RGBA))
+            .collect();
+        let color_blend = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend_attachments);
         let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
         let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
-        let mut rendering = vk::PipelineRenderingCreateInfo::default();
+        let color_formats: Vec<vk::Format> = desc.color_format.into_iter().collect();
+        let mut rendering = vk::PipelineRenderingCreateInfo::default()
+            .color_attachment_formats(&color_formats)
+            .depth_attachment_format(desc.depth_format.unwrap_or(vk::Format::UNDEFINED));
         let create_info = [vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)
@@ -163,9 +184,28 @@ impl GraphicsPipeline {
                 .raw
                 .create_graphics_pipelines(vk::PipelineCache::null(), &create_info, None)
         }
-        .map_err(pipeline_error("vkCreateGraphicsPipelines", name))?[0];
-        device.set_name(raw, name);
-        Ok(GraphicsPipeline { raw, name: name.into(), device: device.clone() })
+        .map_err(pipeline_error("vkCreateGraphicsPipelines", desc.name))?[0];
+        device.set_name(raw, desc.name);
+        Ok(GraphicsPipeline { raw, name: desc.name.into(), device: device.clone() })
+    }
+
+    /// The bundle rasterizer: all layers, both faces, no attachments.
+    pub fn attachmentless(
+        device: &Arc<Device>,
+        name: &str,
+        layout: &PipelineLayout,
+        vertex: SpirvSource,
+        fragment: SpirvSource,
+    ) -> Result<Self> {
+        let desc = GraphicsDesc {
+            name,
+            vertex,
+            fragment,
+            color_format: None,
+            depth_format: None,
+            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+        };
+        GraphicsPipeline::new(device, layout, &desc)
     }
 }
 

@@ -1,0 +1,414 @@
+//! `bundlebake preview`: the baked scene rendered as a person sees it.
+//!
+//! A conventional perspective render on the same Vulkan device, of every
+//! surface shaded as `albedo × E/π + emission`, E from its lightmap with
+//! bilinear filtering, then exposure, the ACES filmic curve and sRGB. The
+//! camera is the scene's first glTF perspective camera, or `--camera`, or
+//! else a view along −Z that frames the scene's bounds. Meshes without a
+//! lightmap have no baked irradiance to show: they are shaded with the mean
+//! irradiance of all lightmaps, and the texel view paints them purple.
+//!
+//! Lightmaps are read as `bake` wrote them: `DIR/bake.json` names each
+//! lightmap's node and file.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use ash::vk;
+use glam::{Mat4, Vec2, Vec3, Vec4};
+
+use crate::error::{BakeError, Result};
+use crate::gpu::{
+    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image,
+    ImageDesc, Instance, PipelineLayout, Submitter,
+};
+use crate::scene::Scene;
+use crate::texels::LightmapInfo;
+
+/// What the preview shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PreviewMode {
+    /// albedo × E/π + emission.
+    Shaded,
+    /// E alone.
+    Irradiance,
+    /// A checkerboard of lightmap texels (density), meshes without a
+    /// lightmap in purple.
+    Texels,
+}
+
+/// Where the camera is.
+#[derive(Debug, Clone, Copy)]
+pub struct CameraSpec {
+    pub eye: Vec3,
+    pub target: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_degrees: f32,
+}
+
+#[derive(Debug, Clone)]
+pub struct PreviewSettings {
+    pub width: u32,
+    pub height: u32,
+    pub exposure: f32,
+    pub mode: PreviewMode,
+    pub camera: Option<CameraSpec>,
+    pub device: DeviceSelection,
+    pub validate: bool,
+}
+
+impl Default for PreviewSettings {
+    fn default() -> Self {
+        PreviewSettings {
+            width: 640,
+            height: 480,
+            exposure: 1.0,
+            mode: PreviewMode::Shaded,
+            camera: None,
+            device: DeviceSelection::Auto,
+            validate: false,
+        }
+    }
+}
+
+/// A rendered preview: RGBA8, row 0 at the top.
+pub struct Preview {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+    pub validation_messages: u64,
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct PreviewVertex {
+    position: [f32; 3],
+    material: u32,
+    normal: [f32; 3],
+    lightmap: u32,
+    material_uv: [f32; 2],
+    lightmap_uv: [f32; 2],
+    color: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct PreviewMaterial {
+    base_color: [f32; 4],
+    emissive_two_sided: [f32; 4],
+    texture_offset: u32,
+    texture_width: u32,
+    texture_height: u32,
+    metallic: f32,
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct PreviewPush {
+    view_projection: [f32; 16],
+    eye: [f32; 4],
+    exposure: f32,
+    mode: u32,
+    fallback_irradiance: f32,
+    padding: u32,
+}
+
+/// The lightmaps of a bake, as the preview needs them.
+struct BakedLightmaps {
+    /// Lightmap index per scene instance.
+    of_instance: Vec<Option<u32>>,
+    infos: Vec<LightmapInfo>,
+    irradiance: Vec<[f32; 4]>,
+}
+
+fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
+    let report_path = dir.join("bake.json");
+    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
+    let report: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| BakeError::InvalidSetting { setting: "--lightmaps", problem: format!("{}: {e}", report_path.display()) })?;
+    let entries = report["lightmaps"].as_array().cloned().unwrap_or_default();
+    let mut baked = BakedLightmaps { of_instance: vec![None; scene.instances.len()], infos: Vec::new(), irradiance: Vec::new() };
+    for entry in entries {
+        let (Some(node), Some(file)) = (entry["node"].as_str(), entry["file"].as_str()) else {
+            continue;
+        };
+        let Some(instance) = scene.instances.iter().position(|i| i.node_name == node) else {
+            return Err(BakeError::InvalidSetting {
+                setting: "--lightmaps",
+                problem: format!("{} names node '{node}', which the scene does not have", report_path.display()),
+            });
+        };
+        let path = dir.join(file);
+        let image = exr::prelude::read_first_rgba_layer_from_file(
+            &path,
+            |resolution, _| (resolution.width(), vec![[0f32; 4]; resolution.width() * resolution.height()]),
+            |(width, texels), position, (r, g, b, _a): (f32, f32, f32, f32)| texels[position.y() * *width + position.x()] = [r, g, b, 0.0],
+        )
+        .map_err(|e| BakeError::InvalidSetting { setting: "--lightmaps", problem: format!("{}: {e}", path.display()) })?;
+        let size = image.layer_data.size;
+        baked.of_instance[instance] = Some(baked.infos.len() as u32);
+        baked.infos.push(LightmapInfo {
+            cache_offset: baked.irradiance.len() as u32,
+            width: size.width() as u32,
+            height: size.height() as u32,
+            padding: 0,
+        });
+        baked.irradiance.extend(image.layer_data.channel_data.pixels.1);
+    }
+    Ok(baked)
+}
+
+/// A right-handed view matrix looking from `eye` at `target`.
+fn look_at(eye: Vec3, target: Vec3, up: Vec3) -> Mat4 {
+    let f = (target - eye).normalize();
+    let s = f.cross(up).normalize();
+    let u = s.cross(f);
+    Mat4::from_cols(
+        Vec4::new(s.x, u.x, -f.x, 0.0),
+        Vec4::new(s.y, u.y, -f.y, 0.0),
+        Vec4::new(s.z, u.z, -f.z, 0.0),
+        Vec4::new(-s.dot(eye), -u.dot(eye), f.dot(eye), 1.0),
+    )
+}
+
+/// A right-handed perspective projection to depth 0 (near) .. 1 (far).
+fn perspective(fov_y: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
+    let h = 1.0 / (0.5 * fov_y).tan();
+    let r = far / (near - far);
+    Mat4::from_cols(
+        Vec4::new(h / aspect, 0.0, 0.0, 0.0),
+        Vec4::new(0.0, h, 0.0, 0.0),
+        Vec4::new(0.0, 0.0, r, -1.0),
+        Vec4::new(0.0, 0.0, r * near, 0.0),
+    )
+}
+
+fn camera_matrix(scene: &Scene, settings: &PreviewSettings) -> (Mat4, Vec3) {
+    let aspect = settings.width as f32 / settings.height as f32;
+    let (lo, hi) = scene
+        .instances
+        .iter()
+        .flat_map(|i| i.positions.iter())
+        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let radius = ((hi - lo).length() * 0.5).max(1e-3);
+    let (view, eye, fov, near) = match (settings.camera, scene.cameras.first()) {
+        (Some(c), _) => (look_at(c.eye, c.target, Vec3::Y), c.eye, c.fov_degrees.to_radians(), radius * 1e-3),
+        (None, Some(c)) => (c.world.inverse(), c.world.transform_point3(Vec3::ZERO), c.yfov, c.znear),
+        (None, None) => {
+            let fov = 45f32.to_radians();
+            let eye = (lo + hi) * 0.5 + Vec3::Z * (radius / (fov * 0.5).tan());
+            (look_at(eye, (lo + hi) * 0.5, Vec3::Y), eye, fov, radius * 1e-3)
+        }
+    };
+    let far = (eye - (lo + hi) * 0.5).length() + radius * 2.0;
+    // Vulkan's clip space has y down.
+    let flip = Mat4::from_scale(Vec3::new(1.0, -1.0, 1.0));
+    (flip * perspective(fov, aspect, near.max(1e-4), far) * view, eye)
+}
+
+/// Renders the preview of `scene` lit by the bake in `lightmap_dir`.
+pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSettings) -> Result<Preview> {
+    if settings.width == 0 || settings.height == 0 || settings.width > 8192 || settings.height > 8192 {
+        return Err(BakeError::InvalidSetting { setting: "--size", problem: "each side must be 1 to 8192 pixels".into() });
+    }
+    let baked = load_lightmaps(scene, lightmap_dir)?;
+    let mut textures: Vec<[f32; 4]> = Vec::new();
+    let materials: Vec<PreviewMaterial> = scene
+        .materials
+        .iter()
+        .map(|m| {
+            let (texture_offset, texture_width, texture_height) = match &m.base_color_texture {
+                Some(t) => {
+                    let offset = textures.len() as u32;
+                    textures.extend(t.texels.iter().map(|v| v.to_array()));
+                    (offset, t.width, t.height)
+                }
+                None => (shared::PREVIEW_NO_TEXTURE, 0, 0),
+            };
+            PreviewMaterial {
+                base_color: m.base_color_factor.to_array(),
+                emissive_two_sided: m.emissive.extend(if m.double_sided { 1.0 } else { 0.0 }).to_array(),
+                texture_offset,
+                texture_width,
+                texture_height,
+                metallic: m.metallic_factor,
+            }
+        })
+        .collect();
+    let mut vertices = Vec::new();
+    let mut indices = Vec::new();
+    for (i, instance) in scene.instances.iter().enumerate() {
+        let base = vertices.len() as u32;
+        let mut material_of = vec![0u32; instance.positions.len()];
+        for (t, tri) in instance.triangles.iter().enumerate() {
+            for &v in tri {
+                material_of[v as usize] = instance.triangle_materials[t];
+            }
+            indices.extend(tri.iter().map(|&v| base + v));
+        }
+        for v in 0..instance.positions.len() {
+            let material = &scene.materials[material_of[v] as usize];
+            let set = material.base_color_texture.as_ref().map_or(0, |t| t.tex_coord as usize);
+            vertices.push(PreviewVertex {
+                position: instance.positions[v].to_array(),
+                material: material_of[v],
+                normal: instance.normals[v].to_array(),
+                lightmap: baked.of_instance[i].unwrap_or(shared::PREVIEW_NO_LIGHTMAP),
+                material_uv: instance.texcoords.get(set).map_or(Vec2::ZERO, |s| s[v]).to_array(),
+                lightmap_uv: instance.lightmap_uv.as_ref().map_or(Vec2::ZERO, |uv| uv[v]).to_array(),
+                color: instance.colors.get(v).copied().unwrap_or(Vec4::ONE).to_array(),
+            });
+        }
+    }
+    let fallback = if baked.irradiance.is_empty() {
+        0.0
+    } else {
+        baked.irradiance.iter().map(|e| (e[0] + e[1] + e[2]) / 3.0).sum::<f32>() / baked.irradiance.len() as f32
+    };
+    let (view_projection, eye) = camera_matrix(scene, settings);
+    let push = PreviewPush {
+        view_projection: view_projection.to_cols_array(),
+        eye: eye.extend(1.0).to_array(),
+        exposure: settings.exposure,
+        mode: match settings.mode {
+            PreviewMode::Shaded => shared::PREVIEW_MODE_SHADED,
+            PreviewMode::Irradiance => shared::PREVIEW_MODE_IRRADIANCE,
+            PreviewMode::Texels => shared::PREVIEW_MODE_TEXELS,
+        },
+        fallback_irradiance: fallback,
+        padding: 0,
+    };
+
+    let instance = Instance::new(settings.validate)?;
+    let device = Device::new(instance.clone(), &settings.device)?;
+    let rgba = draw(&device, &vertices, &indices, &materials, &textures, &baked, &push, settings)?;
+    device.wait_idle()?;
+    Ok(Preview { width: settings.width, height: settings.height, rgba, validation_messages: instance.validation_log().count() })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw(
+    device: &Arc<Device>,
+    vertices: &[PreviewVertex],
+    indices: &[u32],
+    materials: &[PreviewMaterial],
+    textures: &[[f32; 4]],
+    baked: &BakedLightmaps,
+    push: &PreviewPush,
+    settings: &PreviewSettings,
+) -> Result<Vec<u8>> {
+    let mut submitter = Submitter::new(device, "preview")?;
+    let mut storage = |name: &str, bytes: &[u8], extra: ash::vk::BufferUsageFlags| -> Result<Buffer> {
+        let mut desc = BufferDesc::storage(name, bytes.len().max(16) as u64);
+        desc.usage |= extra;
+        let buffer = Buffer::new(device, desc)?;
+        submitter.upload(&buffer, bytes)?;
+        Ok(buffer)
+    };
+    let none = vk::BufferUsageFlags::empty();
+    let vertex_buffer = storage("preview vertices", bytemuck::cast_slice(vertices), none)?;
+    let index_buffer = storage("preview indices", bytemuck::cast_slice(indices), vk::BufferUsageFlags::INDEX_BUFFER)?;
+    let material_buffer = storage("preview materials", bytemuck::cast_slice(materials), none)?;
+    let texture_buffer = storage("preview textures", bytemuck::cast_slice(textures), none)?;
+    let info_buffer = storage("preview lightmap infos", bytemuck::cast_slice(&baked.infos), none)?;
+    let irradiance_buffer = storage("preview irradiance", bytemuck::cast_slice(&baked.irradiance), none)?;
+
+    let set_layout = DescriptorSetLayout::storage_buffers(
+        device,
+        "preview bindings",
+        &[
+            shared::PREVIEW_BINDING_VERTICES,
+            shared::PREVIEW_BINDING_MATERIALS,
+            shared::PREVIEW_BINDING_TEXTURES,
+            shared::PREVIEW_BINDING_LIGHTMAPS,
+            shared::PREVIEW_BINDING_IRRADIANCE,
+        ],
+    )?;
+    let set = DescriptorSet::new(device, "preview bindings", &set_layout)?;
+    set.write_buffers(&[
+        (shared::PREVIEW_BINDING_VERTICES, &vertex_buffer),
+        (shared::PREVIEW_BINDING_MATERIALS, &material_buffer),
+        (shared::PREVIEW_BINDING_TEXTURES, &texture_buffer),
+        (shared::PREVIEW_BINDING_LIGHTMAPS, &info_buffer),
+        (shared::PREVIEW_BINDING_IRRADIANCE, &irradiance_buffer),
+    ]);
+    let layout = PipelineLayout::new(device, "preview pipeline layout", &set_layout, shared::PREVIEW_PUSH_BYTES)?;
+    let color_format = vk::Format::R8G8B8A8_UNORM;
+    let depth_format = vk::Format::D32_SFLOAT;
+    // Flipping y in clip space matches Vulkan's y-down framebuffer, so
+    // glTF's counter-clockwise fronts stay counter-clockwise there.
+    let pipeline = GraphicsPipeline::new(
+        device,
+        &layout,
+        &GraphicsDesc {
+            name: "preview",
+            vertex: shaders::PREVIEW_VERT,
+            fragment: shaders::PREVIEW_FRAG,
+            color_format: Some(color_format),
+            depth_format: Some(depth_format),
+            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+        },
+    )?;
+    let (width, height) = (settings.width, settings.height);
+    let color = Image::gpu_only(
+        device,
+        ImageDesc {
+            name: "preview colour".into(),
+            format: color_format,
+            width,
+            height,
+            usage: vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
+            aspect: vk::ImageAspectFlags::COLOR,
+        },
+    )?;
+    let depth = Image::gpu_only(
+        device,
+        ImageDesc {
+            name: "preview depth".into(),
+            format: depth_format,
+            width,
+            height,
+            usage: vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+            aspect: vk::ImageAspectFlags::DEPTH,
+        },
+    )?;
+    let readback = Buffer::new(device, BufferDesc::readback("preview readback", u64::from(width) * u64::from(height) * 4))?;
+    submitter.submit("render preview", |recorder| {
+        recorder.transition(&color, vk::ImageLayout::UNDEFINED, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL);
+        recorder.transition(&depth, vk::ImageLayout::UNDEFINED, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL);
+        recorder.draw_to(
+            &color,
+            &depth,
+            [0.0, 0.0, 0.0, 1.0],
+            &pipeline,
+            &layout,
+            &set,
+            bytemuck::bytes_of(push),
+            &index_buffer,
+            indices.len() as u32,
+        );
+        recorder.transition(&color, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL, vk::ImageLayout::TRANSFER_SRC_OPTIMAL);
+        recorder.copy_image_to_buffer(&color, &readback);
+        Ok(())
+    })?;
+    Ok(readback.read()?.to_vec())
+}
+
+/// Writes the preview as a PNG, atomically.
+pub fn write_png(path: &Path, preview: &Preview) -> Result<()> {
+    let temporary = path.with_extension(format!("{}.tmp", std::process::id()));
+    let result = image::save_buffer_with_format(
+        &temporary,
+        &preview.rgba,
+        preview.width,
+        preview.height,
+        image::ColorType::Rgba8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| BakeError::Output { path: path.to_owned(), message: e.to_string() })
+    .and_then(|_| std::fs::rename(&temporary, path).map_err(|e| BakeError::io(path, e)));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&temporary);
+    }
+    result
+}
