@@ -3,6 +3,7 @@
 
 pub mod error;
 pub mod directions;
+pub mod gltf_out;
 pub mod gpu;
 pub mod scene;
 pub mod sky;

@@ -195,6 +195,10 @@ struct BakeArgs {
     /// Bundles inside the sun's disc when --sun-angle is set.
     #[arg(long, default_value_t = 16)]
     sun_samples: u32,
+    /// Also write DIR/scene.gltf: the scene with its lightmaps referenced and
+    /// a `baked` material variant that shows the baked light in any viewer.
+    #[arg(long)]
+    write_gltf: bool,
     /// Also write direct light (sun, point and spot lights) and the rest
     /// (sky, emitters, bounces) as extra channels of each lightmap.
     #[arg(long)]
@@ -446,7 +450,11 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     })?;
     bar.finish_and_clear();
     let report = report(&scene, &output);
-    write_bake(&args.out, &report, &output)?;
+    let mut extra = Vec::new();
+    if args.write_gltf {
+        extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &output, args.uv_set)?);
+    }
+    write_bake(&args.out, &report, &output, &extra)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {

@@ -144,10 +144,10 @@ impl Drop for PendingFile {
 }
 
 fn pending(dir: &Path, file: &str) -> PendingFile {
-    PendingFile {
-        temporary: dir.join(format!(".{file}.{}.tmp", std::process::id())),
-        destination: dir.join(file),
-    }
+    let destination = dir.join(file);
+    let name = destination.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let temporary = destination.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    PendingFile { temporary, destination }
 }
 
 /// Writes RGB float images as one EXR: each `(prefix, image)` becomes the
@@ -165,10 +165,19 @@ fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Ve
     Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
 }
 
-/// Writes every lightmap and `bake.json` into `dir`, atomically.
-pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput) -> Result<()> {
+/// Writes every lightmap, `bake.json` and the `extra` files (name in `dir`,
+/// contents) into `dir`, atomically.
+pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &[(String, Vec<u8>)]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
     let mut files = Vec::new();
+    for (name, bytes) in extra {
+        let file = pending(dir, name);
+        if let Some(parent) = file.destination.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| BakeError::io(parent, e))?;
+        }
+        std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
+        files.push(file);
+    }
     for (l, (record, image)) in report.lightmaps.iter().zip(&output.lightmaps).enumerate() {
         let file = pending(dir, &record.file);
         let (width, height) = (record.width as usize, record.height as usize);

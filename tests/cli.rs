@@ -154,3 +154,26 @@ fn devices_lists_a_suitable_device() {
     let list: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
     assert!(list.as_array().unwrap().iter().any(|d| d["suitable"] == true), "{list}");
 }
+
+#[test]
+fn write_gltf_gives_a_loadable_scene_with_lightmaps_and_a_baked_variant() {
+    let dir = test_dir("cli_gltf");
+    let (_, path) = plane(&dir);
+    let out = dir.join("out");
+    let mut args = small_bake_args(path.to_str().unwrap(), out.to_str().unwrap());
+    args.extend(["--write-gltf", "--sky", "1"]);
+    let result = bundlebake(&args);
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    let written = bundlebake::scene::Scene::load(&out.join("scene.gltf"), 1).expect("scene.gltf loads");
+    assert_eq!(written.instances.len(), 1);
+    let document: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("scene.gltf")).unwrap()).unwrap();
+    let extras = &document["nodes"][0]["extras"]["bundlebake"];
+    assert_eq!(extras["lightmap"], "plane.exr");
+    assert_eq!(extras["uv_set"], 1);
+    assert!(out.join(extras["baked_light_png"].as_str().unwrap()).is_file());
+    assert_eq!(document["extensions"]["KHR_materials_variants"]["variants"][0]["name"], "baked");
+    let mapping = &document["meshes"][0]["primitives"][0]["extensions"]["KHR_materials_variants"]["mappings"][0];
+    let baked = &document["materials"][mapping["material"].as_u64().unwrap() as usize];
+    assert_eq!(baked["emissiveTexture"]["texCoord"], 1);
+    assert!(out.join("plane.bin").is_file(), "the buffer is copied beside scene.gltf");
+}

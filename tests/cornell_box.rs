@@ -28,7 +28,7 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let output = bake_checked(&scene, &settings);
     let report = report(&scene, &output);
     let out = test_dir("cornell_out");
-    write_bake(&out, &report, &output).unwrap();
+    write_bake(&out, &report, &output, &[]).unwrap();
     for file in report.lightmaps.iter().map(|l| l.file.as_str()).chain(["bake.json", "volume.exr", "volume.json"]) {
         assert!(out.join(file).is_file(), "{file} not written");
     }

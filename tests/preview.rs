@@ -20,7 +20,7 @@ fn cornell_box_preview_shows_the_walls_and_the_lamp() {
     settings.layout = LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() };
     let output = bake_checked(&scene, &settings);
     let dir = test_dir("preview");
-    write_bake(&dir, &report(&scene, &output), &output).unwrap();
+    write_bake(&dir, &report(&scene, &output), &output, &[]).unwrap();
 
     let preview_settings = PreviewSettings { width: 160, height: 120, exposure: 8.0, validate: true, ..PreviewSettings::default() };
     let preview = render_preview(&scene, &dir, &preview_settings).unwrap();
