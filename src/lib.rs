@@ -9,6 +9,7 @@ pub mod scene;
 pub mod sky;
 pub mod texels;
 pub mod volume;
+pub mod report_html;
 pub mod resolve;
 pub mod bake;
 pub mod bench;

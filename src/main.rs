@@ -195,6 +195,10 @@ struct BakeArgs {
     /// Bundles inside the sun's disc when --sun-angle is set.
     #[arg(long, default_value_t = 16)]
     sun_samples: u32,
+    /// Also write DIR/report.html: preview, lightmap thumbnails, memory
+    /// plan, timings and warnings on one self-contained page.
+    #[arg(long)]
+    report: bool,
     /// Also write DIR/scene.gltf: the scene with its lightmaps referenced and
     /// a `baked` material variant that shows the baked light in any viewer.
     #[arg(long)]
@@ -365,6 +369,45 @@ fn list_devices(json: bool) -> Result<(), BakeError> {
     Ok(())
 }
 
+/// Renders the preview of a written bake and writes `report.html` beside it.
+fn write_report(
+    scene: &Scene,
+    dir: &std::path::Path,
+    report: &bundlebake::output::BakeReport,
+    output: &bundlebake::bake::BakeOutput,
+    settings: &BakeSettings,
+) -> Result<(), BakeError> {
+    let mean: f32 = report.lightmaps.iter().map(|l| l.mean_irradiance.iter().sum::<f32>() / 3.0).sum::<f32>()
+        / report.lightmaps.len().max(1) as f32;
+    let preview_settings = PreviewSettings {
+        width: 800,
+        height: 450,
+        // Mid-grey for the mean lightmap texel of an albedo-0.8 surface.
+        exposure: if mean > 0.0 { 0.18 * std::f32::consts::PI / (0.8 * mean) } else { 1.0 },
+        device: settings.device.clone(),
+        ..PreviewSettings::default()
+    };
+    let preview = render_preview(scene, dir, &preview_settings).and_then(|p| {
+        let mut png = Vec::new();
+        image::write_buffer_with_format(
+            &mut std::io::Cursor::new(&mut png),
+            &p.rgba,
+            p.width,
+            p.height,
+            image::ColorType::Rgba8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| BakeError::Output { path: dir.join("report.html"), message: e.to_string() })?;
+        Ok(png)
+    });
+    let html = bundlebake::report_html::report_html(report, output, preview.as_deref().map_err(|e| e.to_string()))?;
+    let path = dir.join("report.html");
+    let temporary = dir.join(format!(".report.html.{}.tmp", std::process::id()));
+    std::fs::write(&temporary, html)
+        .and_then(|_| std::fs::rename(&temporary, &path))
+        .map_err(|e| BakeError::Output { path, message: e.to_string() })
+}
+
 fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     let quiet = args.quiet || args.json;
     let scene = Scene::load(&args.scene, args.uv_set)?;
@@ -455,6 +498,9 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &output, args.uv_set)?);
     }
     write_bake(&args.out, &report, &output, &extra)?;
+    if args.report {
+        write_report(&scene, &args.out, &report, &output, &settings)?;
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {

@@ -177,3 +177,21 @@ fn write_gltf_gives_a_loadable_scene_with_lightmaps_and_a_baked_variant() {
     assert_eq!(baked["emissiveTexture"]["texCoord"], 1);
     assert!(out.join("plane.bin").is_file(), "the buffer is copied beside scene.gltf");
 }
+
+#[test]
+fn report_is_one_page_with_preview_thumbnails_plan_and_timings() {
+    let dir = test_dir("cli_report");
+    let (_, path) = plane(&dir);
+    let out = dir.join("out");
+    let mut args = small_bake_args(path.to_str().unwrap(), out.to_str().unwrap());
+    args.extend(["--report", "--sky", "1"]);
+    let result = bundlebake(&args);
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("alt=\"preview of the baked scene\" src=\"data:image/png;base64,"), "no inlined preview");
+    assert!(html.contains("<img class=\"thumb\" alt=\"plane\" src=\"data:image/png;base64,"), "no lightmap thumbnail");
+    for section in ["Memory plan", "fragment pool", "Timings", "bundle raster (GPU)", "Warnings"] {
+        assert!(html.contains(section), "no '{section}' in the report");
+    }
+    assert!(!html.contains("src=\"http"), "the report must be self-contained");
+}
