@@ -27,7 +27,7 @@ use std::time::Instant;
 use glam::Vec3;
 use serde::Serialize;
 
-use crate::directions::{bundle_directions, screen_basis};
+use crate::directions::{bundle_directions, cone_directions, screen_basis};
 use crate::error::{BakeError, Result};
 use crate::gpu::{
     shaders, shared, Buffer, BufferDesc, TimestampQueries, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
@@ -698,25 +698,6 @@ const MAX_DENSITY_TILES: u32 = 64;
 /// The six cube faces of a point light, in the order the shaders number
 /// them: +X, −X, +Y, −Y, +Z, −Z.
 const CUBE_FACES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
-
-/// Directions within a cone of half-angle `half_angle` around `axis`,
-/// uniform in solid angle (a Fibonacci spiral on the cap).
-pub(crate) fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {
-    if half_angle <= 0.0 || count <= 1 {
-        return vec![axis];
-    }
-    let (t, b) = axis.any_orthonormal_pair();
-    let cos_max = half_angle.cos();
-    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-    (0..count)
-        .map(|i| {
-            let z = 1.0 - (1.0 - cos_max) * (i as f32 + 0.5) / count as f32;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = golden * i as f32;
-            (t * (r * phi.cos()) + b * (r * phi.sin()) + axis * z).normalize()
-        })
-        .collect()
-}
 
 /// Runs a whole bake of `scene`.
 pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {

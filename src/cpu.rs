@@ -25,7 +25,8 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::{cone_directions, with_direct, BakeEvent, BakeOutput, BakeProgress, BakeSettings, BakeStats, StageTimings};
+use crate::bake::{with_direct, BakeEvent, BakeOutput, BakeProgress, BakeSettings, BakeStats, StageTimings};
+use crate::directions::cone_directions;
 use crate::error::{BakeError, Result};
 use crate::gpu::shared;
 use crate::memory::MemoryPlan;

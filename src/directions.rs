@@ -36,6 +36,25 @@ pub fn bundle_directions(count: u32, seed: u64, pass: u32) -> Vec<Vec3> {
     directions
 }
 
+/// Directions within a cone of half-angle `half_angle` around `axis`,
+/// uniform in solid angle (a Fibonacci spiral on the cap).
+pub fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {
+    if half_angle <= 0.0 || count <= 1 {
+        return vec![axis];
+    }
+    let (t, b) = axis.any_orthonormal_pair();
+    let cos_max = half_angle.cos();
+    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    (0..count)
+        .map(|i| {
+            let z = 1.0 - (1.0 - cos_max) * (i as f32 + 0.5) / count as f32;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = golden * i as f32;
+            (t * (r * phi.cos()) + b * (r * phi.sin()) + axis * z).normalize()
+        })
+        .collect()
+}
+
 /// A rotation uniform over SO(3) (Shoemake's method).
 fn random_rotation(rng: &mut Pcg64) -> Quat {
     let (u1, u2, u3): (f32, f32, f32) = (rng.random(), rng.random(), rng.random());

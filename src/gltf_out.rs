@@ -20,31 +20,11 @@ use crate::bake::BakeOutput;
 use crate::error::{BakeError, Result};
 use crate::output::BakeReport;
 use crate::resolve::radiance_cache;
+use crate::picture::{png_bytes, tone_mapped_rgba};
 use crate::scene::Scene;
 
 /// The exposure applied to the baked-light PNGs before the tone curve.
 pub const BAKED_PNG_EXPOSURE: f32 = 1.0;
-
-fn aces(x: f32) -> f32 {
-    ((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
-}
-
-fn srgb(linear: f32) -> u8 {
-    let v = if linear <= 0.003_130_8 { linear * 12.92 } else { 1.055 * linear.powf(1.0 / 2.4) - 0.055 };
-    (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
-}
-
-/// An 8-bit sRGB picture of linear radiance, for viewers and reports.
-pub fn tone_mapped_rgba(values: &[Vec3], exposure: f32) -> Vec<u8> {
-    values
-        .iter()
-        .flat_map(|v| {
-            let m = *v * exposure;
-            [srgb(aces(m.x)), srgb(aces(m.y)), srgb(aces(m.z)), 255]
-        })
-        .collect()
-}
-
 /// The baked outgoing radiance per texel of each lightmap (what the
 /// radiance cache holds after the last pass, dilated like the lightmaps).
 pub fn baked_radiance(output: &BakeOutput) -> Vec<Vec<Vec3>> {
@@ -60,20 +40,6 @@ pub fn baked_radiance(output: &BakeOutput) -> Vec<Vec<Vec3>> {
                 .collect()
         })
         .collect()
-}
-
-fn png_bytes(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    image::write_buffer_with_format(
-        &mut std::io::Cursor::new(&mut bytes),
-        rgba,
-        width,
-        height,
-        image::ColorType::Rgba8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| BakeError::Output { path: "lightmap png".into(), message: e.to_string() })?;
-    Ok(bytes)
 }
 
 /// Files to write: (name in the output directory, contents).

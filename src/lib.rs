@@ -16,6 +16,7 @@ pub mod bench;
 pub mod cpu;
 pub mod memory;
 pub mod output;
+pub mod picture;
 pub mod preview;
 
 pub use error::{BakeError, Result};

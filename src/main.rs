@@ -12,6 +12,7 @@ use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
+use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
 use bundlebake::sky::EnvironmentMap;
 use bundlebake::texels::LayoutSettings;
@@ -387,19 +388,7 @@ fn write_report(
         device: settings.device.clone(),
         ..PreviewSettings::default()
     };
-    let preview = render_preview(scene, dir, &preview_settings).and_then(|p| {
-        let mut png = Vec::new();
-        image::write_buffer_with_format(
-            &mut std::io::Cursor::new(&mut png),
-            &p.rgba,
-            p.width,
-            p.height,
-            image::ColorType::Rgba8,
-            image::ImageFormat::Png,
-        )
-        .map_err(|e| BakeError::Output { path: dir.join("report.html"), message: e.to_string() })?;
-        Ok(png)
-    });
+    let preview = render_preview(scene, dir, &preview_settings).and_then(|p| png_bytes(p.width, p.height, &p.rgba));
     let html = bundlebake::report_html::report_html(report, output, preview.as_deref().map_err(|e| e.to_string()))?;
     let path = dir.join("report.html");
     let temporary = dir.join(format!(".report.html.{}.tmp", std::process::id()));

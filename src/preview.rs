@@ -22,6 +22,7 @@ use crate::gpu::{
     shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image,
     ImageDesc, Instance, PipelineLayout, Submitter,
 };
+use crate::picture::png_bytes;
 use crate::scene::Scene;
 use crate::texels::LightmapInfo;
 
@@ -396,17 +397,11 @@ fn draw(
 
 /// Writes the preview as a PNG, atomically.
 pub fn write_png(path: &Path, preview: &Preview) -> Result<()> {
+    let bytes = png_bytes(preview.width, preview.height, &preview.rgba)?;
     let temporary = path.with_extension(format!("{}.tmp", std::process::id()));
-    let result = image::save_buffer_with_format(
-        &temporary,
-        &preview.rgba,
-        preview.width,
-        preview.height,
-        image::ColorType::Rgba8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| BakeError::Output { path: path.to_owned(), message: e.to_string() })
-    .and_then(|_| std::fs::rename(&temporary, path).map_err(|e| BakeError::io(path, e)));
+    let result = std::fs::write(&temporary, bytes)
+        .and_then(|_| std::fs::rename(&temporary, path))
+        .map_err(|e| BakeError::io(path, e));
     if result.is_err() {
         let _ = std::fs::remove_file(&temporary);
     }

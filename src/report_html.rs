@@ -7,8 +7,8 @@ use base64::Engine;
 use glam::Vec3;
 
 use crate::bake::BakeOutput;
-use crate::error::{BakeError, Result};
-use crate::gltf_out::tone_mapped_rgba;
+use crate::error::Result;
+use crate::picture::{png_bytes, tone_mapped_rgba};
 use crate::memory::MIB;
 use crate::output::BakeReport;
 
@@ -17,17 +17,7 @@ fn escape(text: &str) -> String {
 }
 
 fn png_data_uri(width: u32, height: u32, rgba: &[u8]) -> Result<String> {
-    let mut bytes = Vec::new();
-    image::write_buffer_with_format(
-        &mut std::io::Cursor::new(&mut bytes),
-        rgba,
-        width,
-        height,
-        image::ColorType::Rgba8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| BakeError::Output { path: "report.html".into(), message: e.to_string() })?;
-    Ok(format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(bytes)))
+    Ok(format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(png_bytes(width, height, rgba)?)))
 }
 
 /// The exposure that maps the 99th percentile of a lightmap to 1.

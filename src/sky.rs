@@ -17,6 +17,7 @@ use std::path::Path;
 
 use glam::{Quat, Vec3};
 
+use crate::directions::cone_directions;
 use crate::error::{BakeError, Result};
 
 /// An environment map decoded to linear RGB.
@@ -93,16 +94,7 @@ impl Sky {
             Sky::Map(map) if solid_angle <= 0.0 => map.lookup(d),
             Sky::Map(map) => {
                 let cos_max = (1.0 - solid_angle / std::f32::consts::TAU).clamp(-1.0, 1.0);
-                let (t, b) = d.any_orthonormal_pair();
-                let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-                (0..CAP_SAMPLES)
-                    .map(|i| {
-                        let z = 1.0 - (1.0 - cos_max) * (i as f32 + 0.5) / CAP_SAMPLES as f32;
-                        let r = (1.0 - z * z).max(0.0).sqrt();
-                        let phi = golden * i as f32;
-                        map.lookup((t * (r * phi.cos()) + b * (r * phi.sin()) + d * z).normalize())
-                    })
-                    .sum::<Vec3>()
+                cone_directions(d, cos_max.acos(), CAP_SAMPLES).into_iter().map(|s| map.lookup(s)).sum::<Vec3>()
                     / CAP_SAMPLES as f32
             }
         }

@@ -153,6 +153,16 @@ impl Drop for Submitter {
     }
 }
 
+/// What one indexed draw binds.
+struct IndexedDraw<'a> {
+    pipeline: &'a GraphicsPipeline,
+    layout: &'a PipelineLayout,
+    set: &'a DescriptorSet,
+    push_constants: &'a [u8],
+    indices: &'a Buffer,
+    index_count: u32,
+}
+
 /// A command buffer being recorded.
 pub struct CommandRecorder<'a> {
     device: &'a Device,
@@ -252,20 +262,26 @@ impl CommandRecorder<'_> {
             .height(viewport_size as f32)
             .min_depth(0.0)
             .max_depth(1.0)];
+        let draw = IndexedDraw { pipeline, layout, set, push_constants, indices, index_count };
+        self.render(&rendering, &viewport[0], area, &draw);
+    }
+
+    /// Records one indexed draw inside a dynamic-rendering pass.
+    fn render(&mut self, rendering: &vk::RenderingInfo<'_>, viewport: &vk::Viewport, scissor: vk::Rect2D, draw: &IndexedDraw<'_>) {
         // SAFETY: recording is in progress; the pipeline was created for
-        // dynamic rendering with no attachments, and everything bound lives
-        // until the submission completes. The push-constant range matches
-        // the layout's.
+        // the attachments `rendering` names (formats and count), everything
+        // bound lives until the submission completes, and the push-constant
+        // range matches the layout's.
         unsafe {
             let d = &self.device.raw;
-            d.cmd_begin_rendering(self.raw, &rendering);
-            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, pipeline.raw);
-            d.cmd_set_viewport(self.raw, 0, &viewport);
-            d.cmd_set_scissor(self.raw, 0, &[area]);
-            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::GRAPHICS, layout.raw, 0, &[set.raw], &[]);
-            d.cmd_push_constants(self.raw, layout.raw, vk::ShaderStageFlags::ALL, 0, push_constants);
-            d.cmd_bind_index_buffer(self.raw, indices.raw, 0, vk::IndexType::UINT32);
-            d.cmd_draw_indexed(self.raw, index_count, 1, 0, 0, 0);
+            d.cmd_begin_rendering(self.raw, rendering);
+            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, draw.pipeline.raw);
+            d.cmd_set_viewport(self.raw, 0, std::slice::from_ref(viewport));
+            d.cmd_set_scissor(self.raw, 0, &[scissor]);
+            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::GRAPHICS, draw.layout.raw, 0, &[draw.set.raw], &[]);
+            d.cmd_push_constants(self.raw, draw.layout.raw, vk::ShaderStageFlags::ALL, 0, draw.push_constants);
+            d.cmd_bind_index_buffer(self.raw, draw.indices.raw, 0, vk::IndexType::UINT32);
+            d.cmd_draw_indexed(self.raw, draw.index_count, 1, 0, 0, 0);
             d.cmd_end_rendering(self.raw);
         }
     }
@@ -320,22 +336,9 @@ impl CommandRecorder<'_> {
             .layer_count(1)
             .color_attachments(&color_attachments)
             .depth_attachment(&depth_attachment);
-        let viewport = [vk::Viewport::default().width(width as f32).height(height as f32).min_depth(0.0).max_depth(1.0)];
-        // SAFETY: recording is in progress; the attachments are in the
-        // layouts named above, the pipeline was made for their formats, and
-        // everything bound lives until the submission completes.
-        unsafe {
-            let d = &self.device.raw;
-            d.cmd_begin_rendering(self.raw, &rendering);
-            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, pipeline.raw);
-            d.cmd_set_viewport(self.raw, 0, &viewport);
-            d.cmd_set_scissor(self.raw, 0, &[area]);
-            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::GRAPHICS, layout.raw, 0, &[set.raw], &[]);
-            d.cmd_push_constants(self.raw, layout.raw, vk::ShaderStageFlags::ALL, 0, push_constants);
-            d.cmd_bind_index_buffer(self.raw, indices.raw, 0, vk::IndexType::UINT32);
-            d.cmd_draw_indexed(self.raw, index_count, 1, 0, 0, 0);
-            d.cmd_end_rendering(self.raw);
-        }
+        let viewport = vk::Viewport::default().width(width as f32).height(height as f32).min_depth(0.0).max_depth(1.0);
+        let draw = IndexedDraw { pipeline, layout, set, push_constants, indices, index_count };
+        self.render(&rendering, &viewport, area, &draw);
     }
 
     /// Copies a colour image (in TRANSFER_SRC_OPTIMAL) into a buffer, rows
