@@ -89,8 +89,11 @@ void main() {
             color = vec3(0.15, 0.0, 0.15);
         } else {
             LightmapInfo info = lightmaps[in_lightmap];
-            ivec2 texel = ivec2(floor(in_lightmap_uv * vec2(info.width, info.height)));
-            color = ((texel.x + texel.y) & 1) == 0 ? vec3(0.9, 0.9, 0.9) : vec3(0.2, 0.4, 0.9);
+            ivec2 texel = clamp(ivec2(floor(in_lightmap_uv * vec2(info.width, info.height))),
+                                ivec2(0), ivec2(info.width, info.height) - 1);
+            bool valid = irradiance[info.cache_offset + uint(texel.y) * info.width + uint(texel.x)].a > 0.5;
+            color = !valid ? vec3(0.9, 0.1, 0.05)
+                : ((texel.x + texel.y) & 1) == 0 ? vec3(0.9, 0.9, 0.9) : vec3(0.2, 0.4, 0.9);
         }
         out_color = vec4(color, 1.0);
         return;

@@ -150,11 +150,27 @@ fn pending(dir: &Path, file: &str) -> PendingFile {
     PendingFile { temporary, destination }
 }
 
+/// Per texel of lightmap `l`: 1 where it baked validly, 0 where its value
+/// was filled from neighbours (outside every chart, or inside geometry).
+pub fn validity_mask(output: &BakeOutput, l: u32) -> Vec<f32> {
+    let lightmap = &output.texels.lightmaps[l as usize];
+    let mut mask = vec![0.0; (lightmap.width * lightmap.height) as usize];
+    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+        if let ReceiverKind::Texel { lightmap: owner, x, y } = *kind {
+            if owner == l && !output.resolved.invalid[r] {
+                mask[(y * lightmap.width + x) as usize] = 1.0;
+            }
+        }
+    }
+    mask
+}
+
 /// Writes RGB float images as one EXR: each `(prefix, image)` becomes the
-/// channels `prefixR`, `prefixG`, `prefixB`.
-fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Vec<glam::Vec3>)]) -> Result<(), String> {
+/// channels `prefixR`, `prefixG`, `prefixB`; `alpha` becomes `A`.
+fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Vec<glam::Vec3>)], alpha: Vec<f32>) -> Result<(), String> {
     use exr::prelude::*;
     let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+    channels.push(AnyChannel::new("A", FlatSamples::F32(alpha)));
     for (prefix, image) in layers {
         for (c, name) in ["R", "G", "B"].iter().enumerate() {
             let samples: Vec<f32> = image.iter().map(|v| v[c]).collect();
@@ -186,7 +202,7 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &
             layers.push(("direct.", &direct[l]));
             layers.push(("indirect.", &rest[l]));
         }
-        write_channels(&file.temporary, width, height, &layers)
+        write_channels(&file.temporary, width, height, &layers, validity_mask(output, l as u32))
             .map_err(|message| BakeError::Output { path: file.destination.clone(), message })?;
         files.push(file);
     }

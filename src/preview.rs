@@ -33,8 +33,9 @@ pub enum PreviewMode {
     Shaded,
     /// E alone.
     Irradiance,
-    /// A checkerboard of lightmap texels (density), meshes without a
-    /// lightmap in purple.
+    /// A checkerboard of lightmap texels (density), texels that were filled
+    /// instead of baked (inside geometry) in red, meshes without a lightmap
+    /// in purple.
     Texels,
 }
 
@@ -143,7 +144,7 @@ fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
         let image = exr::prelude::read_first_rgba_layer_from_file(
             &path,
             |resolution, _| (resolution.width(), vec![[0f32; 4]; resolution.width() * resolution.height()]),
-            |(width, texels), position, (r, g, b, _a): (f32, f32, f32, f32)| texels[position.y() * *width + position.x()] = [r, g, b, 0.0],
+            |(width, texels), position, (r, g, b, a): (f32, f32, f32, f32)| texels[position.y() * *width + position.x()] = [r, g, b, a],
         )
         .map_err(|e| BakeError::InvalidSetting { setting: "--lightmaps", problem: format!("{}: {e}", path.display()) })?;
         let size = image.layer_data.size;
