@@ -494,19 +494,26 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {
         let stats = &report.bake;
+        let bundles = if stats.tiles_per_direction > 0 {
+            format!(
+                ", {} tile(s) per direction, ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), \
+                 {} overflowed pass(es) redone",
+                stats.tiles_per_direction,
+                stats.ray_spacing,
+                stats.peak_fragments_per_direction,
+                stats.peak_pool_occupancy * 100.0,
+                stats.overflowed_passes
+            )
+        } else {
+            String::new()
+        };
         eprintln!(
-            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es), {} tile(s) per direction, \
-             ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), {} overflowed pass(es) redone",
+            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es){bundles}",
             report.lightmaps.len(),
             stats.device,
             stats.timings.total,
             stats.directions,
             stats.passes,
-            stats.tiles_per_direction,
-            stats.ray_spacing,
-            stats.peak_fragments_per_direction,
-            stats.peak_pool_occupancy * 100.0,
-            stats.overflowed_passes
         );
         if let Some(v) = &report.volume {
             eprintln!(
