@@ -30,7 +30,7 @@ use serde::Serialize;
 use crate::directions::{bundle_directions, cone_directions, screen_basis};
 use crate::error::{BakeError, Result};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, TimestampQueries, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
+    shaders, shared, Buffer, BufferDesc, IndexedDraw, TimestampQueries, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     DeviceSelection, GraphicsPipeline, Instance, PipelineLayout, Submitter,
 };
 use crate::memory::{MemoryPlan, MIB};
@@ -413,26 +413,7 @@ impl BundleTracer {
             BufferDesc::readback("fragment counts per direction", u64::from(settings.directions_per_submit) * 4),
         )?;
 
-        let set_layout = DescriptorSetLayout::storage_buffers(
-            device,
-            "bake bindings",
-            &[
-                shared::BINDING_VERTICES,
-                shared::BINDING_LIGHTMAPS,
-                shared::BINDING_RADIANCE_CACHE,
-                shared::BINDING_HEADS,
-                shared::BINDING_FRAGMENT_COUNTER,
-                shared::BINDING_TEXEL_SAMPLES,
-                shared::BINDING_ACCUMULATORS,
-                shared::BINDING_PROBE_POSITIONS,
-                shared::BINDING_PROBE_ACCUMULATORS,
-                shared::BINDING_DIRECT_ACCUMULATORS,
-                shared::BINDING_LIGHTS,
-                shared::BINDING_SKY_RADIANCE,
-            ],
-        )?;
-        let descriptor_set = DescriptorSet::new(device, "bake bindings", &set_layout)?;
-        descriptor_set.write_buffers(&[
+        let bindings = [
             (shared::BINDING_VERTICES, &vertices),
             (shared::BINDING_LIGHTMAPS, &lightmap_infos),
             (shared::BINDING_RADIANCE_CACHE, &radiance_cache),
@@ -445,7 +426,10 @@ impl BundleTracer {
             (shared::BINDING_DIRECT_ACCUMULATORS, &direct_accumulators),
             (shared::BINDING_LIGHTS, &lights),
             (shared::BINDING_SKY_RADIANCE, &sky_radiance),
-        ]);
+        ];
+        let set_layout = DescriptorSetLayout::storage_buffers(device, "bake bindings", &bindings.map(|(binding, _)| binding))?;
+        let descriptor_set = DescriptorSet::new(device, "bake bindings", &set_layout)?;
+        descriptor_set.write_buffers(&bindings);
         let pipeline_layout = PipelineLayout::new(device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
         let raster = GraphicsPipeline::attachmentless(
             device,
@@ -523,13 +507,16 @@ impl BundleTracer {
                 recorder.fill(&*fragment_counter, 0);
                 recorder.barrier();
                 stamp(recorder, slot * 3);
-                recorder.draw_attachmentless(
-                    &*raster,
-                    &*pipeline_layout,
-                    &*descriptor_set,
-                    bytes,
-                    &*indices,
+                let draw = IndexedDraw {
+                    pipeline: &*raster,
+                    layout: &*pipeline_layout,
+                    set: &*descriptor_set,
+                    push_constants: bytes,
+                    indices: &*indices,
                     index_count,
+                };
+                recorder.draw_attachmentless(
+                    &draw,
                     push.virtual_resolution,
                     push.tile_origin,
                     push.tile_extent,

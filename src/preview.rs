@@ -19,7 +19,7 @@ use glam::{Mat4, Vec2, Vec3, Vec4};
 
 use crate::error::{BakeError, Result};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image,
+    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image, IndexedDraw,
     ImageDesc, Instance, PipelineLayout, Submitter,
 };
 use crate::picture::png_bytes;
@@ -315,25 +315,16 @@ fn draw(
     let info_buffer = storage("preview lightmap infos", bytemuck::cast_slice(&baked.infos), none)?;
     let irradiance_buffer = storage("preview irradiance", bytemuck::cast_slice(&baked.irradiance), none)?;
 
-    let set_layout = DescriptorSetLayout::storage_buffers(
-        device,
-        "preview bindings",
-        &[
-            shared::PREVIEW_BINDING_VERTICES,
-            shared::PREVIEW_BINDING_MATERIALS,
-            shared::PREVIEW_BINDING_TEXTURES,
-            shared::PREVIEW_BINDING_LIGHTMAPS,
-            shared::PREVIEW_BINDING_IRRADIANCE,
-        ],
-    )?;
-    let set = DescriptorSet::new(device, "preview bindings", &set_layout)?;
-    set.write_buffers(&[
+    let bindings = [
         (shared::PREVIEW_BINDING_VERTICES, &vertex_buffer),
         (shared::PREVIEW_BINDING_MATERIALS, &material_buffer),
         (shared::PREVIEW_BINDING_TEXTURES, &texture_buffer),
         (shared::PREVIEW_BINDING_LIGHTMAPS, &info_buffer),
         (shared::PREVIEW_BINDING_IRRADIANCE, &irradiance_buffer),
-    ]);
+    ];
+    let set_layout = DescriptorSetLayout::storage_buffers(device, "preview bindings", &bindings.map(|(binding, _)| binding))?;
+    let set = DescriptorSet::new(device, "preview bindings", &set_layout)?;
+    set.write_buffers(&bindings);
     let layout = PipelineLayout::new(device, "preview pipeline layout", &set_layout, shared::PREVIEW_PUSH_BYTES)?;
     let color_format = vk::Format::R8G8B8A8_UNORM;
     let depth_format = vk::Format::D32_SFLOAT;
@@ -378,17 +369,15 @@ fn draw(
     submitter.submit("render preview", |recorder| {
         recorder.transition(&color, vk::ImageLayout::UNDEFINED, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL);
         recorder.transition(&depth, vk::ImageLayout::UNDEFINED, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL);
-        recorder.draw_to(
-            &color,
-            &depth,
-            [0.0, 0.0, 0.0, 1.0],
-            &pipeline,
-            &layout,
-            &set,
-            bytemuck::bytes_of(push),
-            &index_buffer,
-            indices.len() as u32,
-        );
+        let draw = IndexedDraw {
+            pipeline: &pipeline,
+            layout: &layout,
+            set: &set,
+            push_constants: bytemuck::bytes_of(push),
+            indices: &index_buffer,
+            index_count: indices.len() as u32,
+        };
+        recorder.draw_to(&color, &depth, [0.0, 0.0, 0.0, 1.0], &draw);
         recorder.transition(&color, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL, vk::ImageLayout::TRANSFER_SRC_OPTIMAL);
         recorder.copy_image_to_buffer(&color, &readback);
         Ok(())

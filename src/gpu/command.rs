@@ -154,13 +154,13 @@ impl Drop for Submitter {
 }
 
 /// What one indexed draw binds.
-struct IndexedDraw<'a> {
-    pipeline: &'a GraphicsPipeline,
-    layout: &'a PipelineLayout,
-    set: &'a DescriptorSet,
-    push_constants: &'a [u8],
-    indices: &'a Buffer,
-    index_count: u32,
+pub struct IndexedDraw<'a> {
+    pub pipeline: &'a GraphicsPipeline,
+    pub layout: &'a PipelineLayout,
+    pub set: &'a DescriptorSet,
+    pub push_constants: &'a [u8],
+    pub indices: &'a Buffer,
+    pub index_count: u32,
 }
 
 /// A command buffer being recorded.
@@ -240,15 +240,9 @@ impl CommandRecorder<'_> {
     /// render area at `area_origin` of size `area_extent` (no attachments).
     /// The viewport is the same for every area, so a pixel is rasterized
     /// identically whichever area it falls in.
-    #[allow(clippy::too_many_arguments)]
     pub fn draw_attachmentless(
         &mut self,
-        pipeline: &GraphicsPipeline,
-        layout: &PipelineLayout,
-        set: &DescriptorSet,
-        push_constants: &[u8],
-        indices: &Buffer,
-        index_count: u32,
+        draw: &IndexedDraw<'_>,
         viewport_size: u32,
         area_origin: [u32; 2],
         area_extent: [u32; 2],
@@ -262,8 +256,7 @@ impl CommandRecorder<'_> {
             .height(viewport_size as f32)
             .min_depth(0.0)
             .max_depth(1.0)];
-        let draw = IndexedDraw { pipeline, layout, set, push_constants, indices, index_count };
-        self.render(&rendering, &viewport[0], area, &draw);
+        self.render(&rendering, &viewport[0], area, draw);
     }
 
     /// Records one indexed draw inside a dynamic-rendering pass.
@@ -304,19 +297,7 @@ impl CommandRecorder<'_> {
 
     /// Draws `index_count` indices into `color` and `depth` (cleared first;
     /// both must be in their attachment layouts).
-    #[allow(clippy::too_many_arguments)]
-    pub fn draw_to(
-        &mut self,
-        color: &Image,
-        depth: &Image,
-        clear: [f32; 4],
-        pipeline: &GraphicsPipeline,
-        layout: &PipelineLayout,
-        set: &DescriptorSet,
-        push_constants: &[u8],
-        indices: &Buffer,
-        index_count: u32,
-    ) {
+    pub fn draw_to(&mut self, color: &Image, depth: &Image, clear: [f32; 4], draw: &IndexedDraw<'_>) {
         let (width, height) = (color.desc.width, color.desc.height);
         let area = vk::Rect2D::default().extent(vk::Extent2D { width, height });
         let color_attachments = [vk::RenderingAttachmentInfo::default()
@@ -337,8 +318,7 @@ impl CommandRecorder<'_> {
             .color_attachments(&color_attachments)
             .depth_attachment(&depth_attachment);
         let viewport = vk::Viewport::default().width(width as f32).height(height as f32).min_depth(0.0).max_depth(1.0);
-        let draw = IndexedDraw { pipeline, layout, set, push_constants, indices, index_count };
-        self.render(&rendering, &viewport, area, &draw);
+        self.render(&rendering, &viewport, area, draw);
     }
 
     /// Copies a colour image (in TRANSFER_SRC_OPTIMAL) into a buffer, rows

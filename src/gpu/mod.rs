@@ -41,7 +41,7 @@ pub mod shaders {
 }
 
 pub use buffer::{Buffer, BufferDesc, MemoryIntent};
-pub use command::{CommandRecorder, Submitter};
+pub use command::{CommandRecorder, IndexedDraw, Submitter};
 pub use descriptor::{DescriptorSet, DescriptorSetLayout};
 pub use device::{Device, DeviceInfo, DeviceSelection};
 pub use image::{Image, ImageDesc};
