@@ -426,3 +426,86 @@ pub fn bounding_sphere(min: Vec3, max: Vec3) -> (Vec3, f32) {
     }
     ((min + max) * 0.5, ((max - min).length() * 0.5).max(1e-3) * 1.01)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Material, Scene};
+
+    /// A 1 m × 8 m strip whose UV chart is 0.2 texels wide and 8 texels
+    /// long in a 16² lightmap: narrower than the subsample spacing.
+    fn sliver_scene() -> Scene {
+        let positions = vec![Vec3::ZERO, Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, -8.0), Vec3::new(0.0, 0.0, -8.0)];
+        let (u0, u1) = (3.40 / 16.0, 3.60 / 16.0);
+        let uv = vec![Vec2::new(u0, 0.25), Vec2::new(u1, 0.25), Vec2::new(u1, 0.75), Vec2::new(u0, 0.75)];
+        let instance = MeshInstance {
+            node_name: "sliver".into(),
+            node_index: 0,
+            mesh_name: "sliver".into(),
+            mesh_index: 0,
+            normals: vec![Vec3::Y; 4],
+            texcoords: vec![uv.clone()],
+            lightmap_uv: Some(uv),
+            colors: vec![Vec4::ONE; 4],
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+            triangle_materials: vec![0, 0],
+            positions,
+        };
+        let material = Material {
+            name: "grey".into(),
+            base_color_factor: Vec4::splat(0.5),
+            base_color_texture: None,
+            metallic_factor: 0.0,
+            metallic_roughness_texture: None,
+            emissive: Vec3::ZERO,
+            emissive_texture: None,
+            double_sided: false,
+        };
+        Scene {
+            path: "sliver".into(),
+            instances: vec![instance],
+            materials: vec![material],
+            cameras: vec![],
+            lights: vec![],
+            nodes: vec![],
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn charts_thinner_than_a_texel_keep_their_texels() {
+        let settings = LayoutSettings { fixed_resolution: Some(16), ..LayoutSettings::default() };
+        let data = rasterize_texels(&sliver_scene(), &settings);
+        // The chart crosses column 3 only, rows 4..12, and no subsample
+        // centre (x = 3.125, 3.375, 3.625, 3.875) falls inside 3.40..3.60:
+        // only the nearest-point fallback can keep these texels.
+        let rows: Vec<u32> = data
+            .receivers
+            .kinds
+            .iter()
+            .filter_map(|k| match *k {
+                ReceiverKind::Texel { x: 3, y, .. } => Some(y),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(rows, (4..12).collect::<Vec<_>>(), "every texel the sliver crosses is kept");
+        for (r, kind) in data.receivers.kinds.iter().enumerate() {
+            if let ReceiverKind::Texel { x, .. } = *kind {
+                assert_eq!(x, 3, "no texel outside the chart");
+                assert_eq!(data.receivers.coverage[r], 0.0, "no subsample is covered");
+                let p = data.receivers.samples[r * SAMPLES_PER_TEXEL].position;
+                assert!(p[0] >= 0.0 && p[0] <= 1.0, "samples lie on the strip");
+                assert!((data.receivers.albedo[r] - Vec3::splat(0.5)).length() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn density_sizes_lightmaps_from_world_over_uv_area() {
+        let settings = LayoutSettings { texels_per_meter: 10.0, min_resolution: 4, max_resolution: 4096, fixed_resolution: None };
+        // 8 m² of surface in 0.2/16 × 0.5 of UV space.
+        let uv_area = 0.2 / 16.0 * 0.5;
+        assert_eq!(resolution(&settings, 8.0, uv_area), ((8.0f32 / uv_area).sqrt() * 10.0).ceil() as u32);
+        assert_eq!(resolution(&LayoutSettings { max_resolution: 64, ..settings.clone() }, 8.0, uv_area), 64);
+    }
+}
