@@ -23,9 +23,6 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
-layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
-    uint heads[];
-};
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) readonly buffer FragmentCounter {
     uint fragment_count;
 };
@@ -45,43 +42,7 @@ layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadia
     vec4 sky_radiance[]; // per direction: along +d, then along -d
 };
 
-// Depths are quantized to 30 bits, interpolated in float32 (24-bit
-// mantissa): a front-facing surface closer than this is the texel's own.
-const float FRONT_EPSILON = 1.0 / 262144.0;
-
-uint quantize_depth(float depth) {
-    return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
-}
-
-// The pixel of this pass's tile that `virtual_pixel` falls in, or false.
-bool tile_pixel(uvec2 virtual_pixel, out uint head) {
-    if (any(lessThan(virtual_pixel, bundle.tile_origin))
-        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
-        return false;
-    }
-    uvec2 pixel = virtual_pixel - bundle.tile_origin;
-    head = heads[pixel.y * bundle.tile_extent.x + pixel.x];
-    return true;
-}
-
-uvec2 virtual_pixel_of(vec2 screen) {
-    return uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0), vec2(bundle.virtual_resolution - 1u)));
-}
-
-// Whether any fragment of the list lies at a quantized depth in (lo, hi).
-bool any_between(uint head, uint lo, uint hi) {
-    FragmentPool pool = FragmentPool(bundle.pool_address);
-    uint node_index = head;
-    while (node_index != LIST_END) {
-        FragmentNode node = pool.nodes[node_index];
-        node_index = node.next;
-        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
-        if (node_depth > lo && node_depth < hi) {
-            return true;
-        }
-    }
-    return false;
-}
+#include "lists.glsl"
 
 void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
@@ -119,14 +80,14 @@ void gather_sample(uint texel) {
     float origin_depth = depth + along * inv_radius * 0.5;
     // Back faces within a quarter ray spacing are the texel's own surface
     // curving away from its tangent plane.
-    float back_epsilon = FRONT_EPSILON + 0.25 / float(bundle.virtual_resolution);
+    float back_epsilon = DEPTH_EPSILON + 0.25 / float(bundle.virtual_resolution);
 
     uint front_bound, back_bound;
     if (along_d) {
-        front_bound = quantize_depth(origin_depth + FRONT_EPSILON);
+        front_bound = quantize_depth(origin_depth + DEPTH_EPSILON);
         back_bound = quantize_depth(origin_depth + back_epsilon);
     } else {
-        front_bound = quantize_depth(origin_depth - FRONT_EPSILON);
+        front_bound = quantize_depth(origin_depth - DEPTH_EPSILON);
         back_bound = quantize_depth(origin_depth - back_epsilon);
     }
 
@@ -201,42 +162,8 @@ vec3 directional_sample(TexelSample s) {
     float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
     float along = clamp(-dot(offset, ng) / max(cos_geometric, 1e-4), -64.0 * ray_spacing, 64.0 * ray_spacing);
     float origin_depth = (dot(rel, d) + along) * inv_radius * 0.5 + 0.5;
-    bool shadowed = any_between(head, quantize_depth(origin_depth + FRONT_EPSILON), uint(NODE_DEPTH_MAX) + 1u);
+    bool shadowed = any_between(head, quantize_depth(origin_depth + DEPTH_EPSILON), uint(NODE_DEPTH_MAX) + 1u);
     return shadowed ? vec3(0.0) : bundle.light.rgb * cos_shading;
-}
-
-// Which cube face (+X, -X, +Y, -Y, +Z, -Z) a direction from the light
-// falls in: one face each, ties broken the same way everywhere.
-uint cube_face(vec3 rel) {
-    vec3 a = abs(rel);
-    if (a.x >= a.y && a.x >= a.z) {
-        return rel.x >= 0.0 ? 0u : 1u;
-    }
-    if (a.y >= a.z) {
-        return rel.y >= 0.0 ? 2u : 3u;
-    }
-    return rel.z >= 0.0 ? 4u : 5u;
-}
-
-// The glTF KHR_lights_punctual falloff: inverse square, the range window,
-// and the spot cone.
-vec3 point_light_irradiance(LightParams light, vec3 to_point, float cos_shading) {
-    float distance_squared = dot(to_point, to_point);
-    float range = light.position_range.w;
-    float window = 1.0;
-    if (range > 0.0) {
-        float ratio = distance_squared / (range * range);
-        window = clamp(1.0 - ratio * ratio, 0.0, 1.0);
-    }
-    float cone = 1.0;
-    float cos_outer = light.direction_cos_outer.w;
-    if (cos_outer > -1.5) {
-        float cos_inner = light.intensity_cos_inner.w;
-        float cd = dot(light.direction_cos_outer.xyz, to_point * inversesqrt(distance_squared));
-        float t = clamp((cd - cos_outer) / max(cos_inner - cos_outer, 1e-3), 0.0, 1.0);
-        cone = t * t;
-    }
-    return light.intensity_cos_inner.rgb * (cos_shading * window * cone / distance_squared);
 }
 
 vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
@@ -266,8 +193,8 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
     float t = dot(rel, ng) / min(dot(ray, ng), -1e-6);
     float z = clamp(t, 0.5 * view.z, 2.0 * view.z);
     float far_distance = bundle.center_radius.w;
-    bool shadowed = any_between(head, 0u, quantize_depth(z / far_distance * (1.0 - 4.0 * FRONT_EPSILON)));
-    return shadowed ? vec3(0.0) : point_light_irradiance(light, rel, cos_shading);
+    bool shadowed = any_between(head, 0u, quantize_depth(z / far_distance * (1.0 - 4.0 * DEPTH_EPSILON)));
+    return shadowed ? vec3(0.0) : light.intensity_cos_inner.rgb * (cos_shading * point_light_falloff(light, rel));
 }
 
 void gather_light(uint texel) {

@@ -14,9 +14,6 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
-layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
-    uint heads[];
-};
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) readonly buffer FragmentCounter {
     uint fragment_count;
 };
@@ -33,11 +30,7 @@ layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadia
     vec4 sky_radiance[]; // per direction: along +d, then along -d
 };
 
-const float DEPTH_EPSILON = 1.0 / 262144.0;
-
-uint quantize_depth(float depth) {
-    return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
-}
+#include "lists.glsl"
 
 // The radiance a ray meets: the fragment's if it faces the ray (or is
 // two-sided), nothing from the back of a one-sided surface.
@@ -66,41 +59,8 @@ void add_light(uint probe, vec3 from, vec3 e) {
     }
 }
 
-uint cube_face(vec3 rel) {
-    vec3 a = abs(rel);
-    if (a.x >= a.y && a.x >= a.z) {
-        return rel.x >= 0.0 ? 0u : 1u;
-    }
-    if (a.y >= a.z) {
-        return rel.y >= 0.0 ? 2u : 3u;
-    }
-    return rel.z >= 0.0 ? 4u : 5u;
-}
-
-bool any_between(uint head, uint lo, uint hi) {
-    FragmentPool pool = FragmentPool(bundle.pool_address);
-    uint node_index = head;
-    while (node_index != LIST_END) {
-        FragmentNode node = pool.nodes[node_index];
-        node_index = node.next;
-        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
-        if (node_depth > lo && node_depth < hi) {
-            return true;
-        }
-    }
-    return false;
-}
-
 bool tile_head(vec2 screen, out uint head) {
-    uvec2 virtual_pixel = uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0),
-                                      vec2(bundle.virtual_resolution - 1u)));
-    if (any(lessThan(virtual_pixel, bundle.tile_origin))
-        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
-        return false;
-    }
-    uvec2 pixel = virtual_pixel - bundle.tile_origin;
-    head = heads[pixel.y * bundle.tile_extent.x + pixel.x];
-    return true;
+    return tile_pixel(virtual_pixel_of(screen), head);
 }
 
 void gather_directional(uint probe) {
@@ -130,21 +90,7 @@ void gather_point_face(uint probe) {
     float far_distance = bundle.center_radius.w;
     if (!any_between(head, 0u, quantize_depth(view.z / far_distance * (1.0 - 4.0 * DEPTH_EPSILON)))) {
         LightParams light = lights[bundle.direction_index / 6u];
-        float distance_squared = dot(rel, rel);
-        float range = light.position_range.w;
-        float window = 1.0;
-        if (range > 0.0) {
-            float ratio = distance_squared / (range * range);
-            window = clamp(1.0 - ratio * ratio, 0.0, 1.0);
-        }
-        float cone = 1.0;
-        if (light.direction_cos_outer.w > -1.5) {
-            float cd = dot(light.direction_cos_outer.xyz, rel * inversesqrt(distance_squared));
-            float t = clamp((cd - light.direction_cos_outer.w)
-                            / max(light.intensity_cos_inner.w - light.direction_cos_outer.w, 1e-3), 0.0, 1.0);
-            cone = t * t;
-        }
-        add_light(probe, -normalize(rel), light.intensity_cos_inner.rgb * bundle.light.rgb * (window * cone / distance_squared));
+        add_light(probe, -normalize(rel), light.intensity_cos_inner.rgb * bundle.light.rgb * point_light_falloff(light, rel));
     }
 }
 
@@ -165,13 +111,10 @@ void main() {
     float inv_radius = 1.0 / bundle.center_radius.w;
     vec3 rel = probe_positions[probe].xyz - bundle.center_radius.xyz;
     vec2 screen = vec2(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz)) * inv_radius * 0.5 + 0.5;
-    uvec2 virtual_pixel = uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0),
-                                      vec2(bundle.virtual_resolution - 1u)));
-    if (any(lessThan(virtual_pixel, bundle.tile_origin))
-        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
+    uint node_index;
+    if (!tile_head(screen, node_index)) {
         return;
     }
-    uvec2 pixel = virtual_pixel - bundle.tile_origin;
     float depth = dot(rel, d) * inv_radius * 0.5 + 0.5;
     uint ahead_bound = quantize_depth(depth + DEPTH_EPSILON);
     uint behind_bound = quantize_depth(depth - DEPTH_EPSILON);
@@ -179,7 +122,6 @@ void main() {
     bool found_ahead = false, found_behind = false;
     uint ahead_key = 0u, ahead_radiance = 0u, behind_key = 0u, behind_radiance = 0u;
     FragmentPool pool = FragmentPool(bundle.pool_address);
-    uint node_index = heads[pixel.y * bundle.tile_extent.x + pixel.x];
     while (node_index != LIST_END) {
         FragmentNode node = pool.nodes[node_index];
         node_index = node.next;
