@@ -46,13 +46,11 @@ fn sun_at_sixty_degrees_gives_e0_cos_theta_and_a_projected_shadow() {
     let size = 4.0;
     let (half, height) = (0.25f32, 0.5f32);
     let mut meshes = vec![floor(size)];
-    meshes.extend(closed_box("box_", Vec3::new(-half, 0.0, -half), Vec3::new(half, height, half), MaterialSpec::diffuse(0.5)).into_iter().map(|mut m| {
-        for tri in m.indices.chunks_mut(3) {
-            tri.swap(1, 2);
-        }
-        m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
-        m.without_lightmap()
-    }));
+    meshes.extend(
+        solid_box("box_", Vec3::new(-half, 0.0, -half), Vec3::new(half, height, half), MaterialSpec::diffuse(0.5))
+            .into_iter()
+            .map(MeshSpec::without_lightmap),
+    );
     let scene = Scene::load(&write_gltf(&dir, "sun", &meshes), 1).unwrap();
     let e0 = 1000.0f32;
     let theta = 60f32.to_radians();

@@ -80,11 +80,7 @@ fn thin_walled_room(dir: &std::path::Path) -> Scene {
     for m in closed_box("inner_", Vec3::new(-1.0, t, -1.0), Vec3::new(1.0, 2.0, 1.0), MaterialSpec::diffuse(0.0)) {
         meshes.push(if m.name == "inner_floor" { m } else { m.without_lightmap() });
     }
-    for mut m in closed_box("outer_", Vec3::new(-1.0 - t, 0.0, -1.0 - t), Vec3::new(1.0 + t, 2.0 + t, 1.0 + t), MaterialSpec::diffuse(0.0)) {
-        for tri in m.indices.chunks_mut(3) {
-            tri.swap(1, 2);
-        }
-        m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
+    for m in solid_box("outer_", Vec3::new(-1.0 - t, 0.0, -1.0 - t), Vec3::new(1.0 + t, 2.0 + t, 1.0 + t), MaterialSpec::diffuse(0.0)) {
         meshes.push(if m.name == "outer_ceiling" { m } else { m.without_lightmap() });
     }
     Scene::load(&write_gltf(dir, "room", &meshes), 1).unwrap()

@@ -89,17 +89,9 @@ fn lit_scene(dir: &std::path::Path) -> Scene {
         .without_lightmap(),
     ];
     meshes.extend(
-        closed_box("box_", Vec3::new(-0.6, 0.0, -0.3), Vec3::new(-0.1, 0.5, 0.4), MaterialSpec::diffuse(0.3))
+        solid_box("box_", Vec3::new(-0.6, 0.0, -0.3), Vec3::new(-0.1, 0.5, 0.4), MaterialSpec::diffuse(0.3))
             .into_iter()
-            .map(|m| {
-                let mut m = m.without_lightmap();
-                // Outward-facing: reverse each wall's winding.
-                for tri in m.indices.chunks_mut(3) {
-                    tri.swap(1, 2);
-                }
-                m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
-                m
-            }),
+            .map(MeshSpec::without_lightmap),
     );
     let path = write_gltf(dir, "lit", &meshes);
     Scene::load(&path, 1).unwrap()

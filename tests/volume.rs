@@ -81,16 +81,9 @@ fn probe_beside_a_red_wall_sees_red_from_that_side_only() {
 #[test]
 fn probe_inside_a_closed_box_is_flagged_and_repaired() {
     let dir = test_dir("volume_box");
-    let meshes: Vec<MeshSpec> = closed_box("box_", Vec3::splat(-0.2), Vec3::splat(0.2), MaterialSpec::diffuse(0.5))
+    let meshes: Vec<MeshSpec> = solid_box("box_", Vec3::splat(-0.2), Vec3::splat(0.2), MaterialSpec::diffuse(0.5))
         .into_iter()
-        .map(|mut m| {
-            // Outward-facing walls: a solid box.
-            for tri in m.indices.chunks_mut(3) {
-                tri.swap(1, 2);
-            }
-            m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
-            m.without_lightmap()
-        })
+        .map(MeshSpec::without_lightmap)
         .collect();
     let scene = Scene::load(&write_gltf(&dir, "box", &meshes), 1).unwrap();
     let mut settings = test_settings();

@@ -61,6 +61,20 @@ impl MeshSpec {
     }
 }
 
+/// The six outward-facing walls of the box [lo, hi]: a solid box.
+pub fn solid_box(prefix: &str, lo: Vec3, hi: Vec3, material: MaterialSpec) -> Vec<MeshSpec> {
+    closed_box(prefix, lo, hi, material)
+        .into_iter()
+        .map(|mut m| {
+            for tri in m.indices.chunks_mut(3) {
+                tri.swap(1, 2);
+            }
+            m.normals = m.normals.map(|n| n.iter().map(|v| (-Vec3::from_array(*v)).to_array()).collect());
+            m
+        })
+        .collect()
+}
+
 /// The six inward-facing walls of the box [lo, hi].
 pub fn closed_box(prefix: &str, lo: Vec3, hi: Vec3, material: MaterialSpec) -> Vec<MeshSpec> {
     let s = hi - lo;
