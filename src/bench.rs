@@ -17,6 +17,7 @@ use serde::Serialize;
 use crate::bake::{bake, BakeOutput, BakeSettings, StageTimings};
 use crate::cpu::bake_cpu;
 use crate::error::{BakeError, Result};
+use crate::output::write_atomically;
 use crate::scene::Scene;
 use crate::texels::ReceiverKind;
 
@@ -178,9 +179,7 @@ fn reference(scene: &Scene, base: &BakeSettings, samples: u32, cache_dir: &Path)
     let settings = BakeSettings { directions: samples, ..base.clone() };
     let values = texel_values(&bake_cpu(scene, &settings, &mut |_| {})?);
     std::fs::create_dir_all(cache_dir).map_err(|e| BakeError::io(cache_dir, e))?;
-    let temporary = path.with_extension("tmp");
-    let text = serde_json::to_string(&values).unwrap_or_default();
-    std::fs::write(&temporary, text).and_then(|_| std::fs::rename(&temporary, &path)).map_err(|e| BakeError::io(&path, e))?;
+    write_atomically(&path, serde_json::to_string(&values).unwrap_or_default().as_bytes())?;
     Ok((values, false))
 }
 

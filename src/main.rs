@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
-use bundlebake::output::{report, write_bake};
+use bundlebake::output::{report, write_atomically, write_bake};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
@@ -390,11 +390,7 @@ fn write_report(
     };
     let preview = render_preview(scene, dir, &preview_settings).and_then(|p| png_bytes(p.width, p.height, &p.rgba));
     let html = bundlebake::report_html::report_html(report, output, preview.as_deref().map_err(|e| e.to_string()))?;
-    let path = dir.join("report.html");
-    let temporary = dir.join(format!(".report.html.{}.tmp", std::process::id()));
-    std::fs::write(&temporary, html)
-        .and_then(|_| std::fs::rename(&temporary, &path))
-        .map_err(|e| BakeError::Output { path, message: e.to_string() })
+    write_atomically(&dir.join("report.html"), html.as_bytes())
 }
 
 fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {

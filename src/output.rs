@@ -143,6 +143,15 @@ impl Drop for PendingFile {
     }
 }
 
+/// Writes `bytes` to `path` through a temporary file beside it, so that
+/// `path` either keeps what it held or holds all of `bytes`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or_else(|| Path::new("."));
+    let file = pending(dir, &path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+    std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
+    std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))
+}
+
 fn pending(dir: &Path, file: &str) -> PendingFile {
     let destination = dir.join(file);
     let name = destination.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

@@ -22,6 +22,7 @@ use crate::gpu::{
     shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image, IndexedDraw,
     ImageDesc, Instance, PipelineLayout, Submitter,
 };
+use crate::output::write_atomically;
 use crate::picture::png_bytes;
 use crate::scene::Scene;
 use crate::texels::LightmapInfo;
@@ -187,11 +188,7 @@ fn perspective(fov_y: f32, aspect: f32, near: f32, far: f32) -> Mat4 {
 
 fn camera_matrix(scene: &Scene, settings: &PreviewSettings) -> (Mat4, Vec3) {
     let aspect = settings.width as f32 / settings.height as f32;
-    let (lo, hi) = scene
-        .instances
-        .iter()
-        .flat_map(|i| i.positions.iter())
-        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let (lo, hi) = scene.bounds();
     let radius = ((hi - lo).length() * 0.5).max(1e-3);
     let (view, eye, fov, near) = match (settings.camera, scene.cameras.first()) {
         (Some(c), _) => (look_at(c.eye, c.target, Vec3::Y), c.eye, c.fov_degrees.to_radians(), radius * 1e-3),
@@ -387,13 +384,5 @@ fn draw(
 
 /// Writes the preview as a PNG, atomically.
 pub fn write_png(path: &Path, preview: &Preview) -> Result<()> {
-    let bytes = png_bytes(preview.width, preview.height, &preview.rgba)?;
-    let temporary = path.with_extension(format!("{}.tmp", std::process::id()));
-    let result = std::fs::write(&temporary, bytes)
-        .and_then(|_| std::fs::rename(&temporary, path))
-        .map_err(|e| BakeError::io(path, e));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&temporary);
-    }
-    result
+    write_atomically(path, &png_bytes(preview.width, preview.height, &preview.rgba)?)
 }

@@ -214,6 +214,17 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// The box around every vertex of the scene (empty, min > max, when
+    /// there are none).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.instances
+            .iter()
+            .flat_map(|i| i.positions.iter())
+            .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+    }
+}
+
 impl Texture {
     /// Bilinearly filtered texel at `uv`, texel centres at
     /// ((i + 0.5) / width, (j + 0.5) / height).

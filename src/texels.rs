@@ -409,11 +409,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
         }
     }
 
-    let (min, max) = scene
-        .instances
-        .iter()
-        .flat_map(|i| i.positions.iter())
-        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let (min, max) = scene.bounds();
     let (center, radius) = bounding_sphere(min, max);
     TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
 }

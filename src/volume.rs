@@ -95,7 +95,7 @@ impl VolumeGrid {
         let half = if (scale - Vec3::ONE).abs().max_element() > 1e-4 {
             scale.abs()
         } else {
-            let (lo, hi) = scene_bounds(scene);
+            let (lo, hi) = scene.bounds();
             (hi - lo) * 0.5
         };
         VolumeGrid::new(centre - half, centre + half, spacing, counts)
@@ -123,14 +123,6 @@ impl VolumeGrid {
     fn index(&self, i: u32, j: u32, k: u32) -> usize {
         ((k * self.counts[1] + j) * self.counts[0] + i) as usize
     }
-}
-
-fn scene_bounds(scene: &Scene) -> (Vec3, Vec3) {
-    scene
-        .instances
-        .iter()
-        .flat_map(|i| i.positions.iter())
-        .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
 }
 
 /// A baked volume.
