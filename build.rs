@@ -29,10 +29,8 @@ fn main() {
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     println!("cargo:rerun-if-changed={}", glsl_dir.display());
 
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(&glsl_dir)
-        .expect("glsl/ directory")
-        .map(|e| e.expect("glsl/ entry").path())
-        .collect();
+    let mut entries: Vec<PathBuf> =
+        std::fs::read_dir(&glsl_dir).expect("glsl/ directory").map(|e| e.expect("glsl/ entry").path()).collect();
     entries.sort();
     for path in &entries {
         println!("cargo:rerun-if-changed={}", path.display());
@@ -42,20 +40,14 @@ fn main() {
     let mut options = shaderc::CompileOptions::new().expect("shaderc options");
     // SPIR-V 1.3 (Vulkan 1.1): lavapipe rejects some intrinsics, such as
     // gl_HelperInvocation, when compiled for SPIR-V 1.6.
-    options.set_target_env(
-        shaderc::TargetEnv::Vulkan,
-        shaderc::EnvVersion::Vulkan1_1 as u32,
-    );
+    options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
     options.set_optimization_level(shaderc::OptimizationLevel::Performance);
     options.set_warnings_as_errors();
     let include_dir = glsl_dir.clone();
     options.set_include_callback(move |name, _, _, _| {
         let path = include_dir.join(name);
         std::fs::read_to_string(&path)
-            .map(|content| shaderc::ResolvedInclude {
-                resolved_name: path.display().to_string(),
-                content,
-            })
+            .map(|content| shaderc::ResolvedInclude { resolved_name: path.display().to_string(), content })
             .map_err(|e| format!("{}: {e}", path.display()))
     });
 
@@ -95,11 +87,8 @@ fn main() {
             continue;
         };
         let value = value.trim_end_matches('u');
-        let parsed = if let Some(hex) = value.strip_prefix("0x") {
-            u32::from_str_radix(hex, 16)
-        } else {
-            value.parse::<u32>()
-        };
+        let parsed =
+            if let Some(hex) = value.strip_prefix("0x") { u32::from_str_radix(hex, 16) } else { value.parse::<u32>() };
         if let Ok(number) = parsed {
             writeln!(binding_consts, "pub const {name}: u32 = {number};").unwrap();
         }

@@ -30,8 +30,8 @@ use serde::Serialize;
 use crate::directions::{bundle_directions, cone_directions, screen_basis};
 use crate::error::{BakeError, Result};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, IndexedDraw, TimestampQueries, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
-    DeviceSelection, GraphicsPipeline, Instance, PipelineLayout, Submitter,
+    shaders, shared, Buffer, BufferDesc, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection,
+    GraphicsPipeline, IndexedDraw, Instance, PipelineLayout, Submitter, TimestampQueries,
 };
 use crate::memory::{MemoryPlan, MIB};
 use crate::resolve::{lightmap_images, radiance_cache, resolve, Resolved};
@@ -144,15 +144,25 @@ impl BakeSettings {
         if self.sun_samples == 0 {
             return invalid("--sun-samples", "must be at least 1");
         }
-        if self.suns.iter().any(|s| !s.intensity.is_finite() || s.intensity.min_element() < 0.0 || !s.direction.is_finite()) {
+        if self
+            .suns
+            .iter()
+            .any(|s| !s.intensity.is_finite() || s.intensity.min_element() < 0.0 || !s.direction.is_finite())
+        {
             return invalid("--sun", "needs a finite direction and a non-negative illuminance");
         }
         if !self.sky.is_finite() || self.sky.min_element() < 0.0 {
             return invalid("--sky", "must be three finite, non-negative radiances");
         }
         let layout = &self.layout;
-        if layout.fixed_resolution == Some(0) || layout.min_resolution == 0 || layout.min_resolution > layout.max_resolution {
-            return invalid("--resolution/--min-resolution/--max-resolution", "resolutions must be positive and min ≤ max");
+        if layout.fixed_resolution == Some(0)
+            || layout.min_resolution == 0
+            || layout.min_resolution > layout.max_resolution
+        {
+            return invalid(
+                "--resolution/--min-resolution/--max-resolution",
+                "resolutions must be positive and min ≤ max",
+            );
         }
         if !(layout.texels_per_meter.is_finite() && layout.texels_per_meter > 0.0) {
             return invalid("--texels-per-meter", "must be a positive number");
@@ -348,9 +358,8 @@ impl BundleTracer {
         let resolution = settings.bundle_resolution;
         let head_bytes = u64::from(resolution) * u64::from(resolution) * 4;
         let info = &device.info;
-        let max_screen = info.max_viewport_dimensions[0]
-            .min(info.max_viewport_dimensions[1])
-            .min(info.max_framebuffer_size);
+        let max_screen =
+            info.max_viewport_dimensions[0].min(info.max_viewport_dimensions[1]).min(info.max_framebuffer_size);
         if head_bytes > max_range {
             return Err(BakeError::InvalidSetting {
                 setting: "--bundle-resolution",
@@ -380,19 +389,30 @@ impl BundleTracer {
         index_desc.usage |= ash::vk::BufferUsageFlags::INDEX_BUFFER;
         let indices = Buffer::new(device, index_desc)?;
         submitter.upload(&indices, bytemuck::cast_slice(&texels.indices))?;
-        let lightmap_infos = storage_with(device, &mut submitter, "lightmap infos", bytemuck::cast_slice(&texels.lightmap_infos()))?;
-        let samples = storage_with(device, &mut submitter, "texel samples", bytemuck::cast_slice(&texels.receivers.samples))?;
+        let lightmap_infos =
+            storage_with(device, &mut submitter, "lightmap infos", bytemuck::cast_slice(&texels.lightmap_infos()))?;
+        let samples =
+            storage_with(device, &mut submitter, "texel samples", bytemuck::cast_slice(&texels.receivers.samples))?;
         let radiance_cache = Buffer::new(
             device,
-            BufferDesc::storage("radiance cache", u64::from(texels.cache_len.max(1)) * u64::from(shared::RADIANCE_ENTRY_BYTES)),
+            BufferDesc::storage(
+                "radiance cache",
+                u64::from(texels.cache_len.max(1)) * u64::from(shared::RADIANCE_ENTRY_BYTES),
+            ),
         )?;
         let accumulators = Buffer::new(
             device,
-            BufferDesc::storage("accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
+            BufferDesc::storage(
+                "accumulators",
+                (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES),
+            ),
         )?;
         let direct_accumulators = Buffer::new(
             device,
-            BufferDesc::storage("direct accumulators", (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES)),
+            BufferDesc::storage(
+                "direct accumulators",
+                (texels.receivers.len().max(1) as u64) * u64::from(shared::ACCUMULATOR_BYTES),
+            ),
         )?;
         let sky_radiance = Buffer::new(
             device,
@@ -400,10 +420,14 @@ impl BundleTracer {
         )?;
         let lights = storage_with(device, &mut submitter, "point lights", bytemuck::cast_slice(lights))?;
         let probe_positions: Vec<[f32; 4]> = probes.iter().map(|p| p.extend(1.0).to_array()).collect();
-        let probe_positions = storage_with(device, &mut submitter, "probe positions", bytemuck::cast_slice(&probe_positions))?;
+        let probe_positions =
+            storage_with(device, &mut submitter, "probe positions", bytemuck::cast_slice(&probe_positions))?;
         let probe_accumulators = Buffer::new(
             device,
-            BufferDesc::storage("probe accumulators", (probes.len().max(1) as u64) * u64::from(shared::PROBE_ACCUMULATOR_BYTES)),
+            BufferDesc::storage(
+                "probe accumulators",
+                (probes.len().max(1) as u64) * u64::from(shared::PROBE_ACCUMULATOR_BYTES),
+            ),
         )?;
         let heads = Buffer::new(device, BufferDesc::storage("list heads", head_bytes))?;
         let pool = Buffer::new(device, BufferDesc::addressable("fragment pool", pool_bytes))?;
@@ -427,10 +451,12 @@ impl BundleTracer {
             (shared::BINDING_LIGHTS, &lights),
             (shared::BINDING_SKY_RADIANCE, &sky_radiance),
         ];
-        let set_layout = DescriptorSetLayout::storage_buffers(device, "bake bindings", &bindings.map(|(binding, _)| binding))?;
+        let set_layout =
+            DescriptorSetLayout::storage_buffers(device, "bake bindings", &bindings.map(|(binding, _)| binding))?;
         let descriptor_set = DescriptorSet::new(device, "bake bindings", &set_layout)?;
         descriptor_set.write_buffers(&bindings);
-        let pipeline_layout = PipelineLayout::new(device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
+        let pipeline_layout =
+            PipelineLayout::new(device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
         let raster = GraphicsPipeline::attachmentless(
             device,
             "trace bundle",
@@ -515,12 +541,7 @@ impl BundleTracer {
                     indices: &*indices,
                     index_count,
                 };
-                recorder.draw_attachmentless(
-                    &draw,
-                    push.virtual_resolution,
-                    push.tile_origin,
-                    push.tile_extent,
-                );
+                recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
                 recorder.end_label();
                 recorder.barrier();
                 stamp(recorder, slot * 3 + 1);
@@ -565,9 +586,7 @@ impl TilePass {
     fn split(&self, k: u32) -> Vec<TilePass> {
         let parts = |origin: u32, extent: u32| {
             let n = k.min(extent);
-            (0..n)
-                .map(|i| (origin + extent * i / n, extent * (i + 1) / n - extent * i / n))
-                .collect::<Vec<_>>()
+            (0..n).map(|i| (origin + extent * i / n, extent * (i + 1) / n - extent * i / n)).collect::<Vec<_>>()
         };
         let mut children = Vec::new();
         for (y, h) in parts(self.origin[1], self.extent[1]) {
@@ -764,7 +783,12 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     };
     let oriented = |d: Vec3, push: BundlePush| {
         let (u, v) = screen_basis(d);
-        BundlePush { axis_u: u.extend(0.0).to_array(), axis_v: v.extend(0.0).to_array(), axis_d: d.extend(0.0).to_array(), ..push }
+        BundlePush {
+            axis_u: u.extend(0.0).to_array(),
+            axis_v: v.extend(0.0).to_array(),
+            axis_d: d.extend(0.0).to_array(),
+            ..push
+        }
     };
 
     // Direct light: one bundle toward each directional light (or a few
@@ -830,10 +854,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         let light_texels = if pass == 0 { receivers } else { 0 };
         if !light_templates.is_empty() && (light_texels > 0 || probe_count > 0) {
             let trace_start = Instant::now();
-            let templates: Vec<BundlePush> = light_templates
-                .iter()
-                .map(|t| BundlePush { texel_count: light_texels, probe_count, ..*t })
-                .collect();
+            let templates: Vec<BundlePush> =
+                light_templates.iter().map(|t| BundlePush { texel_count: light_texels, probe_count, ..*t }).collect();
             run_templates(&mut tracer, &templates, tiles, settings, &mut counts, &mut |_, _| {})?;
             if light_texels > 0 {
                 let bytes = tracer.submitter.download(&tracer.direct_accumulators)?;

@@ -39,7 +39,12 @@ pub struct PoolBenchRow {
 
 /// Bakes `scene` once per (pool, tiling) pair with `base` settings; the
 /// first pool size without tiling is the baseline.
-pub fn pool_and_tiling(scene: &Scene, base: &BakeSettings, pools_mib: &[u64], tilings: &[u32]) -> Result<Vec<PoolBenchRow>> {
+pub fn pool_and_tiling(
+    scene: &Scene,
+    base: &BakeSettings,
+    pools_mib: &[u64],
+    tilings: &[u32],
+) -> Result<Vec<PoolBenchRow>> {
     let mut rows: Vec<PoolBenchRow> = Vec::new();
     for &tiles in tilings {
         for &pool in pools_mib {
@@ -167,7 +172,13 @@ fn reference(scene: &Scene, base: &BakeSettings, samples: u32, cache_dir: &Path)
     let modified = std::fs::metadata(&scene.path).and_then(|m| m.modified()).ok();
     let key = format!(
         "{:?} {:?} bounces {} seed {} sky {:?} tpm {} res {:?} samples {samples} v1",
-        scene.path, modified, base.bounces, base.seed, base.sky, base.layout.texels_per_meter, base.layout.fixed_resolution
+        scene.path,
+        modified,
+        base.bounces,
+        base.seed,
+        base.sky,
+        base.layout.texels_per_meter,
+        base.layout.fixed_resolution
     );
     let hash = key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
     let path = cache_dir.join(format!("reference-{hash:016x}.json"));
@@ -247,7 +258,12 @@ pub struct MethodsPlan {
 /// Ray bundles against the texel-major CPU baker on one scene: each at
 /// several sample counts, interleaved, `repetitions` times, timed, and
 /// measured against a high-sample reference.
-pub fn methods(scene: &Scene, base: &BakeSettings, plan: &MethodsPlan, progress: &mut dyn FnMut(&str)) -> Result<MethodsReport> {
+pub fn methods(
+    scene: &Scene,
+    base: &BakeSettings,
+    plan: &MethodsPlan,
+    progress: &mut dyn FnMut(&str),
+) -> Result<MethodsReport> {
     let MethodsPlan { bundle_counts, texel_major_counts, repetitions, reference_samples, cache_dir } = plan;
     let (repetitions, reference_samples) = (*repetitions, *reference_samples);
     progress("reference");
@@ -385,13 +401,20 @@ pub struct ScalingRow {
 /// How each method's cost grows as texels, triangles and samples grow 4×.
 pub fn scaling(scene: &Scene, base: &BakeSettings, progress: &mut dyn FnMut(&str)) -> Result<Vec<ScalingRow>> {
     let dense = BakeSettings {
-        layout: crate::texels::LayoutSettings { texels_per_meter: base.layout.texels_per_meter * 2.0, ..base.layout.clone() },
+        layout: crate::texels::LayoutSettings {
+            texels_per_meter: base.layout.texels_per_meter * 2.0,
+            ..base.layout.clone()
+        },
         ..base.clone()
     };
     let more = BakeSettings { directions: base.directions * 4, ..base.clone() };
     let fine = subdivided(scene);
-    let cases: [(&'static str, &Scene, &BakeSettings); 4] =
-        [("base", scene, base), ("texels ×4", scene, &dense), ("triangles ×4", &fine, base), ("samples ×4", scene, &more)];
+    let cases: [(&'static str, &Scene, &BakeSettings); 4] = [
+        ("base", scene, base),
+        ("texels ×4", scene, &dense),
+        ("triangles ×4", &fine, base),
+        ("samples ×4", scene, &more),
+    ];
     let mut rows: Vec<ScalingRow> = Vec::new();
     for method in [BUNDLES, TEXEL_MAJOR] {
         for (grown, s, settings) in cases {

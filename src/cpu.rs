@@ -68,11 +68,16 @@ impl<'a> Tracer<'a> {
         let ray = Ray::new(origin.into(), direction.into(), 0.0, max);
         let mut hit = RayHit::none();
         if self.triangles.is_empty()
-            || !self.bvh.ray_traverse(ray, &mut hit, |ray, id| self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray))
+            || !self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
+                self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
+            })
         {
             return None;
         }
-        Some(Hit { triangle: self.bvh.primitive_indices[hit.primitive_id as usize] as usize, point: origin + direction * hit.t })
+        Some(Hit {
+            triangle: self.bvh.primitive_indices[hit.primitive_id as usize] as usize,
+            point: origin + direction * hit.t,
+        })
     }
 
     fn visible(&self, origin: Vec3, direction: Vec3, max: f32) -> bool {
@@ -106,9 +111,12 @@ impl<'a> Tracer<'a> {
         let b = self.barycentric(hit.triangle, hit.point);
         let entry = |e: u32| Vec3::from_slice(&cache[e as usize][..3]);
         if first.flags & shared::VERTEX_FLAG_PER_VERTEX_RADIANCE != 0 {
-            return Some(corners.iter().zip(b).map(|(&v, w)| entry(self.texels.vertices[v as usize].radiance_source) * w).sum());
+            return Some(
+                corners.iter().zip(b).map(|(&v, w)| entry(self.texels.vertices[v as usize].radiance_source) * w).sum(),
+            );
         }
-        let uv: Vec2 = corners.iter().zip(b).map(|(&v, w)| Vec2::from(self.texels.vertices[v as usize].lightmap_uv) * w).sum();
+        let uv: Vec2 =
+            corners.iter().zip(b).map(|(&v, w)| Vec2::from(self.texels.vertices[v as usize].lightmap_uv) * w).sum();
         let info = self.lightmaps[first.radiance_source as usize];
         let p = uv * Vec2::new(info.width as f32, info.height as f32) - 0.5;
         let base = p.floor();
@@ -134,7 +142,11 @@ fn cosine_direction(n: Vec3, rng: &mut Pcg64) -> Vec3 {
 }
 
 fn sample_vectors(s: &TexelSample) -> (Vec3, Vec3, Vec3) {
-    (Vec3::from_slice(&s.position[..3]), Vec3::from_slice(&s.shading_normal[..3]), Vec3::from_slice(&s.geometric_normal[..3]))
+    (
+        Vec3::from_slice(&s.position[..3]),
+        Vec3::from_slice(&s.shading_normal[..3]),
+        Vec3::from_slice(&s.geometric_normal[..3]),
+    )
 }
 
 /// Direct light at one sample point from every punctual light.
@@ -158,7 +170,10 @@ fn direct_at(tracer: &Tracer, s: &TexelSample, lights: &[PunctualLight], setting
                 let to_point = p - light.position;
                 let distance = to_point.length();
                 let to_light = -to_point / distance.max(1e-12);
-                if to_light.dot(ng) <= 0.0 || to_light.dot(ns) <= 0.0 || !tracer.visible(origin, to_light, distance * (1.0 - 1e-5)) {
+                if to_light.dot(ng) <= 0.0
+                    || to_light.dot(ns) <= 0.0
+                    || !tracer.visible(origin, to_light, distance * (1.0 - 1e-5))
+                {
                     continue;
                 }
                 let window = light.range.map_or(1.0, |r| (1.0 - (distance / r).powi(4)).clamp(0.0, 1.0));
@@ -226,7 +241,9 @@ pub fn bake_cpu(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(B
         let gathered: Vec<(Vec3, f32)> = (0..receivers.len())
             .into_par_iter()
             .map(|r| {
-                let mut rng = Pcg64::seed_from_u64(settings.seed ^ ((pass as u64) << 40) ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rng = Pcg64::seed_from_u64(
+                    settings.seed ^ ((pass as u64) << 40) ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
                 let (mut sum, mut back) = (Vec3::ZERO, 0u32);
                 for k in 0..n {
                     let (p, ns, ng) = sample_vectors(&samples_of(r)[k as usize % 4]);
@@ -252,7 +269,12 @@ pub fn bake_cpu(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(B
             back_face_fraction: gathered.into_iter().map(|g| g.1).collect(),
         });
         let done = u64::from(pass + 1) * u64::from(n);
-        events(BakeEvent::Progress(BakeProgress { pass, passes, directions_done: done, directions_total: u64::from(passes) * u64::from(n) }));
+        events(BakeEvent::Progress(BakeProgress {
+            pass,
+            passes,
+            directions_done: done,
+            directions_total: u64::from(passes) * u64::from(n),
+        }));
     }
     let bundle_light = resolved.unwrap_or(Resolved { irradiance: vec![], back_face_fraction: vec![], invalid: vec![] });
     let resolved = with_direct(&bundle_light, &direct);
@@ -285,7 +307,11 @@ pub fn bake_cpu(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(B
         light_passes: 0,
         memory: MemoryPlan { entries: vec![], device_local_bytes: 0, host_visible_bytes: 0 },
         receivers: receivers.len(),
-        vertex_receivers: receivers.kinds.iter().filter(|k| matches!(k, crate::texels::ReceiverKind::Vertex { .. })).count(),
+        vertex_receivers: receivers
+            .kinds
+            .iter()
+            .filter(|k| matches!(k, crate::texels::ReceiverKind::Vertex { .. }))
+            .count(),
         probes: 0,
         triangles: texels.indices.len() / 3,
         validation_messages: 0,

@@ -61,8 +61,7 @@ fn random_rotation(rng: &mut Pcg64) -> Quat {
     let tau = std::f32::consts::TAU;
     let a = (1.0 - u1).sqrt();
     let b = u1.sqrt();
-    Quat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos())
-        .normalize()
+    Quat::from_xyzw(a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos()).normalize()
 }
 
 /// A right-handed screen basis for direction `d`: `u × v = d`.

@@ -19,31 +19,19 @@ pub enum BakeError {
     Gltf { path: PathBuf, message: String },
 
     #[error("{}: mesh '{mesh}', primitive {primitive}: {problem}", path.display())]
-    InvalidMesh {
-        path: PathBuf,
-        mesh: String,
-        primitive: usize,
-        problem: String,
-    },
+    InvalidMesh { path: PathBuf, mesh: String, primitive: usize, problem: String },
 
     #[error("{}: {problem}", path.display())]
     InvalidScene { path: PathBuf, problem: String },
 
     #[error("invalid setting {setting}: {problem}")]
-    InvalidSetting {
-        setting: &'static str,
-        problem: String,
-    },
+    InvalidSetting { setting: &'static str, problem: String },
 
     #[error("cannot load the Vulkan library: {0} (install a Vulkan loader and driver, e.g. Debian's libvulkan1 and mesa-vulkan-drivers)")]
     Loader(String),
 
     #[error("{call} failed for {resource}: {result}")]
-    Vulkan {
-        call: &'static str,
-        resource: String,
-        result: vk::Result,
-    },
+    Vulkan { call: &'static str, resource: String, result: vk::Result },
 
     #[error("allocating {resource}: {source}")]
     Allocation {
@@ -68,12 +56,7 @@ pub enum BakeError {
         "the fragment pool overflowed on direction {direction}: a single bundle ray met {needed} \
          fragments but the pool holds {capacity} ({pool_mib} MiB); raise --fragment-pool-mib"
     )]
-    FragmentPoolOverflow {
-        direction: u32,
-        needed: u64,
-        capacity: u64,
-        pool_mib: u64,
-    },
+    FragmentPoolOverflow { direction: u32, needed: u64, capacity: u64, pool_mib: u64 },
 
     #[error("{} validation-layer message(s) were reported (first: {first})", count)]
     Validation { count: u64, first: String },
@@ -86,9 +69,6 @@ pub type Result<T, E = BakeError> = std::result::Result<T, E>;
 
 impl BakeError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        BakeError::Io {
-            path: path.into(),
-            source,
-        }
+        BakeError::Io { path: path.into(), source }
     }
 }

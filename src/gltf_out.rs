@@ -19,8 +19,8 @@ use serde_json::{json, Value};
 use crate::bake::BakeOutput;
 use crate::error::{BakeError, Result};
 use crate::output::BakeReport;
-use crate::resolve::radiance_cache;
 use crate::picture::{png_bytes, tone_mapped_rgba};
+use crate::resolve::radiance_cache;
 use crate::scene::Scene;
 
 /// The exposure applied to the baked-light PNGs before the tone curve.
@@ -46,14 +46,22 @@ pub fn baked_radiance(output: &BakeOutput) -> Vec<Vec<Vec3>> {
 pub type OutputFiles = Vec<(String, Vec<u8>)>;
 
 /// Builds `scene.gltf` and the files it needs, for `write_bake` to write.
-pub fn baked_gltf(scene: &Scene, report: &BakeReport, output: &BakeOutput, lightmap_uv_set: u32) -> Result<OutputFiles> {
+pub fn baked_gltf(
+    scene: &Scene,
+    report: &BakeReport,
+    output: &BakeOutput,
+    lightmap_uv_set: u32,
+) -> Result<OutputFiles> {
     let source = &scene.path;
     if source.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("glb")) {
-        return Err(BakeError::InvalidSetting { setting: "--write-gltf", problem: "only .gltf input is supported, not .glb".into() });
+        return Err(BakeError::InvalidSetting {
+            setting: "--write-gltf",
+            problem: "only .gltf input is supported, not .glb".into(),
+        });
     }
     let text = std::fs::read_to_string(source).map_err(|e| BakeError::io(source, e))?;
-    let mut document: Value = serde_json::from_str(&text)
-        .map_err(|e| BakeError::Gltf { path: source.clone(), message: e.to_string() })?;
+    let mut document: Value =
+        serde_json::from_str(&text).map_err(|e| BakeError::Gltf { path: source.clone(), message: e.to_string() })?;
     let base = source.parent().unwrap_or_else(|| Path::new("."));
     let mut files: OutputFiles = Vec::new();
 
@@ -77,7 +85,8 @@ pub fn baked_gltf(scene: &Scene, report: &BakeReport, output: &BakeOutput, light
         let png_name = record.file.replace(".exr", ".baked.png");
         let rgba = tone_mapped_rgba(&radiance[l], BAKED_PNG_EXPOSURE);
         files.push((png_name.clone(), png_bytes(lightmap.width, lightmap.height, &rgba)?));
-        let image_index = push(&mut document, "images", json!({"uri": png_name, "name": format!("{} baked light", record.node)}));
+        let image_index =
+            push(&mut document, "images", json!({"uri": png_name, "name": format!("{} baked light", record.node)}));
         let texture_index = push(&mut document, "textures", json!({"source": image_index}));
 
         let node = &mut document["nodes"][instance.node_index];
@@ -124,7 +133,8 @@ pub fn baked_gltf(scene: &Scene, report: &BakeReport, output: &BakeOutput, light
             if !primitive["extensions"].is_object() {
                 primitive["extensions"] = json!({});
             }
-            primitive["extensions"]["KHR_materials_variants"] = json!({"mappings": [{"material": baked, "variants": [0]}]});
+            primitive["extensions"]["KHR_materials_variants"] =
+                json!({"mappings": [{"material": baked, "variants": [0]}]});
         }
     }
     if !baked_material_of.is_empty() {
@@ -139,8 +149,13 @@ pub fn baked_gltf(scene: &Scene, report: &BakeReport, output: &BakeOutput, light
             document["extensionsUsed"] = Value::Array(used);
         }
     }
-    document["asset"]["generator"] = json!(format!("bundlebake {} (from {})", env!("CARGO_PKG_VERSION"), document["asset"]["generator"].as_str().unwrap_or("unknown")));
-    let text = serde_json::to_string_pretty(&document).map_err(|e| BakeError::Output { path: "scene.gltf".into(), message: e.to_string() })?;
+    document["asset"]["generator"] = json!(format!(
+        "bundlebake {} (from {})",
+        env!("CARGO_PKG_VERSION"),
+        document["asset"]["generator"].as_str().unwrap_or("unknown")
+    ));
+    let text = serde_json::to_string_pretty(&document)
+        .map_err(|e| BakeError::Output { path: "scene.gltf".into(), message: e.to_string() })?;
     files.push(("scene.gltf".into(), text.into_bytes()));
     Ok(files)
 }

@@ -11,9 +11,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_atomically, write_bake};
-use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
+use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::sky::EnvironmentMap;
 use bundlebake::texels::LayoutSettings;
 use bundlebake::volume::VolumeGrid;
@@ -266,12 +266,14 @@ fn parse_rgb(text: &str) -> Result<Vec3, String> {
 }
 
 fn parse_box(text: &str) -> Result<(Vec3, Vec3), String> {
-    let (min, max) = text.split_once(':').ok_or_else(|| format!("expected MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z, got '{text}'"))?;
+    let (min, max) =
+        text.split_once(':').ok_or_else(|| format!("expected MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z, got '{text}'"))?;
     Ok((parse_rgb(min)?, parse_rgb(max)?))
 }
 
 fn parse_sun(text: &str) -> Result<(Vec3, Vec3), String> {
-    let (direction, colour) = text.split_once(':').ok_or_else(|| format!("expected DIR_X,DIR_Y,DIR_Z:R,G,B, got '{text}'"))?;
+    let (direction, colour) =
+        text.split_once(':').ok_or_else(|| format!("expected DIR_X,DIR_Y,DIR_Z:R,G,B, got '{text}'"))?;
     let direction = parse_rgb(direction)?;
     if !direction.is_finite() || direction.length() == 0.0 {
         return Err(format!("'{text}': the direction must be non-zero"));
@@ -583,7 +585,12 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
             print(serde_json::to_string_pretty(&rows).unwrap_or_default(), bundlebake::bench::scaling_table(&rows));
         }
         Suite::Pool => {
-            let rows = bundlebake::bench::pool_and_tiling(&scene, &BakeSettings { bounces: 0, ..base }, &args.pools, &args.tiles)?;
+            let rows = bundlebake::bench::pool_and_tiling(
+                &scene,
+                &BakeSettings { bounces: 0, ..base },
+                &args.pools,
+                &args.tiles,
+            )?;
             print(
                 serde_json::to_string_pretty(&rows).unwrap_or_default(),
                 format!("{}: ratios against the first row\n{}", args.scene.display(), bundlebake::bench::table(&rows)),

@@ -42,8 +42,10 @@ impl MemoryPlan {
         passes_per_submit: u32,
     ) -> Self {
         let receivers = texels.receivers.len().max(1) as u64;
-        let device = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: true };
-        let host = |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: false };
+        let device =
+            |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: true };
+        let host =
+            |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: false };
         let vertex_bytes = (texels.vertices.len() as u64) * u64::from(shared::BUNDLE_VERTEX_BYTES);
         let index_bytes = texels.indices.len() as u64 * 4;
         let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
@@ -56,7 +58,11 @@ impl MemoryPlan {
             device("fragment counter", "fragment pool", 4),
             device("bundle vertices", "geometry", vertex_bytes),
             device("bundle indices", "geometry", index_bytes),
-            device("lightmap infos", "lightmaps", texels.lightmaps.len() as u64 * u64::from(shared::LIGHTMAP_INFO_BYTES)),
+            device(
+                "lightmap infos",
+                "lightmaps",
+                texels.lightmaps.len() as u64 * u64::from(shared::LIGHTMAP_INFO_BYTES),
+            ),
             device("radiance cache", "lightmaps", cache_bytes),
             device("texel samples", "texel data", sample_bytes),
             device("accumulators", "accumulators", accumulator_bytes),

@@ -176,7 +176,13 @@ pub fn validity_mask(output: &BakeOutput, l: u32) -> Vec<f32> {
 
 /// Writes RGB float images as one EXR: each `(prefix, image)` becomes the
 /// channels `prefixR`, `prefixG`, `prefixB`; `alpha` becomes `A`.
-fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Vec<glam::Vec3>)], alpha: Vec<f32>) -> Result<(), String> {
+fn write_channels(
+    path: &Path,
+    width: usize,
+    height: usize,
+    layers: &[(&str, &Vec<glam::Vec3>)],
+    alpha: Vec<f32>,
+) -> Result<(), String> {
     use exr::prelude::*;
     let mut channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
     channels.push(AnyChannel::new("A", FlatSamples::F32(alpha)));
@@ -186,7 +192,12 @@ fn write_channels(path: &Path, width: usize, height: usize, layers: &[(&str, &Ve
             channels.push(AnyChannel::new(format!("{prefix}{name}").as_str(), FlatSamples::F32(samples)));
         }
     }
-    let layer = Layer::new((width, height), LayerAttributes::named("lightmap"), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
+    let layer = Layer::new(
+        (width, height),
+        LayerAttributes::named("lightmap"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels),
+    );
     Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
 }
 

@@ -19,8 +19,8 @@ use glam::{Mat4, Vec2, Vec3, Vec4};
 
 use crate::error::{BakeError, Result};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc, GraphicsPipeline, Image, IndexedDraw,
-    ImageDesc, Instance, PipelineLayout, Submitter,
+    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc,
+    GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter,
 };
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
@@ -127,10 +127,13 @@ struct BakedLightmaps {
 fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
     let report_path = dir.join("bake.json");
     let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
-    let report: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| BakeError::InvalidSetting { setting: "--lightmaps", problem: format!("{}: {e}", report_path.display()) })?;
+    let report: serde_json::Value = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
+        setting: "--lightmaps",
+        problem: format!("{}: {e}", report_path.display()),
+    })?;
     let entries = report["lightmaps"].as_array().cloned().unwrap_or_default();
-    let mut baked = BakedLightmaps { of_instance: vec![None; scene.instances.len()], infos: Vec::new(), irradiance: Vec::new() };
+    let mut baked =
+        BakedLightmaps { of_instance: vec![None; scene.instances.len()], infos: Vec::new(), irradiance: Vec::new() };
     for entry in entries {
         let (Some(node), Some(file)) = (entry["node"].as_str(), entry["file"].as_str()) else {
             continue;
@@ -145,9 +148,14 @@ fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
         let image = exr::prelude::read_first_rgba_layer_from_file(
             &path,
             |resolution, _| (resolution.width(), vec![[0f32; 4]; resolution.width() * resolution.height()]),
-            |(width, texels), position, (r, g, b, a): (f32, f32, f32, f32)| texels[position.y() * *width + position.x()] = [r, g, b, a],
+            |(width, texels), position, (r, g, b, a): (f32, f32, f32, f32)| {
+                texels[position.y() * *width + position.x()] = [r, g, b, a]
+            },
         )
-        .map_err(|e| BakeError::InvalidSetting { setting: "--lightmaps", problem: format!("{}: {e}", path.display()) })?;
+        .map_err(|e| BakeError::InvalidSetting {
+            setting: "--lightmaps",
+            problem: format!("{}: {e}", path.display()),
+        })?;
         let size = image.layer_data.size;
         baked.of_instance[instance] = Some(baked.infos.len() as u32);
         baked.infos.push(LightmapInfo {
@@ -208,7 +216,10 @@ fn camera_matrix(scene: &Scene, settings: &PreviewSettings) -> (Mat4, Vec3) {
 /// Renders the preview of `scene` lit by the bake in `lightmap_dir`.
 pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSettings) -> Result<Preview> {
     if settings.width == 0 || settings.height == 0 || settings.width > 8192 || settings.height > 8192 {
-        return Err(BakeError::InvalidSetting { setting: "--size", problem: "each side must be 1 to 8192 pixels".into() });
+        return Err(BakeError::InvalidSetting {
+            setting: "--size",
+            problem: "each side must be 1 to 8192 pixels".into(),
+        });
     }
     let baked = load_lightmaps(scene, lightmap_dir)?;
     let mut textures: Vec<[f32; 4]> = Vec::new();
@@ -282,7 +293,12 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     let device = Device::new(instance.clone(), &settings.device)?;
     let rgba = draw(&device, &vertices, &indices, &materials, &textures, &baked, &push, settings)?;
     device.wait_idle()?;
-    Ok(Preview { width: settings.width, height: settings.height, rgba, validation_messages: instance.validation_log().count() })
+    Ok(Preview {
+        width: settings.width,
+        height: settings.height,
+        rgba,
+        validation_messages: instance.validation_log().count(),
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -319,7 +335,8 @@ fn draw(
         (shared::PREVIEW_BINDING_LIGHTMAPS, &info_buffer),
         (shared::PREVIEW_BINDING_IRRADIANCE, &irradiance_buffer),
     ];
-    let set_layout = DescriptorSetLayout::storage_buffers(device, "preview bindings", &bindings.map(|(binding, _)| binding))?;
+    let set_layout =
+        DescriptorSetLayout::storage_buffers(device, "preview bindings", &bindings.map(|(binding, _)| binding))?;
     let set = DescriptorSet::new(device, "preview bindings", &set_layout)?;
     set.write_buffers(&bindings);
     let layout = PipelineLayout::new(device, "preview pipeline layout", &set_layout, shared::PREVIEW_PUSH_BYTES)?;
@@ -362,7 +379,8 @@ fn draw(
             aspect: vk::ImageAspectFlags::DEPTH,
         },
     )?;
-    let readback = Buffer::new(device, BufferDesc::readback("preview readback", u64::from(width) * u64::from(height) * 4))?;
+    let readback =
+        Buffer::new(device, BufferDesc::readback("preview readback", u64::from(width) * u64::from(height) * 4))?;
     submitter.submit("render preview", |recorder| {
         recorder.transition(&color, vk::ImageLayout::UNDEFINED, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL);
         recorder.transition(&depth, vk::ImageLayout::UNDEFINED, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL);

@@ -8,16 +8,19 @@ use glam::Vec3;
 
 use crate::bake::BakeOutput;
 use crate::error::Result;
-use crate::picture::{png_bytes, tone_mapped_rgba};
 use crate::memory::MIB;
 use crate::output::BakeReport;
+use crate::picture::{png_bytes, tone_mapped_rgba};
 
 fn escape(text: &str) -> String {
     text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 fn png_data_uri(width: u32, height: u32, rgba: &[u8]) -> Result<String> {
-    Ok(format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(png_bytes(width, height, rgba)?)))
+    Ok(format!(
+        "data:image/png;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(png_bytes(width, height, rgba)?)
+    ))
 }
 
 /// The exposure that maps the 99th percentile of a lightmap to 1.
@@ -25,11 +28,19 @@ fn auto_exposure(values: &[Vec3]) -> f32 {
     let mut levels: Vec<f32> = values.iter().map(|v| v.max_element()).filter(|v| v.is_finite()).collect();
     levels.sort_by(f32::total_cmp);
     let high = levels.get(levels.len() * 99 / 100).copied().unwrap_or(1.0);
-    if high > 0.0 { 1.0 / high } else { 1.0 }
+    if high > 0.0 {
+        1.0 / high
+    } else {
+        1.0
+    }
 }
 
 /// The report page. `preview` is a PNG of the scene, or why there is none.
-pub fn report_html(report: &BakeReport, output: &BakeOutput, preview: std::result::Result<&[u8], String>) -> Result<String> {
+pub fn report_html(
+    report: &BakeReport,
+    output: &BakeOutput,
+    preview: std::result::Result<&[u8], String>,
+) -> Result<String> {
     let stats = &report.bake;
     let mut html = String::from(
         "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>bundlebake report</title><style>\
@@ -118,14 +129,32 @@ pub fn report_html(report: &BakeReport, output: &BakeOutput, preview: std::resul
 
     html += "<h2>Bundles and fragment pool</h2><table>";
     let rows: [(&str, String); 8] = [
-        ("bundle resolution", format!("{}² × {} tile(s) per direction", stats.bundle_resolution, stats.tiles_per_direction)),
+        (
+            "bundle resolution",
+            format!("{}² × {} tile(s) per direction", stats.bundle_resolution, stats.tiles_per_direction),
+        ),
         ("ray spacing", format!("{:.4} m", stats.ray_spacing)),
         ("fragment pool", format!("{} MiB ({} fragments)", stats.fragment_pool_mib, stats.fragment_pool_capacity)),
-        ("fragments per direction", format!("peak {}, mean {:.0}", stats.peak_fragments_per_direction, stats.mean_fragments_per_direction)),
+        (
+            "fragments per direction",
+            format!("peak {}, mean {:.0}", stats.peak_fragments_per_direction, stats.mean_fragments_per_direction),
+        ),
         ("peak pool occupancy", format!("{:.1}%", stats.peak_pool_occupancy * 100.0)),
-        ("bundle passes", format!("{} ({} overflowed, {} retried)", stats.bundle_passes, stats.overflowed_passes, stats.retried_passes)),
+        (
+            "bundle passes",
+            format!(
+                "{} ({} overflowed, {} retried)",
+                stats.bundle_passes, stats.overflowed_passes, stats.retried_passes
+            ),
+        ),
         ("light passes", format!("{} for {} light(s)", stats.light_passes, stats.lights.len())),
-        ("receivers", format!("{} ({} vertices of meshes without lightmaps), {} triangles", stats.receivers, stats.vertex_receivers, stats.triangles)),
+        (
+            "receivers",
+            format!(
+                "{} ({} vertices of meshes without lightmaps), {} triangles",
+                stats.receivers, stats.vertex_receivers, stats.triangles
+            ),
+        ),
     ];
     for (name, value) in rows {
         html += &format!("<tr><th>{name}</th><td>{}</td></tr>", escape(&value));

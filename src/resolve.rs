@@ -92,12 +92,7 @@ fn spread_over_cache(texels: &TexelData, values: &[Vec3], valid: &[bool]) -> Vec
     }
     for lightmap in &texels.lightmaps {
         let range = lightmap.cache_offset as usize..(lightmap.cache_offset + lightmap.width * lightmap.height) as usize;
-        dilate(
-            lightmap.width as usize,
-            lightmap.height as usize,
-            &mut cache[range.clone()],
-            &mut known[range],
-        );
+        dilate(lightmap.width as usize, lightmap.height as usize, &mut cache[range.clone()], &mut known[range]);
     }
     cache
 }
@@ -108,7 +103,8 @@ pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<
     let receivers = &texels.receivers;
     let outgoing: Vec<Vec3> = (0..receivers.len())
         .map(|r| {
-            let reflected = irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
+            let reflected =
+                irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
             receivers.emission[r] + reflected
         })
         .collect();
@@ -116,10 +112,7 @@ pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<
         Some(e) => e.invalid.iter().map(|&i| !i).collect(),
         None => vec![true; receivers.len()],
     };
-    spread_over_cache(texels, &outgoing, &valid)
-        .into_iter()
-        .map(|v| v.extend(0.0).to_array())
-        .collect()
+    spread_over_cache(texels, &outgoing, &valid).into_iter().map(|v| v.extend(0.0).to_array()).collect()
 }
 
 /// The final lightmaps: irradiance per texel, row-major, dilated past the

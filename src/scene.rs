@@ -161,17 +161,13 @@ impl Scene {
     /// - [`BakeError::InvalidScene`] when there is no scene, the node graph
     ///   is not a forest, or the scene holds no triangles at all.
     pub fn load(path: &Path, lightmap_uv_set: u32) -> Result<Scene, BakeError> {
-        let gltf_error = |message: String| BakeError::Gltf {
-            path: path.to_owned(),
-            message,
-        };
+        let gltf_error = |message: String| BakeError::Gltf { path: path.to_owned(), message };
         // Reading the file here instead of through gltf::import keeps a
         // missing or unreadable scene file an Io error, apart from a missing
         // buffer or image that the file references; the steps after this are
         // the ones gltf::import takes.
         let bytes = std::fs::read(path).map_err(|source| BakeError::io(path, source))?;
-        let gltf::Gltf { document, blob } =
-            gltf::Gltf::from_slice(&bytes).map_err(|e| gltf_error(e.to_string()))?;
+        let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| gltf_error(e.to_string()))?;
         let base = path.parent().unwrap_or_else(|| Path::new("."));
         let buffers = gltf::import_buffers(&document, Some(base), blob)
             .map_err(|e| gltf_error(format!("loading buffers: {e}")))?;
@@ -263,11 +259,8 @@ impl Material {
     /// point's TEXCOORD_n values by n; a texture whose set is missing is
     /// sampled at (0, 0).
     pub fn diffuse_albedo(&self, texcoords: &[Vec2], color: Vec4) -> Vec3 {
-        let base = self.base_color_factor
-            * sample_or_one(self.base_color_texture.as_ref(), texcoords)
-            * color;
-        let metallic = (self.metallic_factor
-            * sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords).z)
+        let base = self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color;
+        let metallic = (self.metallic_factor * sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords).z)
             .clamp(0.0, 1.0);
         (base.truncate() * (1.0 - metallic)).clamp(Vec3::ZERO, Vec3::ONE)
     }
@@ -281,18 +274,12 @@ impl Material {
 /// A missing texture multiplies by one, as glTF specifies.
 fn sample_or_one(texture: Option<&Texture>, texcoords: &[Vec2]) -> Vec4 {
     texture.map_or(Vec4::ONE, |texture| {
-        let uv = texcoords
-            .get(texture.tex_coord as usize)
-            .copied()
-            .unwrap_or(Vec2::ZERO);
+        let uv = texcoords.get(texture.tex_coord as usize).copied().unwrap_or(Vec2::ZERO);
         texture.sample(uv)
     })
 }
 
-fn convert_material(
-    material: &gltf::Material,
-    images: &[gltf::image::Data],
-) -> Result<Material, String> {
+fn convert_material(material: &gltf::Material, images: &[gltf::image::Data]) -> Result<Material, String> {
     let name = match (material.name(), material.index()) {
         (Some(name), _) => name.to_owned(),
         (None, Some(index)) => format!("material{index}"),
@@ -308,13 +295,8 @@ fn convert_material(
         base_color_factor: Vec4::from(pbr.base_color_factor()),
         base_color_texture: texture(pbr.base_color_texture(), "baseColor", true)?,
         metallic_factor: pbr.metallic_factor(),
-        metallic_roughness_texture: texture(
-            pbr.metallic_roughness_texture(),
-            "metallicRoughness",
-            false,
-        )?,
-        emissive: Vec3::from(material.emissive_factor())
-            * material.emissive_strength().unwrap_or(1.0),
+        metallic_roughness_texture: texture(pbr.metallic_roughness_texture(), "metallicRoughness", false)?,
+        emissive: Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0),
         emissive_texture: texture(material.emissive_texture(), "emissive", true)?,
         double_sided: material.double_sided(),
         name,
@@ -323,17 +305,11 @@ fn convert_material(
 
 /// Decodes an image to linear RGBA. Grey (and grey-alpha) images are
 /// replicated to RGB, since that is what the image file means by them.
-fn decode_texture(
-    info: &gltf::texture::Info,
-    images: &[gltf::image::Data],
-    srgb: bool,
-) -> Result<Texture, String> {
+fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb: bool) -> Result<Texture, String> {
     use gltf::image::Format;
 
     let index = info.texture().source().index();
-    let image = images
-        .get(index)
-        .ok_or_else(|| format!("image {index} was not loaded"))?;
+    let image = images.get(index).ok_or_else(|| format!("image {index} was not loaded"))?;
     let (channels, channel) = match image.format {
         Format::R8 => (1, Channel::U8),
         Format::R8G8 => (2, Channel::U8),
@@ -378,12 +354,7 @@ fn decode_texture(
             }
         })
         .collect();
-    Ok(Texture {
-        width: image.width,
-        height: image.height,
-        texels,
-        tex_coord: info.tex_coord(),
-    })
+    Ok(Texture { width: image.width, height: image.height, texels, tex_coord: info.tex_coord() })
 }
 
 /// The channel encodings of [`gltf::image::Format`].
@@ -411,9 +382,7 @@ impl Channel {
         match self {
             Channel::U8 => f32::from(texel[at]) / 255.0,
             Channel::U16 => f32::from(u16::from_ne_bytes([texel[at], texel[at + 1]])) / 65535.0,
-            Channel::F32 => {
-                f32::from_ne_bytes([texel[at], texel[at + 1], texel[at + 2], texel[at + 3]])
-            }
+            Channel::F32 => f32::from_ne_bytes([texel[at], texel[at + 1], texel[at + 2], texel[at + 3]]),
         }
     }
 }
@@ -472,11 +441,7 @@ struct WorldTransform {
 impl WorldTransform {
     fn new(matrix: Mat4) -> Self {
         let linear = Mat3::from_mat4(matrix);
-        WorldTransform {
-            matrix,
-            normal: linear.inverse().transpose(),
-            mirrored: linear.determinant() < 0.0,
-        }
+        WorldTransform { matrix, normal: linear.inverse().transpose(), mirrored: linear.determinant() < 0.0 }
     }
 }
 
@@ -502,20 +467,11 @@ impl Topology {
     /// odd strip triangle swaps its last two vertices).
     fn triangles(self, indices: &[u32]) -> Vec<[u32; 3]> {
         match self {
-            Topology::List => indices
-                .chunks_exact(3)
-                .map(|t| [t[0], t[1], t[2]])
-                .collect(),
+            Topology::List => indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
             Topology::Strip => indices
                 .windows(3)
                 .enumerate()
-                .map(|(i, t)| {
-                    if i % 2 == 0 {
-                        [t[0], t[1], t[2]]
-                    } else {
-                        [t[0], t[2], t[1]]
-                    }
-                })
+                .map(|(i, t)| if i % 2 == 0 { [t[0], t[1], t[2]] } else { [t[0], t[2], t[1]] })
                 .collect(),
             Topology::Fan => match indices.split_first() {
                 Some((&centre, rim)) => rim.windows(2).map(|t| [t[0], t[1], centre]).collect(),
@@ -545,39 +501,17 @@ impl PrimitiveData {
     /// Gives every triangle corner its own vertex carrying the face normal,
     /// which is how glTF defines a primitive without NORMAL.
     fn with_flat_normals(self) -> Result<PrimitiveData, String> {
-        let corners: Vec<usize> = self
-            .triangles
-            .iter()
-            .flatten()
-            .map(|&i| i as usize)
-            .collect();
-        let corner_count = u32::try_from(corners.len()).map_err(|_| {
-            format!(
-                "{} triangles are too many to un-weld for flat normals",
-                self.triangles.len()
-            )
-        })?;
+        let corners: Vec<usize> = self.triangles.iter().flatten().map(|&i| i as usize).collect();
+        let corner_count = u32::try_from(corners.len())
+            .map_err(|_| format!("{} triangles are too many to un-weld for flat normals", self.triangles.len()))?;
         let positions = gather(&self.positions, &corners);
-        let normals = positions
-            .chunks_exact(3)
-            .flat_map(|t| [face_normal(t[0], t[1], t[2]); 3])
-            .collect();
+        let normals = positions.chunks_exact(3).flat_map(|t| [face_normal(t[0], t[1], t[2]); 3]).collect();
         Ok(PrimitiveData {
             normals: Some(normals),
             invalid_normals: self.invalid_normals,
-            texcoords: self
-                .texcoords
-                .iter()
-                .map(|set| set.as_deref().map(|uv| gather(uv, &corners)))
-                .collect(),
-            colors: self
-                .colors
-                .as_deref()
-                .map(|colors| gather(colors, &corners)),
-            triangles: (0..corner_count)
-                .step_by(3)
-                .map(|first| [first, first + 1, first + 2])
-                .collect(),
+            texcoords: self.texcoords.iter().map(|set| set.as_deref().map(|uv| gather(uv, &corners))).collect(),
+            colors: self.colors.as_deref().map(|colors| gather(colors, &corners)),
+            triangles: (0..corner_count).step_by(3).map(|first| [first, first + 1, first + 2]).collect(),
             positions,
         })
     }
@@ -596,10 +530,7 @@ fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
 
 impl Importer<'_> {
     fn invalid_scene(&self, problem: String) -> BakeError {
-        BakeError::InvalidScene {
-            path: self.path.to_owned(),
-            problem,
-        }
+        BakeError::InvalidScene { path: self.path.to_owned(), problem }
     }
 
     /// Mesh instances of the scene in depth-first node order, skipping
@@ -614,8 +545,7 @@ impl Importer<'_> {
         // An explicit stack instead of recursion, so that a deep node chain
         // cannot overflow the call stack; children go on it reversed so that
         // they come off in document order.
-        let mut stack: Vec<(gltf::Node, Mat4)> =
-            scene.nodes().map(|node| (node, Mat4::IDENTITY)).collect();
+        let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|node| (node, Mat4::IDENTITY)).collect();
         stack.reverse();
         while let Some((node, parent)) = stack.pop() {
             // glTF requires disjoint trees; a node met twice would mean a
@@ -666,12 +596,8 @@ impl Importer<'_> {
         mesh: &gltf::Mesh,
         world: Mat4,
     ) -> Result<Option<MeshInstance>, BakeError> {
-        let node_name = node
-            .name()
-            .map_or_else(|| format!("node{}", node.index()), str::to_owned);
-        let mesh_name = mesh
-            .name()
-            .map_or_else(|| format!("mesh{}", mesh.index()), str::to_owned);
+        let node_name = node.name().map_or_else(|| format!("node{}", node.index()), str::to_owned);
+        let mesh_name = mesh.name().map_or_else(|| format!("mesh{}", mesh.index()), str::to_owned);
         let transform = WorldTransform::new(world);
         let set_count = mesh
             .primitives()
@@ -715,8 +641,7 @@ impl Importer<'_> {
                 continue;
             };
             let mut data =
-                read_primitive(&primitive, topology, &transform, set_count, self.buffers)
-                    .map_err(mesh_error)?;
+                read_primitive(&primitive, topology, &transform, set_count, self.buffers).map_err(mesh_error)?;
             if data.invalid_normals {
                 self.warnings.push(format!(
                     "node '{node_name}', mesh '{mesh_name}', primitive {}: some normals are zero \
@@ -739,10 +664,7 @@ impl Importer<'_> {
             let offset = instance.positions.len() as u32;
             instance.positions.extend(data.positions);
             instance.normals.extend(data.normals.unwrap_or_default());
-            every_primitive_has_lightmap_uv &= data
-                .texcoords
-                .get(self.lightmap_uv_set)
-                .is_some_and(Option::is_some);
+            every_primitive_has_lightmap_uv &= data.texcoords.get(self.lightmap_uv_set).is_some_and(Option::is_some);
             for (all, set) in instance.texcoords.iter_mut().zip(data.texcoords) {
                 match set {
                     Some(uv) => all.extend(uv),
@@ -753,18 +675,12 @@ impl Importer<'_> {
                 Some(colors) => instance.colors.extend(colors),
                 None => instance.colors.resize(vertex_end, Vec4::ONE),
             }
-            instance
-                .triangle_materials
-                .extend(std::iter::repeat_n(material, data.triangles.len()));
-            instance
-                .triangles
-                .extend(data.triangles.iter().map(|t| t.map(|i| i + offset)));
+            instance.triangle_materials.extend(std::iter::repeat_n(material, data.triangles.len()));
+            instance.triangles.extend(data.triangles.iter().map(|t| t.map(|i| i + offset)));
         }
 
         if instance.triangles.is_empty() {
-            self.warnings.push(format!(
-                "node '{node_name}', mesh '{mesh_name}': no triangles; the node is not baked"
-            ));
+            self.warnings.push(format!("node '{node_name}', mesh '{mesh_name}': no triangles; the node is not baked"));
             return Ok(None);
         }
         if every_primitive_has_lightmap_uv {
@@ -779,28 +695,20 @@ impl Importer<'_> {
         let index = match (material.index(), self.default_material) {
             (Some(index), _) | (None, Some(index)) => index,
             (None, None) => {
-                let default =
-                    convert_material(material, self.images).map_err(|message| BakeError::Gltf {
-                        path: self.path.to_owned(),
-                        message,
-                    })?;
+                let default = convert_material(material, self.images)
+                    .map_err(|message| BakeError::Gltf { path: self.path.to_owned(), message })?;
                 self.materials.push(default);
                 let index = self.materials.len() - 1;
                 self.default_material = Some(index);
                 index
             }
         };
-        u32::try_from(index).map_err(|_| {
-            self.invalid_scene(format!("material index {index} does not fit in 32 bits"))
-        })
+        u32::try_from(index).map_err(|_| self.invalid_scene(format!("material index {index} does not fit in 32 bits")))
     }
 }
 
-const TEXCOORD_TYPES: &[(DataType, Dimensions)] = &[
-    (DataType::F32, Dimensions::Vec2),
-    (DataType::U8, Dimensions::Vec2),
-    (DataType::U16, Dimensions::Vec2),
-];
+const TEXCOORD_TYPES: &[(DataType, Dimensions)] =
+    &[(DataType::F32, Dimensions::Vec2), (DataType::U8, Dimensions::Vec2), (DataType::U16, Dimensions::Vec2)];
 const COLOR_TYPES: &[(DataType, Dimensions)] = &[
     (DataType::F32, Dimensions::Vec3),
     (DataType::U8, Dimensions::Vec3),
@@ -809,11 +717,8 @@ const COLOR_TYPES: &[(DataType, Dimensions)] = &[
     (DataType::U8, Dimensions::Vec4),
     (DataType::U16, Dimensions::Vec4),
 ];
-const INDEX_TYPES: &[(DataType, Dimensions)] = &[
-    (DataType::U8, Dimensions::Scalar),
-    (DataType::U16, Dimensions::Scalar),
-    (DataType::U32, Dimensions::Scalar),
-];
+const INDEX_TYPES: &[(DataType, Dimensions)] =
+    &[(DataType::U8, Dimensions::Scalar), (DataType::U16, Dimensions::Scalar), (DataType::U32, Dimensions::Scalar)];
 
 /// Reads one primitive into world space. Errors are the problem text of an
 /// [`BakeError::InvalidMesh`].
@@ -824,20 +729,12 @@ fn read_primitive(
     set_count: usize,
     buffers: &[gltf::buffer::Data],
 ) -> Result<PrimitiveData, String> {
-    let reader =
-        primitive.reader(|buffer| buffers.get(buffer.index()).map(|data| data.0.as_slice()));
+    let reader = primitive.reader(|buffer| buffers.get(buffer.index()).map(|data| data.0.as_slice()));
 
-    let accessor = primitive
-        .get(&Semantic::Positions)
-        .ok_or("it has no POSITION attribute")?;
-    let local = read_attribute(
-        &accessor,
-        "POSITION",
-        &[(DataType::F32, Dimensions::Vec3)],
-        None,
-        buffers,
-        || reader.read_positions(),
-    )?;
+    let accessor = primitive.get(&Semantic::Positions).ok_or("it has no POSITION attribute")?;
+    let local = read_attribute(&accessor, "POSITION", &[(DataType::F32, Dimensions::Vec3)], None, buffers, || {
+        reader.read_positions()
+    })?;
     check_finite(&local, "POSITION")?;
     let vertex_count = local.len();
     let positions = local
@@ -884,14 +781,9 @@ fn read_primitive(
             primitive
                 .get(&Semantic::TexCoords(set))
                 .map(|accessor| {
-                    let uv = read_attribute(
-                        &accessor,
-                        &name,
-                        TEXCOORD_TYPES,
-                        Some(vertex_count),
-                        buffers,
-                        || reader.read_tex_coords(set).map(|uv| uv.into_f32()),
-                    )?;
+                    let uv = read_attribute(&accessor, &name, TEXCOORD_TYPES, Some(vertex_count), buffers, || {
+                        reader.read_tex_coords(set).map(|uv| uv.into_f32())
+                    })?;
                     check_finite(&uv, &name)?;
                     Ok(uv.into_iter().map(Vec2::from).collect())
                 })
@@ -902,14 +794,9 @@ fn read_primitive(
     let colors = primitive
         .get(&Semantic::Colors(0))
         .map(|accessor| {
-            let colors = read_attribute(
-                &accessor,
-                "COLOR_0",
-                COLOR_TYPES,
-                Some(vertex_count),
-                buffers,
-                || reader.read_colors(0).map(|c| c.into_rgba_f32()),
-            )?;
+            let colors = read_attribute(&accessor, "COLOR_0", COLOR_TYPES, Some(vertex_count), buffers, || {
+                reader.read_colors(0).map(|c| c.into_rgba_f32())
+            })?;
             check_finite(&colors, "COLOR_0")?;
             Ok::<_, String>(colors.into_iter().map(Vec4::from).collect())
         })
@@ -920,27 +807,17 @@ fn read_primitive(
             reader.read_indices().map(|indices| indices.into_u32())
         })?,
         None => {
-            let count = u32::try_from(vertex_count).map_err(|_| {
-                format!("{vertex_count} vertices are more than 32-bit indices address")
-            })?;
+            let count = u32::try_from(vertex_count)
+                .map_err(|_| format!("{vertex_count} vertices are more than 32-bit indices address"))?;
             (0..count).collect()
         }
     };
     if let Some(index) = indices.iter().find(|&&i| i as usize >= vertex_count) {
-        return Err(format!(
-            "index {index} is out of range: the primitive has {vertex_count} vertices"
-        ));
+        return Err(format!("index {index} is out of range: the primitive has {vertex_count} vertices"));
     }
     if matches!(topology, Topology::List) && indices.len() % 3 != 0 {
-        let what = if primitive.indices().is_some() {
-            "indices"
-        } else {
-            "vertices"
-        };
-        return Err(format!(
-            "a triangle list needs a multiple of 3 {what}, but it has {}",
-            indices.len()
-        ));
+        let what = if primitive.indices().is_some() { "indices" } else { "vertices" };
+        return Err(format!("a triangle list needs a multiple of 3 {what}, but it has {}", indices.len()));
     }
     let mut triangles = topology.triangles(&indices);
     if transform.mirrored {
@@ -949,14 +826,7 @@ fn read_primitive(
         }
     }
 
-    Ok(PrimitiveData {
-        positions,
-        normals,
-        invalid_normals,
-        texcoords,
-        colors,
-        triangles,
-    })
+    Ok(PrimitiveData { positions, normals, invalid_normals, texcoords, colors, triangles })
 }
 
 /// Reads exactly `count` elements of an accessor, after checking what the
@@ -978,10 +848,7 @@ where
     let what = format!("{name} (accessor {})", accessor.index());
     let kind = (accessor.data_type(), accessor.dimensions());
     if !allowed.contains(&kind) {
-        return Err(format!(
-            "{what} is {:?} {:?}, which glTF does not allow for it",
-            kind.0, kind.1
-        ));
+        return Err(format!("{what} is {:?} {:?}, which glTF does not allow for it", kind.0, kind.1));
     }
     let count = accessor.count();
     if count == 0 {
@@ -989,9 +856,7 @@ where
     }
     if let Some(vertex_count) = vertex_count {
         if count != vertex_count {
-            return Err(format!(
-                "{what} has {count} elements but POSITION has {vertex_count}"
-            ));
+            return Err(format!("{what} has {count} elements but POSITION has {vertex_count}"));
         }
     }
     let size = accessor.size();
@@ -1004,23 +869,11 @@ where
             return Err(format!("{what} is sparse with no elements"));
         }
         let indices = sparse.indices();
-        check_view_range(
-            &indices.view(),
-            indices.offset(),
-            sparse.count(),
-            indices.index_type().size(),
-            buffers,
-        )
-        .map_err(|problem| format!("{what}, sparse indices: {problem}"))?;
+        check_view_range(&indices.view(), indices.offset(), sparse.count(), indices.index_type().size(), buffers)
+            .map_err(|problem| format!("{what}, sparse indices: {problem}"))?;
         let values = sparse.values();
-        check_view_range(
-            &values.view(),
-            values.offset(),
-            sparse.count(),
-            size,
-            buffers,
-        )
-        .map_err(|problem| format!("{what}, sparse values: {problem}"))?;
+        check_view_range(&values.view(), values.offset(), sparse.count(), size, buffers)
+            .map_err(|problem| format!("{what}, sparse values: {problem}"))?;
     }
     let mut elements = read().ok_or_else(|| format!("{what} cannot be read"))?;
     // from_fn hides the reader's size_hint, which gltf 1.4 computes for
@@ -1029,10 +882,7 @@ where
     if values.len() == count {
         Ok(values)
     } else {
-        Err(format!(
-            "{what} yields {} of its {count} elements",
-            values.len()
-        ))
+        Err(format!("{what} yields {} of its {count} elements", values.len()))
     }
 }
 
@@ -1057,34 +907,19 @@ fn check_view_range(
         .and_then(|bytes| bytes.checked_add(offset))
         .and_then(|bytes| bytes.checked_add(size));
     if end.is_none_or(|end| end > view.length()) {
-        return Err(format!(
-            "the data runs past the end of buffer view {}",
-            view.index()
-        ));
+        return Err(format!("the data runs past the end of buffer view {}", view.index()));
     }
-    let buffer_length = buffers
-        .get(view.buffer().index())
-        .map_or(0, |data| data.0.len());
+    let buffer_length = buffers.get(view.buffer().index()).map_or(0, |data| data.0.len());
     let view_end = view.offset().checked_add(view.length());
     if view_end.is_none_or(|end| end > buffer_length) {
-        return Err(format!(
-            "buffer view {} runs past the end of buffer {}",
-            view.index(),
-            view.buffer().index()
-        ));
+        return Err(format!("buffer view {} runs past the end of buffer {}", view.index(), view.buffer().index()));
     }
     Ok(())
 }
 
 fn check_finite<const N: usize>(values: &[[f32; N]], name: &str) -> Result<(), String> {
-    match values
-        .iter()
-        .position(|value| !value.iter().all(|x| x.is_finite()))
-    {
-        Some(vertex) => Err(format!(
-            "vertex {vertex} has a non-finite {name} {:?}",
-            values[vertex]
-        )),
+    match values.iter().position(|value| !value.iter().all(|x| x.is_finite())) {
+        Some(vertex) => Err(format!("vertex {vertex} has a non-finite {name} {:?}", values[vertex])),
         None => Ok(()),
     }
 }
@@ -1099,8 +934,7 @@ mod tests {
 
     impl TempDir {
         fn new(test: &str) -> TempDir {
-            let dir = std::env::temp_dir()
-                .join(format!("bundlebake-scene-{}-{test}", std::process::id()));
+            let dir = std::env::temp_dir().join(format!("bundlebake-scene-{}-{test}", std::process::id()));
             std::fs::create_dir_all(&dir).expect("creating the test directory");
             TempDir(dir)
         }
@@ -1137,15 +971,8 @@ mod tests {
         }
 
         fn floats<const N: usize>(&mut self, values: &[[f32; N]], kind: &str) -> usize {
-            let data = values
-                .iter()
-                .flatten()
-                .flat_map(|x| x.to_le_bytes())
-                .collect();
-            self.push(
-                data,
-                json!({"componentType": 5126, "type": kind, "count": values.len()}),
-            )
+            let data = values.iter().flatten().flat_map(|x| x.to_le_bytes()).collect();
+            self.push(data, json!({"componentType": 5126, "type": kind, "count": values.len()}))
         }
 
         /// POSITION needs min and max; NaNs are left out of them so that
@@ -1153,9 +980,7 @@ mod tests {
         fn positions(&mut self, values: &[[f32; 3]]) -> usize {
             let index = self.floats(values, "VEC3");
             let bound = |pick: fn(f32, f32) -> f32, start: f32| -> Vec<f32> {
-                (0..3)
-                    .map(|k| values.iter().map(|v| v[k]).fold(start, pick))
-                    .collect()
+                (0..3).map(|k| values.iter().map(|v| v[k]).fold(start, pick)).collect()
             };
             self.accessors[index]["min"] = json!(bound(f32::min, f32::INFINITY));
             self.accessors[index]["max"] = json!(bound(f32::max, f32::NEG_INFINITY));
@@ -1164,10 +989,7 @@ mod tests {
 
         fn indices(&mut self, values: &[u16]) -> usize {
             let data = values.iter().flat_map(|x| x.to_le_bytes()).collect();
-            self.push(
-                data,
-                json!({"componentType": 5123, "type": "SCALAR", "count": values.len()}),
-            )
+            self.push(data, json!({"componentType": 5123, "type": "SCALAR", "count": values.len()}))
         }
 
         /// Writes `<name>.gltf` and `<name>.bin`; `document` supplies the
@@ -1175,8 +997,7 @@ mod tests {
         fn write(self, dir: &TempDir, name: &str, mut document: Value) -> PathBuf {
             std::fs::write(dir.0.join(format!("{name}.bin")), &self.bytes).expect("writing .bin");
             document["asset"] = json!({"version": "2.0"});
-            document["buffers"] =
-                json!([{"uri": format!("{name}.bin"), "byteLength": self.bytes.len()}]);
+            document["buffers"] = json!([{"uri": format!("{name}.bin"), "byteLength": self.bytes.len()}]);
             document["bufferViews"] = Value::Array(self.views);
             document["accessors"] = Value::Array(self.accessors);
             let path = dir.0.join(format!("{name}.gltf"));
@@ -1231,20 +1052,10 @@ mod tests {
         let scene = Scene::load(&path, 1).expect("loads");
         assert_eq!(scene.instances.len(), 1);
         let instance = &scene.instances[0];
-        assert_eq!(
-            (instance.node_name.as_str(), instance.node_index),
-            ("node1", 1)
-        );
-        assert_eq!(
-            (instance.mesh_name.as_str(), instance.mesh_index),
-            ("mesh0", 0)
-        );
+        assert_eq!((instance.node_name.as_str(), instance.node_index), ("node1", 1));
+        assert_eq!((instance.mesh_name.as_str(), instance.mesh_index), ("mesh0", 0));
         // world = T(10, 0, 0) · S(2, 1, 1) · T(0, 1, 0)
-        let expected = [
-            Vec3::new(10.0, 1.0, 0.0),
-            Vec3::new(12.0, 1.0, 0.0),
-            Vec3::new(10.0, 2.0, 0.0),
-        ];
+        let expected = [Vec3::new(10.0, 1.0, 0.0), Vec3::new(12.0, 1.0, 0.0), Vec3::new(10.0, 2.0, 0.0)];
         for (&got, want) in instance.positions.iter().zip(expected) {
             assert_close(got, want);
         }
@@ -1280,10 +1091,7 @@ mod tests {
         let winding_normal = (b - a).cross(c - a).normalize();
         for &n in &instance.normals {
             assert_close(n, Vec3::Z);
-            assert!(
-                winding_normal.dot(n) > 0.99,
-                "winding {winding_normal}, normal {n}"
-            );
+            assert!(winding_normal.dot(n) > 0.99, "winding {winding_normal}, normal {n}");
         }
     }
 
@@ -1291,12 +1099,7 @@ mod tests {
     fn missing_normals_give_unwelded_flat_normals() {
         let dir = TempDir::new("flat");
         let mut buffer = Buffer::default();
-        let corners = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-        ];
+        let corners = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         let position = buffer.positions(&corners);
         let uvs = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.5]];
         let uv = buffer.floats(&uvs, "VEC2");
@@ -1318,10 +1121,7 @@ mod tests {
         let corner = |i: usize| Vec3::from(corners[i]);
         let expected = [0, 1, 2, 0, 3, 1].map(corner);
         assert_eq!(instance.positions, expected.to_vec());
-        assert_eq!(
-            instance.normals,
-            [Vec3::Z, Vec3::Z, Vec3::Z, Vec3::Y, Vec3::Y, Vec3::Y].to_vec()
-        );
+        assert_eq!(instance.normals, [Vec3::Z, Vec3::Z, Vec3::Z, Vec3::Y, Vec3::Y, Vec3::Y].to_vec());
         let expected_uv = [0, 1, 2, 0, 3, 1].map(|i| Vec2::from(uvs[i]));
         assert_eq!(instance.texcoords, vec![expected_uv.to_vec()]);
         assert_eq!(instance.lightmap_uv, Some(expected_uv.to_vec()));
@@ -1336,8 +1136,7 @@ mod tests {
         let uv0 = buffer.floats(&[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], "VEC2");
         let uv1_values = [[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]];
         let uv1 = buffer.floats(&uv1_values, "VEC2");
-        let with_both =
-            json!({"POSITION": position, "NORMAL": normal, "TEXCOORD_0": uv0, "TEXCOORD_1": uv1});
+        let with_both = json!({"POSITION": position, "NORMAL": normal, "TEXCOORD_0": uv0, "TEXCOORD_1": uv1});
         let without_1 = json!({"POSITION": position, "NORMAL": normal, "TEXCOORD_0": uv0});
         let path = buffer.write(
             &dir,
@@ -1373,10 +1172,7 @@ mod tests {
         assert_eq!(scene.materials[1].name, "default");
 
         assert_eq!(lit.node_name, "lit");
-        assert_eq!(
-            lit.lightmap_uv.as_deref(),
-            Some(&uv1_values.map(Vec2::from)[..])
-        );
+        assert_eq!(lit.lightmap_uv.as_deref(), Some(&uv1_values.map(Vec2::from)[..]));
         assert_eq!(lit.triangle_materials, vec![0]);
 
         let scene = Scene::load(&path, 0).expect("loads");
@@ -1387,12 +1183,7 @@ mod tests {
     fn strips_and_fans_become_lists_and_lines_are_skipped() {
         let dir = TempDir::new("topology");
         let mut buffer = Buffer::default();
-        let quad = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [1.0, 1.0, 0.0],
-        ];
+        let quad = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
         let position = buffer.positions(&quad);
         let attributes = json!({"POSITION": position});
         let path = buffer.write(
@@ -1417,9 +1208,7 @@ mod tests {
             .iter()
             .map(|t| {
                 t.map(|i| {
-                    quad.iter()
-                        .position(|&q| Vec3::from(q) == instance.positions[i as usize])
-                        .expect("a quad corner")
+                    quad.iter().position(|&q| Vec3::from(q) == instance.positions[i as usize]).expect("a quad corner")
                 })
             })
             .collect();
@@ -1477,17 +1266,9 @@ mod tests {
             }),
         );
         match Scene::load(&path, 0) {
-            Err(BakeError::InvalidMesh {
-                mesh,
-                primitive,
-                problem,
-                ..
-            }) => {
+            Err(BakeError::InvalidMesh { mesh, primitive, problem, .. }) => {
                 assert_eq!((mesh.as_str(), primitive), ("bad", 0));
-                assert!(
-                    problem.contains("index 7") && problem.contains("3 vertices"),
-                    "{problem}"
-                );
+                assert!(problem.contains("index 7") && problem.contains("3 vertices"), "{problem}");
             }
             other => panic!("expected InvalidMesh, got {other:?}"),
         }
@@ -1517,10 +1298,7 @@ mod tests {
 
     /// Loads a one-triangle file after `edit` has changed its buffer and
     /// its primitive's JSON.
-    fn load_edited(
-        name: &str,
-        edit: impl FnOnce(&mut Buffer, &mut Value),
-    ) -> Result<Scene, BakeError> {
+    fn load_edited(name: &str, edit: impl FnOnce(&mut Buffer, &mut Value)) -> Result<Scene, BakeError> {
         let dir = TempDir::new(name);
         let mut buffer = Buffer::default();
         let position = buffer.positions(&TRIANGLE);
@@ -1550,10 +1328,7 @@ mod tests {
     #[test]
     fn hostile_accessors_are_reported() {
         let byte_uv = load_edited("byte-uv", |buffer, primitive| {
-            let uv = buffer.push(
-                vec![0; 8],
-                json!({"componentType": 5120, "type": "VEC2", "count": 3}),
-            );
+            let uv = buffer.push(vec![0; 8], json!({"componentType": 5120, "type": "VEC2", "count": 3}));
             primitive["attributes"]["TEXCOORD_0"] = json!(uv);
         });
         assert!(problem(byte_uv).contains("TEXCOORD_0"));
@@ -1599,12 +1374,7 @@ mod tests {
     fn texture_sampling_wraps_and_filters_bilinearly() {
         let red = Vec4::new(1.0, 0.0, 0.0, 1.0);
         let blue = Vec4::new(0.0, 0.0, 1.0, 1.0);
-        let texture = Texture {
-            width: 2,
-            height: 1,
-            texels: vec![red, blue],
-            tex_coord: 1,
-        };
+        let texture = Texture { width: 2, height: 1, texels: vec![red, blue], tex_coord: 1 };
         assert_eq!(texture.sample(Vec2::new(0.25, 0.5)), red);
         assert_eq!(texture.sample(Vec2::new(0.75, 0.5)), blue);
         assert_eq!(texture.sample(Vec2::new(0.5, 0.5)), red.lerp(blue, 0.5));
@@ -1643,22 +1413,10 @@ mod tests {
         assert_eq!(scene.instances.len(), 12);
         let triangles: usize = scene.instances.iter().map(|i| i.triangles.len()).sum();
         assert_eq!(triangles, 4410);
-        let mut lightmapped: Vec<&str> = scene
-            .instances
-            .iter()
-            .filter(|i| i.lightmap_uv.is_some())
-            .map(|i| i.node_name.as_str())
-            .collect();
+        let mut lightmapped: Vec<&str> =
+            scene.instances.iter().filter(|i| i.lightmap_uv.is_some()).map(|i| i.node_name.as_str()).collect();
         lightmapped.sort_unstable();
-        assert_eq!(
-            lightmapped,
-            [
-                "BJS-3D-logo_red01.000",
-                "bloc.000",
-                "cornellBox.000",
-                "suzanne.000"
-            ]
-        );
+        assert_eq!(lightmapped, ["BJS-3D-logo_red01.000", "bloc.000", "cornellBox.000", "suzanne.000"]);
         for instance in &scene.instances {
             let n = instance.positions.len();
             assert_eq!(instance.normals.len(), n);
@@ -1668,27 +1426,13 @@ mod tests {
             assert!(instance.normals.iter().all(|v| v.is_normalized()));
         }
 
-        let material = |name: &str| {
-            scene
-                .materials
-                .iter()
-                .find(|m| m.name == name)
-                .unwrap_or_else(|| panic!("material {name}"))
-        };
+        let material =
+            |name: &str| scene.materials.iter().find(|m| m.name == name).unwrap_or_else(|| panic!("material {name}"));
         assert_eq!(material("light.000").emissive, Vec3::ONE);
         let red = material("cornellBox.red.000").diffuse_albedo(&[], Vec4::ONE);
         assert!(red.x > 0.9 && red.y < 0.05 && red.z < 0.05, "{red}");
-        let checker = material("bloc.000")
-            .base_color_texture
-            .as_ref()
-            .expect("a texture");
-        assert_eq!(
-            (checker.width, checker.height, checker.texels.len()),
-            (1024, 1024, 1 << 20)
-        );
-        assert!(checker
-            .texels
-            .iter()
-            .all(|t| t.cmpge(Vec4::ZERO).all() && t.cmple(Vec4::ONE).all()));
+        let checker = material("bloc.000").base_color_texture.as_ref().expect("a texture");
+        assert_eq!((checker.width, checker.height, checker.texels.len()), (1024, 1024, 1 << 20));
+        assert!(checker.texels.iter().all(|t| t.cmpge(Vec4::ZERO).all() && t.cmple(Vec4::ONE).all()));
     }
 }

@@ -43,7 +43,9 @@ impl EnvironmentMap {
     pub fn load(path: &Path, rotation_degrees: f32, intensity: f32) -> Result<Self> {
         let image = exr::prelude::read_first_rgba_layer_from_file(
             path,
-            |resolution, _| (resolution.width(), resolution.height(), vec![Vec3::ZERO; resolution.width() * resolution.height()]),
+            |resolution, _| {
+                (resolution.width(), resolution.height(), vec![Vec3::ZERO; resolution.width() * resolution.height()])
+            },
             |(width, _, texels), position, (r, g, b, _a): (f32, f32, f32, f32)| {
                 texels[position.y() * *width + position.x()] = Vec3::new(r, g, b);
             },
@@ -57,7 +59,10 @@ impl EnvironmentMap {
             });
         }
         if !(intensity.is_finite() && intensity >= 0.0 && rotation_degrees.is_finite()) {
-            return Err(BakeError::InvalidSetting { setting: "--sky-intensity", problem: "must be finite and non-negative".into() });
+            return Err(BakeError::InvalidSetting {
+                setting: "--sky-intensity",
+                problem: "must be finite and non-negative".into(),
+            });
         }
         Ok(EnvironmentMap { width, height, texels, rotation: rotation_degrees.to_radians(), intensity })
     }

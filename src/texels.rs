@@ -41,12 +41,7 @@ pub struct LayoutSettings {
 
 impl Default for LayoutSettings {
     fn default() -> Self {
-        LayoutSettings {
-            texels_per_meter: 32.0,
-            min_resolution: 16,
-            max_resolution: 1024,
-            fixed_resolution: None,
-        }
+        LayoutSettings { texels_per_meter: 32.0, min_resolution: 16, max_resolution: 1024, fixed_resolution: None }
     }
 }
 
@@ -126,7 +121,15 @@ impl Receivers {
         self.kinds.is_empty()
     }
 
-    fn push(&mut self, kind: ReceiverKind, cache_index: u32, samples: &[TexelSample], albedo: Vec3, emission: Vec3, coverage: f32) {
+    fn push(
+        &mut self,
+        kind: ReceiverKind,
+        cache_index: u32,
+        samples: &[TexelSample],
+        albedo: Vec3,
+        emission: Vec3,
+        coverage: f32,
+    ) {
         for k in 0..SAMPLES_PER_TEXEL {
             self.samples.push(samples[k % samples.len()]);
         }
@@ -176,11 +179,7 @@ fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
     if let Some(fixed) = settings.fixed_resolution {
         return fixed;
     }
-    let side = if uv_area > 0.0 {
-        (world_area / uv_area).sqrt() * settings.texels_per_meter
-    } else {
-        0.0
-    };
+    let side = if uv_area > 0.0 { (world_area / uv_area).sqrt() * settings.texels_per_meter } else { 0.0 };
     (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
 }
 
@@ -197,23 +196,13 @@ fn surface_point(scene: &Scene, instance: &MeshInstance, triangle: usize, b: [f3
     let p = corners.map(|i| instance.positions[i]);
     let position = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
     let face = (p[1] - p[0]).cross(p[2] - p[0]);
-    let interpolated = corners
-        .iter()
-        .zip(b)
-        .map(|(&i, w)| instance.normals[i] * w)
-        .sum::<Vec3>();
+    let interpolated = corners.iter().zip(b).map(|(&i, w)| instance.normals[i] * w).sum::<Vec3>();
     let geometric = face.try_normalize().or_else(|| interpolated.try_normalize()).unwrap_or(Vec3::Y);
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
-    let shading = interpolated
-        .try_normalize()
-        .filter(|n| n.dot(geometric) > 0.0)
-        .unwrap_or(geometric);
-    let texcoords: Vec<Vec2> = instance
-        .texcoords
-        .iter()
-        .map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum())
-        .collect();
+    let shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
+    let texcoords: Vec<Vec2> =
+        instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
     let color: Vec4 = corners.iter().zip(b).map(|(&i, w)| instance.colors[i] * w).sum();
     let material = &scene.materials[instance.triangle_materials[triangle] as usize];
     SurfacePoint {
@@ -266,7 +255,13 @@ struct TexelFootprint {
     fallback: Option<SurfacePoint>,
 }
 
-fn rasterize_lightmap(scene: &Scene, instance: &MeshInstance, uv: &[Vec2], width: u32, height: u32) -> Vec<TexelFootprint> {
+fn rasterize_lightmap(
+    scene: &Scene,
+    instance: &MeshInstance,
+    uv: &[Vec2],
+    width: u32,
+    height: u32,
+) -> Vec<TexelFootprint> {
     let mut grid: Vec<TexelFootprint> = (0..width * height).map(|_| TexelFootprint::default()).collect();
     let size = Vec2::new(width as f32, height as f32);
     for (triangle, t) in instance.triangles.iter().enumerate() {
@@ -282,7 +277,10 @@ fn rasterize_lightmap(scene: &Scene, instance: &MeshInstance, uv: &[Vec2], width
                 let footprint = &mut grid[(y * width + x) as usize];
                 let mut hit_here = false;
                 for (quadrant, centre) in footprint.centres.iter_mut().enumerate() {
-                    let q = Vec2::new(x as f32 + 0.25 + 0.5 * (quadrant % 2) as f32, y as f32 + 0.25 + 0.5 * (quadrant / 2) as f32);
+                    let q = Vec2::new(
+                        x as f32 + 0.25 + 0.5 * (quadrant % 2) as f32,
+                        y as f32 + 0.25 + 0.5 * (quadrant / 2) as f32,
+                    );
                     let b = barycentric(p, double_area, q);
                     if centre.is_none() && b.iter().all(|&w| w >= 0.0) {
                         *centre = Some(surface_point(scene, instance, triangle, b).sample);
@@ -342,7 +340,14 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
         let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
         let side = resolution(settings, world_area, uv_area);
         let lightmap_index = lightmaps.len() as u32;
-        lightmaps.push(Lightmap { instance: index, width: side, height: side, cache_offset: cache_len, uv_area, world_area });
+        lightmaps.push(Lightmap {
+            instance: index,
+            width: side,
+            height: side,
+            cache_offset: cache_len,
+            uv_area,
+            world_area,
+        });
         let grid = rasterize_lightmap(scene, instance, uv, side, side);
         for (cell, footprint) in grid.into_iter().enumerate() {
             let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % side, y: cell as u32 / side };
@@ -360,7 +365,14 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
                     .collect();
                 let n = count as f32;
                 let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
-                receivers.push(kind, cache_index, &samples, footprint.albedo_sum / n, footprint.emission_sum / n, coverage);
+                receivers.push(
+                    kind,
+                    cache_index,
+                    &samples,
+                    footprint.albedo_sum / n,
+                    footprint.emission_sum / n,
+                    coverage,
+                );
             } else if let Some(point) = footprint.fallback {
                 receivers.push(kind, cache_index, &[point.sample], point.albedo, point.emission, 0.0);
             }
@@ -405,7 +417,13 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
                     (entry, [0.0, 0.0])
                 }
             };
-            vertices.push(BundleVertex { position: position.to_array(), radiance_source, lightmap_uv, flags, padding: 0 });
+            vertices.push(BundleVertex {
+                position: position.to_array(),
+                radiance_source,
+                lightmap_uv,
+                flags,
+                padding: 0,
+            });
         }
     }
 
@@ -431,7 +449,8 @@ mod tests {
     /// A 1 m × 8 m strip whose UV chart is 0.2 texels wide and 8 texels
     /// long in a 16² lightmap: narrower than the subsample spacing.
     fn sliver_scene() -> Scene {
-        let positions = vec![Vec3::ZERO, Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, -8.0), Vec3::new(0.0, 0.0, -8.0)];
+        let positions =
+            vec![Vec3::ZERO, Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, -8.0), Vec3::new(0.0, 0.0, -8.0)];
         let (u0, u1) = (3.40 / 16.0, 3.60 / 16.0);
         let uv = vec![Vec2::new(u0, 0.25), Vec2::new(u1, 0.25), Vec2::new(u1, 0.75), Vec2::new(u0, 0.75)];
         let instance = MeshInstance {
@@ -498,7 +517,8 @@ mod tests {
 
     #[test]
     fn density_sizes_lightmaps_from_world_over_uv_area() {
-        let settings = LayoutSettings { texels_per_meter: 10.0, min_resolution: 4, max_resolution: 4096, fixed_resolution: None };
+        let settings =
+            LayoutSettings { texels_per_meter: 10.0, min_resolution: 4, max_resolution: 4096, fixed_resolution: None };
         // 8 m² of surface in 0.2/16 × 0.5 of UV space.
         let uv_area = 0.2 / 16.0 * 0.5;
         assert_eq!(resolution(&settings, 8.0, uv_area), ((8.0f32 / uv_area).sqrt() * 10.0).ceil() as u32);

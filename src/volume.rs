@@ -145,7 +145,9 @@ impl IrradianceVolume {
         // 2N samples uniform over the sphere: weight 4π / 2N each.
         let weight = std::f32::consts::TAU / directions.max(1) as f32;
         let mut coefficients: Vec<[Vec3; 9]> = (0..n)
-            .map(|p| std::array::from_fn(|k| Vec3::from_slice(&accumulators[p * 9 + k][..3]) * weight * BAND_WEIGHTS[k]))
+            .map(|p| {
+                std::array::from_fn(|k| Vec3::from_slice(&accumulators[p * 9 + k][..3]) * weight * BAND_WEIGHTS[k])
+            })
             .collect();
         let back_face_fraction: Vec<f32> =
             (0..n).map(|p| accumulators[p * 9][3] / (2 * directions.max(1)) as f32).collect();
@@ -298,7 +300,12 @@ pub fn write_exr(path: &std::path::Path, volume: &IrradianceVolume) -> std::resu
         .map(|(x, row)| if volume.invalid[probe_of(x, row)] { 0.0 } else { 1.0 })
         .collect();
     channels.push(AnyChannel::new("validity", FlatSamples::F32(validity)));
-    let layer = Layer::new((width, height), LayerAttributes::named("irradiance volume"), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
+    let layer = Layer::new(
+        (width, height),
+        LayerAttributes::named("irradiance volume"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(channels),
+    );
     Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())
 }
 
@@ -322,7 +329,13 @@ mod tests {
         let mut coefficients = [Vec3::ZERO; 9];
         coefficients[0] = Vec3::splat(c0 * BAND_WEIGHTS[0]);
         let grid = VolumeGrid::new(Vec3::ZERO, Vec3::ONE, None, Some([1, 1, 1])).unwrap();
-        let volume = IrradianceVolume { grid, coefficients: vec![coefficients], back_face_fraction: vec![0.0], invalid: vec![false], repaired: 0 };
+        let volume = IrradianceVolume {
+            grid,
+            coefficients: vec![coefficients],
+            back_face_fraction: vec![0.0],
+            invalid: vec![false],
+            repaired: 0,
+        };
         for n in [Vec3::X, Vec3::NEG_Y, Vec3::new(1.0, 1.0, 1.0).normalize()] {
             let e = volume.irradiance(Vec3::splat(0.5), n);
             assert!((e.x - std::f32::consts::PI * l).abs() < 1e-3 * l, "{e}");

@@ -12,7 +12,13 @@ fn open_plane_under_uniform_sky_receives_pi_l() {
     let path = write_gltf(
         &dir,
         "plane",
-        &[MeshSpec::quad("plane", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5))],
+        &[MeshSpec::quad(
+            "plane",
+            Vec3::new(-1.0, 0.0, 1.0),
+            Vec3::X * 2.0,
+            Vec3::Z * -2.0,
+            MaterialSpec::diffuse(0.5),
+        )],
     );
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = test_settings();
@@ -28,7 +34,11 @@ fn open_plane_under_uniform_sky_receives_pi_l() {
 fn furnace(name: &str, bounces: u32) -> (f32, f32) {
     let (le, rho) = (0.5f32, 0.5f32);
     let dir = test_dir(name);
-    let path = write_gltf(&dir, "furnace", &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(rho, le)));
+    let path = write_gltf(
+        &dir,
+        "furnace",
+        &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(rho, le)),
+    );
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = test_settings();
     settings.bounces = bounces;
@@ -92,7 +102,13 @@ fn patch_under_parallel_square_occluder_matches_view_factor() {
         &dir,
         "occluder",
         &[
-            MeshSpec::quad("patch", Vec3::new(-0.1, 0.0, 0.1), Vec3::X * 0.2, Vec3::Z * -0.2, MaterialSpec::diffuse(0.0)),
+            MeshSpec::quad(
+                "patch",
+                Vec3::new(-0.1, 0.0, 0.1),
+                Vec3::X * 0.2,
+                Vec3::Z * -0.2,
+                MaterialSpec::diffuse(0.0),
+            ),
             MeshSpec::quad(
                 "occluder",
                 Vec3::new(-half, height, -half),
@@ -115,7 +131,8 @@ fn patch_under_parallel_square_occluder_matches_view_factor() {
             continue;
         }
         let samples = &receivers.samples[r * 4..r * 4 + 4];
-        let f: f32 = samples.iter().map(|s| square_view_factor(s.position[0], s.position[2], half, height)).sum::<f32>() / 4.0;
+        let f: f32 =
+            samples.iter().map(|s| square_view_factor(s.position[0], s.position[2], half, height)).sum::<f32>() / 4.0;
         analytic += std::f32::consts::PI * sky * (1.0 - f);
         baked += output.resolved.irradiance[r].x;
         n += 1;

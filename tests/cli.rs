@@ -15,8 +15,22 @@ fn bundlebake(args: &[&str]) -> Output {
 
 fn small_bake_args<'a>(scene: &'a str, out: &'a str) -> Vec<&'a str> {
     vec![
-        "bake", scene, "--out", out, "--directions", "64", "--bounces", "1", "--bundle-resolution", "128",
-        "--resolution", "8", "--fragment-pool-mib", "8", "--validate", "--quiet",
+        "bake",
+        scene,
+        "--out",
+        out,
+        "--directions",
+        "64",
+        "--bounces",
+        "1",
+        "--bundle-resolution",
+        "128",
+        "--resolution",
+        "8",
+        "--fragment-pool-mib",
+        "8",
+        "--validate",
+        "--quiet",
     ]
 }
 
@@ -35,7 +49,8 @@ fn assert_fails_cleanly(scene: &Path, problem: &str) {
 }
 
 fn plane(dir: &Path) -> (MeshSpec, PathBuf) {
-    let mesh = MeshSpec::quad("plane", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let mesh =
+        MeshSpec::quad("plane", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
     let path = write_gltf(dir, "plane", std::slice::from_ref(&mesh));
     (mesh, path)
 }
@@ -76,13 +91,35 @@ fn nan_position_is_reported() {
 fn overflowing_fragment_pool_is_recovered_and_reported() {
     let dir = test_dir("cli_overflow");
     let layers: Vec<MeshSpec> = (0..40)
-        .map(|i| MeshSpec::quad(&format!("layer{i}"), Vec3::new(-1.0, i as f32 * 0.05, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5)))
+        .map(|i| {
+            MeshSpec::quad(
+                &format!("layer{i}"),
+                Vec3::new(-1.0, i as f32 * 0.05, 1.0),
+                Vec3::X * 2.0,
+                Vec3::Z * -2.0,
+                MaterialSpec::diffuse(0.5),
+            )
+        })
         .collect();
     let path = write_gltf(&dir, "layers", &layers);
     let out = dir.join("out");
     let result = bundlebake(&[
-        "bake", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--directions", "4", "--bounces", "0",
-        "--bundle-resolution", "1024", "--resolution", "4", "--fragment-pool-mib", "1", "--validate", "--json",
+        "bake",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--directions",
+        "4",
+        "--bounces",
+        "0",
+        "--bundle-resolution",
+        "1024",
+        "--resolution",
+        "4",
+        "--fragment-pool-mib",
+        "1",
+        "--validate",
+        "--json",
     ]);
     let stderr = String::from_utf8_lossy(&result.stderr);
     assert!(result.status.success(), "{stderr}");
@@ -115,7 +152,9 @@ fn bake_writes_lightmaps_and_report_with_v0_in_row_0() {
     // A plane whose v = 1 edge runs along a tall wall: texels near v = 1
     // see less sky than those near v = 0.
     let (plane_mesh, _) = plane(&dir);
-    let wall = MeshSpec::quad("wall", Vec3::new(-1.0, 0.0, -1.0), Vec3::X * 2.0, Vec3::Y * 2.0, MaterialSpec::diffuse(0.0)).without_lightmap();
+    let wall =
+        MeshSpec::quad("wall", Vec3::new(-1.0, 0.0, -1.0), Vec3::X * 2.0, Vec3::Y * 2.0, MaterialSpec::diffuse(0.0))
+            .without_lightmap();
     let path = write_gltf(&dir, "walled", &[plane_mesh, wall]);
     let out = dir.join("out");
     let mut args = small_bake_args(path.to_str().unwrap(), out.to_str().unwrap());
@@ -129,7 +168,8 @@ fn bake_writes_lightmaps_and_report_with_v0_in_row_0() {
     assert_eq!(report["bake"]["directions"], 64);
     assert_eq!(report["bake"]["validation_messages"], 0);
     assert_eq!(report["meshes_without_lightmap"][0], "wall (mesh wall)");
-    let on_disk: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("bake.json")).unwrap()).unwrap();
+    let on_disk: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("bake.json")).unwrap()).unwrap();
     assert_eq!(on_disk, report);
 
     let image = exr::prelude::read_first_rgba_layer_from_file(
@@ -143,7 +183,11 @@ fn bake_writes_lightmaps_and_report_with_v0_in_row_0() {
     let row_mean = |y: usize| rows[y].iter().sum::<f32>() / 8.0;
     println!("row 0 (v = 0) {} vs row 7 (v = 1, by the wall) {}", row_mean(0), row_mean(7));
     assert!(row_mean(0) > row_mean(7) * 1.2);
-    let leftovers: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n.to_string_lossy().ends_with(".tmp")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".tmp"))
+        .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
 
@@ -166,7 +210,8 @@ fn write_gltf_gives_a_loadable_scene_with_lightmaps_and_a_baked_variant() {
     assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
     let written = bundlebake::scene::Scene::load(&out.join("scene.gltf"), 1).expect("scene.gltf loads");
     assert_eq!(written.instances.len(), 1);
-    let document: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("scene.gltf")).unwrap()).unwrap();
+    let document: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("scene.gltf")).unwrap()).unwrap();
     let extras = &document["nodes"][0]["extras"]["bundlebake"];
     assert_eq!(extras["lightmap"], "plane.exr");
     assert_eq!(extras["uv_set"], 1);

@@ -6,9 +6,9 @@ mod common;
 use std::path::PathBuf;
 
 use bundlebake::output::{report, write_bake};
-use bundlebake::volume::VolumeGrid;
 use bundlebake::scene::Scene;
 use bundlebake::texels::{LayoutSettings, ReceiverKind};
+use bundlebake::volume::VolumeGrid;
 use common::*;
 use glam::Vec3;
 
@@ -52,8 +52,15 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let names: Vec<&str> = report.lightmaps.iter().map(|l| l.node.as_str()).collect();
     assert_eq!(names, ["bloc.000", "suzanne.000", "cornellBox.000", "BJS-3D-logo_red01.000"]);
     for (record, image) in report.lightmaps.iter().zip(&output.lightmaps) {
-        assert!(image.iter().all(|v| v.is_finite() && v.min_element() >= 0.0), "{}: NaN or negative texels", record.node);
-        println!("{}: {}x{}, coverage {:.4}, invalid {}", record.node, record.width, record.height, record.coverage, record.invalid_texels);
+        assert!(
+            image.iter().all(|v| v.is_finite() && v.min_element() >= 0.0),
+            "{}: NaN or negative texels",
+            record.node
+        );
+        println!(
+            "{}: {}x{}, coverage {:.4}, invalid {}",
+            record.node, record.width, record.height, record.coverage, record.invalid_texels
+        );
     }
     let room = &report.lightmaps[2];
     assert!(room.coverage > 0.95, "room coverage {}", room.coverage);
@@ -65,10 +72,16 @@ fn cornell_box_bakes_with_physically_sensible_light() {
         .kinds
         .iter()
         .enumerate()
-        .filter(|(r, k)| matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == room_index) && !output.resolved.invalid[*r])
+        .filter(|(r, k)| {
+            matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == room_index) && !output.resolved.invalid[*r]
+        })
         .map(|(r, _)| {
             let s = &receivers.samples[r * 4];
-            (Vec3::from_slice(&s.position[..3]), Vec3::from_slice(&s.geometric_normal[..3]), output.resolved.irradiance[r])
+            (
+                Vec3::from_slice(&s.position[..3]),
+                Vec3::from_slice(&s.geometric_normal[..3]),
+                output.resolved.irradiance[r],
+            )
         })
         .collect();
     let mean_where = |keep: &dyn Fn(Vec3, Vec3) -> bool| {
@@ -81,7 +94,9 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let floor_by_green = mean_where(&|p, n| n.y > 0.9 && p.x > 1.6 && p.z.abs() < 1.0);
     let red_tint = floor_by_red.x / floor_by_red.y;
     let green_tint = floor_by_green.x / floor_by_green.y;
-    println!("floor by red wall {floor_by_red} (R/G {red_tint:.3}), by green wall {floor_by_green} (R/G {green_tint:.3})");
+    println!(
+        "floor by red wall {floor_by_red} (R/G {red_tint:.3}), by green wall {floor_by_green} (R/G {green_tint:.3})"
+    );
     // The floor itself is grey, so any tint is the walls' reflected light.
     assert!(red_tint > 1.0, "the red wall should tint the floor beside it red");
     assert!(green_tint < 1.0, "the green wall should tint the floor beside it green");

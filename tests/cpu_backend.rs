@@ -14,7 +14,17 @@ use glam::Vec3;
 #[test]
 fn cpu_open_plane_under_uniform_sky_receives_pi_l() {
     let dir = test_dir("cpu_plane");
-    let path = write_gltf(&dir, "plane", &[MeshSpec::quad("plane", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5))]);
+    let path = write_gltf(
+        &dir,
+        "plane",
+        &[MeshSpec::quad(
+            "plane",
+            Vec3::new(-1.0, 0.0, 1.0),
+            Vec3::X * 2.0,
+            Vec3::Z * -2.0,
+            MaterialSpec::diffuse(0.5),
+        )],
+    );
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = test_settings();
     settings.sky = Vec3::splat(2.0);
@@ -28,7 +38,11 @@ fn cpu_open_plane_under_uniform_sky_receives_pi_l() {
 #[test]
 fn cpu_closed_furnace_converges_to_pi_le_over_one_minus_rho() {
     let dir = test_dir("cpu_furnace");
-    let path = write_gltf(&dir, "furnace", &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(0.5, 0.5)));
+    let path = write_gltf(
+        &dir,
+        "furnace",
+        &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(0.5, 0.5)),
+    );
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = test_settings();
     settings.bounces = 6;

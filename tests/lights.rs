@@ -11,7 +11,13 @@ use glam::{Quat, Vec3};
 use serde_json::json;
 
 fn floor(size: f32) -> MeshSpec {
-    MeshSpec::quad("floor", Vec3::new(-size / 2.0, 0.0, size / 2.0), Vec3::X * size, Vec3::Z * -size, MaterialSpec::diffuse(0.5))
+    MeshSpec::quad(
+        "floor",
+        Vec3::new(-size / 2.0, 0.0, size / 2.0),
+        Vec3::X * size,
+        Vec3::Z * -size,
+        MaterialSpec::diffuse(0.5),
+    )
 }
 
 fn sun(direction: Vec3, lux: f32) -> PunctualLight {
@@ -32,9 +38,13 @@ fn texels_of(output: &BakeOutput, l: u32) -> Vec<(usize, Vec3, Vec3)> {
         .kinds
         .iter()
         .enumerate()
-        .filter(|(r, k)| matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == l) && !output.resolved.invalid[*r])
+        .filter(|(r, k)| {
+            matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == l) && !output.resolved.invalid[*r]
+        })
         .map(|(r, _)| {
-            let centre = receivers.samples[r * 4..r * 4 + 4].iter().map(|s| Vec3::from_slice(&s.position[..3])).sum::<Vec3>() / 4.0;
+            let centre =
+                receivers.samples[r * 4..r * 4 + 4].iter().map(|s| Vec3::from_slice(&s.position[..3])).sum::<Vec3>()
+                    / 4.0;
             (r, centre, output.resolved.irradiance[r])
         })
         .collect()
@@ -82,7 +92,8 @@ fn sun_at_sixty_degrees_gives_e0_cos_theta_and_a_projected_shadow() {
 }
 
 fn point_light_scene(dir: &std::path::Path, light: serde_json::Value, position: Vec3, rotation: Quat) -> Scene {
-    let path = write_gltf_with_lights(dir, "point", &[floor(4.0)], &[LightSpec { light, translation: position, rotation }]);
+    let path =
+        write_gltf_with_lights(dir, "point", &[floor(4.0)], &[LightSpec { light, translation: position, rotation }]);
     Scene::load(&path, 1).unwrap()
 }
 
@@ -91,7 +102,12 @@ fn point_light_gives_i_cos_over_d_squared() {
     let dir = test_dir("point");
     let (intensity, h) = (50.0f32, 1.0f32);
     let light_position = Vec3::new(0.3, h, -0.2);
-    let scene = point_light_scene(&dir, json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}), light_position, Quat::IDENTITY);
+    let scene = point_light_scene(
+        &dir,
+        json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
+        light_position,
+        Quat::IDENTITY,
+    );
     assert_eq!(scene.lights.len(), 1);
     let mut settings = test_settings();
     settings.directions = 8;
@@ -169,7 +185,8 @@ fn write_env(path: &std::path::Path, width: usize, height: usize, radiance: impl
 #[test]
 fn sky_maps_match_the_uniform_sky_and_light_a_wall_by_the_upper_half() {
     let dir = test_dir("sky_map");
-    let wall = MeshSpec::quad("wall", Vec3::new(0.0, -1.0, 1.0), Vec3::Y * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let wall =
+        MeshSpec::quad("wall", Vec3::new(0.0, -1.0, 1.0), Vec3::Y * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
     let scene = Scene::load(&write_gltf(&dir, "wall", &[wall]), 1).unwrap();
     let l = 1.5f32;
     let mut settings = test_settings();
@@ -187,7 +204,10 @@ fn sky_maps_match_the_uniform_sky_and_light_a_wall_by_the_upper_half() {
     settings.sky_map = Some(EnvironmentMap::load(&upper, 0.0, 1.0).unwrap());
     let half_sky = mean_texel_irradiance(&bake_checked(&scene, &settings), 0).x;
     let pi = std::f32::consts::PI;
-    println!("vertical wall: uniform sky {uniform}, constant map {mapped}, upper-half map {half_sky} (π·L/2 = {})", pi * l / 2.0);
+    println!(
+        "vertical wall: uniform sky {uniform}, constant map {mapped}, upper-half map {half_sky} (π·L/2 = {})",
+        pi * l / 2.0
+    );
     assert!((mapped - uniform).abs() < 1e-4 * uniform);
     assert!((uniform - pi * l).abs() < 0.01 * pi * l);
     assert!((half_sky - pi * l / 2.0).abs() < 0.02 * pi * l / 2.0);

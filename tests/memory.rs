@@ -14,8 +14,14 @@ use glam::Vec3;
 fn stacked_layers(dir: &std::path::Path) -> Scene {
     let layers: Vec<MeshSpec> = (0..24)
         .map(|i| {
-            MeshSpec::quad(&format!("layer{i}"), Vec3::new(-1.0, i as f32 * 0.08, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5))
-                .two_sided_material()
+            MeshSpec::quad(
+                &format!("layer{i}"),
+                Vec3::new(-1.0, i as f32 * 0.08, 1.0),
+                Vec3::X * 2.0,
+                Vec3::Z * -2.0,
+                MaterialSpec::diffuse(0.5),
+            )
+            .two_sided_material()
         })
         .collect();
     Scene::load(&write_gltf(dir, "layers", &layers), 1).unwrap()
@@ -49,15 +55,24 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
 
     println!(
         "256 MiB pool: {} passes, {} overflowed, peak {} fragments/direction ({:.1}% of pool)",
-        big.stats.bundle_passes, big.stats.overflowed_passes, big.stats.peak_fragments_per_direction, big.stats.peak_pool_occupancy * 100.0
+        big.stats.bundle_passes,
+        big.stats.overflowed_passes,
+        big.stats.peak_fragments_per_direction,
+        big.stats.peak_pool_occupancy * 100.0
     );
     println!(
         "1 MiB pool: {} passes, {} overflowed, {} retried, peak pass {:.1}% of pool",
-        tiny.stats.bundle_passes, tiny.stats.overflowed_passes, tiny.stats.retried_passes, tiny.stats.peak_pool_occupancy * 100.0
+        tiny.stats.bundle_passes,
+        tiny.stats.overflowed_passes,
+        tiny.stats.retried_passes,
+        tiny.stats.peak_pool_occupancy * 100.0
     );
     assert_eq!(big.stats.overflowed_passes, 0);
     assert!(tiny.stats.overflowed_passes > 0 && tiny.stats.retried_passes > 0);
-    assert!(big.stats.peak_fragments_per_direction > tiny.stats.fragment_pool_capacity, "the scene must overflow the tiny pool");
+    assert!(
+        big.stats.peak_fragments_per_direction > tiny.stats.fragment_pool_capacity,
+        "the scene must overflow the tiny pool"
+    );
     // Tiles rasterize the same rays, up to float rounding at tile edges.
     let (a, b) = (big.stats.peak_fragments_per_direction as f64, tiny.stats.peak_fragments_per_direction as f64);
     assert!((a - b).abs() / a < 1e-3, "fragments per direction: {a} untiled vs {b} tiled");
@@ -76,11 +91,23 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
 /// uniform sky: inside, the physics says darkness.
 fn thin_walled_room(dir: &std::path::Path) -> Scene {
     let t = 0.01;
-    let mut meshes = vec![MeshSpec::quad("ground", Vec3::new(-10.0, 0.0, 10.0), Vec3::X * 20.0, Vec3::Z * -20.0, MaterialSpec::diffuse(0.0)).without_lightmap()];
+    let mut meshes = vec![MeshSpec::quad(
+        "ground",
+        Vec3::new(-10.0, 0.0, 10.0),
+        Vec3::X * 20.0,
+        Vec3::Z * -20.0,
+        MaterialSpec::diffuse(0.0),
+    )
+    .without_lightmap()];
     for m in closed_box("inner_", Vec3::new(-1.0, t, -1.0), Vec3::new(1.0, 2.0, 1.0), MaterialSpec::diffuse(0.0)) {
         meshes.push(if m.name == "inner_floor" { m } else { m.without_lightmap() });
     }
-    for m in solid_box("outer_", Vec3::new(-1.0 - t, 0.0, -1.0 - t), Vec3::new(1.0 + t, 2.0 + t, 1.0 + t), MaterialSpec::diffuse(0.0)) {
+    for m in solid_box(
+        "outer_",
+        Vec3::new(-1.0 - t, 0.0, -1.0 - t),
+        Vec3::new(1.0 + t, 2.0 + t, 1.0 + t),
+        MaterialSpec::diffuse(0.0),
+    ) {
         meshes.push(if m.name == "outer_ceiling" { m } else { m.without_lightmap() });
     }
     Scene::load(&write_gltf(dir, "room", &meshes), 1).unwrap()

@@ -22,7 +22,8 @@ fn cornell_box_preview_shows_the_walls_and_the_lamp() {
     let dir = test_dir("preview");
     write_bake(&dir, &report(&scene, &output), &output, &[]).unwrap();
 
-    let preview_settings = PreviewSettings { width: 160, height: 120, exposure: 8.0, validate: true, ..PreviewSettings::default() };
+    let preview_settings =
+        PreviewSettings { width: 160, height: 120, exposure: 8.0, validate: true, ..PreviewSettings::default() };
     let preview = render_preview(&scene, &dir, &preview_settings).unwrap();
     assert_eq!(preview.validation_messages, 0);
     write_png(&dir.join("preview.png"), &preview).unwrap();

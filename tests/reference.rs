@@ -178,7 +178,8 @@ fn same_scene_and_seed_give_bit_identical_lightmaps() {
 fn room_with_skylight(dir: &std::path::Path, albedo: f32) -> Scene {
     let m = MaterialSpec::diffuse(albedo);
     let (lo, hi) = (Vec3::new(-2.0, 0.0, -2.0), Vec3::new(2.0, 3.0, 2.0));
-    let mut meshes: Vec<MeshSpec> = closed_box("room_", lo, hi, m).into_iter().filter(|w| w.name != "room_ceiling").collect();
+    let mut meshes: Vec<MeshSpec> =
+        closed_box("room_", lo, hi, m).into_iter().filter(|w| w.name != "room_ceiling").collect();
     let y = Vec3::Y * 3.0;
     // The ceiling around a 1 m window, facing down (u × v = −Y).
     for (name, x0, x1, z0, z1) in [
@@ -194,9 +195,7 @@ fn room_with_skylight(dir: &std::path::Path, albedo: f32) -> Scene {
 
 /// The first surface a ray meets.
 fn first_hit(tris: &[Triangle], origin: Vec3, dir: Vec3) -> Option<(f32, &Triangle)> {
-    tris.iter()
-        .filter_map(|t| intersect(t, origin, dir).map(|d| (d, t)))
-        .min_by(|a, b| a.0.total_cmp(&b.0))
+    tris.iter().filter_map(|t| intersect(t, origin, dir).map(|d| (d, t))).min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
 /// Sun irradiance at a surface point: E0·cos where the sun is unoccluded.
@@ -218,7 +217,14 @@ struct Lighting {
 
 /// Everything but direct sun at `p`: sky seen directly plus up to
 /// `bounces` diffuse bounces of sun and sky light (one path).
-fn indirect_irradiance(tris: &[Triangle], p: Vec3, n: Vec3, bounces: u32, light: &Lighting, rng: &mut rand_pcg::Pcg64) -> f32 {
+fn indirect_irradiance(
+    tris: &[Triangle],
+    p: Vec3,
+    n: Vec3,
+    bounces: u32,
+    light: &Lighting,
+    rng: &mut rand_pcg::Pcg64,
+) -> f32 {
     let dir = cosine_direction(n, rng);
     let radiance = match first_hit(tris, p, dir) {
         None => light.sky,

@@ -22,7 +22,15 @@ fn random_normals(count: usize) -> Vec<Vec3> {
 
 #[test]
 fn uniform_sky_in_an_empty_scene_gives_pi_l_for_every_normal() {
-    let scene = Scene { path: "empty".into(), instances: vec![], materials: vec![], lights: vec![], cameras: vec![], nodes: vec![], warnings: vec![] };
+    let scene = Scene {
+        path: "empty".into(),
+        instances: vec![],
+        materials: vec![],
+        lights: vec![],
+        cameras: vec![],
+        nodes: vec![],
+        warnings: vec![],
+    };
     let mut settings = test_settings();
     settings.sky = Vec3::new(0.5, 1.0, 2.0);
     settings.volume = Some(VolumeGrid::new(Vec3::splat(-1.0), Vec3::ONE, None, Some([3, 3, 3])).unwrap());
@@ -88,7 +96,8 @@ fn probe_inside_a_closed_box_is_flagged_and_repaired() {
     let scene = Scene::load(&write_gltf(&dir, "box", &meshes), 1).unwrap();
     let mut settings = test_settings();
     settings.sky = Vec3::ONE;
-    settings.volume = Some(VolumeGrid::new(Vec3::new(-1.5, -0.5, -0.5), Vec3::new(1.5, 0.5, 0.5), None, Some([3, 1, 1])).unwrap());
+    settings.volume =
+        Some(VolumeGrid::new(Vec3::new(-1.5, -0.5, -0.5), Vec3::new(1.5, 0.5, 0.5), None, Some([3, 1, 1])).unwrap());
     let output = bake_checked(&scene, &settings);
     let volume = output.volume.expect("volume");
     println!("back-face fractions {:?}, repaired {}", volume.back_face_fraction, volume.repaired);

@@ -96,25 +96,16 @@ pub struct Buffer {
 impl Buffer {
     pub fn new(device: &Arc<Device>, desc: BufferDesc) -> Result<Self> {
         let size = desc.size.max(4);
-        let create_info = vk::BufferCreateInfo::default()
-            .size(size)
-            .usage(desc.usage)
-            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let create_info =
+            vk::BufferCreateInfo::default().size(size).usage(desc.usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid create info; the handle goes straight into `Buffer`,
         // whose Drop destroys it.
-        let raw = unsafe { device.raw.create_buffer(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkCreateBuffer",
-                resource: desc.name.clone(),
-                result,
-            }
+        let raw = unsafe { device.raw.create_buffer(&create_info, None) }.map_err(|result| BakeError::Vulkan {
+            call: "vkCreateBuffer",
+            resource: desc.name.clone(),
+            result,
         })?;
-        let mut buffer = Buffer {
-            allocation: None,
-            raw,
-            desc,
-            device: device.clone(),
-        };
+        let mut buffer = Buffer { allocation: None, raw, desc, device: device.clone() };
         device.set_name(raw, &buffer.desc.name);
         // SAFETY: `raw` is a live buffer of this device.
         let requirements = unsafe { device.raw.get_buffer_memory_requirements(raw) };
@@ -161,10 +152,7 @@ impl Buffer {
             .allocation
             .as_mut()
             .and_then(|a| a.mapped_slice_mut())
-            .ok_or_else(|| BakeError::Gpu {
-                resource: name.clone(),
-                problem: "buffer is not host-visible".into(),
-            })?;
+            .ok_or_else(|| BakeError::Gpu { resource: name.clone(), problem: "buffer is not host-visible".into() })?;
         if bytes.len() > slice.len() {
             return Err(BakeError::Gpu {
                 resource: name,

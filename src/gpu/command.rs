@@ -35,8 +35,10 @@ impl Submitter {
             .queue_family_index(device.queue_family)
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         // SAFETY: valid create info; the pool goes straight into `Submitter`.
-        let pool = unsafe { device.raw.create_command_pool(&pool_info, None) }.map_err(|result| {
-            BakeError::Vulkan { call: "vkCreateCommandPool", resource: name.into(), result }
+        let pool = unsafe { device.raw.create_command_pool(&pool_info, None) }.map_err(|result| BakeError::Vulkan {
+            call: "vkCreateCommandPool",
+            resource: name.into(),
+            result,
         })?;
         let mut submitter = Submitter {
             fence: vk::Fence::null(),
@@ -51,11 +53,8 @@ impl Submitter {
             .command_buffer_count(1);
         // SAFETY: the pool is live; the buffer is freed with it.
         submitter.command_buffer = unsafe { device.raw.allocate_command_buffers(&allocate_info) }
-            .map_err(|result| BakeError::Vulkan {
-                call: "vkAllocateCommandBuffers",
-                resource: name.into(),
-                result,
-            })?[0];
+            .map_err(|result| BakeError::Vulkan { call: "vkAllocateCommandBuffers", resource: name.into(), result })?
+            [0];
         device.set_name(submitter.command_buffer, &format!("{name} command buffer"));
         // SAFETY: valid create info; the fence is destroyed in Drop.
         submitter.fence = unsafe { device.raw.create_fence(&vk::FenceCreateInfo::default(), None) }
@@ -99,10 +98,7 @@ impl Submitter {
         // unsignalled; every resource it uses is owned by the caller, who
         // keeps it alive across this call, which waits for completion.
         unsafe {
-            device
-                .raw
-                .queue_submit(device.queue, &submit_info, self.fence)
-                .map_err(failed("vkQueueSubmit"))?;
+            device.raw.queue_submit(device.queue, &submit_info, self.fence).map_err(failed("vkQueueSubmit"))?;
             let waited = device.raw.wait_for_fences(&[self.fence], true, u64::MAX);
             let reset = device.raw.reset_fences(&[self.fence]);
             waited.map_err(failed("vkWaitForFences"))?;
@@ -130,10 +126,8 @@ impl Submitter {
 
     /// Copies a device-local buffer back to the host.
     pub fn download(&mut self, source: &Buffer) -> Result<Vec<u8>> {
-        let readback = Buffer::new(
-            &self.device,
-            BufferDesc::readback(format!("{} readback", source.desc.name), source.size()),
-        )?;
+        let readback =
+            Buffer::new(&self.device, BufferDesc::readback(format!("{} readback", source.desc.name), source.size()))?;
         self.submit(&format!("download {}", source.desc.name), |recorder| {
             recorder.copy(source, 0, &readback, 0, source.size());
             Ok(())
@@ -189,11 +183,15 @@ impl CommandRecorder<'_> {
         unsafe { self.device.raw.cmd_fill_buffer(self.raw, buffer.raw, 0, vk::WHOLE_SIZE, value) };
     }
 
-    pub fn copy(&mut self, source: &Buffer, source_offset: u64, destination: &Buffer, destination_offset: u64, size: u64) {
-        let region = [vk::BufferCopy::default()
-            .src_offset(source_offset)
-            .dst_offset(destination_offset)
-            .size(size)];
+    pub fn copy(
+        &mut self,
+        source: &Buffer,
+        source_offset: u64,
+        destination: &Buffer,
+        destination_offset: u64,
+        size: u64,
+    ) {
+        let region = [vk::BufferCopy::default().src_offset(source_offset).dst_offset(destination_offset).size(size)];
         // SAFETY: both buffers are alive until the submission completes and
         // the caller passes ranges inside them.
         unsafe { self.device.raw.cmd_copy_buffer(self.raw, source.raw, destination.raw, &region) };
@@ -212,9 +210,12 @@ impl CommandRecorder<'_> {
             // SAFETY: recording is in progress; the query was reset in this
             // command buffer and is written once.
             unsafe {
-                self.device
-                    .raw
-                    .cmd_write_timestamp2(self.raw, vk::PipelineStageFlags2::ALL_COMMANDS, queries.raw, index)
+                self.device.raw.cmd_write_timestamp2(
+                    self.raw,
+                    vk::PipelineStageFlags2::ALL_COMMANDS,
+                    queries.raw,
+                    index,
+                )
             };
         }
     }
@@ -260,7 +261,13 @@ impl CommandRecorder<'_> {
     }
 
     /// Records one indexed draw inside a dynamic-rendering pass.
-    fn render(&mut self, rendering: &vk::RenderingInfo<'_>, viewport: &vk::Viewport, scissor: vk::Rect2D, draw: &IndexedDraw<'_>) {
+    fn render(
+        &mut self,
+        rendering: &vk::RenderingInfo<'_>,
+        viewport: &vk::Viewport,
+        scissor: vk::Rect2D,
+        draw: &IndexedDraw<'_>,
+    ) {
         // SAFETY: recording is in progress; the pipeline was created for
         // the attachments `rendering` names (formats and count), everything
         // bound lives until the submission completes, and the push-constant
@@ -271,7 +278,14 @@ impl CommandRecorder<'_> {
             d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, draw.pipeline.raw);
             d.cmd_set_viewport(self.raw, 0, std::slice::from_ref(viewport));
             d.cmd_set_scissor(self.raw, 0, &[scissor]);
-            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::GRAPHICS, draw.layout.raw, 0, &[draw.set.raw], &[]);
+            d.cmd_bind_descriptor_sets(
+                self.raw,
+                vk::PipelineBindPoint::GRAPHICS,
+                draw.layout.raw,
+                0,
+                &[draw.set.raw],
+                &[],
+            );
             d.cmd_push_constants(self.raw, draw.layout.raw, vk::ShaderStageFlags::ALL, 0, draw.push_constants);
             d.cmd_bind_index_buffer(self.raw, draw.indices.raw, 0, vk::IndexType::UINT32);
             d.cmd_draw_indexed(self.raw, draw.index_count, 1, 0, 0, 0);
@@ -330,9 +344,13 @@ impl CommandRecorder<'_> {
         // SAFETY: recording is in progress; the buffer is large enough for
         // the image's texels and both live until the submission completes.
         unsafe {
-            self.device
-                .raw
-                .cmd_copy_image_to_buffer(self.raw, image.raw, vk::ImageLayout::TRANSFER_SRC_OPTIMAL, buffer.raw, &region)
+            self.device.raw.cmd_copy_image_to_buffer(
+                self.raw,
+                image.raw,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.raw,
+                &region,
+            )
         };
     }
 

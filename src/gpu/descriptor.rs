@@ -33,13 +33,9 @@ impl DescriptorSetLayout {
             .collect();
         let create_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings);
         // SAFETY: valid create info built from locals.
-        let raw = unsafe { device.raw.create_descriptor_set_layout(&create_info, None) }.map_err(
-            |result| BakeError::Vulkan {
-                call: "vkCreateDescriptorSetLayout",
-                resource: name.into(),
-                result,
-            },
-        )?;
+        let raw = unsafe { device.raw.create_descriptor_set_layout(&create_info, None) }.map_err(|result| {
+            BakeError::Vulkan { call: "vkCreateDescriptorSetLayout", resource: name.into(), result }
+        })?;
         device.set_name(raw, name);
         Ok(DescriptorSetLayout { raw, bindings: bindings.to_vec(), device: device.clone() })
     }
@@ -65,31 +61,17 @@ impl DescriptorSet {
         let pool_sizes = [vk::DescriptorPoolSize::default()
             .ty(vk::DescriptorType::STORAGE_BUFFER)
             .descriptor_count(layout.bindings.len() as u32)];
-        let pool_info = vk::DescriptorPoolCreateInfo::default()
-            .max_sets(1)
-            .pool_sizes(&pool_sizes);
+        let pool_info = vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&pool_sizes);
         // SAFETY: valid create info; the pool goes into `DescriptorSet`.
-        let pool = unsafe { device.raw.create_descriptor_pool(&pool_info, None) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkCreateDescriptorPool",
-                resource: name.into(),
-                result,
-            }
-        })?;
+        let pool = unsafe { device.raw.create_descriptor_pool(&pool_info, None) }
+            .map_err(|result| BakeError::Vulkan { call: "vkCreateDescriptorPool", resource: name.into(), result })?;
         let mut set = DescriptorSet { pool, raw: vk::DescriptorSet::null(), device: device.clone() };
         device.set_name(pool, &format!("{name} pool"));
         let layouts = [layout.raw];
-        let allocate_info = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(pool)
-            .set_layouts(&layouts);
+        let allocate_info = vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&layouts);
         // SAFETY: the pool has room for exactly this one set.
-        let sets = unsafe { device.raw.allocate_descriptor_sets(&allocate_info) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkAllocateDescriptorSets",
-                resource: name.into(),
-                result,
-            }
-        })?;
+        let sets = unsafe { device.raw.allocate_descriptor_sets(&allocate_info) }
+            .map_err(|result| BakeError::Vulkan { call: "vkAllocateDescriptorSets", resource: name.into(), result })?;
         set.raw = sets[0];
         device.set_name(set.raw, name);
         Ok(set)
@@ -99,12 +81,7 @@ impl DescriptorSet {
     pub fn write_buffers(&self, buffers: &[(u32, &Buffer)]) {
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
             .iter()
-            .map(|(_, buffer)| {
-                [vk::DescriptorBufferInfo::default()
-                    .buffer(buffer.raw)
-                    .offset(0)
-                    .range(vk::WHOLE_SIZE)]
-            })
+            .map(|(_, buffer)| [vk::DescriptorBufferInfo::default().buffer(buffer.raw).offset(0).range(vk::WHOLE_SIZE)])
             .collect();
         let writes: Vec<_> = buffers
             .iter()

@@ -93,14 +93,12 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
     for (index, &physical) in physicals.iter().enumerate() {
         let mut driver_properties = vk::PhysicalDeviceDriverProperties::default();
         let mut properties11 = vk::PhysicalDeviceVulkan11Properties::default();
-        let mut properties2 = vk::PhysicalDeviceProperties2::default()
-            .push_next(&mut driver_properties)
-            .push_next(&mut properties11);
+        let mut properties2 =
+            vk::PhysicalDeviceProperties2::default().push_next(&mut driver_properties).push_next(&mut properties11);
         let mut features12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut features13 = vk::PhysicalDeviceVulkan13Features::default();
-        let mut features2 = vk::PhysicalDeviceFeatures2::default()
-            .push_next(&mut features12)
-            .push_next(&mut features13);
+        let mut features2 =
+            vk::PhysicalDeviceFeatures2::default().push_next(&mut features12).push_next(&mut features13);
         // SAFETY: `physical` came from this instance; the output structs
         // are valid, correctly chained locals.
         let (queue_families, memory) = unsafe {
@@ -138,10 +136,8 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             missing.push("synchronization2".into());
         }
         let wanted = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
-        let queue_family = queue_families
-            .iter()
-            .position(|family| family.queue_flags.contains(wanted))
-            .map(|i| i as u32);
+        let queue_family =
+            queue_families.iter().position(|family| family.queue_flags.contains(wanted)).map(|i| i as u32);
         if queue_family.is_none() {
             missing.push("a queue family with graphics and compute".into());
         }
@@ -160,10 +156,7 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
         };
         infos.push(DeviceInfo {
             index,
-            name: properties
-                .device_name_as_c_str()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            name: properties.device_name_as_c_str().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
             device_type,
             api_version: format!(
                 "{}.{}.{}",
@@ -173,14 +166,8 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             ),
             driver: format!(
                 "{} {}",
-                driver_properties
-                    .driver_name_as_c_str()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                driver_properties
-                    .driver_info_as_c_str()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default()
+                driver_properties.driver_name_as_c_str().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                driver_properties.driver_info_as_c_str().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
             )
             .trim()
             .to_owned(),
@@ -208,11 +195,8 @@ fn describe(infos: &[DeviceInfo]) -> String {
     infos
         .iter()
         .map(|info| {
-            let status = if info.is_suitable() {
-                "suitable".to_owned()
-            } else {
-                format!("missing {}", info.missing.join(", "))
-            };
+            let status =
+                if info.is_suitable() { "suitable".to_owned() } else { format!("missing {}", info.missing.join(", ")) };
             format!("  [{}] {} ({}): {}", info.index, info.name, info.device_type, status)
         })
         .collect::<Vec<_>>()
@@ -241,49 +225,39 @@ impl Device {
                 .filter(|info| info.is_suitable())
                 .max_by_key(|info| (info.preference(), std::cmp::Reverse(info.index)))
                 .ok_or_else(|| BakeError::NoSuitableDevice { report: describe(&infos) })?,
-            DeviceSelection::Index(index) => {
-                infos.get(*index).ok_or_else(|| BakeError::DeviceNotFound {
-                    requested: index.to_string(),
-                    available: describe(&infos),
-                })?
-            }
+            DeviceSelection::Index(index) => infos.get(*index).ok_or_else(|| BakeError::DeviceNotFound {
+                requested: index.to_string(),
+                available: describe(&infos),
+            })?,
             DeviceSelection::Name(name) => {
                 let wanted = name.to_lowercase();
                 infos
                     .iter()
                     .find(|info| info.name.to_lowercase().contains(&wanted))
-                    .ok_or_else(|| BakeError::DeviceNotFound {
-                        requested: name.clone(),
-                        available: describe(&infos),
-                    })?
+                    .ok_or_else(|| BakeError::DeviceNotFound { requested: name.clone(), available: describe(&infos) })?
             }
         };
         if !chosen.is_suitable() {
             return Err(BakeError::NoSuitableDevice { report: describe(std::slice::from_ref(chosen)) });
         }
         let info = chosen.clone();
-        let queue_family = info.queue_family.ok_or_else(|| BakeError::NoSuitableDevice {
-            report: describe(std::slice::from_ref(chosen)),
-        })?;
+        let queue_family = info
+            .queue_family
+            .ok_or_else(|| BakeError::NoSuitableDevice { report: describe(std::slice::from_ref(chosen)) })?;
 
         let priorities = [1.0f32];
-        let queue_infos = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
-        let features = vk::PhysicalDeviceFeatures::default()
-            .fragment_stores_and_atomics(true)
-            .tessellation_shader(true);
+        let queue_infos =
+            [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
+        let features =
+            vk::PhysicalDeviceFeatures::default().fragment_stores_and_atomics(true).tessellation_shader(true);
         let mut features12 = vk::PhysicalDeviceVulkan12Features::default().buffer_device_address(true);
-        let mut features13 = vk::PhysicalDeviceVulkan13Features::default()
-            .dynamic_rendering(true)
-            .synchronization2(true);
+        let mut features13 =
+            vk::PhysicalDeviceVulkan13Features::default().dynamic_rendering(true).synchronization2(true);
         let mut features2 = vk::PhysicalDeviceFeatures2::default()
             .features(features)
             .push_next(&mut features12)
             .push_next(&mut features13);
-        let create_info = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queue_infos)
-            .push_next(&mut features2);
+        let create_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_infos).push_next(&mut features2);
         // SAFETY: the physical device belongs to this instance, the
         // requested features were checked as supported, and the chained
         // structs are live locals.
@@ -291,21 +265,11 @@ impl Device {
             .map_err(vulkan_error("vkCreateDevice", info.name.clone()))?;
         // SAFETY: the queue family and index were requested above.
         let queue = unsafe { raw.get_device_queue(queue_family, 0) };
-        let debug_utils = instance
-            .debug_utils_enabled
-            .then(|| ash::ext::debug_utils::Device::new(&instance.raw, &raw));
+        let debug_utils = instance.debug_utils_enabled.then(|| ash::ext::debug_utils::Device::new(&instance.raw, &raw));
 
         // The device exists from here: put it into its owner before any
         // further fallible step.
-        let device = Device {
-            allocator: Mutex::new(None),
-            debug_utils,
-            raw,
-            queue,
-            queue_family,
-            info,
-            instance,
-        };
+        let device = Device { allocator: Mutex::new(None), debug_utils, raw, queue, queue_family, info, instance };
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: device.instance.raw.clone(),
             device: device.raw.clone(),
@@ -328,9 +292,7 @@ impl Device {
         let Ok(name) = CString::new(name) else {
             return;
         };
-        let name_info = vk::DebugUtilsObjectNameInfoEXT::default()
-            .object_handle(handle)
-            .object_name(&name);
+        let name_info = vk::DebugUtilsObjectNameInfoEXT::default().object_handle(handle).object_name(&name);
         // SAFETY: the handle is a live object of this device; naming has no
         // other effect. A failure to name is not worth failing the bake.
         let _ = unsafe { debug_utils.set_debug_utils_object_name(&name_info) };
@@ -346,10 +308,7 @@ impl Device {
             resource: desc.name.to_owned(),
             source: gpu_allocator::AllocationError::Internal("allocator already destroyed".into()),
         })?;
-        allocator.allocate(desc).map_err(|source| BakeError::Allocation {
-            resource: desc.name.to_owned(),
-            source,
-        })
+        allocator.allocate(desc).map_err(|source| BakeError::Allocation { resource: desc.name.to_owned(), source })
     }
 
     pub(crate) fn free(&self, allocation: Allocation) {

@@ -51,7 +51,8 @@ impl Image {
             .usage(desc.usage)
             .initial_layout(vk::ImageLayout::UNDEFINED);
         // SAFETY: valid create info; the handle goes straight into `Image`.
-        let raw = unsafe { device.raw.create_image(&create_info, None) }.map_err(failed("vkCreateImage", &desc.name))?;
+        let raw =
+            unsafe { device.raw.create_image(&create_info, None) }.map_err(failed("vkCreateImage", &desc.name))?;
         let mut image = Image { view: vk::ImageView::null(), allocation: None, raw, desc, device: device.clone() };
         device.set_name(raw, &image.desc.name);
         // SAFETY: `raw` is a live image of this device.
@@ -85,10 +86,7 @@ impl Image {
     }
 
     pub fn subresource_range(&self) -> vk::ImageSubresourceRange {
-        vk::ImageSubresourceRange::default()
-            .aspect_mask(self.desc.aspect)
-            .level_count(1)
-            .layer_count(1)
+        vk::ImageSubresourceRange::default().aspect_mask(self.desc.aspect).level_count(1).layer_count(1)
     }
 }
 

@@ -89,24 +89,16 @@ impl Instance {
         let entry = unsafe { ash::Entry::load() }.map_err(|e| BakeError::Loader(e.to_string()))?;
 
         // SAFETY: plain queries on a loaded entry.
-        let layers = unsafe { entry.enumerate_instance_layer_properties() }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkEnumerateInstanceLayerProperties",
-                resource: "instance".into(),
-                result,
-            }
+        let layers = unsafe { entry.enumerate_instance_layer_properties() }.map_err(|result| BakeError::Vulkan {
+            call: "vkEnumerateInstanceLayerProperties",
+            resource: "instance".into(),
+            result,
         })?;
         // SAFETY: as above.
-        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }.map_err(
-            |result| BakeError::Vulkan {
-                call: "vkEnumerateInstanceExtensionProperties",
-                resource: "instance".into(),
-                result,
-            },
-        )?;
-        let has_layer = layers
-            .iter()
-            .any(|l| l.layer_name_as_c_str().ok() == Some(VALIDATION_LAYER));
+        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }.map_err(|result| {
+            BakeError::Vulkan { call: "vkEnumerateInstanceExtensionProperties", resource: "instance".into(), result }
+        })?;
+        let has_layer = layers.iter().any(|l| l.layer_name_as_c_str().ok() == Some(VALIDATION_LAYER));
         if validate && !has_layer {
             return Err(BakeError::InvalidSetting {
                 setting: "--validate",
@@ -115,10 +107,9 @@ impl Instance {
                     .into(),
             });
         }
-        let debug_utils_enabled = extensions
-            .iter()
-            .any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::debug_utils::NAME))
-            || validate;
+        let debug_utils_enabled =
+            extensions.iter().any(|e| e.extension_name_as_c_str().ok() == Some(ash::ext::debug_utils::NAME))
+                || validate;
 
         let app_name = CString::new("bundlebake").unwrap_or_default();
         let app_info = vk::ApplicationInfo::default()
@@ -146,12 +137,10 @@ impl Instance {
         }
         // SAFETY: every pointer in `create_info` refers to locals that
         // outlive the call.
-        let raw = unsafe { entry.create_instance(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkCreateInstance",
-                resource: "instance".into(),
-                result,
-            }
+        let raw = unsafe { entry.create_instance(&create_info, None) }.map_err(|result| BakeError::Vulkan {
+            call: "vkCreateInstance",
+            resource: "instance".into(),
+            result,
         })?;
 
         let mut instance = Instance {
@@ -166,8 +155,7 @@ impl Instance {
             let loader = ash::ext::debug_utils::Instance::new(&instance.entry, &instance.raw);
             let messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(
-                    vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                        | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                    vk::DebugUtilsMessageSeverityFlagsEXT::WARNING | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
                 )
                 .message_type(
                     vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -179,11 +167,13 @@ impl Instance {
             // SAFETY: the user-data pointer stays valid while the messenger
             // lives: the Arc is a field of this Instance, dropped after Drop
             // destroys the messenger.
-            let messenger = unsafe { loader.create_debug_utils_messenger(&messenger_info, None) }
-                .map_err(|result| BakeError::Vulkan {
-                    call: "vkCreateDebugUtilsMessengerEXT",
-                    resource: "debug messenger".into(),
-                    result,
+            let messenger =
+                unsafe { loader.create_debug_utils_messenger(&messenger_info, None) }.map_err(|result| {
+                    BakeError::Vulkan {
+                        call: "vkCreateDebugUtilsMessengerEXT",
+                        resource: "debug messenger".into(),
+                        result,
+                    }
                 })?;
             instance.debug_messenger = Some((loader, messenger));
         }

@@ -43,10 +43,7 @@ mod tests {
                 shaders::BUNDLE_FRAG,
                 vec![shared::LIGHTMAP_INFO_BYTES, shared::RADIANCE_ENTRY_BYTES, shared::FRAGMENT_NODE_BYTES, 4],
             ),
-            (
-                shaders::PROBE_COMP,
-                vec![shared::PROBE_POSITION_BYTES, shared::FRAGMENT_NODE_BYTES, 4],
-            ),
+            (shaders::PROBE_COMP, vec![shared::PROBE_POSITION_BYTES, shared::FRAGMENT_NODE_BYTES, 4]),
             (
                 shaders::GATHER_COMP,
                 vec![shared::TEXEL_SAMPLE_BYTES, shared::ACCUMULATOR_BYTES, shared::FRAGMENT_NODE_BYTES, 4],

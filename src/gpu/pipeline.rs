@@ -36,17 +36,11 @@ impl PipelineLayout {
             .stage_flags(vk::ShaderStageFlags::ALL)
             .offset(0)
             .size(push_constant_bytes)];
-        let create_info = vk::PipelineLayoutCreateInfo::default()
-            .set_layouts(&set_layouts)
-            .push_constant_ranges(&ranges);
+        let create_info =
+            vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts).push_constant_ranges(&ranges);
         // SAFETY: valid create info built from locals.
-        let raw = unsafe { device.raw.create_pipeline_layout(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkCreatePipelineLayout",
-                resource: name.into(),
-                result,
-            }
-        })?;
+        let raw = unsafe { device.raw.create_pipeline_layout(&create_info, None) }
+            .map_err(|result| BakeError::Vulkan { call: "vkCreatePipelineLayout", resource: name.into(), result })?;
         device.set_name(raw, name);
         Ok(PipelineLayout { raw, push_constant_bytes, device: device.clone() })
     }
@@ -81,12 +75,8 @@ impl ComputePipeline {
         let create_info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout.raw)];
         // SAFETY: the module and layout are live; the returned pipeline goes
         // straight into `ComputePipeline`.
-        let raw = unsafe {
-            device
-                .raw
-                .create_compute_pipelines(vk::PipelineCache::null(), &create_info, None)
-        }
-        .map_err(pipeline_error("vkCreateComputePipelines", shader.name))?[0];
+        let raw = unsafe { device.raw.create_compute_pipelines(vk::PipelineCache::null(), &create_info, None) }
+            .map_err(pipeline_error("vkCreateComputePipelines", shader.name))?[0];
         device.set_name(raw, shader.name);
         Ok(ComputePipeline { raw, name: shader.name.into(), device: device.clone() })
     }
@@ -137,18 +127,16 @@ impl GraphicsPipeline {
                 .name(c"main"),
         ];
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
-        let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
-            .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
-        let viewport = vk::PipelineViewportStateCreateInfo::default()
-            .viewport_count(1)
-            .scissor_count(1);
+        let input_assembly =
+            vk::PipelineInputAssemblyStateCreateInfo::default().topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let viewport = vk::PipelineViewportStateCreateInfo::default().viewport_count(1).scissor_count(1);
         let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
             .polygon_mode(vk::PolygonMode::FILL)
             .cull_mode(vk::CullModeFlags::NONE)
             .front_face(desc.front_face)
             .line_width(1.0);
-        let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-            .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        let multisample =
+            vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(vk::SampleCountFlags::TYPE_1);
         let depth_stencil = vk::PipelineDepthStencilStateCreateInfo::default()
             .depth_test_enable(desc.depth_format.is_some())
             .depth_write_enable(desc.depth_format.is_some())
@@ -179,12 +167,8 @@ impl GraphicsPipeline {
             .push_next(&mut rendering)];
         // SAFETY: all referenced state structs and modules are live locals;
         // the pipeline goes straight into `GraphicsPipeline`.
-        let raw = unsafe {
-            device
-                .raw
-                .create_graphics_pipelines(vk::PipelineCache::null(), &create_info, None)
-        }
-        .map_err(pipeline_error("vkCreateGraphicsPipelines", desc.name))?[0];
+        let raw = unsafe { device.raw.create_graphics_pipelines(vk::PipelineCache::null(), &create_info, None) }
+            .map_err(pipeline_error("vkCreateGraphicsPipelines", desc.name))?[0];
         device.set_name(raw, desc.name);
         Ok(GraphicsPipeline { raw, name: desc.name.into(), device: device.clone() })
     }

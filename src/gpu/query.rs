@@ -27,9 +27,7 @@ impl TimestampQueries {
         if !device.info.timestamps || count == 0 {
             return Ok(None);
         }
-        let create_info = vk::QueryPoolCreateInfo::default()
-            .query_type(vk::QueryType::TIMESTAMP)
-            .query_count(count);
+        let create_info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(count);
         // SAFETY: valid create info; the pool goes straight into its owner.
         let raw = unsafe { device.raw.create_query_pool(&create_info, None) }.map_err(|result| BakeError::Vulkan {
             call: "vkCreateQueryPool",
@@ -37,7 +35,12 @@ impl TimestampQueries {
             result,
         })?;
         device.set_name(raw, name);
-        Ok(Some(TimestampQueries { raw, count, period_ns: f64::from(device.info.timestamp_period_ns), device: device.clone() }))
+        Ok(Some(TimestampQueries {
+            raw,
+            count,
+            period_ns: f64::from(device.info.timestamp_period_ns),
+            device: device.clone(),
+        }))
     }
 
     /// The first `count` timestamps of the last submission, in ticks.
@@ -46,11 +49,18 @@ impl TimestampQueries {
         // SAFETY: the submission that wrote these queries was waited on,
         // and `ticks` has room for every result requested.
         unsafe {
-            self.device
-                .raw
-                .get_query_pool_results(self.raw, 0, &mut ticks, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+            self.device.raw.get_query_pool_results(
+                self.raw,
+                0,
+                &mut ticks,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )
         }
-        .map_err(|result| BakeError::Vulkan { call: "vkGetQueryPoolResults", resource: "timestamps".into(), result })?;
+        .map_err(|result| BakeError::Vulkan {
+            call: "vkGetQueryPoolResults",
+            resource: "timestamps".into(),
+            result,
+        })?;
         Ok(ticks)
     }
 }

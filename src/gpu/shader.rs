@@ -23,20 +23,12 @@ pub struct ShaderModule {
 
 impl ShaderModule {
     pub fn new(device: &Arc<Device>, source: SpirvSource) -> Result<Self> {
-        let words = ash::util::read_spv(&mut std::io::Cursor::new(source.bytes)).map_err(|e| {
-            BakeError::Shader {
-                name: source.name.into(),
-                problem: format!("invalid SPIR-V: {e}"),
-            }
-        })?;
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(source.bytes))
+            .map_err(|e| BakeError::Shader { name: source.name.into(), problem: format!("invalid SPIR-V: {e}") })?;
         let create_info = vk::ShaderModuleCreateInfo::default().code(&words);
         // SAFETY: `words` is SPIR-V produced by shaderc at build time.
         let raw = unsafe { device.raw.create_shader_module(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan {
-                call: "vkCreateShaderModule",
-                resource: source.name.into(),
-                result,
-            }
+            BakeError::Vulkan { call: "vkCreateShaderModule", resource: source.name.into(), result }
         })?;
         device.set_name(raw, source.name);
         Ok(ShaderModule { raw, desc: source, device: device.clone() })

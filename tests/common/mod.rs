@@ -111,13 +111,20 @@ pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], light
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut accessors = Vec::new();
-    let mut push = |bin: &mut Vec<u8>, bytes: &[u8], count: usize, kind: &str, component: u32, target: u32, minmax: Option<([f32; 3], [f32; 3])>| {
+    let mut push = |bin: &mut Vec<u8>,
+                    bytes: &[u8],
+                    count: usize,
+                    kind: &str,
+                    component: u32,
+                    target: u32,
+                    minmax: Option<([f32; 3], [f32; 3])>| {
         while bin.len() % 4 != 0 {
             bin.push(0);
         }
         views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len(), "target": target}));
         bin.extend_from_slice(bytes);
-        let mut accessor = json!({"bufferView": views.len() - 1, "componentType": component, "count": count, "type": kind});
+        let mut accessor =
+            json!({"bufferView": views.len() - 1, "componentType": component, "count": count, "type": kind});
         if let Some((min, max)) = minmax {
             accessor["min"] = json!(min);
             accessor["max"] = json!(max);
@@ -137,17 +144,20 @@ pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], light
             }
         }
         let count = mesh.positions.len();
-        let position = push(&mut bin, bytemuck::cast_slice(&mesh.positions), count, "VEC3", 5126, 34962, Some((lo, hi)));
+        let position =
+            push(&mut bin, bytemuck::cast_slice(&mesh.positions), count, "VEC3", 5126, 34962, Some((lo, hi)));
         let mut attributes = json!({"POSITION": position});
         if let Some(normals) = &mesh.normals {
-            attributes["NORMAL"] = json!(push(&mut bin, bytemuck::cast_slice(normals), count, "VEC3", 5126, 34962, None));
+            attributes["NORMAL"] =
+                json!(push(&mut bin, bytemuck::cast_slice(normals), count, "VEC3", 5126, 34962, None));
         }
         if let Some(uv) = &mesh.lightmap_uv {
             let a = push(&mut bin, bytemuck::cast_slice(uv), count, "VEC2", 5126, 34962, None);
             attributes["TEXCOORD_0"] = json!(a);
             attributes["TEXCOORD_1"] = json!(a);
         }
-        let indices = push(&mut bin, bytemuck::cast_slice(&mesh.indices), mesh.indices.len(), "SCALAR", 5125, 34963, None);
+        let indices =
+            push(&mut bin, bytemuck::cast_slice(&mesh.indices), mesh.indices.len(), "SCALAR", 5125, 34963, None);
         let m = mesh.material;
         materials.push(json!({
             "name": format!("{}_material", mesh.name),
@@ -183,7 +193,8 @@ pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], light
     });
     if !lights.is_empty() {
         document["extensionsUsed"] = json!(["KHR_lights_punctual"]);
-        document["extensions"] = json!({"KHR_lights_punctual": {"lights": lights.iter().map(|l| l.light.clone()).collect::<Vec<_>>()}});
+        document["extensions"] =
+            json!({"KHR_lights_punctual": {"lights": lights.iter().map(|l| l.light.clone()).collect::<Vec<_>>()}});
     }
     std::fs::write(dir.join(&bin_name), &bin).unwrap();
     let path = dir.join(format!("{name}.gltf"));
@@ -218,11 +229,7 @@ pub fn test_settings() -> BakeSettings {
 /// Bakes a scene and asserts that the validation layer stayed silent.
 pub fn bake_checked(scene: &Scene, settings: &BakeSettings) -> BakeOutput {
     let output = bake(scene, settings, &mut |_| {}).expect("bake");
-    assert_eq!(
-        output.stats.validation_messages, 0,
-        "validation messages: {:#?}",
-        output.validation_messages
-    );
+    assert_eq!(output.stats.validation_messages, 0, "validation messages: {:#?}", output.validation_messages);
     output
 }
 
