@@ -51,7 +51,23 @@ fn main() {
             .map_err(|e| format!("{}: {e}", path.display()))
     });
 
+    // The layout test reads struct names and member offsets from SPIR-V,
+    // which the optimizer strips: every shader is also compiled without
+    // optimization, with debug names, for that test alone.
+    let mut reflection_options = shaderc::CompileOptions::new().expect("shaderc options");
+    reflection_options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
+    reflection_options.set_optimization_level(shaderc::OptimizationLevel::Zero);
+    reflection_options.set_generate_debug_info();
+    let include_dir = glsl_dir.clone();
+    reflection_options.set_include_callback(move |name, _, _, _| {
+        let path = include_dir.join(name);
+        std::fs::read_to_string(&path)
+            .map(|content| shaderc::ResolvedInclude { resolved_name: path.display().to_string(), content })
+            .map_err(|e| format!("{}: {e}", path.display()))
+    });
+
     let mut shader_consts = String::new();
+    let mut reflection_entries = String::new();
     for path in &entries {
         let Some(kind) = shader_kind(path) else {
             continue;
@@ -73,7 +89,22 @@ fn main() {
             "pub const {const_name}: crate::gpu::shader::SpirvSource = crate::gpu::shader::SpirvSource {{ name: {file_name:?}, bytes: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{spv_name}\")) }};"
         )
         .unwrap();
+        let reflection = compiler
+            .compile_into_spirv(&source, kind, &file_name, "main", Some(&reflection_options))
+            .unwrap_or_else(|error| panic!("shader {file_name} failed to compile for reflection:\n{error}"));
+        let reflection_name = format!("{file_name}.reflect.spv");
+        std::fs::write(out_dir.join(&reflection_name), reflection.as_binary_u8()).expect("write SPIR-V");
+        writeln!(
+            reflection_entries,
+            "    crate::gpu::shader::SpirvSource {{ name: {file_name:?}, bytes: include_bytes!(concat!(env!(\"OUT_DIR\"), \"/{reflection_name}\")) }},"
+        )
+        .unwrap();
     }
+    writeln!(
+        shader_consts,
+        "/// Every shader compiled without optimization, with debug names, for the layout test.\n#[cfg(test)]\npub const REFLECTION: &[crate::gpu::shader::SpirvSource] = &[\n{reflection_entries}];"
+    )
+    .unwrap();
     std::fs::write(out_dir.join("shaders.rs"), shader_consts).expect("write shaders.rs");
 
     let header = std::fs::read_to_string(glsl_dir.join(SHARED_HEADER)).expect("glsl/shared.glsl");

@@ -10,6 +10,7 @@
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "rgb9e5.glsl"
+#include "projection.glsl"
 
 layout(std430, set = 0, binding = BINDING_LIGHTMAPS) readonly buffer Lightmaps {
     LightmapInfo lightmaps[];
@@ -55,8 +56,7 @@ void main() {
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
         : lightmap_radiance(in_radiance_source, in_lightmap_uv);
-    uint depth = min(uint(clamp(in_depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
-    uint key = (depth << NODE_DEPTH_SHIFT)
+    uint key = (quantize_depth(in_depth) << NODE_DEPTH_SHIFT)
         | ((in_flags & VERTEX_FLAG_TWO_SIDED) != 0u ? NODE_TWO_SIDED_BIT : 0u)
         | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);
 

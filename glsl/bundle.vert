@@ -1,11 +1,12 @@
 #version 450
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_buffer_reference_uvec2 : require
-// Bundle pass, vertex stage: orthographic projection along the bundle
-// direction. Vertices are pulled from a storage buffer so that the same
-// buffers serve the gather and, later, the tessellation stages.
+// Bundle pass, vertex stage: the bundle projection of projection.glsl.
+// Vertices are pulled from a storage buffer so that the same buffers serve
+// the gather and the tessellation stages.
 #define GLSL_SIDE
 #include "shared.glsl"
+#include "projection.glsl"
 
 layout(std430, set = 0, binding = BINDING_VERTICES) readonly buffer Vertices {
     BundleVertex vertices[];
@@ -22,8 +23,7 @@ layout(location = 4) out vec3 out_vertex_radiance;
 
 void main() {
     BundleVertex v = vertices[gl_VertexIndex];
-    vec3 rel = v.position - bundle.center_radius.xyz;
-    vec3 view = vec3(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz), dot(rel, bundle.axis_d.xyz));
+    vec3 view = bundle_view(v.position);
     // The whole virtual screen, for every tile: the render area selects
     // the tile, so each ray is rasterized the same in any tiling.
     if (bundle.mode == MODE_POINT_FACE) {
@@ -34,11 +34,10 @@ void main() {
         float near_distance = far_distance * 1e-5;
         float a = far_distance / (far_distance - near_distance);
         gl_Position = vec4(view.x, view.y, a * (view.z - near_distance), view.z);
-        out_depth = view.z / far_distance;
+        out_depth = point_face_depth(view.z);
     } else {
-        float inv_radius = 1.0 / bundle.center_radius.w;
-        float depth = view.z * inv_radius * 0.5 + 0.5;
-        gl_Position = vec4(view.xy * inv_radius, depth, 1.0);
+        float depth = ortho_depth(view.z);
+        gl_Position = vec4(ortho_ndc(view), depth, 1.0);
         out_depth = depth;
     }
     out_lightmap_uv = v.lightmap_uv;

@@ -1,21 +1,22 @@
-// Reading a bundle pass's linked lists, shared by the texel gather and the
-// probe gather: the tile a point falls in, its list, depth quantization,
-// and the helpers both use for direct light.
+// Reading a bundle pass's linked lists, for every gather: the pass's
+// overflow flag, the list of a virtual pixel in this pass's tile, the
+// nearest-fragment walk, the radiance a ray meets, and the shadow test.
+// Include after projection.glsl.
 
 layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
     uint heads[];
 };
+layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) readonly buffer FragmentCounter {
+    uint fragment_count;
+};
+layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadiance {
+    vec4 sky_radiance[]; // per direction: along +d, then along -d
+};
 
-// Depths are quantized to 30 bits, interpolated in float32 (24-bit
-// mantissa): a surface closer than this is at the same depth.
-const float DEPTH_EPSILON = 1.0 / 262144.0;
-
-uint quantize_depth(float depth) {
-    return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
-}
-
-uvec2 virtual_pixel_of(vec2 screen) {
-    return uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0), vec2(bundle.virtual_resolution - 1u)));
+// An overflowed pass dropped fragments, so its lists are incomplete and
+// nobody gathers from it: the host redoes it as smaller tiles.
+bool pass_overflowed() {
+    return fragment_count > bundle.node_capacity;
 }
 
 // The list head of `virtual_pixel` in this pass's tile, or false when the
@@ -30,7 +31,62 @@ bool tile_pixel(uvec2 virtual_pixel, out uint head) {
     return true;
 }
 
-// Whether any fragment of the list lies at a quantized depth in (lo, hi).
+// The first surface a ray meets.
+struct ListHit {
+    bool found;
+    uint key;
+    uint radiance;
+};
+
+// The nearest fragment of a list ahead of a ray origin. The ray runs along
+// +axis_d (along_d) or against it; a fragment that faces the ray must lie
+// beyond front_bound, one that faces away beyond back_bound (quantized
+// depths). Lists are unsorted, so this is a full search; ties in depth are
+// broken by the radiance word, so the result does not depend on the
+// (non-deterministic) order in which fragments were appended.
+ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bound) {
+    ListHit hit = ListHit(false, 0u, 0u);
+    FragmentPool pool = FragmentPool(bundle.pool_address);
+    uint node_index = head;
+    while (node_index != LIST_END) {
+        FragmentNode node = pool.nodes[node_index];
+        node_index = node.next;
+        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
+        bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
+        bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
+        uint bound = front_to_ray ? front_bound : back_bound;
+        bool ahead = along_d ? node_depth > bound : node_depth < bound;
+        if (!ahead) {
+            continue;
+        }
+        bool better = !hit.found
+            || (along_d ? node.key < hit.key : node.key > hit.key)
+            || (node.key == hit.key && node.radiance < hit.radiance);
+        if (better) {
+            hit = ListHit(true, node.key, node.radiance);
+        }
+    }
+    return hit;
+}
+
+// The radiance a ray meets: the sky of this direction if it escapes, the
+// fragment's if it faces the ray (or is two-sided), and nothing from the
+// back of a one-sided surface, which counts as a back-face hit.
+vec3 hit_radiance(ListHit hit, bool along_d, inout float back_face_hits) {
+    if (!hit.found) {
+        return sky_radiance[2u * bundle.direction_index + (along_d ? 0u : 1u)].rgb;
+    }
+    bool back_facing_along_d = (hit.key & NODE_BACK_FACING_BIT) != 0u;
+    bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
+    if (front_to_ray || (hit.key & NODE_TWO_SIDED_BIT) != 0u) {
+        return unpack_rgb9e5(hit.radiance);
+    }
+    back_face_hits += 1.0;
+    return vec3(0.0);
+}
+
+// Whether any fragment of the list lies at a quantized depth in (lo, hi):
+// the shadow test of direct light.
 bool any_between(uint head, uint lo, uint hi) {
     FragmentPool pool = FragmentPool(bundle.pool_address);
     uint node_index = head;
@@ -43,38 +99,4 @@ bool any_between(uint head, uint lo, uint hi) {
         }
     }
     return false;
-}
-
-// Which cube face (+X, -X, +Y, -Y, +Z, -Z) a direction from a point light
-// falls in: one face each, ties broken the same way everywhere.
-uint cube_face(vec3 rel) {
-    vec3 a = abs(rel);
-    if (a.x >= a.y && a.x >= a.z) {
-        return rel.x >= 0.0 ? 0u : 1u;
-    }
-    if (a.y >= a.z) {
-        return rel.y >= 0.0 ? 2u : 3u;
-    }
-    return rel.z >= 0.0 ? 4u : 5u;
-}
-
-// The glTF KHR_lights_punctual falloff at `to_point` from the light:
-// inverse square, the range window, and the spot cone.
-float point_light_falloff(LightParams light, vec3 to_point) {
-    float distance_squared = dot(to_point, to_point);
-    float range = light.position_range.w;
-    float window = 1.0;
-    if (range > 0.0) {
-        float ratio = distance_squared / (range * range);
-        window = clamp(1.0 - ratio * ratio, 0.0, 1.0);
-    }
-    float cone = 1.0;
-    float cos_outer = light.direction_cos_outer.w;
-    if (cos_outer > -1.5) {
-        float cos_inner = light.intensity_cos_inner.w;
-        float cd = dot(light.direction_cos_outer.xyz, to_point * inversesqrt(distance_squared));
-        float t = clamp((cd - cos_outer) / max(cos_inner - cos_outer, 1e-3), 0.0, 1.0);
-        cone = t * t;
-    }
-    return window * cone / distance_squared;
 }

@@ -18,14 +18,6 @@ layout(std430, set = 0, binding = PREVIEW_BINDING_IRRADIANCE) readonly buffer Ir
     vec4 irradiance[];
 };
 
-layout(push_constant) uniform PreviewPush {
-    mat4 view_projection;
-    vec4 eye;
-    float exposure;
-    uint mode;
-    float fallback_irradiance;
-    uint padding;
-} preview;
 
 layout(location = 0) in vec2 in_material_uv;
 layout(location = 1) in vec2 in_lightmap_uv;

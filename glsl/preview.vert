@@ -8,14 +8,6 @@ layout(std430, set = 0, binding = PREVIEW_BINDING_VERTICES) readonly buffer Vert
     PreviewVertex vertices[];
 };
 
-layout(push_constant) uniform PreviewPush {
-    mat4 view_projection;
-    vec4 eye;
-    float exposure;
-    uint mode;
-    float fallback_irradiance; // for surfaces without a lightmap
-    uint padding;
-} preview;
 
 layout(location = 0) out vec2 out_material_uv;
 layout(location = 1) out vec2 out_lightmap_uv;

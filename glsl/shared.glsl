@@ -162,4 +162,15 @@ struct PreviewMaterial {
     float metallic;
 };
 
+#ifdef PREVIEW_SIDE
+layout(push_constant) uniform PreviewPush {
+    mat4 view_projection;
+    vec4 eye;
+    float exposure;
+    uint mode;
+    float fallback_irradiance; // for surfaces without a lightmap
+    uint padding;
+} preview;
+#endif
+
 #endif

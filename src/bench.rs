@@ -14,12 +14,11 @@ use std::path::Path;
 use glam::Vec3;
 use serde::Serialize;
 
-use crate::bake::{bake, BakeOutput, BakeSettings, StageTimings};
-use crate::cpu::bake_cpu;
+use crate::bake::texels::ReceiverKind;
+use crate::bake::{bake, Backend, BakeOutput, BakeSettings, StageTimings};
 use crate::error::{BakeError, Result};
 use crate::output::write_atomically;
 use crate::scene::Scene;
-use crate::texels::ReceiverKind;
 
 /// One configuration's measurement.
 #[derive(Debug, Clone, Serialize)]
@@ -53,13 +52,13 @@ pub fn pool_and_tiling(
             let stats = &output.stats;
             let seconds = stats.timings.trace_and_gather.max(1e-9);
             let directions = f64::from(stats.directions * stats.passes);
-            let fragments = stats.mean_fragments_per_direction * directions;
+            let fragments = stats.bundles.mean_fragments_per_direction * directions;
             rows.push(PoolBenchRow {
                 fragment_pool_mib: pool,
                 tiles_per_side: tiles,
-                ray_spacing: stats.ray_spacing,
-                bundle_passes: stats.bundle_passes,
-                overflowed_passes: stats.overflowed_passes,
+                ray_spacing: stats.bundles.ray_spacing,
+                bundle_passes: stats.bundles.bundle_passes,
+                overflowed_passes: stats.bundles.overflowed_passes,
                 trace_seconds: seconds,
                 directions_per_second: directions / seconds,
                 fragments_per_second: fragments / seconds,
@@ -188,7 +187,7 @@ fn reference(scene: &Scene, base: &BakeSettings, samples: u32, cache_dir: &Path)
         }
     }
     let settings = BakeSettings { directions: samples, ..base.clone() };
-    let values = texel_values(&bake_cpu(scene, &settings, &mut |_| {})?);
+    let values = texel_values(&bake(scene, &BakeSettings { backend: Backend::Cpu, ..settings }, &mut |_| {})?);
     std::fs::create_dir_all(cache_dir).map_err(|e| BakeError::io(cache_dir, e))?;
     write_atomically(&path, serde_json::to_string(&values).unwrap_or_default().as_bytes())?;
     Ok((values, false))
@@ -235,11 +234,8 @@ fn equal_error(rows: &[MethodRow]) -> Option<EqualError> {
 }
 
 fn run(scene: &Scene, settings: &BakeSettings, method: &'static str) -> Result<BakeOutput> {
-    if method == BUNDLES {
-        bake(scene, settings, &mut |_| {})
-    } else {
-        bake_cpu(scene, settings, &mut |_| {})
-    }
+    let backend = if method == BUNDLES { Backend::Vulkan } else { Backend::Cpu };
+    bake(scene, &BakeSettings { backend, ..settings.clone() }, &mut |_| {})
 }
 
 /// What the methods comparison runs.
@@ -354,37 +350,6 @@ pub fn methods_table(report: &MethodsReport) -> String {
     text
 }
 
-/// Each triangle split in four at its edge midpoints, every attribute
-/// interpolated: the same surfaces with 4× the triangles.
-pub fn subdivided(scene: &Scene) -> Scene {
-    let mut out = scene.clone();
-    for instance in &mut out.instances {
-        let mut triangles = Vec::with_capacity(instance.triangles.len() * 4);
-        let mut materials = Vec::with_capacity(instance.triangles.len() * 4);
-        for (t, &[a, b, c]) in instance.triangles.clone().iter().enumerate() {
-            let mut midpoint = |i: u32, j: u32| {
-                let (i, j) = (i as usize, j as usize);
-                instance.positions.push((instance.positions[i] + instance.positions[j]) * 0.5);
-                instance.normals.push((instance.normals[i] + instance.normals[j]).normalize_or(instance.normals[i]));
-                for set in &mut instance.texcoords {
-                    set.push((set[i] + set[j]) * 0.5);
-                }
-                if let Some(uv) = &mut instance.lightmap_uv {
-                    uv.push((uv[i] + uv[j]) * 0.5);
-                }
-                instance.colors.push((instance.colors[i] + instance.colors[j]) * 0.5);
-                (instance.positions.len() - 1) as u32
-            };
-            let (ab, bc, ca) = (midpoint(a, b), midpoint(b, c), midpoint(c, a));
-            triangles.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-            materials.extend([instance.triangle_materials[t]; 4]);
-        }
-        instance.triangles = triangles;
-        instance.triangle_materials = materials;
-    }
-    out
-}
-
 /// One configuration of the scaling series.
 #[derive(Debug, Clone, Serialize)]
 pub struct ScalingRow {
@@ -401,14 +366,14 @@ pub struct ScalingRow {
 /// How each method's cost grows as texels, triangles and samples grow 4×.
 pub fn scaling(scene: &Scene, base: &BakeSettings, progress: &mut dyn FnMut(&str)) -> Result<Vec<ScalingRow>> {
     let dense = BakeSettings {
-        layout: crate::texels::LayoutSettings {
+        layout: crate::bake::texels::LayoutSettings {
             texels_per_meter: base.layout.texels_per_meter * 2.0,
             ..base.layout.clone()
         },
         ..base.clone()
     };
     let more = BakeSettings { directions: base.directions * 4, ..base.clone() };
-    let fine = subdivided(scene);
+    let fine = crate::scene::geometry::subdivided(scene);
     let cases: [(&'static str, &Scene, &BakeSettings); 4] = [
         ("base", scene, base),
         ("texels ×4", scene, &dense),

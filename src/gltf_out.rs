@@ -16,11 +16,11 @@ use std::path::Path;
 use glam::Vec3;
 use serde_json::{json, Value};
 
+use crate::bake::resolve::radiance_cache;
 use crate::bake::BakeOutput;
 use crate::error::{BakeError, Result};
 use crate::output::BakeReport;
 use crate::picture::{png_bytes, tone_mapped_rgba};
-use crate::resolve::radiance_cache;
 use crate::scene::Scene;
 
 /// The exposure applied to the baked-light PNGs before the tone curve.

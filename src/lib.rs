@@ -3,20 +3,16 @@
 
 pub mod bake;
 pub mod bench;
-pub mod cpu;
 pub mod directions;
 pub mod error;
 pub mod gltf_out;
 pub mod gpu;
-pub mod memory;
 pub mod output;
 pub mod picture;
 pub mod preview;
 pub mod report_html;
-pub mod resolve;
 pub mod scene;
 pub mod sky;
-pub mod texels;
 pub mod volume;
 
 pub use error::{BakeError, Result};

@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use bundlebake::bake::texels::LayoutSettings;
 use bundlebake::bake::{bake, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_atomically, write_bake};
@@ -15,7 +16,6 @@ use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::sky::EnvironmentMap;
-use bundlebake::texels::LayoutSettings;
 use bundlebake::volume::VolumeGrid;
 use bundlebake::BakeError;
 
@@ -144,22 +144,22 @@ struct BakeArgs {
     #[arg(long)]
     out: PathBuf,
     /// Global directions per bounce pass.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = bake_defaults().directions)]
     directions: u32,
     /// Indirect bounces (0 = direct light from sky and emitters only).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = bake_defaults().bounces)]
     bounces: u32,
     /// Seed of the direction sets; the same seed gives the same lightmaps.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = bake_defaults().seed)]
     seed: u64,
     /// Rays on a side of each bundle (ray spacing = scene diameter / this).
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = bake_defaults().bundle_resolution)]
     bundle_resolution: u32,
     /// Size of the fragment pool in MiB (12 bytes per fragment).
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = bake_defaults().fragment_pool_mib)]
     fragment_pool_mib: u64,
     /// Bundle passes (a direction, or a tile of one) per GPU submission.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = bake_defaults().directions_per_submit)]
     directions_per_submit: u32,
     /// Refuse to start if the bake's device memory would exceed this (MiB).
     #[arg(long)]
@@ -173,9 +173,9 @@ struct BakeArgs {
     /// Tile each direction so the smallest lightmap texel gets this many rays across.
     #[arg(long)]
     rays_per_texel: Option<f32>,
-    /// Uniform sky radiance R,G,B seen by rays that leave the scene.
-    #[arg(long, default_value = "0,0,0", value_parser = parse_rgb)]
-    sky: Vec3,
+    /// Uniform sky radiance R,G,B seen by rays that leave the scene (default: black).
+    #[arg(long, value_parser = parse_rgb)]
+    sky: Option<Vec3>,
     /// Equirectangular OpenEXR environment for rays that leave the scene
     /// (row 0 up, −Z at the centre; replaces --sky).
     #[arg(long)]
@@ -191,10 +191,10 @@ struct BakeArgs {
     #[arg(long, value_parser = parse_sun)]
     sun: Vec<(Vec3, Vec3)>,
     /// Angular diameter of directional lights in degrees, for soft shadows.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = bake_defaults().sun_angle)]
     sun_angle: f32,
     /// Bundles inside the sun's disc when --sun-angle is set.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
     /// Also write DIR/report.html: preview, lightmap thumbnails, memory
     /// plan, timings and warnings on one self-contained page.
@@ -209,13 +209,13 @@ struct BakeArgs {
     #[arg(long)]
     split_direct: bool,
     /// Lightmap texels per metre of surface.
-    #[arg(long, default_value_t = 32.0)]
+    #[arg(long, default_value_t = LayoutSettings::default().texels_per_meter)]
     texels_per_meter: f32,
     /// Smallest lightmap side when sizing by density.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = LayoutSettings::default().min_resolution)]
     min_resolution: u32,
     /// Largest lightmap side when sizing by density.
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = LayoutSettings::default().max_resolution)]
     max_resolution: u32,
     /// Every lightmap this many texels on a side (overrides the density).
     #[arg(long)]
@@ -251,6 +251,11 @@ struct BakeArgs {
     /// Print the bake report as JSON on stdout (implies --quiet).
     #[arg(long)]
     json: bool,
+}
+
+/// The library's defaults, which the options show and fall back to.
+fn bake_defaults() -> BakeSettings {
+    BakeSettings::default()
 }
 
 fn parse_rgb(text: &str) -> Result<Vec3, String> {
@@ -415,6 +420,10 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         (None, None) => None,
     };
     let settings = BakeSettings {
+        backend: match args.backend {
+            Backend::Vulkan => bundlebake::bake::Backend::Vulkan,
+            Backend::Cpu => bundlebake::bake::Backend::Cpu,
+        },
         directions: args.directions,
         bounces: args.bounces,
         seed: args.seed,
@@ -425,7 +434,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         tiles: args.tiles,
         ray_spacing: args.ray_spacing,
         rays_per_texel: args.rays_per_texel,
-        sky: args.sky,
+        sky: args.sky.unwrap_or(bake_defaults().sky),
         layout: LayoutSettings {
             texels_per_meter: args.texels_per_meter,
             min_resolution: args.min_resolution,
@@ -466,11 +475,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let backend_bake = match args.backend {
-        Backend::Vulkan => bake,
-        Backend::Cpu => bundlebake::cpu::bake_cpu,
-    };
-    let output = backend_bake(&scene, &settings, &mut |event| match event {
+    let output = bake(&scene, &settings, &mut |event| match event {
         BakeEvent::Plan(plan) if !quiet => bar.suspend(|| eprintln!("{}", plan.table())),
         BakeEvent::Plan(_) => {}
         BakeEvent::Progress(p) => {
@@ -492,15 +497,15 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {
         let stats = &report.bake;
-        let bundles = if stats.tiles_per_direction > 0 {
+        let bundles = if stats.bundles.tiles_per_direction > 0 {
             format!(
                 ", {} tile(s) per direction, ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), \
                  {} overflowed pass(es) redone",
-                stats.tiles_per_direction,
-                stats.ray_spacing,
-                stats.peak_fragments_per_direction,
-                stats.peak_pool_occupancy * 100.0,
-                stats.overflowed_passes
+                stats.bundles.tiles_per_direction,
+                stats.bundles.ray_spacing,
+                stats.bundles.peak_fragments_per_direction,
+                stats.bundles.peak_pool_occupancy * 100.0,
+                stats.bundles.overflowed_passes
             )
         } else {
             String::new()

@@ -13,11 +13,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::bake::resolve::INVALID_BACK_FACE_FRACTION;
+use crate::bake::texels::ReceiverKind;
 use crate::bake::{BakeOutput, BakeStats};
 use crate::error::{BakeError, Result};
-use crate::resolve::INVALID_BACK_FACE_FRACTION;
 use crate::scene::Scene;
-use crate::texels::ReceiverKind;
 use crate::volume::{write_exr, VolumeReport};
 
 /// One lightmap's entry in `bake.json`.

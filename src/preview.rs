@@ -18,6 +18,7 @@ use ash::vk;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 
 use crate::error::{BakeError, Result};
+use crate::gpu::interface::{LightmapInfo, PreviewMaterial, PreviewPush, PreviewVertex};
 use crate::gpu::{
     shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc,
     GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter,
@@ -25,7 +26,6 @@ use crate::gpu::{
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
 use crate::scene::Scene;
-use crate::texels::LightmapInfo;
 
 /// What the preview shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -80,40 +80,6 @@ pub struct Preview {
     pub height: u32,
     pub rgba: Vec<u8>,
     pub validation_messages: u64,
-}
-
-#[repr(C)]
-#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct PreviewVertex {
-    position: [f32; 3],
-    material: u32,
-    normal: [f32; 3],
-    lightmap: u32,
-    material_uv: [f32; 2],
-    lightmap_uv: [f32; 2],
-    color: [f32; 4],
-}
-
-#[repr(C)]
-#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct PreviewMaterial {
-    base_color: [f32; 4],
-    emissive_two_sided: [f32; 4],
-    texture_offset: u32,
-    texture_width: u32,
-    texture_height: u32,
-    metallic: f32,
-}
-
-#[repr(C)]
-#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct PreviewPush {
-    view_projection: [f32; 16],
-    eye: [f32; 4],
-    exposure: f32,
-    mode: u32,
-    fallback_irradiance: f32,
-    padding: u32,
 }
 
 /// The lightmaps of a bake, as the preview needs them.
@@ -350,6 +316,7 @@ fn draw(
         &GraphicsDesc {
             name: "preview",
             vertex: shaders::PREVIEW_VERT,
+            tessellation: None,
             fragment: shaders::PREVIEW_FRAG,
             color_format: Some(color_format),
             depth_format: Some(depth_format),

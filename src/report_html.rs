@@ -6,9 +6,9 @@
 use base64::Engine;
 use glam::Vec3;
 
+use crate::bake::memory::MIB;
 use crate::bake::BakeOutput;
 use crate::error::Result;
-use crate::memory::MIB;
 use crate::output::BakeReport;
 use crate::picture::{png_bytes, tone_mapped_rgba};
 
@@ -110,10 +110,10 @@ pub fn report_html(
             record.node, record.invalid_texels
         ));
     }
-    if stats.overflowed_passes > 0 {
+    if stats.bundles.overflowed_passes > 0 {
         warnings.push(format!(
             "{} bundle pass(es) overflowed the {} MiB fragment pool and were redone as {} smaller tile pass(es)",
-            stats.overflowed_passes, stats.fragment_pool_mib, stats.retried_passes
+            stats.bundles.overflowed_passes, stats.bundles.fragment_pool_mib, stats.bundles.retried_passes
         ));
     }
     if stats.validation_messages > 0 {
@@ -131,23 +131,32 @@ pub fn report_html(
     let rows: [(&str, String); 8] = [
         (
             "bundle resolution",
-            format!("{}² × {} tile(s) per direction", stats.bundle_resolution, stats.tiles_per_direction),
+            format!(
+                "{}² × {} tile(s) per direction",
+                stats.bundles.bundle_resolution, stats.bundles.tiles_per_direction
+            ),
         ),
-        ("ray spacing", format!("{:.4} m", stats.ray_spacing)),
-        ("fragment pool", format!("{} MiB ({} fragments)", stats.fragment_pool_mib, stats.fragment_pool_capacity)),
+        ("ray spacing", format!("{:.4} m", stats.bundles.ray_spacing)),
+        (
+            "fragment pool",
+            format!("{} MiB ({} fragments)", stats.bundles.fragment_pool_mib, stats.bundles.fragment_pool_capacity),
+        ),
         (
             "fragments per direction",
-            format!("peak {}, mean {:.0}", stats.peak_fragments_per_direction, stats.mean_fragments_per_direction),
+            format!(
+                "peak {}, mean {:.0}",
+                stats.bundles.peak_fragments_per_direction, stats.bundles.mean_fragments_per_direction
+            ),
         ),
-        ("peak pool occupancy", format!("{:.1}%", stats.peak_pool_occupancy * 100.0)),
+        ("peak pool occupancy", format!("{:.1}%", stats.bundles.peak_pool_occupancy * 100.0)),
         (
             "bundle passes",
             format!(
                 "{} ({} overflowed, {} retried)",
-                stats.bundle_passes, stats.overflowed_passes, stats.retried_passes
+                stats.bundles.bundle_passes, stats.bundles.overflowed_passes, stats.bundles.retried_passes
             ),
         ),
-        ("light passes", format!("{} for {} light(s)", stats.light_passes, stats.lights.len())),
+        ("light passes", format!("{} for {} light(s)", stats.bundles.light_passes, stats.lights.len())),
         (
             "receivers",
             format!(

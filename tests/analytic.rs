@@ -1,14 +1,44 @@
-//! Analytic scenes on lavapipe: each bake is checked against a closed form.
+//! Every analytic scene with every backend, as pbrt-v4's integrator tests
+//! run every analytic scene with every integrator: each bake is checked
+//! against a closed form, on the ray-bundle tracer (Vulkan, lavapipe here)
+//! and on the texel-major CPU tracer, through the same driver.
 
 mod common;
 
+use bundlebake::bake::texels::ReceiverKind;
+use bundlebake::bake::{Backend, BakeSettings};
 use bundlebake::scene::Scene;
 use common::*;
-use glam::Vec3;
+use glam::{Quat, Vec3};
+use serde_json::json;
 
-#[test]
-fn open_plane_under_uniform_sky_receives_pi_l() {
-    let dir = test_dir("open_plane");
+/// Runs each named scene as a test per backend: `vulkan::NAME` and
+/// `cpu::NAME`.
+macro_rules! scene_by_backend_matrix {
+    ($($scene:ident),+ $(,)?) => {
+        mod vulkan {
+            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Vulkan) })+
+        }
+        mod cpu {
+            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Cpu) })+
+        }
+    };
+}
+
+scene_by_backend_matrix!(
+    open_plane_under_uniform_sky_receives_pi_l,
+    closed_furnace_without_bounces_receives_pi_le,
+    closed_furnace_converges_to_pi_le_over_one_minus_rho,
+    patch_under_parallel_square_occluder_matches_view_factor,
+    point_light_gives_i_cos_over_d_squared,
+);
+
+fn settings_for(backend: Backend) -> BakeSettings {
+    BakeSettings { backend, ..test_settings() }
+}
+
+fn open_plane_under_uniform_sky_receives_pi_l(backend: Backend) {
+    let dir = test_dir(&format!("open_plane_{backend:?}"));
     let path = write_gltf(
         &dir,
         "plane",
@@ -21,58 +51,55 @@ fn open_plane_under_uniform_sky_receives_pi_l() {
         )],
     );
     let scene = Scene::load(&path, 1).unwrap();
-    let mut settings = test_settings();
+    let mut settings = settings_for(backend);
     settings.sky = Vec3::new(1.0, 0.5, 2.0);
     let output = bake_checked(&scene, &settings);
     let mean = mean_texel_irradiance(&output, 0);
     let expected = settings.sky * std::f32::consts::PI;
     let error = ((mean - expected) / expected).abs().max_element();
-    println!("open plane: mean E {mean}, expected {expected}, relative error {error:.5}");
+    println!("{backend:?} open plane: mean E {mean}, expected {expected}, relative error {error:.5}");
     assert!(error < 0.01, "mean E {mean} vs π·L = {expected}");
 }
 
-fn furnace(name: &str, bounces: u32) -> (f32, f32) {
+/// The closed furnace (every wall Le = ρ = 0.5) after `bounces` bounces:
+/// (mean E over the walls, worst wall's error against the truncated series).
+fn furnace(backend: Backend, bounces: u32) -> (f32, f32) {
     let (le, rho) = (0.5f32, 0.5f32);
-    let dir = test_dir(name);
+    let dir = test_dir(&format!("furnace_{bounces}_{backend:?}"));
     let path = write_gltf(
         &dir,
         "furnace",
         &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(rho, le)),
     );
     let scene = Scene::load(&path, 1).unwrap();
-    let mut settings = test_settings();
+    let mut settings = settings_for(backend);
     settings.bounces = bounces;
-    settings.sky = Vec3::ZERO;
     let output = bake_checked(&scene, &settings);
-    let mut worst = 0f32;
-    let mut mean = 0f32;
-    for l in 0..output.texels.lightmaps.len() as u32 {
+    let expected = std::f32::consts::PI * le * (1.0 - rho.powi(bounces as i32 + 1)) / (1.0 - rho);
+    let walls = output.texels.lightmaps.len() as u32;
+    let (mut worst, mut mean) = (0f32, 0f32);
+    for l in 0..walls {
         let e = mean_texel_irradiance(&output, l);
-        mean += e.x / output.texels.lightmaps.len() as f32;
-        let expected = if bounces == 0 {
-            std::f32::consts::PI * le
-        } else {
-            std::f32::consts::PI * le * (1.0 - rho.powi(bounces as i32 + 1)) / (1.0 - rho)
-        };
+        mean += e.x / walls as f32;
         worst = worst.max(((e - Vec3::splat(expected)) / expected).abs().max_element());
     }
     (mean, worst)
 }
 
-#[test]
-fn closed_furnace_without_bounces_receives_pi_le() {
-    let (mean, worst) = furnace("furnace_direct", 0);
-    println!("furnace, 0 bounces: mean E {mean}, worst wall error {worst:.5}");
+fn closed_furnace_without_bounces_receives_pi_le(backend: Backend) {
+    let (mean, worst) = furnace(backend, 0);
+    println!("{backend:?} furnace, 0 bounces: mean E {mean}, worst wall error {worst:.5}");
     assert!(worst < 0.01);
 }
 
-#[test]
-fn closed_furnace_converges_to_pi_le_over_one_minus_rho() {
+fn closed_furnace_converges_to_pi_le_over_one_minus_rho(backend: Backend) {
     let bounces = 6;
-    let (mean, worst) = furnace("furnace_bounces", bounces);
+    let (mean, worst) = furnace(backend, bounces);
     let converged = std::f32::consts::PI * 0.5 / (1.0 - 0.5);
     let error = (mean - converged).abs() / converged;
-    println!("furnace, {bounces} bounces: mean E {mean}, converged {converged}, error {error:.5}, worst wall vs truncated series {worst:.5}");
+    println!(
+        "{backend:?} furnace, {bounces} bounces: mean E {mean}, converged {converged}, error {error:.5}, worst wall vs truncated series {worst:.5}"
+    );
     assert!(error < 0.02);
     assert!(worst < 0.02);
 }
@@ -94,10 +121,9 @@ fn square_view_factor(px: f32, pz: f32, s: f32, h: f32) -> f32 {
         .sum()
 }
 
-#[test]
-fn patch_under_parallel_square_occluder_matches_view_factor() {
+fn patch_under_parallel_square_occluder_matches_view_factor(backend: Backend) {
     let (half, height, sky) = (1.0f32, 1.0f32, 1.0f32);
-    let dir = test_dir("occluder");
+    let dir = test_dir(&format!("occluder_{backend:?}"));
     let path = write_gltf(
         &dir,
         "occluder",
@@ -120,14 +146,14 @@ fn patch_under_parallel_square_occluder_matches_view_factor() {
         ],
     );
     let scene = Scene::load(&path, 1).unwrap();
-    let mut settings = test_settings();
+    let mut settings = settings_for(backend);
     settings.directions = 1024;
     settings.sky = Vec3::splat(sky);
     let output = bake_checked(&scene, &settings);
     let receivers = &output.texels.receivers;
     let (mut baked, mut analytic, mut n) = (0f32, 0f32, 0);
     for (r, kind) in receivers.kinds.iter().enumerate() {
-        if !matches!(kind, bundlebake::texels::ReceiverKind::Texel { .. }) {
+        if !matches!(kind, ReceiverKind::Texel { .. }) {
             continue;
         }
         let samples = &receivers.samples[r * 4..r * 4 + 4];
@@ -139,6 +165,43 @@ fn patch_under_parallel_square_occluder_matches_view_factor() {
     }
     let (baked, analytic) = (baked / n as f32, analytic / n as f32);
     let error = (baked - analytic).abs() / analytic;
-    println!("occluded patch: baked E {baked}, analytic π·L·(1−F) {analytic}, relative error {error:.5}");
+    println!("{backend:?} occluded patch: baked E {baked}, analytic π·L·(1−F) {analytic}, relative error {error:.5}");
     assert!(error < 0.01);
+}
+
+fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
+    let dir = test_dir(&format!("point_{backend:?}"));
+    let (intensity, h) = (50.0f32, 1.0f32);
+    let light_position = Vec3::new(0.3, h, -0.2);
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-2.0, 0.0, 2.0), Vec3::X * 4.0, Vec3::Z * -4.0, MaterialSpec::diffuse(0.5));
+    let light = LightSpec {
+        light: json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
+        translation: light_position,
+        rotation: Quat::IDENTITY,
+    };
+    let scene = Scene::load(&write_gltf_with_lights(&dir, "point", &[floor], &[light]), 1).unwrap();
+    assert_eq!(scene.lights.len(), 1);
+    let mut settings = settings_for(backend);
+    settings.directions = 8;
+    let output = bake_checked(&scene, &settings);
+    let mut worst = 0f32;
+    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+            continue;
+        }
+        let e = output.resolved.irradiance[r];
+        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
+            .iter()
+            .map(|s| {
+                let to_point = Vec3::from_slice(&s.position[..3]) - light_position;
+                intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
+            })
+            .sum::<f32>()
+            / 4.0;
+        worst = worst.max((e.x - analytic).abs() / analytic);
+        assert!((e.y / e.x - 0.5).abs() < 1e-3, "light colour: {e} vs analytic {analytic}");
+    }
+    println!("{backend:?} point light: worst texel error {worst:.6}");
+    assert!(worst < 0.01);
 }

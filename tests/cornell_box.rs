@@ -5,9 +5,9 @@ mod common;
 
 use std::path::PathBuf;
 
+use bundlebake::bake::texels::{LayoutSettings, ReceiverKind};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::Scene;
-use bundlebake::texels::{LayoutSettings, ReceiverKind};
 use bundlebake::volume::VolumeGrid;
 use common::*;
 use glam::Vec3;

@@ -2,10 +2,10 @@
 
 mod common;
 
+use bundlebake::bake::texels::ReceiverKind;
 use bundlebake::bake::BakeOutput;
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::sky::EnvironmentMap;
-use bundlebake::texels::ReceiverKind;
 use common::*;
 use glam::{Quat, Vec3};
 use serde_json::json;
@@ -95,38 +95,6 @@ fn point_light_scene(dir: &std::path::Path, light: serde_json::Value, position: 
     let path =
         write_gltf_with_lights(dir, "point", &[floor(4.0)], &[LightSpec { light, translation: position, rotation }]);
     Scene::load(&path, 1).unwrap()
-}
-
-#[test]
-fn point_light_gives_i_cos_over_d_squared() {
-    let dir = test_dir("point");
-    let (intensity, h) = (50.0f32, 1.0f32);
-    let light_position = Vec3::new(0.3, h, -0.2);
-    let scene = point_light_scene(
-        &dir,
-        json!({"type": "point", "intensity": intensity, "color": [1.0, 0.5, 0.25]}),
-        light_position,
-        Quat::IDENTITY,
-    );
-    assert_eq!(scene.lights.len(), 1);
-    let mut settings = test_settings();
-    settings.directions = 8;
-    let output = bake_checked(&scene, &settings);
-    let mut worst = 0f32;
-    for (r, _, e) in texels_of(&output, 0) {
-        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
-            .iter()
-            .map(|s| {
-                let to_point = Vec3::from_slice(&s.position[..3]) - light_position;
-                intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
-            })
-            .sum::<f32>()
-            / 4.0;
-        worst = worst.max((e.x - analytic).abs() / analytic);
-        assert!((e.y / e.x - 0.5).abs() < 1e-3, "light colour: {e} vs analytic {analytic}");
-    }
-    println!("point light: worst texel error {worst:.6}");
-    assert!(worst < 0.01);
 }
 
 #[test]

@@ -55,26 +55,27 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
 
     println!(
         "256 MiB pool: {} passes, {} overflowed, peak {} fragments/direction ({:.1}% of pool)",
-        big.stats.bundle_passes,
-        big.stats.overflowed_passes,
-        big.stats.peak_fragments_per_direction,
-        big.stats.peak_pool_occupancy * 100.0
+        big.stats.bundles.bundle_passes,
+        big.stats.bundles.overflowed_passes,
+        big.stats.bundles.peak_fragments_per_direction,
+        big.stats.bundles.peak_pool_occupancy * 100.0
     );
     println!(
         "1 MiB pool: {} passes, {} overflowed, {} retried, peak pass {:.1}% of pool",
-        tiny.stats.bundle_passes,
-        tiny.stats.overflowed_passes,
-        tiny.stats.retried_passes,
-        tiny.stats.peak_pool_occupancy * 100.0
+        tiny.stats.bundles.bundle_passes,
+        tiny.stats.bundles.overflowed_passes,
+        tiny.stats.bundles.retried_passes,
+        tiny.stats.bundles.peak_pool_occupancy * 100.0
     );
-    assert_eq!(big.stats.overflowed_passes, 0);
-    assert!(tiny.stats.overflowed_passes > 0 && tiny.stats.retried_passes > 0);
+    assert_eq!(big.stats.bundles.overflowed_passes, 0);
+    assert!(tiny.stats.bundles.overflowed_passes > 0 && tiny.stats.bundles.retried_passes > 0);
     assert!(
-        big.stats.peak_fragments_per_direction > tiny.stats.fragment_pool_capacity,
+        big.stats.bundles.peak_fragments_per_direction > tiny.stats.bundles.fragment_pool_capacity,
         "the scene must overflow the tiny pool"
     );
     // Tiles rasterize the same rays, up to float rounding at tile edges.
-    let (a, b) = (big.stats.peak_fragments_per_direction as f64, tiny.stats.peak_fragments_per_direction as f64);
+    let (a, b) =
+        (big.stats.bundles.peak_fragments_per_direction as f64, tiny.stats.bundles.peak_fragments_per_direction as f64);
     assert!((a - b).abs() / a < 1e-3, "fragments per direction: {a} untiled vs {b} tiled");
 
     let mut worst = 0f32;
@@ -130,15 +131,15 @@ fn density_tiling_removes_the_thin_wall_leak() {
     let pi = std::f32::consts::PI;
     println!(
         "coarse: ray spacing {:.3} m, dark floor {:.4}, roof {:.4}; tiled {}x: spacing {:.4} m, dark floor {:.5}, roof {:.4}",
-        coarse.stats.ray_spacing,
+        coarse.stats.bundles.ray_spacing,
         inside(&coarse),
         roof(&coarse),
-        fine.stats.tiles_per_direction,
-        fine.stats.ray_spacing,
+        fine.stats.bundles.tiles_per_direction,
+        fine.stats.bundles.ray_spacing,
         inside(&fine),
         roof(&fine)
     );
-    assert!(coarse.stats.ray_spacing > 0.1 && fine.stats.ray_spacing < 0.125 / 4.0 + 1e-4);
+    assert!(coarse.stats.bundles.ray_spacing > 0.1 && fine.stats.bundles.ray_spacing < 0.125 / 4.0 + 1e-4);
     assert!(inside(&coarse) > 0.01 * pi, "the coarse bundle should leak through a 1 cm wall");
     assert!(inside(&fine) < 1e-3 * pi, "the tiled bundle still leaks: {}", inside(&fine));
     assert!((roof(&fine) - pi).abs() < 0.01 * pi, "the roof sees the open sky: E = π·L");

@@ -4,10 +4,10 @@ mod common;
 
 use std::path::PathBuf;
 
+use bundlebake::bake::texels::LayoutSettings;
 use bundlebake::output::{report, write_bake};
 use bundlebake::preview::{render_preview, write_png, PreviewSettings};
 use bundlebake::scene::Scene;
-use bundlebake::texels::LayoutSettings;
 use common::*;
 
 #[test]

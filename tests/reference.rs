@@ -4,8 +4,8 @@
 
 mod common;
 
+use bundlebake::bake::texels::ReceiverKind;
 use bundlebake::scene::Scene;
-use bundlebake::texels::ReceiverKind;
 use common::*;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};

@@ -4,7 +4,8 @@
 //! [`instance`] (loader, layers, debug messenger), [`device`] (choosing a
 //! physical device, the logical device, its queue and memory allocator),
 //! [`buffer`] (buffers with their memory intent), [`shader`], [`descriptor`],
-//! [`pipeline`] and [`command`] (recording and submitting work).
+//! [`pipeline`] and [`command`] (recording and submitting work), and
+//! [`interface`], the host mirrors of every struct the shaders share.
 //!
 //! Ownership is RAII throughout: each handle is placed in the type that
 //! destroys it the moment it is created, so an early `?` cannot leak it.
@@ -24,7 +25,7 @@ pub mod descriptor;
 pub mod device;
 pub mod image;
 pub mod instance;
-mod layout_check;
+pub mod interface;
 pub mod pipeline;
 pub mod query;
 pub mod shader;
@@ -46,5 +47,5 @@ pub use descriptor::{DescriptorSet, DescriptorSetLayout};
 pub use device::{Device, DeviceInfo, DeviceSelection};
 pub use image::{Image, ImageDesc};
 pub use instance::{Instance, ValidationLog};
-pub use pipeline::{ComputePipeline, GraphicsDesc, GraphicsPipeline, PipelineLayout};
+pub use pipeline::{ComputePipeline, GraphicsDesc, GraphicsPipeline, PipelineLayout, TessellationStages};
 pub use query::TimestampQueries;

@@ -5,7 +5,9 @@
 //! culling, no colour attachments (fragments only write storage buffers),
 //! counter-clockwise front faces as glTF defines them. Viewport and scissor
 //! are dynamic so that one pipeline serves any bundle tile. The preview
-//! pipeline is the same with a depth test and a colour target.
+//! pipeline is the same with a depth test and a colour target. Either may
+//! add tessellation control and evaluation stages, and then draws patch
+//! lists.
 
 use std::sync::Arc;
 
@@ -89,11 +91,23 @@ impl Drop for ComputePipeline {
     }
 }
 
+/// The tessellation stages of a graphics pipeline: it then draws patch
+/// lists of `patch_control_points` vertices.
+#[derive(Debug, Clone, Copy)]
+pub struct TessellationStages {
+    pub control: SpirvSource,
+    pub evaluation: SpirvSource,
+    pub patch_control_points: u32,
+}
+
 /// What a graphics pipeline draws and into what.
 #[derive(Debug, Clone, Copy)]
 pub struct GraphicsDesc<'a> {
     pub name: &'a str,
     pub vertex: SpirvSource,
+    /// Tessellation control and evaluation between the vertex and fragment
+    /// stages; without them the pipeline draws triangle lists.
+    pub tessellation: Option<TessellationStages>,
     pub fragment: SpirvSource,
     /// The colour attachment's format; none for attachment-less passes.
     pub color_format: Option<vk::Format>,
@@ -103,9 +117,25 @@ pub struct GraphicsDesc<'a> {
     pub front_face: vk::FrontFace,
 }
 
+impl<'a> GraphicsDesc<'a> {
+    /// The bundle rasterizer: all layers, both faces, no attachments,
+    /// counter-clockwise front faces as glTF defines them.
+    pub fn attachmentless(name: &'a str, vertex: SpirvSource, fragment: SpirvSource) -> Self {
+        GraphicsDesc {
+            name,
+            vertex,
+            tessellation: None,
+            fragment,
+            color_format: None,
+            depth_format: None,
+            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+        }
+    }
+}
+
 /// A graphics pipeline: both faces rasterized (the shaders decide what a
-/// back face means), triangle lists pulled from storage buffers (no vertex
-/// input), dynamic viewport and scissor.
+/// back face means), triangle or patch lists pulled from storage buffers
+/// (no vertex input), dynamic viewport and scissor.
 pub struct GraphicsPipeline {
     pub raw: vk::Pipeline,
     pub name: String,
@@ -114,21 +144,30 @@ pub struct GraphicsPipeline {
 
 impl GraphicsPipeline {
     pub fn new(device: &Arc<Device>, layout: &PipelineLayout, desc: &GraphicsDesc<'_>) -> Result<Self> {
-        let vertex_module = ShaderModule::new(device, desc.vertex)?;
-        let fragment_module = ShaderModule::new(device, desc.fragment)?;
-        let stages = [
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::VERTEX)
-                .module(vertex_module.raw)
-                .name(c"main"),
-            vk::PipelineShaderStageCreateInfo::default()
-                .stage(vk::ShaderStageFlags::FRAGMENT)
-                .module(fragment_module.raw)
-                .name(c"main"),
-        ];
+        let mut sources = vec![(vk::ShaderStageFlags::VERTEX, desc.vertex)];
+        if let Some(tessellation) = desc.tessellation {
+            sources.push((vk::ShaderStageFlags::TESSELLATION_CONTROL, tessellation.control));
+            sources.push((vk::ShaderStageFlags::TESSELLATION_EVALUATION, tessellation.evaluation));
+        }
+        sources.push((vk::ShaderStageFlags::FRAGMENT, desc.fragment));
+        let modules = sources
+            .iter()
+            .map(|&(stage, source)| Ok((stage, ShaderModule::new(device, source)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let stages: Vec<_> = modules
+            .iter()
+            .map(|(stage, module)| {
+                vk::PipelineShaderStageCreateInfo::default().stage(*stage).module(module.raw).name(c"main")
+            })
+            .collect();
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
-        let input_assembly =
-            vk::PipelineInputAssemblyStateCreateInfo::default().topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+        let topology = match desc.tessellation {
+            Some(_) => vk::PrimitiveTopology::PATCH_LIST,
+            None => vk::PrimitiveTopology::TRIANGLE_LIST,
+        };
+        let input_assembly = vk::PipelineInputAssemblyStateCreateInfo::default().topology(topology);
+        let tessellation_state = vk::PipelineTessellationStateCreateInfo::default()
+            .patch_control_points(desc.tessellation.map_or(0, |t| t.patch_control_points));
         let viewport = vk::PipelineViewportStateCreateInfo::default().viewport_count(1).scissor_count(1);
         let rasterization = vk::PipelineRasterizationStateCreateInfo::default()
             .polygon_mode(vk::PolygonMode::FILL)
@@ -153,7 +192,7 @@ impl GraphicsPipeline {
         let mut rendering = vk::PipelineRenderingCreateInfo::default()
             .color_attachment_formats(&color_formats)
             .depth_attachment_format(desc.depth_format.unwrap_or(vk::Format::UNDEFINED));
-        let create_info = [vk::GraphicsPipelineCreateInfo::default()
+        let mut create_info = vk::GraphicsPipelineCreateInfo::default()
             .stages(&stages)
             .vertex_input_state(&vertex_input)
             .input_assembly_state(&input_assembly)
@@ -164,32 +203,16 @@ impl GraphicsPipeline {
             .color_blend_state(&color_blend)
             .dynamic_state(&dynamic)
             .layout(layout.raw)
-            .push_next(&mut rendering)];
+            .push_next(&mut rendering);
+        if desc.tessellation.is_some() {
+            create_info = create_info.tessellation_state(&tessellation_state);
+        }
         // SAFETY: all referenced state structs and modules are live locals;
         // the pipeline goes straight into `GraphicsPipeline`.
-        let raw = unsafe { device.raw.create_graphics_pipelines(vk::PipelineCache::null(), &create_info, None) }
+        let raw = unsafe { device.raw.create_graphics_pipelines(vk::PipelineCache::null(), &[create_info], None) }
             .map_err(pipeline_error("vkCreateGraphicsPipelines", desc.name))?[0];
         device.set_name(raw, desc.name);
         Ok(GraphicsPipeline { raw, name: desc.name.into(), device: device.clone() })
-    }
-
-    /// The bundle rasterizer: all layers, both faces, no attachments.
-    pub fn attachmentless(
-        device: &Arc<Device>,
-        name: &str,
-        layout: &PipelineLayout,
-        vertex: SpirvSource,
-        fragment: SpirvSource,
-    ) -> Result<Self> {
-        let desc = GraphicsDesc {
-            name,
-            vertex,
-            fragment,
-            color_format: None,
-            depth_format: None,
-            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
-        };
-        GraphicsPipeline::new(device, layout, &desc)
     }
 }
 

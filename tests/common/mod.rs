@@ -3,9 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
+use bundlebake::bake::texels::LayoutSettings;
 use bundlebake::bake::{bake, BakeOutput, BakeSettings};
 use bundlebake::scene::Scene;
-use bundlebake::texels::LayoutSettings;
 use glam::Vec3;
 use serde_json::json;
 
@@ -238,7 +238,7 @@ pub fn mean_texel_irradiance(output: &BakeOutput, lightmap: u32) -> Vec3 {
     let mut sum = Vec3::ZERO;
     let mut n = 0;
     for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        if let bundlebake::texels::ReceiverKind::Texel { lightmap: l, .. } = kind {
+        if let bundlebake::bake::texels::ReceiverKind::Texel { lightmap: l, .. } = kind {
             if *l == lightmap && !output.resolved.invalid[r] {
                 sum += output.resolved.irradiance[r];
                 n += 1;

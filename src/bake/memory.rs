@@ -1,14 +1,35 @@
 //! The memory plan: every buffer a bake allocates, sized before any GPU
 //! work, so that a bake that cannot fit says so up front, and names the
 //! setting to change, instead of failing halfway or overflowing silently.
+//!
+//! Each owner of buffers (the bundle resources, each gather) states its
+//! memory as a typed struct of [`MemoryEntry`]s, computed once from the
+//! scene and settings; the plan lists those entries for the check and the
+//! report, and the owner allocates each buffer from its own entry, so the
+//! size that was checked is the size that is allocated.
 
 use serde::Serialize;
 
 use crate::error::{BakeError, Result};
-use crate::gpu::{shared, DeviceInfo};
-use crate::texels::TexelData;
+use crate::gpu::{BufferDesc, DeviceInfo};
 
 pub const MIB: u64 = 1 << 20;
+
+/// Where a buffer lives and how the bake uses it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum BufferUse {
+    /// Device-local storage, bound through a descriptor.
+    Storage,
+    /// Device-local storage that is also the index buffer of draws.
+    Indices,
+    /// Device-local storage reached by its device address (the fragment
+    /// pool, which may exceed the largest binding).
+    Addressed,
+    /// Host-visible memory the host reads back.
+    Readback,
+    /// Host-visible memory the host writes before a copy.
+    Staging,
+}
 
 /// One buffer of the plan.
 #[derive(Debug, Clone, Serialize)]
@@ -18,6 +39,31 @@ pub struct MemoryEntry {
     pub bytes: u64,
     /// Device-local (true) or host-visible (false).
     pub device_local: bool,
+    #[serde(skip)]
+    pub buffer_use: BufferUse,
+}
+
+impl MemoryEntry {
+    /// A buffer of `bytes` (at least 16, so that empty inputs still bind).
+    pub fn new(name: &'static str, category: &'static str, bytes: u64, buffer_use: BufferUse) -> Self {
+        let device_local = matches!(buffer_use, BufferUse::Storage | BufferUse::Indices | BufferUse::Addressed);
+        MemoryEntry { name, category, bytes: bytes.max(16), device_local, buffer_use }
+    }
+
+    /// The description to allocate this entry's buffer from.
+    pub fn buffer_desc(&self) -> BufferDesc {
+        match self.buffer_use {
+            BufferUse::Storage => BufferDesc::storage(self.name, self.bytes),
+            BufferUse::Indices => {
+                let mut desc = BufferDesc::storage(self.name, self.bytes);
+                desc.usage |= ash::vk::BufferUsageFlags::INDEX_BUFFER;
+                desc
+            }
+            BufferUse::Addressed => BufferDesc::addressable(self.name, self.bytes),
+            BufferUse::Readback => BufferDesc::readback(self.name, self.bytes),
+            BufferUse::Staging => BufferDesc::staging(self.name, self.bytes),
+        }
+    }
 }
 
 /// Every buffer a bake allocates, with its size.
@@ -26,62 +72,26 @@ pub struct MemoryPlan {
     pub entries: Vec<MemoryEntry>,
     pub device_local_bytes: u64,
     pub host_visible_bytes: u64,
+    /// The fragment pool's share of the device-local bytes.
+    #[serde(skip)]
+    pub pool_bytes: u64,
 }
 
 impl MemoryPlan {
-    /// The plan for baking `texels` and `probes` lit by `point_lights`
-    /// over `directions` per pass, with a `pool_mib` fragment pool, lists
-    /// of `heads_side`² heads, and `passes_per_submit` counters read back.
-    pub fn new(
-        texels: &TexelData,
-        probes: usize,
-        point_lights: usize,
-        directions: u32,
-        pool_mib: u64,
-        heads_side: u32,
-        passes_per_submit: u32,
-    ) -> Self {
-        let receivers = texels.receivers.len().max(1) as u64;
-        let device =
-            |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: true };
-        let host =
-            |name, category, bytes: u64| MemoryEntry { name, category, bytes: bytes.max(16), device_local: false };
-        let vertex_bytes = (texels.vertices.len() as u64) * u64::from(shared::BUNDLE_VERTEX_BYTES);
-        let index_bytes = texels.indices.len() as u64 * 4;
-        let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
-        let cache_bytes = u64::from(texels.cache_len.max(1)) * u64::from(shared::RADIANCE_ENTRY_BYTES);
-        let accumulator_bytes = receivers * u64::from(shared::ACCUMULATOR_BYTES);
-        let largest_upload = [vertex_bytes, index_bytes, sample_bytes, cache_bytes].into_iter().max().unwrap_or(0);
-        let entries = vec![
-            device("fragment pool", "fragment pool", pool_mib * MIB),
-            device("list heads", "fragment pool", u64::from(heads_side) * u64::from(heads_side) * 4),
-            device("fragment counter", "fragment pool", 4),
-            device("bundle vertices", "geometry", vertex_bytes),
-            device("bundle indices", "geometry", index_bytes),
-            device(
-                "lightmap infos",
-                "lightmaps",
-                texels.lightmaps.len() as u64 * u64::from(shared::LIGHTMAP_INFO_BYTES),
-            ),
-            device("radiance cache", "lightmaps", cache_bytes),
-            device("texel samples", "texel data", sample_bytes),
-            device("accumulators", "accumulators", accumulator_bytes),
-            device("direct accumulators", "accumulators", accumulator_bytes),
-            device("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
-            device("sky radiance per direction", "lights", u64::from(directions) * 32),
-            device("probe positions", "volume", probes as u64 * u64::from(shared::PROBE_POSITION_BYTES)),
-            device("probe accumulators", "volume", probes as u64 * u64::from(shared::PROBE_ACCUMULATOR_BYTES)),
-            host("largest staging upload", "staging", largest_upload),
-            host("accumulator readback", "readback", accumulator_bytes),
-            host("fragment counts per pass", "readback", u64::from(passes_per_submit) * 4),
-        ];
+    /// The plan of these entries, of which `pool_bytes` are the fragment pool.
+    pub fn new(entries: Vec<MemoryEntry>, pool_bytes: u64) -> Self {
         let sum = |local: bool| entries.iter().filter(|e| e.device_local == local).map(|e| e.bytes).sum();
-        MemoryPlan { device_local_bytes: sum(true), host_visible_bytes: sum(false), entries }
+        MemoryPlan { device_local_bytes: sum(true), host_visible_bytes: sum(false), entries, pool_bytes }
+    }
+
+    /// A bake that allocates no device memory (the CPU backend).
+    pub fn empty() -> Self {
+        MemoryPlan::new(Vec::new(), 0)
     }
 
     /// Refuses a plan over the budget or the device's memory.
     pub fn check(&self, budget_mib: Option<u64>, device: Option<&DeviceInfo>) -> Result<()> {
-        let pool = self.entries[0].bytes;
+        let pool = self.pool_bytes;
         let total = self.device_local_bytes;
         let advice = |limit: u64| {
             let other = total - pool;

@@ -1,12 +1,13 @@
-//! The CPU texel-major baker: the approach ray bundles replace, kept as the
-//! baseline of `bundlebake bench`, as an independent reference, and as a
-//! backend for machines with no Vulkan at all (`bake --backend cpu`).
+//! The CPU texel-major tracer: the approach ray bundles replace, kept as
+//! the baseline of `bundlebake bench`, as an independent reference, and as
+//! a backend for machines with no Vulkan at all (`bake --backend cpu`).
 //!
-//! Same inputs as the GPU bake, and the same model: the receivers, samples
-//! and bundle geometry of [`crate::texels`], the radiance cache of
-//! [`crate::resolve`] (bilinear in the hit's lightmap, interpolated across
-//! a vertex-lit triangle), the same sky, emitters, direct lights and Jacobi
-//! bounce passes. Only the visibility differs: per receiver, `directions`
+//! It answers the same passes as the ray-bundle tracer, through the same
+//! driver, with the same model: the receivers, samples and bundle geometry
+//! of [`crate::bake::texels`], the radiance cache of
+//! [`crate::bake::resolve`] (bilinear in the hit's lightmap, interpolated
+//! across a vertex-lit triangle), the same sky, emitters and direct lights.
+//! Only the visibility differs: per receiver, `directions`
 //! cosine-weighted random rays (sample k on footprint point k mod 4) traced
 //! through an obvhs CWBVH on all cores with rayon, instead of shared
 //! bundles. obvhs was chosen over Embree for being pure Rust (nothing to
@@ -25,18 +26,21 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::{with_direct, BakeEvent, BakeOutput, BakeProgress, BakeSettings, BakeStats, StageTimings};
-use crate::directions::cone_directions;
-use crate::error::{BakeError, Result};
+use crate::bake::lights::sun_directions;
+use crate::bake::memory::MemoryPlan;
+use crate::bake::resolve::PassSums;
+use crate::bake::settings::BakeSettings;
+use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
+use crate::bake::texels::TexelData;
+use crate::bake::tracer::{PassRequest, Tracer};
+use crate::error::Result;
+use crate::gpu::interface::{LightmapInfo, TexelSample};
 use crate::gpu::shared;
-use crate::memory::MemoryPlan;
-use crate::resolve::{lightmap_images, radiance_cache, Resolved, INVALID_BACK_FACE_FRACTION};
-use crate::scene::{LightKind, PunctualLight, Scene};
-use crate::sky::Sky;
-use crate::texels::{rasterize_texels, LightmapInfo, TexelData, TexelSample};
+use crate::scene::{LightKind, PunctualLight};
+use crate::volume::IrradianceVolume;
 
 /// The scene as the CPU tracer sees it.
-struct Tracer<'a> {
+struct SceneBvh<'a> {
     bvh: CwBvh,
     triangles: Vec<Triangle>,
     texels: &'a TexelData,
@@ -50,7 +54,7 @@ struct Hit {
     point: Vec3,
 }
 
-impl<'a> Tracer<'a> {
+impl<'a> SceneBvh<'a> {
     fn new(texels: &'a TexelData) -> Self {
         let triangles: Vec<Triangle> = texels
             .indices
@@ -61,7 +65,7 @@ impl<'a> Tracer<'a> {
             })
             .collect();
         let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
-        Tracer { bvh, triangles, texels, lightmaps: texels.lightmap_infos(), epsilon: texels.radius * 1e-5 }
+        SceneBvh { bvh, triangles, texels, lightmaps: texels.lightmap_infos(), epsilon: texels.radius * 1e-5 }
     }
 
     fn first_hit(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<Hit> {
@@ -150,15 +154,14 @@ fn sample_vectors(s: &TexelSample) -> (Vec3, Vec3, Vec3) {
 }
 
 /// Direct light at one sample point from every punctual light.
-fn direct_at(tracer: &Tracer, s: &TexelSample, lights: &[PunctualLight], settings: &BakeSettings) -> Vec3 {
+fn direct_at(tracer: &SceneBvh, s: &TexelSample, lights: &[PunctualLight], settings: &BakeSettings) -> Vec3 {
     let (p, ns, ng) = sample_vectors(s);
     let origin = p + ng * tracer.epsilon;
     let mut e = Vec3::ZERO;
     for light in lights {
         match light.kind {
             LightKind::Directional => {
-                let samples = if settings.sun_angle > 0.0 { settings.sun_samples } else { 1 };
-                let cone = cone_directions(-light.direction, 0.5 * settings.sun_angle.to_radians(), samples);
+                let cone = sun_directions(light, settings);
                 let weight = 1.0 / cone.len() as f32;
                 for d in cone {
                     if d.dot(ng) > 0.0 && d.dot(ns) > 0.0 && tracer.visible(origin, d, f32::INFINITY) {
@@ -193,129 +196,87 @@ fn direct_at(tracer: &Tracer, s: &TexelSample, lights: &[PunctualLight], setting
     e
 }
 
-/// Runs a whole bake of `scene` on the CPU.
-pub fn bake_cpu(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
-    if settings.volume.is_some() {
-        return Err(BakeError::InvalidSetting {
-            setting: "--backend cpu",
-            problem: "the CPU backend does not bake irradiance volumes; use the Vulkan backend".into(),
-        });
-    }
-    let start = Instant::now();
-    let mut timings = StageTimings::default();
-    let texels = rasterize_texels(scene, &settings.layout);
-    timings.rasterize_texels = start.elapsed().as_secs_f64();
-    if texels.lightmaps.is_empty() {
-        return Err(BakeError::InvalidScene {
-            path: scene.path.clone(),
-            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set)".into(),
-        });
-    }
-    let setup = Instant::now();
-    let tracer = Tracer::new(&texels);
-    timings.gpu_setup = setup.elapsed().as_secs_f64();
-    let mut lights = scene.lights.clone();
-    lights.extend(settings.suns.iter().cloned());
-    let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
-    let receivers = &texels.receivers;
-    let samples_of = |r: usize| &receivers.samples[r * 4..r * 4 + 4];
+/// The Vulkan-free backend.
+pub struct CpuTracer<'a> {
+    bvh: SceneBvh<'a>,
+    lights: &'a [PunctualLight],
+    settings: &'a BakeSettings,
+}
 
-    let trace_start = Instant::now();
-    let direct: Vec<Vec3> = (0..receivers.len())
-        .into_par_iter()
-        .map(|r| samples_of(r).iter().map(|s| direct_at(&tracer, s, &lights, settings)).sum::<Vec3>() / 4.0)
-        .collect();
-    timings.trace_and_gather += trace_start.elapsed().as_secs_f64();
+impl<'a> CpuTracer<'a> {
+    /// Builds the BVH of the bundle geometry.
+    pub fn new(texels: &'a TexelData, lights: &'a [PunctualLight], settings: &'a BakeSettings) -> Self {
+        CpuTracer { bvh: SceneBvh::new(texels), lights, settings }
+    }
 
-    let passes = settings.bounces + 1;
-    let n = settings.directions;
-    let mut resolved: Option<Resolved> = None;
-    for pass in 0..passes {
-        let resolve_start = Instant::now();
-        let cache = match &resolved {
-            Some(previous) => radiance_cache(&texels, Some(&with_direct(previous, &direct))),
-            None => radiance_cache(&texels, None),
-        };
-        timings.cache_update += resolve_start.elapsed().as_secs_f64();
-        let trace_start = Instant::now();
-        let gathered: Vec<(Vec3, f32)> = (0..receivers.len())
+    fn samples_of(&self, receiver: usize) -> &'a [TexelSample] {
+        &self.bvh.texels.receivers.samples[receiver * 4..receiver * 4 + 4]
+    }
+}
+
+impl Tracer for CpuTracer<'_> {
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>> {
+        let start = Instant::now();
+        let direct = (0..self.bvh.texels.receivers.len())
             .into_par_iter()
             .map(|r| {
-                let mut rng = Pcg64::seed_from_u64(
-                    settings.seed ^ ((pass as u64) << 40) ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                );
+                self.samples_of(r).iter().map(|s| direct_at(&self.bvh, s, self.lights, self.settings)).sum::<Vec3>()
+                    / 4.0
+            })
+            .collect();
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        Ok(direct)
+    }
+
+    fn trace_pass(
+        &mut self,
+        request: &PassRequest<'_>,
+        timings: &mut StageTimings,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<PassSums> {
+        let start = Instant::now();
+        let (n, seed, pass) = (self.settings.directions, self.settings.seed, request.pass);
+        let bvh = &self.bvh;
+        let sums: Vec<[f32; 4]> = (0..bvh.texels.receivers.len())
+            .into_par_iter()
+            .map(|r| {
+                let mut rng =
+                    Pcg64::seed_from_u64(seed ^ ((pass as u64) << 40) ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let (mut sum, mut back) = (Vec3::ZERO, 0u32);
                 for k in 0..n {
-                    let (p, ns, ng) = sample_vectors(&samples_of(r)[k as usize % 4]);
+                    let (p, ns, ng) = sample_vectors(&self.samples_of(r)[k as usize % 4]);
                     let d = cosine_direction(ns, &mut rng);
                     if d.dot(ng) <= 0.0 {
                         continue;
                     }
-                    match tracer.first_hit(p + ng * tracer.epsilon, d, f32::INFINITY) {
-                        None => sum += sky.radiance(d, 0.0),
-                        Some(hit) => match tracer.hit_radiance(&hit, d, &cache) {
+                    match bvh.first_hit(p + ng * bvh.epsilon, d, f32::INFINITY) {
+                        None => sum += request.sky.radiance(d, 0.0),
+                        Some(hit) => match bvh.hit_radiance(&hit, d, request.cache) {
                             Some(l) => sum += l,
                             None => back += 1,
                         },
                     }
                 }
-                (sum * (std::f32::consts::PI / n as f32), back as f32 / n as f32)
+                [sum.x, sum.y, sum.z, back as f32]
             })
             .collect();
-        timings.trace_and_gather += trace_start.elapsed().as_secs_f64();
-        resolved = Some(Resolved {
-            irradiance: gathered.iter().map(|g| g.0).collect(),
-            invalid: gathered.iter().map(|g| g.1 > INVALID_BACK_FACE_FRACTION).collect(),
-            back_face_fraction: gathered.into_iter().map(|g| g.1).collect(),
-        });
-        let done = u64::from(pass + 1) * u64::from(n);
-        events(BakeEvent::Progress(BakeProgress {
-            pass,
-            passes,
-            directions_done: done,
-            directions_total: u64::from(passes) * u64::from(n),
-        }));
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        progress(u64::from(n));
+        Ok(PassSums { sums, weight: std::f32::consts::PI / n as f32, samples: n })
     }
-    let bundle_light = resolved.unwrap_or(Resolved { irradiance: vec![], back_face_fraction: vec![], invalid: vec![] });
-    let resolved = with_direct(&bundle_light, &direct);
-    let lightmaps = lightmap_images(&texels, &resolved);
-    let direct_lightmaps = settings.split_direct.then(|| {
-        let direct_only = Resolved { irradiance: direct.clone(), ..resolved.clone() };
-        (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
-    });
-    timings.total = start.elapsed().as_secs_f64();
-    let stats = BakeStats {
-        device: format!("CPU, {} threads", rayon::current_num_threads()),
-        device_type: "CPU".into(),
-        driver: "obvhs CWBVH, texel-major".into(),
-        directions: n,
-        bounces: settings.bounces,
-        passes,
-        seed: settings.seed,
-        bundle_resolution: 0,
-        fragment_pool_mib: 0,
-        fragment_pool_capacity: 0,
-        peak_fragments_per_direction: 0,
-        mean_fragments_per_direction: 0.0,
-        peak_pool_occupancy: 0.0,
-        tiles_per_direction: 0,
-        ray_spacing: 0.0,
-        bundle_passes: 0,
-        overflowed_passes: 0,
-        retried_passes: 0,
-        lights: lights.iter().map(|l| l.name.clone()).collect(),
-        light_passes: 0,
-        memory: MemoryPlan { entries: vec![], device_local_bytes: 0, host_visible_bytes: 0 },
-        receivers: receivers.len(),
-        vertex_receivers: receivers
-            .kinds
-            .iter()
-            .filter(|k| matches!(k, crate::texels::ReceiverKind::Vertex { .. }))
-            .count(),
-        probes: 0,
-        triangles: texels.indices.len() / 3,
-        validation_messages: 0,
-        timings,
-    };
-    Ok(BakeOutput { texels, resolved, lightmaps, direct_lightmaps, volume: None, stats, validation_messages: vec![] })
+
+    fn volume(&mut self) -> Result<Option<IrradianceVolume>> {
+        Ok(None)
+    }
+
+    fn finish(self: Box<Self>, _timings: &mut StageTimings) -> Result<TracerReport> {
+        Ok(TracerReport {
+            device: format!("CPU, {} threads", rayon::current_num_threads()),
+            device_type: "CPU".into(),
+            driver: "obvhs CWBVH, texel-major".into(),
+            bundles: BundleStats::default(),
+            memory: MemoryPlan::empty(),
+            validation_messages: Vec::new(),
+        })
+    }
 }

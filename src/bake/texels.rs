@@ -23,6 +23,9 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
+use crate::bake::settings::BakeSettings;
+use crate::error::{BakeError, Result};
+use crate::gpu::interface::{BundleVertex, LightmapInfo, TexelSample};
 use crate::gpu::shared;
 use crate::scene::{MeshInstance, Scene};
 
@@ -43,37 +46,6 @@ impl Default for LayoutSettings {
     fn default() -> Self {
         LayoutSettings { texels_per_meter: 32.0, min_resolution: 16, max_resolution: 1024, fixed_resolution: None }
     }
-}
-
-/// One point of a receiver's footprint, as the gather reads it.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct TexelSample {
-    pub position: [f32; 4],
-    pub shading_normal: [f32; 4],
-    pub geometric_normal: [f32; 4],
-}
-
-/// A vertex of the bundle geometry.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct BundleVertex {
-    pub position: [f32; 3],
-    /// Lightmap index, or the radiance-cache entry of this vertex.
-    pub radiance_source: u32,
-    pub lightmap_uv: [f32; 2],
-    pub flags: u32,
-    pub padding: u32,
-}
-
-/// Where a lightmap sits in the radiance cache.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct LightmapInfo {
-    pub cache_offset: u32,
-    pub width: u32,
-    pub height: u32,
-    pub padding: u32,
 }
 
 /// One lightmap of the layout.
@@ -430,6 +402,28 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
     let (min, max) = scene.bounds();
     let (center, radius) = bounding_sphere(min, max);
     TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+}
+
+/// The texel stage of a bake: the layout and receivers of
+/// [`rasterize_texels`], with the bounding sphere grown to hold the
+/// irradiance volume's probes; refuses a scene with nothing to bake.
+pub fn layout_receivers(scene: &Scene, settings: &BakeSettings) -> Result<TexelData> {
+    let mut texels = rasterize_texels(scene, &settings.layout);
+    if let Some(grid) = &settings.volume {
+        let (lo, hi) = texels
+            .vertices
+            .iter()
+            .map(|v| Vec3::from(v.position))
+            .fold((Vec3::from(grid.min), Vec3::from(grid.max)), |(lo, hi), p| (lo.min(p), hi.max(p)));
+        (texels.center, texels.radius) = bounding_sphere(lo, hi);
+    }
+    if texels.lightmaps.is_empty() && settings.volume.is_none() {
+        return Err(BakeError::InvalidScene {
+            path: scene.path.clone(),
+            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set)".into(),
+        });
+    }
+    Ok(texels)
 }
 
 /// The sphere that the bundles cover for the box `[min, max]`; a margin

@@ -1,4 +1,4 @@
-//! Bake stage "resolve": accumulators to irradiance, and irradiance to the
+//! Bake stage "resolve": a pass's sums to irradiance, and irradiance to the
 //! radiance cache that the next bounce pass rasterizes.
 //!
 //! A receiver's estimate is E = 2π/N · Σ L·cos θ over its N hemisphere
@@ -9,7 +9,7 @@
 
 use glam::Vec3;
 
-use crate::texels::{ReceiverKind, TexelData};
+use crate::bake::texels::{ReceiverKind, TexelData};
 
 /// A receiver is invalid when more than this fraction of its rays hit back
 /// faces of one-sided surfaces.
@@ -23,14 +23,40 @@ pub struct Resolved {
     pub invalid: Vec<bool>,
 }
 
-/// Turns accumulated `L·cos` sums over `directions` bundles into irradiance.
-pub fn resolve(accumulators: &[[f32; 4]], directions: u32) -> Resolved {
-    let weight = std::f32::consts::TAU / directions.max(1) as f32;
-    let back_face_fraction: Vec<f32> = accumulators.iter().map(|a| a[3] / directions.max(1) as f32).collect();
-    Resolved {
-        irradiance: accumulators.iter().map(|a| Vec3::new(a[0], a[1], a[2]) * weight).collect(),
-        invalid: back_face_fraction.iter().map(|&f| f > INVALID_BACK_FACE_FRACTION).collect(),
-        back_face_fraction,
+impl Resolved {
+    /// Bundle-gathered irradiance plus the direct light of the punctual lights.
+    pub fn with_direct(&self, direct: &[Vec3]) -> Resolved {
+        let mut total = self.clone();
+        for (e, d) in total.irradiance.iter_mut().zip(direct) {
+            *e += *d;
+        }
+        total
+    }
+}
+
+/// What one pass of a tracer returns: per receiver, the sum over its
+/// samples of the radiance each met (cosine-weighted where the sampling
+/// is not) in xyz, and the back-face hits in w.
+#[derive(Debug, Clone)]
+pub struct PassSums {
+    pub sums: Vec<[f32; 4]>,
+    /// Turns a radiance sum into irradiance: 2π/N for N uniform hemisphere
+    /// samples weighted by the cosine, π/N for N cosine-distributed ones.
+    pub weight: f32,
+    /// Samples per receiver, to turn back-face hits into a fraction.
+    pub samples: u32,
+}
+
+impl PassSums {
+    /// The pass's irradiance, and which receivers lie inside geometry.
+    pub fn resolve(&self) -> Resolved {
+        let samples = self.samples.max(1) as f32;
+        let back_face_fraction: Vec<f32> = self.sums.iter().map(|a| a[3] / samples).collect();
+        Resolved {
+            irradiance: self.sums.iter().map(|a| Vec3::new(a[0], a[1], a[2]) * self.weight).collect(),
+            invalid: back_face_fraction.iter().map(|&f| f > INVALID_BACK_FACE_FRACTION).collect(),
+            back_face_fraction,
+        }
     }
 }
 
@@ -146,8 +172,9 @@ mod tests {
     }
 
     #[test]
-    fn resolve_weights_by_two_pi_over_n() {
-        let resolved = resolve(&[[1.0, 2.0, 0.0, 3.0]], 4);
+    fn resolve_weights_sums_and_counts_back_faces() {
+        let sums = PassSums { sums: vec![[1.0, 2.0, 0.0, 3.0]], weight: std::f32::consts::TAU / 4.0, samples: 4 };
+        let resolved = sums.resolve();
         assert!((resolved.irradiance[0].x - std::f32::consts::TAU / 4.0).abs() < 1e-6);
         assert!(resolved.invalid[0]);
     }

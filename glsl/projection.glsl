@@ -1,0 +1,100 @@
+// The bundle projection, the one place that maps world points to a bundle
+// pass's screen and depth: used by the raster (bundle.vert) and by every
+// gather, so that a receiver finds the very pixel and depth its surface was
+// rasterized at. Needs the `bundle` push constants.
+//
+// Orthographic bundles (global directions and directional lights) cover
+// the scene's bounding sphere (center_radius): screen x along axis_u,
+// screen y along axis_v, depth along axis_d, all in [0, 1]. Point-light
+// faces are 90-degree frusta from the light at center_radius.xyz, with
+// depth the view-axis distance over the far distance center_radius.w.
+
+// Depths are quantized to 30 bits, interpolated in float32 (24-bit
+// mantissa): a surface closer than this is at the same depth.
+const float DEPTH_EPSILON = 1.0 / 262144.0;
+
+uint quantize_depth(float depth) {
+    return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
+}
+
+// A world point in the pass's view frame: (screen x, screen y, depth axis)
+// relative to the sphere centre, or to the light for a point-light face.
+vec3 bundle_view(vec3 position) {
+    vec3 rel = position - bundle.center_radius.xyz;
+    return vec3(dot(rel, bundle.axis_u.xyz), dot(rel, bundle.axis_v.xyz), dot(rel, bundle.axis_d.xyz));
+}
+
+// Orthographic: normalized device coordinates, [0, 1] screen position and
+// [0, 1] depth of a view-frame point.
+vec2 ortho_ndc(vec3 view) {
+    return view.xy * (1.0 / bundle.center_radius.w);
+}
+
+vec2 ortho_screen(vec3 view) {
+    return view.xy * (1.0 / bundle.center_radius.w) * 0.5 + 0.5;
+}
+
+float ortho_depth(float view_z) {
+    return view_z * (1.0 / bundle.center_radius.w) * 0.5 + 0.5;
+}
+
+// Point-light face: [0, 1] screen position of a view-frame point in front
+// of the light, and its depth.
+vec2 point_face_screen(vec3 view) {
+    return (view.xy / view.z) * 0.5 + 0.5;
+}
+
+float point_face_depth(float view_z) {
+    return view_z / bundle.center_radius.w;
+}
+
+// The ray of the whole virtual screen that a [0, 1] screen position falls
+// on (tiles included).
+uvec2 virtual_pixel_of(vec2 screen) {
+    return uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0), vec2(bundle.virtual_resolution - 1u)));
+}
+
+// The centre of a virtual pixel, in normalized device coordinates.
+vec2 pixel_centre_ndc(uvec2 virtual_pixel) {
+    return ((vec2(virtual_pixel) + 0.5) / float(bundle.virtual_resolution)) * 2.0 - 1.0;
+}
+
+// Orthographic: the depth at which the ray of `virtual_pixel` crosses the
+// tangent plane through view-frame point `view` with geometric normal `ng`
+// (cos_geometric = dot(axis_d, ng)). The pixel's ray runs through the pixel
+// centre, up to 0.71 ray spacings beside the point; starting it on the
+// point's own plane puts the surface itself at the origin's depth, so any
+// layer behind it (the far side of a thin wall) stays behind. At grazing
+// angles the crossing is clamped to 64 ray spacings.
+float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+    vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
+    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float along = -dot(offset, ng) / (abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4);
+    along = clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
+    return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
+}
+
+// Point-light face: the view-axis distance at which the ray from the light
+// through `virtual_pixel` crosses the tangent plane through the point at
+// `rel` from the light (view-axis distance view_z), clamped to within a
+// factor of two of the point's own.
+float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng) {
+    vec2 centre = pixel_centre_ndc(virtual_pixel);
+    vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
+    float t = dot(rel, ng) / min(dot(ray, ng), -1e-6);
+    return clamp(t, 0.5 * view_z, 2.0 * view_z);
+}
+
+// Which cube face (+X, -X, +Y, -Y, +Z, -Z) a direction from a point light
+// falls in: one face each, ties broken the same way everywhere.
+uint cube_face(vec3 rel) {
+    vec3 a = abs(rel);
+    if (a.x >= a.y && a.x >= a.z) {
+        return rel.x >= 0.0 ? 0u : 1u;
+    }
+    if (a.y >= a.z) {
+        return rel.y >= 0.0 ? 2u : 3u;
+    }
+    return rel.z >= 0.0 ? 4u : 5u;
+}

@@ -1,0 +1,431 @@
+//! The ray-bundle tracer: the Vulkan backend of the bake driver.
+//!
+//! A pass is a list of pass templates (one per global direction, light
+//! sample or light cube face), each traced by the [`TileQueue`] as tile
+//! passes: **trace a bundle** (the bundle raster of [`BundleResources`]
+//! fills the per-pixel lists) then every [`Gather`] reads the lists. Tile
+//! passes are recorded in batches, one submission each, with GPU
+//! timestamps around the raster and the gathers.
+//!
+//! One descriptor set holds every binding of `glsl/shared.glsl`; each
+//! owner of buffers lists its own `(binding, buffer)` pairs by the shared
+//! constants, and construction refuses a set that leaves a binding out or
+//! binds one twice.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::Vec3;
+
+use crate::bake::lights::{light_params, light_templates, oriented, point_lights};
+use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
+use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
+use crate::bake::resolve::PassSums;
+use crate::bake::resources::{BundleMemory, BundleResources};
+use crate::bake::settings::BakeSettings;
+use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
+use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
+use crate::bake::texels::TexelData;
+use crate::bake::tile_queue::{density_tiles, PassCounts, TileQueue};
+use crate::bake::tracer::{PassRequest, Tracer};
+use crate::directions::bundle_directions;
+use crate::error::{BakeError, Result};
+use crate::gpu::interface::{BundlePush, LightParams};
+use crate::gpu::{
+    shared, Buffer, CommandRecorder, DescriptorSet, DescriptorSetLayout, Device, Instance, PipelineLayout, Submitter,
+    TimestampQueries,
+};
+use crate::scene::PunctualLight;
+use crate::volume::IrradianceVolume;
+
+/// A consumer of bundle passes: a compute pass that reads each tile pass's
+/// lists, with the buffers it binds.
+pub trait Gather {
+    fn bindings(&self) -> Vec<(u32, &Buffer)>;
+    /// Records the gather of the tile pass that `push` describes.
+    fn record(
+        &self,
+        recorder: &mut CommandRecorder<'_>,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push: &BundlePush,
+    );
+}
+
+/// The memory a bundle bake plans: the raster's and each gather's.
+struct BundleBakeMemory {
+    bundles: BundleMemory,
+    texels: TexelGatherMemory,
+    probes: ProbeGatherMemory,
+}
+
+impl BundleBakeMemory {
+    fn new(texels: &TexelData, point_lights: usize, settings: &BakeSettings) -> Self {
+        let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
+        BundleBakeMemory {
+            bundles: BundleMemory::new(texels, point_lights, settings),
+            texels: TexelGatherMemory::new(texels),
+            probes: ProbeGatherMemory::new(probes),
+        }
+    }
+
+    /// Every entry, device-local first; uploads go through one staging
+    /// buffer at a time, as large as the largest upload.
+    fn plan(&self) -> MemoryPlan {
+        let mut entries = self.bundles.entries();
+        entries.extend(self.texels.entries());
+        entries.extend(self.probes.entries());
+        let uploads =
+            [&self.bundles.vertices, &self.bundles.indices, &self.texels.samples, &self.bundles.radiance_cache];
+        let largest_upload = uploads.iter().map(|e| e.bytes).max().unwrap_or(0);
+        entries.push(MemoryEntry::new("largest staging upload", "staging", largest_upload, BufferUse::Staging));
+        entries.push(self.texels.accumulator_readback.clone());
+        entries.push(self.bundles.fragment_counts.clone());
+        MemoryPlan::new(entries, self.bundles.pool.bytes)
+    }
+}
+
+/// Everything on the device, in drop order.
+struct BundleGpu {
+    /// Dropped before the submitter's device work could use it again.
+    timestamps: Option<TimestampQueries>,
+    /// GPU seconds in bundle raster and in the gathers.
+    gpu_seconds: (f64, f64),
+    submitter: Submitter,
+    texel_gather: TexelGather,
+    probe_gather: ProbeGather,
+    resources: BundleResources,
+    descriptor_set: DescriptorSet,
+    pipeline_layout: PipelineLayout,
+    _set_layout: DescriptorSetLayout,
+}
+
+impl BundleGpu {
+    fn gathers(&self) -> [&dyn Gather; 2] {
+        [&self.texel_gather, &self.probe_gather]
+    }
+
+    /// Records "trace a bundle" and every gather for each tile pass of a
+    /// batch, submits, and returns each pass's fragment count (more than
+    /// the pool's capacity: the pass overflowed and gathered nothing).
+    fn trace_batch(&mut self, pushes: &[BundlePush]) -> Result<Vec<u64>> {
+        let Self {
+            timestamps,
+            gpu_seconds,
+            submitter,
+            texel_gather,
+            probe_gather,
+            resources,
+            descriptor_set,
+            pipeline_layout,
+            ..
+        } = self;
+        let (layout, set, resources) = (&*pipeline_layout, &*descriptor_set, &*resources);
+        let gathers = [&*texel_gather as &dyn Gather, &*probe_gather];
+        submitter.submit("trace bundles", |recorder| {
+            let stamp = |recorder: &mut CommandRecorder<'_>, index: usize| {
+                if let Some(queries) = timestamps.as_ref() {
+                    recorder.timestamp(queries, index as u32);
+                }
+            };
+            if let Some(queries) = timestamps.as_ref() {
+                recorder.reset_timestamps(queries);
+            }
+            for (slot, push) in pushes.iter().enumerate() {
+                recorder.begin_label("trace bundle");
+                resources.record_clear_lists(recorder);
+                stamp(recorder, slot * 3);
+                resources.record_raster(recorder, layout, set, push);
+                recorder.end_label();
+                recorder.barrier();
+                stamp(recorder, slot * 3 + 1);
+                resources.record_count(recorder, slot);
+                recorder.begin_label("gather");
+                for gather in gathers {
+                    gather.record(recorder, layout, set, push);
+                }
+                recorder.end_label();
+                recorder.barrier();
+                stamp(recorder, slot * 3 + 2);
+            }
+            Ok(())
+        })?;
+        if let Some(queries) = timestamps.as_ref() {
+            let ticks = queries.read(pushes.len() as u32 * 3)?;
+            let seconds = |from: u64, to: u64| to.saturating_sub(from) as f64 * queries.period_ns * 1e-9;
+            for t in ticks.chunks_exact(3) {
+                gpu_seconds.0 += seconds(t[0], t[1]);
+                gpu_seconds.1 += seconds(t[1], t[2]);
+            }
+        }
+        resources.fragment_counts(pushes.len())
+    }
+}
+
+/// Fragments over the direction passes of a bake.
+#[derive(Debug, Default, Clone, Copy)]
+struct FragmentTally {
+    peak: u64,
+    sum: u64,
+    directions: u64,
+}
+
+/// The Vulkan backend.
+pub struct BundleTracer<'a> {
+    gpu: BundleGpu,
+    device: Arc<Device>,
+    instance: Arc<Instance>,
+    queue: TileQueue,
+    /// What every direction pass starts from.
+    template: BundlePush,
+    light_templates: Vec<BundlePush>,
+    memory: MemoryPlan,
+    fragments: FragmentTally,
+    ray_spacing: f32,
+    settings: &'a BakeSettings,
+}
+
+impl<'a> BundleTracer<'a> {
+    /// Checks the memory plan (before touching the GPU, then against the
+    /// device), and builds every buffer and pipeline of the bake.
+    pub fn new(texels: &TexelData, lights: &[PunctualLight], settings: &'a BakeSettings) -> Result<Self> {
+        let (tiles, ray_spacing) = density_tiles(texels, settings)?;
+        let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
+        let memory = BundleBakeMemory::new(texels, light_params.len(), settings);
+        let plan = memory.plan();
+        plan.check(settings.vram_budget_mib, None)?;
+        let instance = Instance::new(settings.validate)?;
+        let device = Device::new(instance.clone(), &settings.device)?;
+        plan.check(settings.vram_budget_mib, Some(&device.info))?;
+
+        let binding_numbers: Vec<u32> = (0..shared::BINDING_COUNT).collect();
+        let set_layout = DescriptorSetLayout::storage_buffers(&device, "bake bindings", &binding_numbers)?;
+        let descriptor_set = DescriptorSet::new(&device, "bake bindings", &set_layout)?;
+        let pipeline_layout =
+            PipelineLayout::new(&device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
+        let mut submitter = Submitter::new(&device, "bake")?;
+        let virtual_resolution = tiles * settings.bundle_resolution;
+        let resources = BundleResources::new(
+            &device,
+            &mut submitter,
+            &pipeline_layout,
+            &memory.bundles,
+            texels,
+            &light_params,
+            virtual_resolution,
+        )?;
+        let texel_gather = TexelGather::new(&device, &mut submitter, &pipeline_layout, &memory.texels, texels)?;
+        let probe_gather =
+            ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
+        let gpu = BundleGpu {
+            timestamps: TimestampQueries::new(&device, "stage timestamps", settings.directions_per_submit * 3)?,
+            gpu_seconds: (0.0, 0.0),
+            submitter,
+            texel_gather,
+            probe_gather,
+            resources,
+            descriptor_set,
+            pipeline_layout,
+            _set_layout: set_layout,
+        };
+        let mut bindings = gpu.resources.bindings();
+        bindings.extend(gpu.gathers().iter().flat_map(|g| g.bindings()));
+        let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).collect();
+        numbers.sort_unstable();
+        if numbers != binding_numbers {
+            return Err(BakeError::Gpu {
+                resource: "bake bindings".into(),
+                problem: format!("bound {numbers:?}, but glsl/shared.glsl declares 0..{}", shared::BINDING_COUNT),
+            });
+        }
+        gpu.descriptor_set.write_buffers(&bindings);
+
+        let template = BundlePush {
+            axis_u: [0.0; 4],
+            axis_v: [0.0; 4],
+            axis_d: [0.0; 4],
+            center_radius: texels.center.extend(texels.radius).to_array(),
+            light: [0.0; 4],
+            virtual_resolution,
+            node_capacity: memory.bundles.node_capacity() as u32,
+            direction_index: 0,
+            texel_count: gpu.texel_gather.receivers(),
+            pool_address: gpu.resources.pool_address(),
+            tile_origin: [0; 2],
+            tile_extent: [0; 2],
+            probe_count: 0,
+            mode: shared::MODE_SAMPLE,
+        };
+        let queue = TileQueue {
+            tiles,
+            side: settings.bundle_resolution,
+            passes_per_submit: settings.directions_per_submit,
+            capacity: memory.bundles.node_capacity(),
+            pool_mib: settings.fragment_pool_mib,
+            counts: PassCounts::default(),
+        };
+        Ok(BundleTracer {
+            gpu,
+            device,
+            instance,
+            queue,
+            template,
+            light_templates: light_templates(lights, texels, settings, template),
+            memory: plan,
+            fragments: FragmentTally::default(),
+            ray_spacing,
+            settings,
+        })
+    }
+
+    /// The memory plan the bake was checked against.
+    pub fn memory_plan(&self) -> &MemoryPlan {
+        &self.memory
+    }
+
+    /// The light passes, gathered by `texel_count` receivers and
+    /// `probe_count` probes.
+    fn trace_lights(&mut self, texel_count: u32, probe_count: u32) -> Result<()> {
+        let templates: Vec<BundlePush> =
+            self.light_templates.iter().map(|t| BundlePush { texel_count, probe_count, ..*t }).collect();
+        let gpu = &mut self.gpu;
+        self.queue.run(&templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, _| {})
+    }
+}
+
+impl Tracer for BundleTracer<'_> {
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>> {
+        let receivers = self.gpu.texel_gather.receivers();
+        if self.light_templates.is_empty() || receivers == 0 {
+            return Ok(vec![Vec3::ZERO; receivers as usize]);
+        }
+        let start = Instant::now();
+        let gpu = &mut self.gpu;
+        let texel_gather = &gpu.texel_gather;
+        gpu.submitter.submit("clear direct accumulators", |recorder| {
+            texel_gather.clear_direct(recorder);
+            recorder.barrier();
+            Ok(())
+        })?;
+        self.trace_lights(receivers, 0)?;
+        let direct = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        Ok(direct)
+    }
+
+    fn trace_pass(
+        &mut self,
+        request: &PassRequest<'_>,
+        timings: &mut StageTimings,
+        progress: &mut dyn FnMut(u64),
+    ) -> Result<PassSums> {
+        let settings = self.settings;
+        let start = Instant::now();
+        let probe_count = if request.probes { self.gpu.probe_gather.probes() } else { 0 };
+        let gpu = &mut self.gpu;
+        let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
+        gpu.submitter.submit("clear accumulators", |recorder| {
+            texel_gather.clear(recorder);
+            if probe_count > 0 {
+                probe_gather.clear(recorder);
+            }
+            recorder.barrier();
+            Ok(())
+        })?;
+        timings.cache_update += start.elapsed().as_secs_f64();
+
+        // Probes take their direct light in the pass they gather in, after
+        // their accumulators were cleared.
+        if probe_count > 0 && !self.light_templates.is_empty() {
+            let start = Instant::now();
+            self.trace_lights(0, probe_count)?;
+            timings.trace_and_gather += start.elapsed().as_secs_f64();
+        }
+
+        let start = Instant::now();
+        let gpu = &mut self.gpu;
+        gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
+        let directions = bundle_directions(settings.directions, settings.seed, request.pass);
+        let solid_angle = std::f32::consts::TAU / settings.directions as f32;
+        let sky_values: Vec<[f32; 4]> = directions
+            .iter()
+            .flat_map(|&d| [request.sky.radiance(d, solid_angle), request.sky.radiance(-d, solid_angle)])
+            .map(|l| l.extend(0.0).to_array())
+            .collect();
+        gpu.resources.upload_sky(&mut gpu.submitter, &sky_values)?;
+        timings.cache_update += start.elapsed().as_secs_f64();
+
+        let start = Instant::now();
+        let templates: Vec<BundlePush> = directions
+            .iter()
+            .enumerate()
+            .map(|(k, &d)| oriented(d, BundlePush { direction_index: k as u32, probe_count, ..self.template }))
+            .collect();
+        let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));
+        let mut done_in_pass = 0u64;
+        let gpu = &mut self.gpu;
+        self.queue.run(&templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
+            fragments.peak = fragments.peak.max(count);
+            fragments.sum += count;
+            fragments.directions += 1;
+            done_in_pass += 1;
+            if done_in_pass % per_submit == 0 || done_in_pass == templates.len() as u64 {
+                progress(done_in_pass);
+            }
+        })?;
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+
+        let start = Instant::now();
+        let sums = self.gpu.texel_gather.pass_sums(&mut self.gpu.submitter, settings.directions)?;
+        timings.readback += start.elapsed().as_secs_f64();
+        Ok(sums)
+    }
+
+    fn volume(&mut self) -> Result<Option<IrradianceVolume>> {
+        self.gpu.probe_gather.volume(&mut self.gpu.submitter, self.settings.directions)
+    }
+
+    fn finish(self: Box<Self>, timings: &mut StageTimings) -> Result<TracerReport> {
+        let BundleTracer {
+            gpu,
+            device,
+            instance,
+            queue,
+            light_templates,
+            memory,
+            fragments,
+            ray_spacing,
+            settings,
+            ..
+        } = *self;
+        device.wait_idle()?;
+        if gpu.timestamps.is_some() {
+            (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
+        }
+        drop(gpu);
+        let info = device.info.clone();
+        drop(device);
+        let capacity = queue.capacity;
+        Ok(TracerReport {
+            device: info.name,
+            device_type: info.device_type.into(),
+            driver: info.driver,
+            bundles: BundleStats {
+                bundle_resolution: settings.bundle_resolution,
+                fragment_pool_mib: settings.fragment_pool_mib,
+                fragment_pool_capacity: capacity,
+                peak_fragments_per_direction: fragments.peak,
+                mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
+                peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,
+                tiles_per_direction: queue.tiles * queue.tiles,
+                ray_spacing,
+                bundle_passes: queue.counts.bundle_passes,
+                overflowed_passes: queue.counts.overflowed_passes,
+                retried_passes: queue.counts.retried_passes,
+                light_passes: light_templates.len() as u32,
+            },
+            memory,
+            validation_messages: instance.validation_log().messages(),
+        })
+    }
+}

@@ -1,0 +1,166 @@
+//! The bake: a short driver over named stages, with two backends.
+//!
+//! 1. **lay out receivers** ([`texels`]): lightmap layout, receivers and
+//!    bundle geometry, on the CPU.
+//! 2. **build the tracer** ([`tracer::Tracer`]): the ray-bundle tracer on
+//!    a Vulkan device ([`bundle_tracer`]) or the texel-major CPU tracer
+//!    ([`cpu_tracer`]); the Vulkan one checks its memory plan first.
+//! 3. **direct light** from the punctual lights ([`lights`]), once.
+//! 4. For each bounce pass: **radiance cache** ([`resolve`]) from the last
+//!    pass's light, then **trace a pass** (every receiver gathers what its
+//!    rays meet), then **resolve** its sums to irradiance.
+//! 5. **volume** and **assemble**: the probes' SH, the dilated lightmaps,
+//!    the direct/indirect split and the stats ([`stats`]).
+//!
+//! Bounces are Jacobi iterations over whole passes: pass 0 sees emission
+//! only, pass k sees `Le + ρ/π·E` from pass k−1 (direct light included), so
+//! `bounces = b` gives exactly b indirect bounces of sky, emitter and sun
+//! light alike, each pass with its own direction set. The final pass's
+//! irradiance plus the direct light is the result.
+
+pub mod bundle_tracer;
+pub mod cpu_tracer;
+pub mod lights;
+pub mod memory;
+pub mod probe_gather;
+pub mod resolve;
+pub mod resources;
+pub mod settings;
+pub mod stats;
+pub mod texel_gather;
+pub mod texels;
+pub mod tile_queue;
+pub mod tracer;
+
+use std::time::Instant;
+
+use glam::Vec3;
+
+pub use settings::{Backend, BakeSettings};
+pub use stats::{BakeEvent, BakeProgress, BakeStats, BundleStats, StageTimings};
+
+use crate::error::Result;
+use crate::scene::Scene;
+use crate::sky::Sky;
+use crate::volume::IrradianceVolume;
+use bundle_tracer::BundleTracer;
+use cpu_tracer::CpuTracer;
+use resolve::{lightmap_images, radiance_cache, Resolved};
+use texels::{ReceiverKind, TexelData};
+use tracer::{PassRequest, Tracer};
+
+/// Irradiance per texel of one lightmap, row-major, row 0 at v = 0.
+pub type LightmapImage = Vec<Vec3>;
+
+/// A finished bake.
+pub struct BakeOutput {
+    pub texels: TexelData,
+    /// The irradiance per receiver: the last pass plus direct light.
+    pub resolved: Resolved,
+    /// Irradiance per lightmap texel (dilated), per lightmap.
+    pub lightmaps: Vec<LightmapImage>,
+    /// With `split_direct`: (direct, everything else) per lightmap.
+    pub direct_lightmaps: Option<(Vec<LightmapImage>, Vec<LightmapImage>)>,
+    pub volume: Option<IrradianceVolume>,
+    pub stats: BakeStats,
+    /// What the validation layer said, if anything.
+    pub validation_messages: Vec<String>,
+}
+
+/// Runs a whole bake of `scene` on the backend `settings` names.
+pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
+    settings.check()?;
+    let start = Instant::now();
+    let mut timings = StageTimings::default();
+    let texels = texels::layout_receivers(scene, settings)?;
+    timings.rasterize_texels = start.elapsed().as_secs_f64();
+
+    let setup = Instant::now();
+    let lights = lights::bake_lights(scene, settings);
+    let mut tracer: Box<dyn Tracer + '_> = match settings.backend {
+        Backend::Vulkan => {
+            let tracer = BundleTracer::new(&texels, &lights, settings)?;
+            events(BakeEvent::Plan(tracer.memory_plan()));
+            Box::new(tracer)
+        }
+        Backend::Cpu => Box::new(CpuTracer::new(&texels, &lights, settings)),
+    };
+    timings.gpu_setup = setup.elapsed().as_secs_f64();
+
+    let direct = tracer.direct_light(&mut timings)?;
+    let bundle_light = bounce_passes(tracer.as_mut(), &texels, &direct, settings, &mut timings, events)?;
+    let volume = tracer.volume()?;
+    let report = tracer.finish(&mut timings)?;
+
+    let resolved = bundle_light.with_direct(&direct);
+    let lightmaps = lightmap_images(&texels, &resolved);
+    let direct_lightmaps = settings.split_direct.then(|| {
+        let direct_only = Resolved { irradiance: direct.clone(), ..resolved.clone() };
+        (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
+    });
+    timings.total = start.elapsed().as_secs_f64();
+    let stats = BakeStats {
+        device: report.device,
+        device_type: report.device_type,
+        driver: report.driver,
+        directions: settings.directions,
+        bounces: settings.bounces,
+        passes: settings.passes(),
+        seed: settings.seed,
+        bundles: report.bundles,
+        lights: lights.iter().map(|l| l.name.clone()).collect(),
+        memory: report.memory,
+        receivers: texels.receivers.len(),
+        vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),
+        probes: settings.volume.as_ref().map_or(0, |g| g.probe_count()),
+        triangles: texels.indices.len() / 3,
+        validation_messages: report.validation_messages.len() as u64,
+        timings,
+    };
+    Ok(BakeOutput {
+        texels,
+        resolved,
+        lightmaps,
+        direct_lightmaps,
+        volume,
+        stats,
+        validation_messages: report.validation_messages,
+    })
+}
+
+/// The bounce passes: each pass rasterizes the light of the one before,
+/// and the last gathers the probes too. Returns the last pass's light.
+fn bounce_passes(
+    tracer: &mut dyn Tracer,
+    texels: &TexelData,
+    direct: &[Vec3],
+    settings: &BakeSettings,
+    timings: &mut StageTimings,
+    events: &mut dyn FnMut(BakeEvent<'_>),
+) -> Result<Resolved> {
+    let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
+    let passes = settings.passes();
+    let per_pass = u64::from(settings.directions);
+    let mut light: Option<Resolved> = None;
+    for pass in 0..passes {
+        let start = Instant::now();
+        let cache = radiance_cache(texels, light.as_ref().map(|previous| previous.with_direct(direct)).as_ref());
+        timings.cache_update += start.elapsed().as_secs_f64();
+        let request = PassRequest { pass, cache: &cache, sky: &sky, probes: pass + 1 == passes };
+        let sums = tracer.trace_pass(&request, timings, &mut |done| {
+            let progress = BakeProgress {
+                pass,
+                passes,
+                directions_done: u64::from(pass) * per_pass + done,
+                directions_total: u64::from(passes) * per_pass,
+            };
+            events(BakeEvent::Progress(progress));
+        })?;
+        light = Some(sums.resolve());
+    }
+    Ok(light.unwrap_or_else(|| Resolved {
+        irradiance: Vec::new(),
+        back_face_fraction: Vec::new(),
+        invalid: Vec::new(),
+    }))
+}

@@ -1,0 +1,261 @@
+//! The resources of the bundle raster: what every bundle pass rasterizes
+//! (the bundle geometry with its lightmap infos and radiance cache), where
+//! it goes (the list heads, the fragment pool and its counter), what
+//! escaped rays see (the sky radiance per direction), the point lights the
+//! gathers read, and the raster pipeline itself.
+//!
+//! The fragment pool is exactly the size the user chose and is reached by
+//! its device address, so it may exceed the largest storage binding. Each
+//! pass's fragment count is copied to a host-visible log slot so that the
+//! tile queue can see overflow.
+
+use std::sync::Arc;
+
+use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
+use crate::bake::settings::BakeSettings;
+use crate::bake::texels::TexelData;
+use crate::error::{BakeError, Result};
+use crate::gpu::interface::{BundlePush, LightParams};
+use crate::gpu::{
+    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, GraphicsDesc, GraphicsPipeline, IndexedDraw,
+    PipelineLayout, Submitter,
+};
+
+/// The bundle raster's buffers.
+#[derive(Debug, Clone)]
+pub struct BundleMemory {
+    pub pool: MemoryEntry,
+    pub heads: MemoryEntry,
+    pub fragment_counter: MemoryEntry,
+    pub vertices: MemoryEntry,
+    pub indices: MemoryEntry,
+    pub lightmap_infos: MemoryEntry,
+    pub radiance_cache: MemoryEntry,
+    pub lights: MemoryEntry,
+    pub sky_radiance: MemoryEntry,
+    pub fragment_counts: MemoryEntry,
+}
+
+impl BundleMemory {
+    pub fn new(texels: &TexelData, point_lights: usize, settings: &BakeSettings) -> Self {
+        let side = u64::from(settings.bundle_resolution);
+        let storage = |name, category, bytes| MemoryEntry::new(name, category, bytes, BufferUse::Storage);
+        BundleMemory {
+            pool: MemoryEntry::new(
+                "fragment pool",
+                "fragment pool",
+                settings.fragment_pool_mib * MIB,
+                BufferUse::Addressed,
+            ),
+            heads: storage("list heads", "fragment pool", side * side * 4),
+            fragment_counter: storage("fragment counter", "fragment pool", 4),
+            vertices: storage(
+                "bundle vertices",
+                "geometry",
+                texels.vertices.len() as u64 * u64::from(shared::BUNDLE_VERTEX_BYTES),
+            ),
+            indices: MemoryEntry::new(
+                "bundle indices",
+                "geometry",
+                texels.indices.len() as u64 * 4,
+                BufferUse::Indices,
+            ),
+            lightmap_infos: storage(
+                "lightmap infos",
+                "lightmaps",
+                texels.lightmaps.len() as u64 * u64::from(shared::LIGHTMAP_INFO_BYTES),
+            ),
+            radiance_cache: storage(
+                "radiance cache",
+                "lightmaps",
+                u64::from(texels.cache_len) * u64::from(shared::RADIANCE_ENTRY_BYTES),
+            ),
+            lights: storage("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
+            sky_radiance: storage("sky radiance per direction", "lights", u64::from(settings.directions) * 2 * 16),
+            fragment_counts: MemoryEntry::new(
+                "fragment counts per pass",
+                "readback",
+                u64::from(settings.directions_per_submit) * 4,
+                BufferUse::Readback,
+            ),
+        }
+    }
+
+    /// The device-local entries.
+    pub fn entries(&self) -> Vec<MemoryEntry> {
+        [
+            &self.pool,
+            &self.heads,
+            &self.fragment_counter,
+            &self.vertices,
+            &self.indices,
+            &self.lightmap_infos,
+            &self.radiance_cache,
+            &self.lights,
+            &self.sky_radiance,
+        ]
+        .into_iter()
+        .cloned()
+        .collect()
+    }
+
+    /// Nodes the pool holds.
+    pub fn node_capacity(&self) -> u64 {
+        self.pool.bytes / u64::from(shared::FRAGMENT_NODE_BYTES)
+    }
+}
+
+/// The bundle raster: its pipeline and buffers.
+pub struct BundleResources {
+    raster: GraphicsPipeline,
+    pool: Buffer,
+    heads: Buffer,
+    fragment_counter: Buffer,
+    fragment_counts: Buffer,
+    vertices: Buffer,
+    indices: Buffer,
+    lightmap_infos: Buffer,
+    radiance_cache: Buffer,
+    lights: Buffer,
+    sky_radiance: Buffer,
+    index_count: u32,
+}
+
+impl BundleResources {
+    /// Refuses what the device cannot rasterize, allocates the buffers of
+    /// `memory`, uploads the geometry and lights, and builds the raster.
+    pub fn new(
+        device: &Arc<Device>,
+        submitter: &mut Submitter,
+        layout: &PipelineLayout,
+        memory: &BundleMemory,
+        texels: &TexelData,
+        lights: &[LightParams],
+        virtual_resolution: u32,
+    ) -> Result<Self> {
+        check_limits(device, memory, virtual_resolution)?;
+        let with_data = |submitter: &mut Submitter, entry: &MemoryEntry, bytes: &[u8]| -> Result<Buffer> {
+            let buffer = Buffer::new(device, entry.buffer_desc())?;
+            submitter.upload(&buffer, bytes)?;
+            Ok(buffer)
+        };
+        let vertices = with_data(submitter, &memory.vertices, bytemuck::cast_slice(&texels.vertices))?;
+        let indices = with_data(submitter, &memory.indices, bytemuck::cast_slice(&texels.indices))?;
+        let lightmap_infos =
+            with_data(submitter, &memory.lightmap_infos, bytemuck::cast_slice(&texels.lightmap_infos()))?;
+        let lights = with_data(submitter, &memory.lights, bytemuck::cast_slice(lights))?;
+        let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, shaders::BUNDLE_FRAG);
+        Ok(BundleResources {
+            raster: GraphicsPipeline::new(device, layout, &desc)?,
+            pool: Buffer::new(device, memory.pool.buffer_desc())?,
+            heads: Buffer::new(device, memory.heads.buffer_desc())?,
+            fragment_counter: Buffer::new(device, memory.fragment_counter.buffer_desc())?,
+            fragment_counts: Buffer::new(device, memory.fragment_counts.buffer_desc())?,
+            vertices,
+            indices,
+            lightmap_infos,
+            radiance_cache: Buffer::new(device, memory.radiance_cache.buffer_desc())?,
+            lights,
+            sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
+            index_count: texels.indices.len() as u32,
+        })
+    }
+
+    /// What the shaders bind of these resources.
+    pub fn bindings(&self) -> Vec<(u32, &Buffer)> {
+        vec![
+            (shared::BINDING_VERTICES, &self.vertices),
+            (shared::BINDING_LIGHTMAPS, &self.lightmap_infos),
+            (shared::BINDING_RADIANCE_CACHE, &self.radiance_cache),
+            (shared::BINDING_HEADS, &self.heads),
+            (shared::BINDING_FRAGMENT_COUNTER, &self.fragment_counter),
+            (shared::BINDING_LIGHTS, &self.lights),
+            (shared::BINDING_SKY_RADIANCE, &self.sky_radiance),
+        ]
+    }
+
+    pub fn pool_address(&self) -> [u32; 2] {
+        let address = self.pool.device_address();
+        [address as u32, (address >> 32) as u32]
+    }
+
+    /// The outgoing radiance the next passes rasterize.
+    pub fn upload_cache(&self, submitter: &mut Submitter, cache: &[[f32; 4]]) -> Result<()> {
+        submitter.upload(&self.radiance_cache, bytemuck::cast_slice(cache))
+    }
+
+    /// What escaped rays see, along +d and −d of each direction.
+    pub fn upload_sky(&self, submitter: &mut Submitter, sky: &[[f32; 4]]) -> Result<()> {
+        submitter.upload(&self.sky_radiance, bytemuck::cast_slice(sky))
+    }
+
+    /// Records the emptying of the lists before a tile pass.
+    pub fn record_clear_lists(&self, recorder: &mut CommandRecorder<'_>) {
+        recorder.fill(&self.heads, shared::LIST_END);
+        recorder.fill(&self.fragment_counter, 0);
+        recorder.barrier();
+    }
+
+    /// Records "trace a bundle": the whole scene rasterized into the lists
+    /// of the tile that `push` names.
+    pub fn record_raster(
+        &self,
+        recorder: &mut CommandRecorder<'_>,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push: &BundlePush,
+    ) {
+        let draw = IndexedDraw {
+            pipeline: &self.raster,
+            layout,
+            set,
+            push_constants: bytemuck::bytes_of(push),
+            indices: &self.indices,
+            index_count: self.index_count,
+        };
+        recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
+    }
+
+    /// Copies the fragment count of the pass just rasterized to log `slot`.
+    pub fn record_count(&self, recorder: &mut CommandRecorder<'_>, slot: usize) {
+        recorder.copy(&self.fragment_counter, 0, &self.fragment_counts, slot as u64 * 4, 4);
+    }
+
+    /// The fragment counts of the first `passes` log slots.
+    pub fn fragment_counts(&self, passes: usize) -> Result<Vec<u64>> {
+        let counts: &[u32] = bytemuck::cast_slice(&self.fragment_counts.read()?[..passes * 4]);
+        Ok(counts.iter().map(|&c| u64::from(c)).collect())
+    }
+}
+
+/// Refuses a bundle screen or pool the device cannot serve.
+fn check_limits(device: &Device, memory: &BundleMemory, virtual_resolution: u32) -> Result<()> {
+    let info = &device.info;
+    let max_screen =
+        info.max_viewport_dimensions[0].min(info.max_viewport_dimensions[1]).min(info.max_framebuffer_size);
+    if memory.heads.bytes > info.max_storage_buffer_range {
+        return Err(BakeError::InvalidSetting {
+            setting: "--bundle-resolution",
+            problem: format!("the list heads exceed the largest storage buffer {} binds", info.name),
+        });
+    }
+    if virtual_resolution > max_screen {
+        return Err(BakeError::InvalidSetting {
+            setting: "--bundle-resolution/--ray-spacing/--rays-per-texel",
+            problem: format!(
+                "a bundle of {virtual_resolution}² rays (tiles included) is more than {} can rasterize ({max_screen}); ask for fewer rays",
+                info.name
+            ),
+        });
+    }
+    if memory.node_capacity() >= 1 << 31 {
+        return Err(BakeError::InvalidSetting {
+            setting: "--fragment-pool-mib",
+            problem: format!(
+                "node indices are 31-bit: at most {} MiB",
+                ((1u64 << 31) - 1) * u64::from(shared::FRAGMENT_NODE_BYTES) / MIB
+            ),
+        });
+    }
+    Ok(())
+}

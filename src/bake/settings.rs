@@ -1,0 +1,167 @@
+//! What a bake can be told, with the defaults the command line shows, and
+//! the checks that refuse a setting before any work starts.
+
+use glam::Vec3;
+
+use crate::bake::texels::LayoutSettings;
+use crate::error::{BakeError, Result};
+use crate::gpu::DeviceSelection;
+use crate::scene::PunctualLight;
+use crate::sky::EnvironmentMap;
+use crate::volume::VolumeGrid;
+
+/// Which tracer answers the driver's passes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backend {
+    /// Ray bundles on a Vulkan device.
+    #[default]
+    Vulkan,
+    /// Texel-major ray casting on every CPU core (`directions` is then rays
+    /// per receiver per pass).
+    Cpu,
+}
+
+/// Everything a bake can be told.
+#[derive(Debug, Clone)]
+pub struct BakeSettings {
+    pub backend: Backend,
+    /// Global directions per bounce pass.
+    pub directions: u32,
+    /// Indirect bounces (0 = direct light from sky and emitters only).
+    pub bounces: u32,
+    pub seed: u64,
+    /// The bundle screen is this many rays on a side.
+    pub bundle_resolution: u32,
+    /// Size of the fragment (linked-list node) pool.
+    pub fragment_pool_mib: u64,
+    /// Bundle passes (a direction, or one tile of it) per submission.
+    pub directions_per_submit: u32,
+    /// Refuse to start if the device memory the bake plans exceeds this.
+    pub vram_budget_mib: Option<u64>,
+    /// Split each direction's screen into T × T tiles, each rendered at the
+    /// full bundle resolution (ray spacing shrinks by T).
+    pub tiles: Option<u32>,
+    /// Tile each direction so that its rays are at most this far apart.
+    pub ray_spacing: Option<f32>,
+    /// Tile each direction so that the smallest lightmap texel gets at
+    /// least this many rays across.
+    pub rays_per_texel: Option<f32>,
+    /// Uniform sky radiance for escaped rays (when there is no sky map).
+    pub sky: Vec3,
+    /// An equirectangular environment for escaped rays instead.
+    pub sky_map: Option<EnvironmentMap>,
+    /// Directional lights added to the scene's own (`--sun`).
+    pub suns: Vec<PunctualLight>,
+    /// Angular diameter of directional lights, degrees (0: sharp shadows).
+    pub sun_angle: f32,
+    /// Bundles inside the disc of a directional light with an angle.
+    pub sun_samples: u32,
+    /// Also keep direct (punctual-light) and bundle-gathered light apart.
+    pub split_direct: bool,
+    pub layout: LayoutSettings,
+    /// An irradiance volume to bake with the same bundles.
+    pub volume: Option<VolumeGrid>,
+    pub device: DeviceSelection,
+    pub validate: bool,
+}
+
+impl Default for BakeSettings {
+    fn default() -> Self {
+        BakeSettings {
+            backend: Backend::Vulkan,
+            directions: 512,
+            bounces: 3,
+            seed: 1,
+            bundle_resolution: 512,
+            fragment_pool_mib: 64,
+            directions_per_submit: 16,
+            vram_budget_mib: None,
+            tiles: None,
+            ray_spacing: None,
+            rays_per_texel: None,
+            sky: Vec3::ZERO,
+            sky_map: None,
+            suns: Vec::new(),
+            sun_angle: 0.0,
+            sun_samples: 16,
+            split_direct: false,
+            layout: LayoutSettings::default(),
+            volume: None,
+            device: DeviceSelection::Auto,
+            validate: false,
+        }
+    }
+}
+
+impl BakeSettings {
+    /// Bounce passes: `bounces` + 1.
+    pub fn passes(&self) -> u32 {
+        self.bounces + 1
+    }
+
+    /// Refuses settings that no bake could use, naming the option.
+    pub fn check(&self) -> Result<()> {
+        let invalid = |setting, problem: &str| Err(BakeError::InvalidSetting { setting, problem: problem.into() });
+        if self.directions == 0 {
+            return invalid("--directions", "must be at least 1");
+        }
+        if self.bundle_resolution < 16 {
+            return invalid("--bundle-resolution", "must be at least 16");
+        }
+        if self.fragment_pool_mib == 0 {
+            return invalid("--fragment-pool-mib", "must be at least 1");
+        }
+        if self.directions_per_submit == 0 {
+            return invalid("--directions-per-submit", "must be at least 1");
+        }
+        if self.ray_spacing.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
+            return invalid("--ray-spacing", "must be a positive length in metres");
+        }
+        if self.rays_per_texel.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+            return invalid("--rays-per-texel", "must be a positive number");
+        }
+        let density_options = [self.tiles.is_some(), self.ray_spacing.is_some(), self.rays_per_texel.is_some()];
+        if density_options.iter().filter(|&&given| given).count() > 1 {
+            return invalid("--tiles", "give one of --tiles, --ray-spacing and --rays-per-texel");
+        }
+        if self.tiles == Some(0) {
+            return invalid("--tiles", "must be at least 1");
+        }
+        if !(self.sun_angle.is_finite() && (0.0..90.0).contains(&self.sun_angle)) {
+            return invalid("--sun-angle", "must be an angle in degrees in [0, 90)");
+        }
+        if self.sun_samples == 0 {
+            return invalid("--sun-samples", "must be at least 1");
+        }
+        if self
+            .suns
+            .iter()
+            .any(|s| !s.intensity.is_finite() || s.intensity.min_element() < 0.0 || !s.direction.is_finite())
+        {
+            return invalid("--sun", "needs a finite direction and a non-negative illuminance");
+        }
+        if !self.sky.is_finite() || self.sky.min_element() < 0.0 {
+            return invalid("--sky", "must be three finite, non-negative radiances");
+        }
+        if self.backend == Backend::Cpu && self.volume.is_some() {
+            return invalid(
+                "--backend cpu",
+                "the CPU backend does not bake irradiance volumes; use the Vulkan backend",
+            );
+        }
+        let layout = &self.layout;
+        if layout.fixed_resolution == Some(0)
+            || layout.min_resolution == 0
+            || layout.min_resolution > layout.max_resolution
+        {
+            return invalid(
+                "--resolution/--min-resolution/--max-resolution",
+                "resolutions must be positive and min ≤ max",
+            );
+        }
+        if !(layout.texels_per_meter.is_finite() && layout.texels_per_meter > 0.0) {
+            return invalid("--texels-per-meter", "must be a positive number");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,101 @@
+//! What a bake reports: events while it runs (the memory plan, progress),
+//! and the facts of a finished bake that go into `bake.json`.
+
+use serde::Serialize;
+
+use crate::bake::memory::MemoryPlan;
+
+/// What a bake reports while it runs.
+#[derive(Debug, Clone, Copy)]
+pub enum BakeEvent<'a> {
+    /// The memory plan, once checked, before the first pass.
+    Plan(&'a MemoryPlan),
+    Progress(BakeProgress),
+}
+
+/// How far a bake has come.
+#[derive(Debug, Clone, Copy)]
+pub struct BakeProgress {
+    pub pass: u32,
+    pub passes: u32,
+    pub directions_done: u64,
+    pub directions_total: u64,
+}
+
+/// Seconds per stage: wall clock on the host, and GPU time from timestamp
+/// queries where the device has them.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StageTimings {
+    pub rasterize_texels: f64,
+    /// Device, buffers and pipelines (Vulkan), or the BVH build (CPU).
+    pub gpu_setup: f64,
+    /// Wall time of tracing and gathering.
+    pub trace_and_gather: f64,
+    /// Radiance cache and sky values computed and uploaded.
+    pub cache_update: f64,
+    /// Accumulators read back and resolved to irradiance.
+    pub readback: f64,
+    /// GPU time rasterizing bundles into linked lists.
+    pub gpu_bundle_raster: Option<f64>,
+    /// GPU time of the gathers (texels and probes).
+    pub gpu_gather: Option<f64>,
+    pub total: f64,
+}
+
+/// What the ray-bundle tracer did; zero for the CPU backend.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct BundleStats {
+    pub bundle_resolution: u32,
+    pub fragment_pool_mib: u64,
+    pub fragment_pool_capacity: u64,
+    pub peak_fragments_per_direction: u64,
+    pub mean_fragments_per_direction: f64,
+    /// Most fragments one pass put in the pool, as a fraction of it.
+    pub peak_pool_occupancy: f64,
+    /// Tiles each direction's screen was split into for ray density.
+    pub tiles_per_direction: u32,
+    /// Distance between neighbouring rays of a bundle, in metres.
+    pub ray_spacing: f32,
+    /// Bundle passes run, overflowed (and so split and redone), and run
+    /// again as smaller tiles.
+    pub bundle_passes: u64,
+    pub overflowed_passes: u64,
+    pub retried_passes: u64,
+    /// Bundles traced for punctual lights.
+    pub light_passes: u32,
+}
+
+/// The tracer a bake ran on, and what it did.
+#[derive(Debug, Clone)]
+pub struct TracerReport {
+    pub device: String,
+    pub device_type: String,
+    pub driver: String,
+    pub bundles: BundleStats,
+    pub memory: MemoryPlan,
+    /// What the validation layer said, if anything.
+    pub validation_messages: Vec<String>,
+}
+
+/// Facts about a finished bake.
+#[derive(Debug, Clone, Serialize)]
+pub struct BakeStats {
+    pub device: String,
+    pub device_type: String,
+    pub driver: String,
+    pub directions: u32,
+    pub bounces: u32,
+    pub passes: u32,
+    pub seed: u64,
+    #[serde(flatten)]
+    pub bundles: BundleStats,
+    /// Punctual lights baked as direct light.
+    pub lights: Vec<String>,
+    pub memory: MemoryPlan,
+    pub receivers: usize,
+    pub vertex_receivers: usize,
+    pub probes: usize,
+    pub triangles: usize,
+    pub validation_messages: u64,
+    pub timings: StageTimings,
+}

@@ -1,0 +1,146 @@
+//! The texel gather: the consumer of bundle passes that lights the
+//! receivers (lightmap texels and the vertices of meshes without one).
+//!
+//! It owns `gather.comp`, the receivers' footprint samples and two
+//! accumulators: one for the bundle light of the current pass (cleared
+//! each pass, resolved by the driver) and one for direct light from the
+//! punctual lights (gathered once). Each pass dispatches one invocation per
+//! receiver, `BundlePush::texel_count` of them.
+
+use std::sync::Arc;
+
+use glam::Vec3;
+
+use crate::bake::bundle_tracer::Gather;
+use crate::bake::memory::{BufferUse, MemoryEntry};
+use crate::bake::resolve::PassSums;
+use crate::bake::texels::TexelData;
+use crate::error::Result;
+use crate::gpu::interface::BundlePush;
+use crate::gpu::{
+    shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
+};
+
+/// The texel gather's buffers.
+#[derive(Debug, Clone)]
+pub struct TexelGatherMemory {
+    pub samples: MemoryEntry,
+    pub accumulators: MemoryEntry,
+    pub direct_accumulators: MemoryEntry,
+    pub accumulator_readback: MemoryEntry,
+}
+
+impl TexelGatherMemory {
+    pub fn new(texels: &TexelData) -> Self {
+        let accumulator_bytes = texels.receivers.len() as u64 * u64::from(shared::ACCUMULATOR_BYTES);
+        let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
+        TexelGatherMemory {
+            samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::Storage),
+            accumulators: MemoryEntry::new("accumulators", "accumulators", accumulator_bytes, BufferUse::Storage),
+            direct_accumulators: MemoryEntry::new(
+                "direct accumulators",
+                "accumulators",
+                accumulator_bytes,
+                BufferUse::Storage,
+            ),
+            accumulator_readback: MemoryEntry::new(
+                "accumulator readback",
+                "readback",
+                accumulator_bytes,
+                BufferUse::Readback,
+            ),
+        }
+    }
+
+    /// The device-local entries, then the host-visible one.
+    pub fn entries(&self) -> Vec<MemoryEntry> {
+        vec![self.samples.clone(), self.accumulators.clone(), self.direct_accumulators.clone()]
+    }
+}
+
+/// `gather.comp` and its buffers.
+pub struct TexelGather {
+    pipeline: ComputePipeline,
+    accumulators: Buffer,
+    direct_accumulators: Buffer,
+    samples: Buffer,
+    receivers: usize,
+}
+
+impl TexelGather {
+    /// Allocates the buffers of `memory`, uploads the receivers' samples
+    /// and builds the pipeline on `layout`.
+    pub fn new(
+        device: &Arc<Device>,
+        submitter: &mut Submitter,
+        layout: &PipelineLayout,
+        memory: &TexelGatherMemory,
+        texels: &TexelData,
+    ) -> Result<Self> {
+        let samples = Buffer::new(device, memory.samples.buffer_desc())?;
+        submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
+        Ok(TexelGather {
+            pipeline: ComputePipeline::new(device, layout, shaders::GATHER_COMP)?,
+            accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
+            direct_accumulators: Buffer::new(device, memory.direct_accumulators.buffer_desc())?,
+            samples,
+            receivers: texels.receivers.len(),
+        })
+    }
+
+    pub fn receivers(&self) -> u32 {
+        self.receivers as u32
+    }
+
+    /// Zeroes the bundle-light accumulators before a pass.
+    pub fn clear(&self, recorder: &mut CommandRecorder<'_>) {
+        recorder.fill(&self.accumulators, 0);
+    }
+
+    /// Zeroes the direct-light accumulators before the light passes.
+    pub fn clear_direct(&self, recorder: &mut CommandRecorder<'_>) {
+        recorder.fill(&self.direct_accumulators, 0);
+    }
+
+    /// The resolve step: a pass's sums over `directions` bundles, each a
+    /// hemisphere sample weighted by its cosine.
+    pub fn pass_sums(&self, submitter: &mut Submitter, directions: u32) -> Result<PassSums> {
+        let bytes = submitter.download(&self.accumulators)?;
+        let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        Ok(PassSums {
+            sums: sums[..self.receivers].to_vec(),
+            weight: std::f32::consts::TAU / directions.max(1) as f32,
+            samples: directions,
+        })
+    }
+
+    /// The direct light gathered by the light passes.
+    pub fn direct_light(&self, submitter: &mut Submitter) -> Result<Vec<Vec3>> {
+        let bytes = submitter.download(&self.direct_accumulators)?;
+        let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        Ok(sums[..self.receivers].iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect())
+    }
+}
+
+impl Gather for TexelGather {
+    fn bindings(&self) -> Vec<(u32, &Buffer)> {
+        vec![
+            (shared::BINDING_TEXEL_SAMPLES, &self.samples),
+            (shared::BINDING_ACCUMULATORS, &self.accumulators),
+            (shared::BINDING_DIRECT_ACCUMULATORS, &self.direct_accumulators),
+        ]
+    }
+
+    fn record(
+        &self,
+        recorder: &mut CommandRecorder<'_>,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push: &BundlePush,
+    ) {
+        let groups = push.texel_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
+        if groups > 0 {
+            recorder.dispatch(&self.pipeline, layout, set, bytemuck::bytes_of(push), groups);
+        }
+    }
+}

@@ -1,0 +1,177 @@
+//! The tile-pass queue: every pass template (a direction, a light sample
+//! or a light's cube face) as T × T tiles of its virtual screen, recorded in
+//! batches, with the pool's promise kept.
+//!
+//! Each tile pass's fragment count is read back. A pass that needed more
+//! nodes than the pool holds gathered nothing (the shaders check), so it is
+//! split into smaller tiles of the same screen and put back at the front
+//! of the queue. Tiles keep the whole-screen viewport, so they rasterize
+//! exactly the rays the untiled pass would: the result does not depend on
+//! the pool size or the tiling. Only a single ray that overflows the pool
+//! is an error.
+//!
+//! The tile count per side for ray density ([`density_tiles`]) is chosen
+//! here too, from the texel sizes and the density settings.
+
+use std::collections::VecDeque;
+
+use crate::bake::settings::BakeSettings;
+use crate::bake::texels::TexelData;
+use crate::error::{BakeError, Result};
+use crate::gpu::interface::BundlePush;
+
+/// Tiles per side beyond which a density request is refused rather than
+/// silently costing hours.
+pub const MAX_DENSITY_TILES: u32 = 64;
+
+/// One bundle pass: a tile of one pass template's virtual screen.
+#[derive(Debug, Clone, Copy)]
+struct TilePass {
+    template: usize,
+    origin: [u32; 2],
+    extent: [u32; 2],
+}
+
+impl TilePass {
+    /// The tile split into `k` × `k` tiles (fewer along a side shorter
+    /// than `k` rays).
+    fn split(&self, k: u32) -> Vec<TilePass> {
+        let parts = |origin: u32, extent: u32| {
+            let n = k.min(extent);
+            (0..n).map(|i| (origin + extent * i / n, extent * (i + 1) / n - extent * i / n)).collect::<Vec<_>>()
+        };
+        let mut children = Vec::new();
+        for (y, h) in parts(self.origin[1], self.extent[1]) {
+            for (x, w) in parts(self.origin[0], self.extent[0]) {
+                children.push(TilePass { template: self.template, origin: [x, y], extent: [w, h] });
+            }
+        }
+        children
+    }
+}
+
+/// Counts over every bundle pass of a bake.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PassCounts {
+    pub bundle_passes: u64,
+    pub overflowed_passes: u64,
+    pub retried_passes: u64,
+    pub peak_pass_fragments: u64,
+}
+
+/// How templates become tile passes.
+#[derive(Debug)]
+pub struct TileQueue {
+    /// Tiles per side for ray density.
+    pub tiles: u32,
+    /// Rays on a side of a tile (the bundle resolution).
+    pub side: u32,
+    pub passes_per_submit: u32,
+    /// Nodes the fragment pool holds.
+    pub capacity: u64,
+    pub pool_mib: u64,
+    pub counts: PassCounts,
+}
+
+impl TileQueue {
+    /// Runs every template as `tiles` × `tiles` tile passes, `trace`
+    /// recording and submitting a batch and returning each pass's fragment
+    /// count, and redoes overflowed tiles split smaller;
+    /// `done(template, fragments)` hears when all of a template's tiles
+    /// have gathered.
+    pub fn run(
+        &mut self,
+        templates: &[BundlePush],
+        trace: &mut dyn FnMut(&[BundlePush]) -> Result<Vec<u64>>,
+        done: &mut dyn FnMut(usize, u64),
+    ) -> Result<()> {
+        let (tiles, side) = (self.tiles, self.side);
+        let mut queue: VecDeque<TilePass> = (0..templates.len())
+            .flat_map(|template| {
+                (0..tiles * tiles).map(move |t| TilePass {
+                    template,
+                    origin: [(t % tiles) * side, (t / tiles) * side],
+                    extent: [side; 2],
+                })
+            })
+            .collect();
+        let mut pending = vec![tiles * tiles; templates.len()];
+        let mut fragments = vec![0u64; templates.len()];
+        while !queue.is_empty() {
+            let take = queue.len().min(self.passes_per_submit as usize);
+            let batch: Vec<TilePass> = queue.drain(..take).collect();
+            let pushes: Vec<BundlePush> = batch
+                .iter()
+                .map(|tile| BundlePush {
+                    tile_origin: tile.origin,
+                    tile_extent: tile.extent,
+                    ..templates[tile.template]
+                })
+                .collect();
+            let pass_counts = trace(&pushes)?;
+            self.counts.bundle_passes += batch.len() as u64;
+            for (tile, &count) in batch.iter().zip(&pass_counts).rev() {
+                if count > self.capacity {
+                    self.counts.overflowed_passes += 1;
+                    if tile.extent == [1, 1] {
+                        return Err(BakeError::FragmentPoolOverflow {
+                            direction: tile.template as u32,
+                            needed: count,
+                            capacity: self.capacity,
+                            pool_mib: self.pool_mib,
+                        });
+                    }
+                    // Fragments spread unevenly over a tile: aim for half
+                    // of the pool per child, so one split is usually enough.
+                    let k = ((2.0 * count as f64 / self.capacity as f64).sqrt().ceil() as u32).max(2);
+                    let children = tile.split(k);
+                    self.counts.retried_passes += children.len() as u64;
+                    pending[tile.template] += children.len() as u32 - 1;
+                    for child in children.into_iter().rev() {
+                        queue.push_front(child);
+                    }
+                    continue;
+                }
+                self.counts.peak_pass_fragments = self.counts.peak_pass_fragments.max(count);
+                fragments[tile.template] += count;
+                pending[tile.template] -= 1;
+                if pending[tile.template] == 0 {
+                    done(tile.template, fragments[tile.template]);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How many tiles a side each direction needs for the requested ray
+/// density, and the ray spacing that gives; refuses a density that needs
+/// [`MAX_DENSITY_TILES`] or more.
+pub fn density_tiles(texels: &TexelData, settings: &BakeSettings) -> Result<(u32, f32)> {
+    let diameter = 2.0 * texels.radius;
+    let smallest_texel = texels
+        .lightmaps
+        .iter()
+        .filter(|l| l.uv_area > 0.0)
+        .map(|l| (l.world_area / l.uv_area).sqrt() / l.width as f32)
+        .fold(f32::INFINITY, f32::min);
+    let wanted = match (settings.ray_spacing, settings.rays_per_texel) {
+        (Some(spacing), _) => Some(spacing),
+        (None, Some(rays)) if smallest_texel.is_finite() => Some(smallest_texel / rays),
+        _ => None,
+    };
+    let tiles = settings.tiles.unwrap_or_else(|| {
+        wanted.map_or(1, |spacing| {
+            ((diameter / (settings.bundle_resolution as f32 * spacing)).ceil() as u32).clamp(1, MAX_DENSITY_TILES)
+        })
+    });
+    if tiles >= MAX_DENSITY_TILES {
+        return Err(BakeError::InvalidSetting {
+            setting: "--ray-spacing/--rays-per-texel",
+            problem: format!(
+                "that density needs {MAX_DENSITY_TILES}² or more tiles per direction; raise --bundle-resolution or ask for fewer rays"
+            ),
+        });
+    }
+    Ok((tiles, diameter / (tiles * settings.bundle_resolution) as f32))
+}

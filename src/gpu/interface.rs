@@ -1,0 +1,289 @@
+//! The shader interface: every struct the host shares with a shader, in one
+//! place, each the mirror of the GLSL struct of the same name in
+//! `glsl/shared.glsl`.
+//!
+//! `glsl/shared.glsl` is the source of truth for binding numbers, sizes and
+//! bit fields (`build.rs` exports its `#define`s as [`super::shared`]); the
+//! structs below restate its structs for the host. The test at the bottom
+//! keeps the two in step: each struct's size against its `*_BYTES`
+//! constant, and each field's offset against the `Offset` decorations that
+//! glslang wrote into the compiled SPIR-V, in every shader that declares the
+//! struct. A field added, removed or reordered on one side fails it.
+
+/// A vertex of the bundle geometry, as `bundle.vert` pulls it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BundleVertex {
+    pub position: [f32; 3],
+    /// Lightmap index, or the radiance-cache entry of this vertex.
+    pub radiance_source: u32,
+    pub lightmap_uv: [f32; 2],
+    pub flags: u32,
+    pub padding: u32,
+}
+
+/// Where a lightmap sits in the radiance cache.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LightmapInfo {
+    pub cache_offset: u32,
+    pub width: u32,
+    pub height: u32,
+    pub padding: u32,
+}
+
+/// One node of a pixel's fragment list (written and read on the GPU only;
+/// the host sizes the pool by it).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FragmentNode {
+    pub key: u32,
+    pub radiance: u32,
+    pub next: u32,
+}
+
+/// One point of a receiver's footprint, as the gather reads it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct TexelSample {
+    pub position: [f32; 4],
+    pub shading_normal: [f32; 4],
+    pub geometric_normal: [f32; 4],
+}
+
+/// A point or spot light as the gathers read it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct LightParams {
+    pub position_range: [f32; 4],
+    pub direction_cos_outer: [f32; 4],
+    pub intensity_cos_inner: [f32; 4],
+}
+
+/// Push constants of the bundle raster and the gathers: one pass of one
+/// bundle (see `BundlePush` in `glsl/shared.glsl`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BundlePush {
+    pub axis_u: [f32; 4],
+    pub axis_v: [f32; 4],
+    pub axis_d: [f32; 4],
+    pub center_radius: [f32; 4],
+    pub light: [f32; 4],
+    pub virtual_resolution: u32,
+    pub node_capacity: u32,
+    pub direction_index: u32,
+    pub texel_count: u32,
+    pub pool_address: [u32; 2],
+    pub tile_origin: [u32; 2],
+    pub tile_extent: [u32; 2],
+    pub probe_count: u32,
+    pub mode: u32,
+}
+
+/// A vertex of the preview renderer.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PreviewVertex {
+    pub position: [f32; 3],
+    pub material: u32,
+    pub normal: [f32; 3],
+    pub lightmap: u32,
+    pub material_uv: [f32; 2],
+    pub lightmap_uv: [f32; 2],
+    pub color: [f32; 4],
+}
+
+/// A material of the preview renderer.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PreviewMaterial {
+    pub base_color: [f32; 4],
+    pub emissive_two_sided: [f32; 4],
+    pub texture_offset: u32,
+    pub texture_width: u32,
+    pub texture_height: u32,
+    pub metallic: f32,
+}
+
+/// Push constants of the preview renderer.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PreviewPush {
+    pub view_projection: [f32; 16],
+    pub eye: [f32; 4],
+    pub exposure: f32,
+    pub mode: u32,
+    pub fallback_irradiance: f32,
+    pub padding: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+    use std::mem::{offset_of, size_of};
+
+    use super::*;
+    use crate::gpu::shader::SpirvSource;
+    use crate::gpu::{shaders, shared};
+
+    /// A host struct: its GLSL name, size, `*_BYTES` constant and field
+    /// offsets in declaration order.
+    struct HostStruct {
+        name: &'static str,
+        size: usize,
+        declared_bytes: u32,
+        offsets: Vec<usize>,
+    }
+
+    macro_rules! host_struct {
+        ($ty:ident, $bytes:expr, [$($field:ident),+ $(,)?]) => {
+            HostStruct {
+                name: stringify!($ty),
+                size: size_of::<$ty>(),
+                declared_bytes: $bytes,
+                offsets: vec![$(offset_of!($ty, $field)),+],
+            }
+        };
+    }
+
+    fn host_structs() -> Vec<HostStruct> {
+        vec![
+            host_struct!(
+                BundleVertex,
+                shared::BUNDLE_VERTEX_BYTES,
+                [position, radiance_source, lightmap_uv, flags, padding]
+            ),
+            host_struct!(LightmapInfo, shared::LIGHTMAP_INFO_BYTES, [cache_offset, width, height, padding]),
+            host_struct!(FragmentNode, shared::FRAGMENT_NODE_BYTES, [key, radiance, next]),
+            host_struct!(TexelSample, shared::TEXEL_SAMPLE_BYTES, [position, shading_normal, geometric_normal]),
+            host_struct!(LightParams, shared::LIGHT_BYTES, [position_range, direction_cos_outer, intensity_cos_inner]),
+            host_struct!(
+                BundlePush,
+                shared::BUNDLE_PUSH_BYTES,
+                [
+                    axis_u,
+                    axis_v,
+                    axis_d,
+                    center_radius,
+                    light,
+                    virtual_resolution,
+                    node_capacity,
+                    direction_index,
+                    texel_count,
+                    pool_address,
+                    tile_origin,
+                    tile_extent,
+                    probe_count,
+                    mode
+                ]
+            ),
+            host_struct!(
+                PreviewVertex,
+                shared::PREVIEW_VERTEX_BYTES,
+                [position, material, normal, lightmap, material_uv, lightmap_uv, color]
+            ),
+            host_struct!(
+                PreviewMaterial,
+                shared::PREVIEW_MATERIAL_BYTES,
+                [base_color, emissive_two_sided, texture_offset, texture_width, texture_height, metallic]
+            ),
+            host_struct!(
+                PreviewPush,
+                shared::PREVIEW_PUSH_BYTES,
+                [view_projection, eye, exposure, mode, fallback_irradiance, padding]
+            ),
+        ]
+    }
+
+    /// What a SPIR-V module says about struct layouts: member offsets of
+    /// every named struct type that has them, and every array stride. The
+    /// modules of [`shaders::REFLECTION`] keep the names the optimizer
+    /// strips from the ones the bake runs; layouts are the same in both.
+    #[derive(Default)]
+    struct SpirvLayouts {
+        member_offsets: HashMap<String, Vec<Vec<u32>>>,
+        array_strides: Vec<u32>,
+    }
+
+    fn spirv_layouts(spirv: &[u8]) -> SpirvLayouts {
+        const OP_NAME: u32 = 5;
+        const OP_DECORATE: u32 = 71;
+        const OP_MEMBER_DECORATE: u32 = 72;
+        const DECORATION_ARRAY_STRIDE: u32 = 6;
+        const DECORATION_OFFSET: u32 = 35;
+        let words: Vec<u32> = spirv.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let mut names: HashMap<u32, String> = HashMap::new();
+        let mut offsets: HashMap<u32, Vec<(u32, u32)>> = HashMap::new();
+        let mut layouts = SpirvLayouts::default();
+        let mut at = 5;
+        while at < words.len() {
+            let count = ((words[at] >> 16) as usize).max(1);
+            let operands = &words[at + 1..(at + count).min(words.len())];
+            match words[at] & 0xffff {
+                OP_NAME if !operands.is_empty() => {
+                    let bytes: Vec<u8> = operands[1..].iter().flat_map(|w| w.to_le_bytes()).collect();
+                    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+                    names.insert(operands[0], String::from_utf8_lossy(&bytes[..end]).into_owned());
+                }
+                OP_DECORATE if operands.len() >= 3 && operands[1] == DECORATION_ARRAY_STRIDE => {
+                    layouts.array_strides.push(operands[2]);
+                }
+                OP_MEMBER_DECORATE if operands.len() >= 4 && operands[2] == DECORATION_OFFSET => {
+                    offsets.entry(operands[0]).or_default().push((operands[1], operands[3]));
+                }
+                _ => {}
+            }
+            at += count;
+        }
+        for (id, mut members) in offsets {
+            members.sort();
+            if let Some(name) = names.get(&id) {
+                layouts.member_offsets.entry(name.clone()).or_default().push(members.iter().map(|m| m.1).collect());
+            }
+        }
+        layouts
+    }
+
+    #[test]
+    fn host_struct_sizes_match_the_shared_header() {
+        for host in host_structs() {
+            assert_eq!(host.size as u32, host.declared_bytes, "{}: size against its *_BYTES constant", host.name);
+        }
+        assert_eq!(size_of::<[f32; 4]>() as u32, shared::RADIANCE_ENTRY_BYTES);
+        assert_eq!(size_of::<[f32; 4]>() as u32, shared::ACCUMULATOR_BYTES);
+        assert_eq!(size_of::<[f32; 4]>() as u32, shared::PROBE_POSITION_BYTES);
+        assert_eq!(size_of::<[[f32; 4]; 9]>() as u32, shared::PROBE_ACCUMULATOR_BYTES);
+    }
+
+    #[test]
+    fn host_field_offsets_match_every_shader_that_declares_the_struct() {
+        let modules: Vec<(SpirvSource, SpirvLayouts)> =
+            shaders::REFLECTION.iter().map(|&s| (s, spirv_layouts(s.bytes))).collect();
+        for host in host_structs() {
+            let mut seen_in = Vec::new();
+            for (shader, layouts) in &modules {
+                for offsets in layouts.member_offsets.get(host.name).into_iter().flatten() {
+                    let host_offsets: Vec<u32> = host.offsets.iter().map(|&o| o as u32).collect();
+                    assert_eq!(offsets, &host_offsets, "{} in {}: member offsets", host.name, shader.name);
+                    seen_in.push(shader.name);
+                }
+            }
+            assert!(!seen_in.is_empty(), "{} is declared with offsets in no shader", host.name);
+        }
+    }
+
+    #[test]
+    fn every_array_stride_is_a_declared_size() {
+        let declared: Vec<u32> = host_structs()
+            .iter()
+            .map(|h| h.declared_bytes)
+            .chain([shared::RADIANCE_ENTRY_BYTES, shared::ACCUMULATOR_BYTES, 4])
+            .collect();
+        for shader in shaders::REFLECTION {
+            for stride in spirv_layouts(shader.bytes).array_strides {
+                assert!(declared.contains(&stride), "{}: array stride {stride} is not declared", shader.name);
+            }
+        }
+    }
+}

@@ -1,0 +1,182 @@
+//! Materials as a diffuse baker needs them: diffuse albedo, emitted
+//! radiance and sidedness, with their textures decoded to linear RGBA so
+//! that they can be sampled on the CPU.
+
+use glam::{Vec2, Vec3, Vec4};
+
+use crate::scene::types::{Material, Texture};
+
+impl Texture {
+    /// Bilinearly filtered texel at `uv`, texel centres at
+    /// ((i + 0.5) / width, (j + 0.5) / height).
+    ///
+    /// The glTF sampler is ignored: wrapping is always REPEAT and filtering
+    /// always bilinear, without mipmaps.
+    ///
+    /// # Panics
+    ///
+    /// If `texels` holds fewer than `width × height` texels (textures from
+    /// [`Scene::load`] always hold exactly that many).
+    pub fn sample(&self, uv: Vec2) -> Vec4 {
+        let width = self.width as usize;
+        let height = self.height as usize;
+        // Wrapping uv into [0, 1) before scaling keeps precision for UVs far
+        // from the origin.
+        let x = uv.x.rem_euclid(1.0) * self.width as f32 - 0.5;
+        let y = uv.y.rem_euclid(1.0) * self.height as f32 - 0.5;
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let wrap = |i: i64, n: usize| i.rem_euclid(n as i64) as usize;
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let (xa, xb) = (wrap(x0, width), wrap(x0 + 1, width));
+        let (ya, yb) = (wrap(y0, height), wrap(y0 + 1, height));
+        let texel = |x: usize, y: usize| self.texels[y * width + x];
+        let top = texel(xa, ya).lerp(texel(xb, ya), fx);
+        let bottom = texel(xa, yb).lerp(texel(xb, yb), fx);
+        top.lerp(bottom, fy)
+    }
+}
+
+impl Material {
+    /// Diffuse albedo in [0, 1]: (baseColorFactor × baseColorTexture ×
+    /// vertex colour).rgb × (1 − metallic), metallic being metallicFactor ×
+    /// the metallicRoughness texture's blue channel. `texcoords` holds the
+    /// point's TEXCOORD_n values by n; a texture whose set is missing is
+    /// sampled at (0, 0).
+    pub fn diffuse_albedo(&self, texcoords: &[Vec2], color: Vec4) -> Vec3 {
+        let base = self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color;
+        let metallic = (self.metallic_factor * sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords).z)
+            .clamp(0.0, 1.0);
+        (base.truncate() * (1.0 - metallic)).clamp(Vec3::ZERO, Vec3::ONE)
+    }
+
+    /// Emitted radiance: emissive (factor × strength) × emissiveTexture.rgb.
+    pub fn emission(&self, texcoords: &[Vec2]) -> Vec3 {
+        self.emissive * sample_or_one(self.emissive_texture.as_ref(), texcoords).truncate()
+    }
+}
+
+/// A missing texture multiplies by one, as glTF specifies.
+fn sample_or_one(texture: Option<&Texture>, texcoords: &[Vec2]) -> Vec4 {
+    texture.map_or(Vec4::ONE, |texture| {
+        let uv = texcoords.get(texture.tex_coord as usize).copied().unwrap_or(Vec2::ZERO);
+        texture.sample(uv)
+    })
+}
+
+pub(super) fn convert_material(material: &gltf::Material, images: &[gltf::image::Data]) -> Result<Material, String> {
+    let name = match (material.name(), material.index()) {
+        (Some(name), _) => name.to_owned(),
+        (None, Some(index)) => format!("material{index}"),
+        (None, None) => "default".to_owned(),
+    };
+    let texture = |info: Option<gltf::texture::Info>, slot: &str, srgb: bool| {
+        info.map(|info| decode_texture(&info, images, srgb))
+            .transpose()
+            .map_err(|problem| format!("material '{name}', {slot} texture: {problem}"))
+    };
+    let pbr = material.pbr_metallic_roughness();
+    Ok(Material {
+        base_color_factor: Vec4::from(pbr.base_color_factor()),
+        base_color_texture: texture(pbr.base_color_texture(), "baseColor", true)?,
+        metallic_factor: pbr.metallic_factor(),
+        metallic_roughness_texture: texture(pbr.metallic_roughness_texture(), "metallicRoughness", false)?,
+        emissive: Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0),
+        emissive_texture: texture(material.emissive_texture(), "emissive", true)?,
+        double_sided: material.double_sided(),
+        name,
+    })
+}
+
+/// Decodes an image to linear RGBA. Grey (and grey-alpha) images are
+/// replicated to RGB, since that is what the image file means by them.
+fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb: bool) -> Result<Texture, String> {
+    use gltf::image::Format;
+
+    let index = info.texture().source().index();
+    let image = images.get(index).ok_or_else(|| format!("image {index} was not loaded"))?;
+    let (channels, channel) = match image.format {
+        Format::R8 => (1, Channel::U8),
+        Format::R8G8 => (2, Channel::U8),
+        Format::R8G8B8 => (3, Channel::U8),
+        Format::R8G8B8A8 => (4, Channel::U8),
+        Format::R16 => (1, Channel::U16),
+        Format::R16G16 => (2, Channel::U16),
+        Format::R16G16B16 => (3, Channel::U16),
+        Format::R16G16B16A16 => (4, Channel::U16),
+        Format::R32G32B32FLOAT => (3, Channel::F32),
+        Format::R32G32B32A32FLOAT => (4, Channel::F32),
+    };
+    let texel_bytes = channels * channel.bytes();
+    let texel_count = (image.width as usize).saturating_mul(image.height as usize);
+    if texel_count == 0 {
+        return Err(format!("image {index} is empty"));
+    }
+    if texel_count.checked_mul(texel_bytes) != Some(image.pixels.len()) {
+        return Err(format!(
+            "image {index} has {} bytes of pixel data, not what {}x{} {:?} needs",
+            image.pixels.len(),
+            image.width,
+            image.height,
+            image.format
+        ));
+    }
+    let texels = image
+        .pixels
+        .chunks_exact(texel_bytes)
+        .map(|texel| {
+            let c = |k| channel.read(texel, k);
+            let rgba = match channels {
+                1 => Vec4::new(c(0), c(0), c(0), 1.0),
+                2 => Vec4::new(c(0), c(0), c(0), c(1)),
+                3 => Vec4::new(c(0), c(1), c(2), 1.0),
+                _ => Vec4::new(c(0), c(1), c(2), c(3)),
+            };
+            if srgb {
+                rgba.truncate().map(srgb_to_linear).extend(rgba.w)
+            } else {
+                rgba
+            }
+        })
+        .collect();
+    Ok(Texture { width: image.width, height: image.height, texels, tex_coord: info.tex_coord() })
+}
+
+/// The channel encodings of [`gltf::image::Format`].
+#[derive(Clone, Copy)]
+enum Channel {
+    U8,
+    U16,
+    F32,
+}
+
+impl Channel {
+    fn bytes(self) -> usize {
+        match self {
+            Channel::U8 => 1,
+            Channel::U16 => 2,
+            Channel::F32 => 4,
+        }
+    }
+
+    /// Channel `k` of a texel, normalised to [0, 1] for the integer
+    /// encodings. Image data is in native byte order: the image crate
+    /// decodes into typed buffers and gltf hands over their bytes.
+    fn read(self, texel: &[u8], k: usize) -> f32 {
+        let at = k * self.bytes();
+        match self {
+            Channel::U8 => f32::from(texel[at]) / 255.0,
+            Channel::U16 => f32::from(u16::from_ne_bytes([texel[at], texel[at + 1]])) / 65535.0,
+            Channel::F32 => f32::from_ne_bytes([texel[at], texel[at + 1], texel[at + 2], texel[at + 3]]),
+        }
+    }
+}
+
+/// The sRGB EOTF (IEC 61966-2-1).
+pub(super) fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
