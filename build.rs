@@ -24,6 +24,17 @@ fn shader_kind(path: &Path) -> Option<shaderc::ShaderKind> {
     }
 }
 
+/// Resolves `#include "name"` against `glsl/`.
+fn include_from(options: &mut shaderc::CompileOptions<'_>, glsl_dir: &Path) {
+    let include_dir = glsl_dir.to_path_buf();
+    options.set_include_callback(move |name, _, _, _| {
+        let path = include_dir.join(name);
+        std::fs::read_to_string(&path)
+            .map(|content| shaderc::ResolvedInclude { resolved_name: path.display().to_string(), content })
+            .map_err(|e| format!("{}: {e}", path.display()))
+    });
+}
+
 fn main() {
     let glsl_dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("glsl");
     let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap());
@@ -43,13 +54,7 @@ fn main() {
     options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
     options.set_optimization_level(shaderc::OptimizationLevel::Performance);
     options.set_warnings_as_errors();
-    let include_dir = glsl_dir.clone();
-    options.set_include_callback(move |name, _, _, _| {
-        let path = include_dir.join(name);
-        std::fs::read_to_string(&path)
-            .map(|content| shaderc::ResolvedInclude { resolved_name: path.display().to_string(), content })
-            .map_err(|e| format!("{}: {e}", path.display()))
-    });
+    include_from(&mut options, &glsl_dir);
 
     // The layout test reads struct names and member offsets from SPIR-V,
     // which the optimizer strips: every shader is also compiled without
@@ -58,13 +63,7 @@ fn main() {
     reflection_options.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_1 as u32);
     reflection_options.set_optimization_level(shaderc::OptimizationLevel::Zero);
     reflection_options.set_generate_debug_info();
-    let include_dir = glsl_dir.clone();
-    reflection_options.set_include_callback(move |name, _, _, _| {
-        let path = include_dir.join(name);
-        std::fs::read_to_string(&path)
-            .map(|content| shaderc::ResolvedInclude { resolved_name: path.display().to_string(), content })
-            .map_err(|e| format!("{}: {e}", path.display()))
-    });
+    include_from(&mut reflection_options, &glsl_dir);
 
     let mut shader_consts = String::new();
     let mut reflection_entries = String::new();

@@ -67,6 +67,12 @@ pub enum BakeError {
 
 pub type Result<T, E = BakeError> = std::result::Result<T, E>;
 
+/// The error of a failed Vulkan `call` on `resource`, for `map_err`.
+pub(crate) fn vulkan_error(call: &'static str, resource: &str) -> impl FnOnce(vk::Result) -> BakeError + use<> {
+    let resource = resource.to_owned();
+    move |result| BakeError::Vulkan { call, resource, result }
+}
+
 impl BakeError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         BakeError::Io { path: path.into(), source }

@@ -400,26 +400,14 @@ fn write_report(
     write_atomically(&dir.join("report.html"), html.as_bytes())
 }
 
-fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
-    let quiet = args.quiet || args.json;
-    let scene = Scene::load(&args.scene, args.uv_set)?;
-    if !quiet {
-        for warning in &scene.warnings {
-            eprintln!("warning: {warning}");
-        }
-        for instance in scene.instances.iter().filter(|i| i.lightmap_uv.is_none()) {
-            eprintln!(
-                "note: {} (mesh {}) has no TEXCOORD_{}: it occludes, reflects and emits, but gets no lightmap",
-                instance.node_name, instance.mesh_name, args.uv_set
-            );
-        }
-    }
+/// The settings the bake options ask for.
+fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeError> {
     let volume = match (&args.volume, &args.volume_node) {
         (Some((min, max)), _) => Some(VolumeGrid::new(*min, *max, args.probe_spacing, args.probe_counts)?),
-        (None, Some(name)) => Some(VolumeGrid::from_node(&scene, name, args.probe_spacing, args.probe_counts)?),
+        (None, Some(name)) => Some(VolumeGrid::from_node(scene, name, args.probe_spacing, args.probe_counts)?),
         (None, None) => None,
     };
-    let settings = BakeSettings {
+    Ok(BakeSettings {
         backend: match args.backend {
             Backend::Vulkan => bundlebake::bake::Backend::Vulkan,
             Backend::Cpu => bundlebake::bake::Backend::Cpu,
@@ -465,7 +453,72 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         split_direct: args.split_direct,
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,
+    })
+}
+
+/// What a bake wrote, for the terminal.
+fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport) {
+    let stats = &report.bake;
+    let bundles = if stats.bundles.tiles_per_direction > 0 {
+        format!(
+            ", {} tile(s) per direction, ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), \
+             {} overflowed pass(es) redone",
+            stats.bundles.tiles_per_direction,
+            stats.bundles.ray_spacing,
+            stats.bundles.peak_fragments_per_direction,
+            stats.bundles.peak_pool_occupancy * 100.0,
+            stats.bundles.overflowed_passes
+        )
+    } else {
+        String::new()
     };
+    eprintln!(
+        "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es){bundles}",
+        report.lightmaps.len(),
+        stats.device,
+        stats.timings.total,
+        stats.directions,
+        stats.passes,
+    );
+    if let Some(v) = &report.volume {
+        eprintln!(
+            "  {}/volume.exr {}x{}x{} probes, {} invalid (filled from neighbours)",
+            out.display(),
+            v.grid.counts[0],
+            v.grid.counts[1],
+            v.grid.counts[2],
+            v.invalid_probes
+        );
+    }
+    for l in &report.lightmaps {
+        eprintln!(
+            "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",
+            out.display(),
+            l.file,
+            l.width,
+            l.height,
+            l.texel_count,
+            l.coverage * 100.0,
+            l.invalid_texels
+        );
+    }
+}
+
+fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
+    let quiet = args.quiet || args.json;
+    let scene = Scene::load(&args.scene, args.uv_set)?;
+    if !quiet {
+        for warning in &scene.warnings {
+            eprintln!("warning: {warning}");
+        }
+        for instance in scene.instances.iter().filter(|i| i.lightmap_uv.is_none()) {
+            eprintln!(
+                "note: {} (mesh {}) has no TEXCOORD_{}: it occludes, reflects and emits, but gets no lightmap",
+                instance.node_name, instance.mesh_name, args.uv_set
+            );
+        }
+    }
+    let settings = bake_settings(&args, &scene)?;
     let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(settings.bounces + 1));
     if quiet || !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
@@ -496,50 +549,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {
-        let stats = &report.bake;
-        let bundles = if stats.bundles.tiles_per_direction > 0 {
-            format!(
-                ", {} tile(s) per direction, ray spacing {:.4} m, peak {} fragments per direction ({:.0}% of the pool), \
-                 {} overflowed pass(es) redone",
-                stats.bundles.tiles_per_direction,
-                stats.bundles.ray_spacing,
-                stats.bundles.peak_fragments_per_direction,
-                stats.bundles.peak_pool_occupancy * 100.0,
-                stats.bundles.overflowed_passes
-            )
-        } else {
-            String::new()
-        };
-        eprintln!(
-            "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es){bundles}",
-            report.lightmaps.len(),
-            stats.device,
-            stats.timings.total,
-            stats.directions,
-            stats.passes,
-        );
-        if let Some(v) = &report.volume {
-            eprintln!(
-                "  {}/volume.exr {}x{}x{} probes, {} invalid (filled from neighbours)",
-                args.out.display(),
-                v.grid.counts[0],
-                v.grid.counts[1],
-                v.grid.counts[2],
-                v.invalid_probes
-            );
-        }
-        for l in &report.lightmaps {
-            eprintln!(
-                "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",
-                args.out.display(),
-                l.file,
-                l.width,
-                l.height,
-                l.texel_count,
-                l.coverage * 100.0,
-                l.invalid_texels
-            );
-        }
+        print_summary(&args.out, &report);
     }
     if settings.validate && output.stats.validation_messages > 0 {
         return Err(BakeError::Validation {

@@ -32,8 +32,8 @@ use crate::directions::bundle_directions;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
-    shared, Buffer, CommandRecorder, DescriptorSet, DescriptorSetLayout, Device, Instance, PipelineLayout, Submitter,
-    TimestampQueries,
+    shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device, Instance,
+    PipelineLayout, Submitter, TimestampQueries,
 };
 use crate::scene::PunctualLight;
 use crate::volume::IrradianceVolume;
@@ -42,14 +42,24 @@ use crate::volume::IrradianceVolume;
 /// lists, with the buffers it binds.
 pub trait Gather {
     fn bindings(&self) -> Vec<(u32, &Buffer)>;
-    /// Records the gather of the tile pass that `push` describes.
+    fn pipeline(&self) -> &ComputePipeline;
+    /// How many invocations gather from the tile pass `push` describes.
+    fn invocations(&self, push: &BundlePush) -> u32;
+
+    /// Records the gather of the tile pass `push` describes, if anyone
+    /// gathers from it.
     fn record(
         &self,
         recorder: &mut CommandRecorder<'_>,
         layout: &PipelineLayout,
         set: &DescriptorSet,
         push: &BundlePush,
-    );
+    ) {
+        let groups = self.invocations(push).div_ceil(shared::GATHER_WORKGROUP_SIZE);
+        if groups > 0 {
+            recorder.dispatch(self.pipeline(), layout, set, bytemuck::bytes_of(push), groups);
+        }
+    }
 }
 
 /// The memory a bundle bake plans: the raster's and each gather's.

@@ -15,9 +15,7 @@ use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::error::Result;
 use crate::gpu::interface::BundlePush;
-use crate::gpu::{
-    shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
-};
+use crate::gpu::{shaders, shared, Buffer, CommandRecorder, ComputePipeline, Device, PipelineLayout, Submitter};
 use crate::volume::{IrradianceVolume, VolumeGrid};
 
 /// The probe gather's buffers.
@@ -113,16 +111,11 @@ impl Gather for ProbeGather {
         ]
     }
 
-    fn record(
-        &self,
-        recorder: &mut CommandRecorder<'_>,
-        layout: &PipelineLayout,
-        set: &DescriptorSet,
-        push: &BundlePush,
-    ) {
-        let groups = push.probe_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
-        if groups > 0 {
-            recorder.dispatch(&self.pipeline, layout, set, bytemuck::bytes_of(push), groups);
-        }
+    fn pipeline(&self) -> &ComputePipeline {
+        &self.pipeline
+    }
+
+    fn invocations(&self, push: &BundlePush) -> u32 {
+        push.probe_count
     }
 }

@@ -17,9 +17,7 @@ use crate::bake::resolve::PassSums;
 use crate::bake::texels::TexelData;
 use crate::error::Result;
 use crate::gpu::interface::BundlePush;
-use crate::gpu::{
-    shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
-};
+use crate::gpu::{shaders, shared, Buffer, CommandRecorder, ComputePipeline, Device, PipelineLayout, Submitter};
 
 /// The texel gather's buffers.
 #[derive(Debug, Clone)]
@@ -131,16 +129,11 @@ impl Gather for TexelGather {
         ]
     }
 
-    fn record(
-        &self,
-        recorder: &mut CommandRecorder<'_>,
-        layout: &PipelineLayout,
-        set: &DescriptorSet,
-        push: &BundlePush,
-    ) {
-        let groups = push.texel_count.div_ceil(shared::GATHER_WORKGROUP_SIZE);
-        if groups > 0 {
-            recorder.dispatch(&self.pipeline, layout, set, bytemuck::bytes_of(push), groups);
-        }
+    fn pipeline(&self) -> &ComputePipeline {
+        &self.pipeline
+    }
+
+    fn invocations(&self, push: &BundlePush) -> u32 {
+        push.texel_count
     }
 }

@@ -352,6 +352,22 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
         cache_len += side * side;
     }
 
+    let (vertices, indices) = bundle_geometry(scene, &lightmaps, &mut receivers, &mut cache_len);
+    let (min, max) = scene.bounds();
+    let (center, radius) = bounding_sphere(min, max);
+    TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+}
+
+/// The bundle geometry: every instance's triangles in world space, each
+/// vertex tagged with where its radiance comes from. Instances without a
+/// lightmap get one radiance-cache entry per vertex, from `cache_len` on,
+/// and their vertices become receivers.
+fn bundle_geometry(
+    scene: &Scene,
+    lightmaps: &[Lightmap],
+    receivers: &mut Receivers,
+    cache_len: &mut u32,
+) -> (Vec<BundleVertex>, Vec<u32>) {
     let mut vertices = Vec::new();
     let mut indices = Vec::new();
     let lightmap_of = |instance: usize| lightmaps.iter().position(|l: &Lightmap| l.instance == instance);
@@ -372,8 +388,8 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
                 (Some(l), Some(uv)) => (l as u32, uv[v].to_array()),
                 _ => {
                     flags |= shared::VERTEX_FLAG_PER_VERTEX_RADIANCE;
-                    let entry = cache_len;
-                    cache_len += 1;
+                    let entry = *cache_len;
+                    *cache_len += 1;
                     let texcoords: Vec<Vec2> = instance.texcoords.iter().map(|set| set[v]).collect();
                     let (albedo, emission) = material
                         .map(|m| (m.diffuse_albedo(&texcoords, instance.colors[v]), m.emission(&texcoords)))
@@ -398,10 +414,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
             });
         }
     }
-
-    let (min, max) = scene.bounds();
-    let (center, radius) = bounding_sphere(min, max);
-    TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+    (vertices, indices)
 }
 
 /// The texel stage of a bake: the layout and receivers of

@@ -11,7 +11,7 @@ use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, BakeError, Result};
 use crate::gpu::device::Device;
 
 /// Where a buffer's memory lives, by how it is used.
@@ -100,11 +100,8 @@ impl Buffer {
             vk::BufferCreateInfo::default().size(size).usage(desc.usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid create info; the handle goes straight into `Buffer`,
         // whose Drop destroys it.
-        let raw = unsafe { device.raw.create_buffer(&create_info, None) }.map_err(|result| BakeError::Vulkan {
-            call: "vkCreateBuffer",
-            resource: desc.name.clone(),
-            result,
-        })?;
+        let raw = unsafe { device.raw.create_buffer(&create_info, None) }
+            .map_err(vulkan_error("vkCreateBuffer", &desc.name))?;
         let mut buffer = Buffer { allocation: None, raw, desc, device: device.clone() };
         device.set_name(raw, &buffer.desc.name);
         // SAFETY: `raw` is a live buffer of this device.
@@ -120,11 +117,7 @@ impl Buffer {
         // and is bound once, at its own offset.
         let bound = unsafe { device.raw.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) };
         buffer.allocation = Some(allocation);
-        bound.map_err(|result| BakeError::Vulkan {
-            call: "vkBindBufferMemory",
-            resource: buffer.desc.name.clone(),
-            result,
-        })?;
+        bound.map_err(vulkan_error("vkBindBufferMemory", &buffer.desc.name))?;
         if let Some(allocation) = &buffer.allocation {
             // SAFETY: naming a live memory object has no other effect.
             device.set_name(unsafe { allocation.memory() }, &format!("{} memory", buffer.desc.name));

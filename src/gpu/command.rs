@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, Result};
 use crate::gpu::buffer::{Buffer, BufferDesc};
 use crate::gpu::descriptor::DescriptorSet;
 use crate::gpu::device::Device;
@@ -35,11 +35,8 @@ impl Submitter {
             .queue_family_index(device.queue_family)
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         // SAFETY: valid create info; the pool goes straight into `Submitter`.
-        let pool = unsafe { device.raw.create_command_pool(&pool_info, None) }.map_err(|result| BakeError::Vulkan {
-            call: "vkCreateCommandPool",
-            resource: name.into(),
-            result,
-        })?;
+        let pool = unsafe { device.raw.create_command_pool(&pool_info, None) }
+            .map_err(vulkan_error("vkCreateCommandPool", name))?;
         let mut submitter = Submitter {
             fence: vk::Fence::null(),
             pool,
@@ -53,12 +50,11 @@ impl Submitter {
             .command_buffer_count(1);
         // SAFETY: the pool is live; the buffer is freed with it.
         submitter.command_buffer = unsafe { device.raw.allocate_command_buffers(&allocate_info) }
-            .map_err(|result| BakeError::Vulkan { call: "vkAllocateCommandBuffers", resource: name.into(), result })?
-            [0];
+            .map_err(vulkan_error("vkAllocateCommandBuffers", name))?[0];
         device.set_name(submitter.command_buffer, &format!("{name} command buffer"));
         // SAFETY: valid create info; the fence is destroyed in Drop.
         submitter.fence = unsafe { device.raw.create_fence(&vk::FenceCreateInfo::default(), None) }
-            .map_err(|result| BakeError::Vulkan { call: "vkCreateFence", resource: name.into(), result })?;
+            .map_err(vulkan_error("vkCreateFence", name))?;
         device.set_name(submitter.fence, &format!("{name} fence"));
         Ok(submitter)
     }
@@ -66,10 +62,7 @@ impl Submitter {
     /// Records work with `record`, submits it and waits for it to finish.
     pub fn submit<T>(&mut self, what: &str, record: impl FnOnce(&mut CommandRecorder<'_>) -> Result<T>) -> Result<T> {
         let device = &self.device;
-        let failed = |call: &'static str| {
-            let resource = what.to_owned();
-            move |result| BakeError::Vulkan { call, resource, result }
-        };
+        let failed = |call: &'static str| vulkan_error(call, what);
         // SAFETY: the previous submission was waited on, so the command
         // buffer is not pending and may be reset and re-recorded.
         unsafe {

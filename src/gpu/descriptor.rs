@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, Result};
 use crate::gpu::buffer::Buffer;
 use crate::gpu::device::Device;
 
@@ -33,9 +33,8 @@ impl DescriptorSetLayout {
             .collect();
         let create_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings);
         // SAFETY: valid create info built from locals.
-        let raw = unsafe { device.raw.create_descriptor_set_layout(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan { call: "vkCreateDescriptorSetLayout", resource: name.into(), result }
-        })?;
+        let raw = unsafe { device.raw.create_descriptor_set_layout(&create_info, None) }
+            .map_err(vulkan_error("vkCreateDescriptorSetLayout", name))?;
         device.set_name(raw, name);
         Ok(DescriptorSetLayout { raw, bindings: bindings.to_vec(), device: device.clone() })
     }
@@ -64,14 +63,14 @@ impl DescriptorSet {
         let pool_info = vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&pool_sizes);
         // SAFETY: valid create info; the pool goes into `DescriptorSet`.
         let pool = unsafe { device.raw.create_descriptor_pool(&pool_info, None) }
-            .map_err(|result| BakeError::Vulkan { call: "vkCreateDescriptorPool", resource: name.into(), result })?;
+            .map_err(vulkan_error("vkCreateDescriptorPool", name))?;
         let mut set = DescriptorSet { pool, raw: vk::DescriptorSet::null(), device: device.clone() };
         device.set_name(pool, &format!("{name} pool"));
         let layouts = [layout.raw];
         let allocate_info = vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&layouts);
         // SAFETY: the pool has room for exactly this one set.
         let sets = unsafe { device.raw.allocate_descriptor_sets(&allocate_info) }
-            .map_err(|result| BakeError::Vulkan { call: "vkAllocateDescriptorSets", resource: name.into(), result })?;
+            .map_err(vulkan_error("vkAllocateDescriptorSets", name))?;
         set.raw = sets[0];
         device.set_name(set.raw, name);
         Ok(set)

@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, Allocator, AllocatorCreateDesc};
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, BakeError, Result};
 use crate::gpu::instance::Instance;
 
 /// Which device `--device` asked for.
@@ -77,11 +77,6 @@ impl DeviceInfo {
             _ => 0,
         }
     }
-}
-
-fn vulkan_error(call: &'static str, resource: impl Into<String>) -> impl FnOnce(vk::Result) -> BakeError {
-    let resource = resource.into();
-    move |result| BakeError::Vulkan { call, resource, result }
 }
 
 /// Lists every physical device with what it lacks for the bake.
@@ -262,7 +257,7 @@ impl Device {
         // requested features were checked as supported, and the chained
         // structs are live locals.
         let raw = unsafe { instance.raw.create_device(info.physical, &create_info, None) }
-            .map_err(vulkan_error("vkCreateDevice", info.name.clone()))?;
+            .map_err(vulkan_error("vkCreateDevice", &info.name))?;
         // SAFETY: the queue family and index were requested above.
         let queue = unsafe { raw.get_device_queue(queue_family, 0) };
         let debug_utils = instance.debug_utils_enabled.then(|| ash::ext::debug_utils::Device::new(&instance.raw, &raw));
@@ -322,7 +317,7 @@ impl Device {
     /// Blocks until the device has finished all submitted work.
     pub fn wait_idle(&self) -> Result<()> {
         // SAFETY: the device is valid; waiting has no preconditions.
-        unsafe { self.raw.device_wait_idle() }.map_err(vulkan_error("vkDeviceWaitIdle", self.info.name.clone()))
+        unsafe { self.raw.device_wait_idle() }.map_err(vulkan_error("vkDeviceWaitIdle", &self.info.name))
     }
 }
 

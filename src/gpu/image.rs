@@ -10,7 +10,7 @@ use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, Result};
 use crate::gpu::device::Device;
 
 /// What an image was created from.
@@ -36,10 +36,7 @@ pub struct Image {
 impl Image {
     /// A device-local image (memory intent: GPU only).
     pub fn gpu_only(device: &Arc<Device>, desc: ImageDesc) -> Result<Self> {
-        let failed = |call: &'static str, name: &str| {
-            let resource = name.to_owned();
-            move |result| BakeError::Vulkan { call, resource, result }
-        };
+        let failed = |call: &'static str, name: &str| vulkan_error(call, name);
         let create_info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
             .format(desc.format)

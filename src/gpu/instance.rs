@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, BakeError, Result};
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
@@ -89,15 +89,11 @@ impl Instance {
         let entry = unsafe { ash::Entry::load() }.map_err(|e| BakeError::Loader(e.to_string()))?;
 
         // SAFETY: plain queries on a loaded entry.
-        let layers = unsafe { entry.enumerate_instance_layer_properties() }.map_err(|result| BakeError::Vulkan {
-            call: "vkEnumerateInstanceLayerProperties",
-            resource: "instance".into(),
-            result,
-        })?;
+        let layers = unsafe { entry.enumerate_instance_layer_properties() }
+            .map_err(vulkan_error("vkEnumerateInstanceLayerProperties", "instance"))?;
         // SAFETY: as above.
-        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }.map_err(|result| {
-            BakeError::Vulkan { call: "vkEnumerateInstanceExtensionProperties", resource: "instance".into(), result }
-        })?;
+        let extensions = unsafe { entry.enumerate_instance_extension_properties(None) }
+            .map_err(vulkan_error("vkEnumerateInstanceExtensionProperties", "instance"))?;
         let has_layer = layers.iter().any(|l| l.layer_name_as_c_str().ok() == Some(VALIDATION_LAYER));
         if validate && !has_layer {
             return Err(BakeError::InvalidSetting {
@@ -137,11 +133,8 @@ impl Instance {
         }
         // SAFETY: every pointer in `create_info` refers to locals that
         // outlive the call.
-        let raw = unsafe { entry.create_instance(&create_info, None) }.map_err(|result| BakeError::Vulkan {
-            call: "vkCreateInstance",
-            resource: "instance".into(),
-            result,
-        })?;
+        let raw = unsafe { entry.create_instance(&create_info, None) }
+            .map_err(vulkan_error("vkCreateInstance", "instance"))?;
 
         let mut instance = Instance {
             debug_messenger: None,
@@ -167,14 +160,8 @@ impl Instance {
             // SAFETY: the user-data pointer stays valid while the messenger
             // lives: the Arc is a field of this Instance, dropped after Drop
             // destroys the messenger.
-            let messenger =
-                unsafe { loader.create_debug_utils_messenger(&messenger_info, None) }.map_err(|result| {
-                    BakeError::Vulkan {
-                        call: "vkCreateDebugUtilsMessengerEXT",
-                        resource: "debug messenger".into(),
-                        result,
-                    }
-                })?;
+            let messenger = unsafe { loader.create_debug_utils_messenger(&messenger_info, None) }
+                .map_err(vulkan_error("vkCreateDebugUtilsMessengerEXT", "debug messenger"))?;
             instance.debug_messenger = Some((loader, messenger));
         }
         Ok(Arc::new(instance))

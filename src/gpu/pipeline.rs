@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, BakeError, Result};
 use crate::gpu::descriptor::DescriptorSetLayout;
 use crate::gpu::device::Device;
 use crate::gpu::shader::{ShaderModule, SpirvSource};
@@ -42,7 +42,7 @@ impl PipelineLayout {
             vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts).push_constant_ranges(&ranges);
         // SAFETY: valid create info built from locals.
         let raw = unsafe { device.raw.create_pipeline_layout(&create_info, None) }
-            .map_err(|result| BakeError::Vulkan { call: "vkCreatePipelineLayout", resource: name.into(), result })?;
+            .map_err(vulkan_error("vkCreatePipelineLayout", name))?;
         device.set_name(raw, name);
         Ok(PipelineLayout { raw, push_constant_bytes, device: device.clone() })
     }
@@ -56,8 +56,8 @@ impl Drop for PipelineLayout {
 }
 
 fn pipeline_error(call: &'static str, name: &str) -> impl FnOnce((Vec<vk::Pipeline>, vk::Result)) -> BakeError {
-    let resource = name.to_owned();
-    move |(_, result)| BakeError::Vulkan { call, resource, result }
+    let error = vulkan_error(call, name);
+    move |(_, result)| error(result)
 }
 
 /// A compute pipeline.

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, Result};
 use crate::gpu::device::Device;
 
 /// A pool of `count` timestamps.
@@ -29,11 +29,8 @@ impl TimestampQueries {
         }
         let create_info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(count);
         // SAFETY: valid create info; the pool goes straight into its owner.
-        let raw = unsafe { device.raw.create_query_pool(&create_info, None) }.map_err(|result| BakeError::Vulkan {
-            call: "vkCreateQueryPool",
-            resource: name.into(),
-            result,
-        })?;
+        let raw = unsafe { device.raw.create_query_pool(&create_info, None) }
+            .map_err(vulkan_error("vkCreateQueryPool", name))?;
         device.set_name(raw, name);
         Ok(Some(TimestampQueries {
             raw,
@@ -56,11 +53,7 @@ impl TimestampQueries {
                 vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
             )
         }
-        .map_err(|result| BakeError::Vulkan {
-            call: "vkGetQueryPoolResults",
-            resource: "timestamps".into(),
-            result,
-        })?;
+        .map_err(vulkan_error("vkGetQueryPoolResults", "timestamps"))?;
         Ok(ticks)
     }
 }

@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use ash::vk;
 
-use crate::error::{BakeError, Result};
+use crate::error::{vulkan_error, BakeError, Result};
 use crate::gpu::device::Device;
 
 /// A compiled shader as embedded in the binary.
@@ -27,9 +27,8 @@ impl ShaderModule {
             .map_err(|e| BakeError::Shader { name: source.name.into(), problem: format!("invalid SPIR-V: {e}") })?;
         let create_info = vk::ShaderModuleCreateInfo::default().code(&words);
         // SAFETY: `words` is SPIR-V produced by shaderc at build time.
-        let raw = unsafe { device.raw.create_shader_module(&create_info, None) }.map_err(|result| {
-            BakeError::Vulkan { call: "vkCreateShaderModule", resource: source.name.into(), result }
-        })?;
+        let raw = unsafe { device.raw.create_shader_module(&create_info, None) }
+            .map_err(vulkan_error("vkCreateShaderModule", source.name))?;
         device.set_name(raw, source.name);
         Ok(ShaderModule { raw, desc: source, device: device.clone() })
     }
