@@ -5,9 +5,12 @@
 //
 // MODE_SAMPLE: the receiver projects itself onto the bundle screen, walks
 // its pixel's list, and adds the radiance of the first surface its ray
-// meets, times the cosine, to its accumulator. Each global line serves both
-// orientations: the receiver takes the one in its geometric hemisphere, so
-// N directions give it N hemisphere samples.
+// meets, times the cosine, to its accumulator, and the cosine over its
+// hemisphere integral to its cosine weight: the host divides the one by
+// the other, so that the direction set's own error in integrating the
+// cosine cancels. Each global line serves both orientations: the receiver
+// takes the one in its geometric hemisphere, so N directions give it N
+// hemisphere samples.
 //
 // MODE_DIRECTIONAL and MODE_POINT_FACE: the receiver checks, for each of
 // its footprint samples, whether anything lies between it and the light,
@@ -29,6 +32,9 @@ layout(std430, set = 0, binding = BINDING_TEXEL_SAMPLES) readonly buffer TexelSa
 };
 layout(std430, set = 0, binding = BINDING_ACCUMULATORS) buffer Accumulators {
     vec4 accumulators[];
+};
+layout(std430, set = 0, binding = BINDING_COSINE_WEIGHTS) buffer CosineWeights {
+    float cosine_weights[];
 };
 layout(std430, set = 0, binding = BINDING_DIRECT_ACCUMULATORS) buffer DirectAccumulators {
     vec4 direct_accumulators[];
@@ -62,6 +68,10 @@ void gather_sample(uint texel) {
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
     accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
+    // The cosine this sample integrates over its geometric hemisphere: π
+    // for matching normals, π(1 + cos α)/2 for a shading normal tilted by α.
+    float cosine_integral = 3.14159265 * 0.5 * (1.0 + dot(s.shading_normal.xyz, ng));
+    cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a

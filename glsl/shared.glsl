@@ -16,7 +16,8 @@
 #define BINDING_DIRECT_ACCUMULATORS 9
 #define BINDING_LIGHTS 10
 #define BINDING_SKY_RADIANCE 11
-#define BINDING_COUNT 12
+#define BINDING_COSINE_WEIGHTS 12
+#define BINDING_COUNT 13
 
 #define BUNDLE_VERTEX_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
@@ -24,6 +25,9 @@
 #define FRAGMENT_NODE_BYTES 12
 #define TEXEL_SAMPLE_BYTES 48
 #define ACCUMULATOR_BYTES 16
+// Per receiver, one float: the sum over a pass's samples of cos θ / C,
+// C = ∫ of the clamped shading cosine over the geometric hemisphere.
+#define COSINE_WEIGHT_BYTES 4
 #define BUNDLE_PUSH_BYTES 128
 #define PROBE_POSITION_BYTES 16
 // Nine vec4 per probe: rgb = SH coefficient k of incident radiance; the

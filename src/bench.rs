@@ -51,7 +51,7 @@ pub fn pool_and_tiling(
             let output = bake(scene, &settings, &mut |_| {})?;
             let stats = &output.stats;
             let seconds = stats.timings.trace_and_gather.max(1e-9);
-            let directions = f64::from(stats.directions * stats.passes);
+            let directions = stats.bounce.directions_traced as f64;
             let fragments = stats.bundles.mean_fragments_per_direction * directions;
             rows.push(PoolBenchRow {
                 fragment_pool_mib: pool,
@@ -170,10 +170,11 @@ fn relative_rmse(values: &[Option<f64>], reference: &[Option<f64>]) -> f64 {
 fn reference(scene: &Scene, base: &BakeSettings, samples: u32, cache_dir: &Path) -> Result<(Vec<Option<f64>>, bool)> {
     let modified = std::fs::metadata(&scene.path).and_then(|m| m.modified()).ok();
     let key = format!(
-        "{:?} {:?} bounces {} seed {} sky {:?} tpm {} res {:?} samples {samples} v1",
+        "{:?} {:?} bounces {:?} tolerance {} seed {} sky {:?} tpm {} res {:?} samples {samples} v2",
         scene.path,
         modified,
         base.bounces,
+        base.bounce_tolerance,
         base.seed,
         base.sky,
         base.layout.texels_per_meter,
@@ -288,7 +289,6 @@ pub fn methods(
         .map(|(&(method, samples), outputs)| {
             outputs.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (seconds, median) = &outputs[outputs.len() / 2];
-            let passes = f64::from(median.stats.passes);
             let texels = median.texels.receivers.len();
             MethodRow {
                 method,
@@ -296,7 +296,8 @@ pub fn methods(
                 texels,
                 seconds: *seconds,
                 setup_seconds: median.stats.timings.gpu_setup,
-                texel_samples_per_second: texels as f64 * f64::from(samples) * passes / seconds.max(1e-9),
+                texel_samples_per_second: texels as f64 * median.stats.bounce.directions_traced as f64
+                    / seconds.max(1e-9),
                 relative_rmse: relative_rmse(&texel_values(median), &reference_values),
                 timings: median.stats.timings.clone(),
             }

@@ -143,12 +143,19 @@ struct BakeArgs {
     /// Output directory for the lightmaps and bake.json.
     #[arg(long)]
     out: PathBuf,
-    /// Global directions per bounce pass.
+    /// Global directions of a full pass (emission and the first bounce get
+    /// this many; fainter bounces fewer).
     #[arg(long, default_value_t = bake_defaults().directions)]
     directions: u32,
-    /// Indirect bounces (0 = direct light from sky and emitters only).
-    #[arg(long, default_value_t = bake_defaults().bounces)]
-    bounces: u32,
+    /// Exactly this many indirect bounces, as passes of --directions each
+    /// (0 = direct light from sky and emitters only); default: add bounces
+    /// until the rest is below --bounce-tolerance.
+    #[arg(long)]
+    bounces: Option<u32>,
+    /// Stop adding bounces when the light the rest would add is estimated
+    /// below this fraction of the irradiance.
+    #[arg(long, default_value_t = bake_defaults().bounce_tolerance)]
+    bounce_tolerance: f32,
     /// Seed of the direction sets; the same seed gives the same lightmaps.
     #[arg(long, default_value_t = bake_defaults().seed)]
     seed: u64,
@@ -414,6 +421,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         },
         directions: args.directions,
         bounces: args.bounces,
+        bounce_tolerance: args.bounce_tolerance,
         seed: args.seed,
         bundle_resolution: args.bundle_resolution,
         fragment_pool_mib: args.fragment_pool_mib,
@@ -473,12 +481,15 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
         String::new()
     };
     eprintln!(
-        "baked {} lightmap(s) on {} in {:.1} s: {} directions × {} pass(es){bundles}",
+        "baked {} lightmap(s) on {} in {:.1} s: {} bounce(s) ({}, estimated truncation {:.2}%), {} directions in {} pass(es){bundles}",
         report.lightmaps.len(),
         stats.device,
         stats.timings.total,
-        stats.directions,
-        stats.passes,
+        stats.bounce.bounces,
+        stats.bounce.scheme,
+        stats.bounce.estimated_truncation * 100.0,
+        stats.bounce.directions_traced,
+        stats.bounce.passes,
     );
     if let Some(v) = &report.volume {
         eprintln!(
@@ -519,7 +530,8 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         }
     }
     let settings = bake_settings(&args, &scene)?;
-    let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(settings.bounces + 1));
+    let passes = settings.bounces.map_or(2, |b| b + 1);
+    let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(passes));
     if quiet || !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
@@ -532,7 +544,11 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         BakeEvent::Plan(plan) if !quiet => bar.suspend(|| eprintln!("{}", plan.table())),
         BakeEvent::Plan(_) => {}
         BakeEvent::Progress(p) => {
-            bar.set_message(format!("pass {}/{}", p.pass + 1, p.passes));
+            bar.set_message(match p.passes {
+                Some(passes) => format!("pass {}/{passes}", p.pass + 1),
+                None => format!("bounce {}", p.pass),
+            });
+            bar.set_length(p.directions_total);
             bar.set_position(p.directions_done);
         }
     })?;
@@ -564,7 +580,7 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let scene = Scene::load(&args.scene, 1)?;
     let base = BakeSettings {
         directions: args.directions,
-        bounces: args.bounces,
+        bounces: Some(args.bounces),
         bundle_resolution: args.bundle_resolution,
         layout: LayoutSettings { texels_per_meter: args.texels_per_meter, ..LayoutSettings::default() },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
@@ -602,7 +618,7 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
         Suite::Pool => {
             let rows = bundlebake::bench::pool_and_tiling(
                 &scene,
-                &BakeSettings { bounces: 0, ..base },
+                &BakeSettings { bounces: Some(0), ..base },
                 &args.pools,
                 &args.tiles,
             )?;

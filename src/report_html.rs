@@ -52,14 +52,16 @@ pub fn report_html(
          </style></head><body>",
     );
     html += &format!(
-        "<h1>bundlebake report</h1><p><code>{}</code> baked on <b>{}</b> ({}) in {:.2} s: {} directions × {} pass(es), {} bounce(s), seed {}.</p>",
+        "<h1>bundlebake report</h1><p><code>{}</code> baked on <b>{}</b> ({}) in {:.2} s: {} directions traced in {} pass(es), {} bounce(s) ({}, estimated truncation {:.2}%), seed {}.</p>",
         escape(&report.scene),
         escape(&stats.device),
         escape(&stats.driver),
         stats.timings.total,
-        stats.directions,
-        stats.passes,
-        stats.bounces,
+        stats.bounce.directions_traced,
+        stats.bounce.passes,
+        stats.bounce.bounces,
+        stats.bounce.scheme,
+        stats.bounce.estimated_truncation * 100.0,
         stats.seed
     );
 

@@ -3,6 +3,7 @@
 //! against a closed form, on the ray-bundle tracer (Vulkan, lavapipe here)
 //! and on the texel-major CPU tracer, through the same driver.
 
+#[macro_use]
 mod common;
 
 use bundlebake::bake::texels::ReceiverKind;
@@ -11,19 +12,6 @@ use bundlebake::scene::Scene;
 use common::*;
 use glam::{Quat, Vec3};
 use serde_json::json;
-
-/// Runs each named scene as a test per backend: `vulkan::NAME` and
-/// `cpu::NAME`.
-macro_rules! scene_by_backend_matrix {
-    ($($scene:ident),+ $(,)?) => {
-        mod vulkan {
-            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Vulkan) })+
-        }
-        mod cpu {
-            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Cpu) })+
-        }
-    };
-}
 
 scene_by_backend_matrix!(
     open_plane_under_uniform_sky_receives_pi_l,
@@ -73,7 +61,7 @@ fn furnace(backend: Backend, bounces: u32) -> (f32, f32) {
     );
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = settings_for(backend);
-    settings.bounces = bounces;
+    settings.bounces = Some(bounces);
     let output = bake_checked(&scene, &settings);
     let expected = std::f32::consts::PI * le * (1.0 - rho.powi(bounces as i32 + 1)) / (1.0 - rho);
     let walls = output.texels.lightmaps.len() as u32;

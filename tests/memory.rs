@@ -43,7 +43,7 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
     let scene = stacked_layers(&test_dir("tiny_pool"));
     let mut settings = test_settings();
     settings.directions = 32;
-    settings.bounces = 1;
+    settings.bounces = Some(1);
     settings.bundle_resolution = 384;
     settings.sky = Vec3::new(1.0, 0.8, 0.6);
     settings.layout.fixed_resolution = Some(8);

@@ -16,7 +16,7 @@ fn cornell_box_preview_shows_the_walls_and_the_lamp() {
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = test_settings();
     settings.directions = 128;
-    settings.bounces = 1;
+    settings.bounces = Some(1);
     settings.layout = LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() };
     let output = bake_checked(&scene, &settings);
     let dir = test_dir("preview");

@@ -161,7 +161,7 @@ fn same_scene_and_seed_give_bit_identical_lightmaps() {
     let scene = lit_scene(&dir);
     let mut settings = test_settings();
     settings.directions = 128;
-    settings.bounces = 1;
+    settings.bounces = Some(1);
     settings.sky = Vec3::splat(0.5);
     let first = bake_checked(&scene, &settings);
     let second = bake_checked(&scene, &settings);
@@ -249,7 +249,7 @@ fn skylit_room_indirect_light_agrees_with_a_cpu_path_tracer() {
     let travel = Vec3::new(0.3, -1.0, 0.2).normalize();
     let mut settings = test_settings();
     settings.directions = 512;
-    settings.bounces = 3;
+    settings.bounces = Some(3);
     settings.sky = Vec3::splat(sky);
     settings.split_direct = true;
     settings.suns = vec![bundlebake::scene::PunctualLight {
@@ -281,7 +281,14 @@ fn skylit_room_indirect_light_agrees_with_a_cpu_path_tracer() {
             let normal = Vec3::from_slice(&s.shading_normal[..3]);
             sun_sum += f64::from(sun_irradiance(&tris, p, normal, -travel, e0)) / 4.0;
             for _ in 0..64 {
-                sum += f64::from(indirect_irradiance(&tris, p, normal, settings.bounces, &lighting, &mut rng)) / 256.0;
+                sum += f64::from(indirect_irradiance(
+                    &tris,
+                    p,
+                    normal,
+                    settings.bounces.unwrap_or(0),
+                    &lighting,
+                    &mut rng,
+                )) / 256.0;
             }
         }
         n += 1;

@@ -332,6 +332,7 @@ impl Tracer for BundleTracer<'_> {
         let settings = self.settings;
         let start = Instant::now();
         let probe_count = if request.probes { self.gpu.probe_gather.probes() } else { 0 };
+        let texel_count = if request.receivers { self.gpu.texel_gather.receivers() } else { 0 };
         let gpu = &mut self.gpu;
         let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
         gpu.submitter.submit("clear accumulators", |recorder| {
@@ -355,8 +356,8 @@ impl Tracer for BundleTracer<'_> {
         let start = Instant::now();
         let gpu = &mut self.gpu;
         gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
-        let directions = bundle_directions(settings.directions, settings.seed, request.pass);
-        let solid_angle = std::f32::consts::TAU / settings.directions as f32;
+        let directions = bundle_directions(request.directions, settings.seed, request.pass);
+        let solid_angle = std::f32::consts::TAU / request.directions as f32;
         let sky_values: Vec<[f32; 4]> = directions
             .iter()
             .flat_map(|&d| [request.sky.radiance(d, solid_angle), request.sky.radiance(-d, solid_angle)])
@@ -369,7 +370,9 @@ impl Tracer for BundleTracer<'_> {
         let templates: Vec<BundlePush> = directions
             .iter()
             .enumerate()
-            .map(|(k, &d)| oriented(d, BundlePush { direction_index: k as u32, probe_count, ..self.template }))
+            .map(|(k, &d)| {
+                oriented(d, BundlePush { direction_index: k as u32, texel_count, probe_count, ..self.template })
+            })
             .collect();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));
         let mut done_in_pass = 0u64;
@@ -386,7 +389,7 @@ impl Tracer for BundleTracer<'_> {
         timings.trace_and_gather += start.elapsed().as_secs_f64();
 
         let start = Instant::now();
-        let sums = self.gpu.texel_gather.pass_sums(&mut self.gpu.submitter, settings.directions)?;
+        let sums = self.gpu.texel_gather.pass_sums(&mut self.gpu.submitter, request.directions)?;
         timings.readback += start.elapsed().as_secs_f64();
         Ok(sums)
     }

@@ -235,7 +235,15 @@ impl Tracer for CpuTracer<'_> {
         progress: &mut dyn FnMut(u64),
     ) -> Result<PassSums> {
         let start = Instant::now();
-        let (n, seed, pass) = (self.settings.directions, self.settings.seed, request.pass);
+        let (n, seed, pass) = (request.directions, self.settings.seed, request.pass);
+        if !request.receivers {
+            return Ok(PassSums {
+                sums: vec![[0.0; 4]; self.bvh.texels.receivers.len()],
+                weight: 0.0,
+                cosine_weights: None,
+                samples: n,
+            });
+        }
         let bvh = &self.bvh;
         let sums: Vec<[f32; 4]> = (0..bvh.texels.receivers.len())
             .into_par_iter()
@@ -262,7 +270,7 @@ impl Tracer for CpuTracer<'_> {
             .collect();
         timings.trace_and_gather += start.elapsed().as_secs_f64();
         progress(u64::from(n));
-        Ok(PassSums { sums, weight: std::f32::consts::PI / n as f32, samples: n })
+        Ok(PassSums { sums, weight: std::f32::consts::PI / n as f32, cosine_weights: None, samples: n })
     }
 
     fn volume(&mut self) -> Result<Option<IrradianceVolume>> {

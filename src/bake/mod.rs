@@ -6,18 +6,18 @@
 //!    a Vulkan device ([`bundle_tracer`]) or the texel-major CPU tracer
 //!    ([`cpu_tracer`]); the Vulkan one checks its memory plan first.
 //! 3. **direct light** from the punctual lights ([`lights`]), once.
-//! 4. For each bounce pass: **radiance cache** ([`resolve`]) from the last
-//!    pass's light, then **trace a pass** (every receiver gathers what its
-//!    rays meet), then **resolve** its sums to irradiance.
+//! 4. **bounces** ([`bounces`]): for each bounce pass a **radiance
+//!    cache** ([`resolve`]), then **trace a pass** (every receiver gathers
+//!    what its rays meet), then **resolve** its sums to irradiance.
 //! 5. **volume** and **assemble**: the probes' SH, the dilated lightmaps,
 //!    the direct/indirect split and the stats ([`stats`]).
 //!
-//! Bounces are Jacobi iterations over whole passes: pass 0 sees emission
-//! only, pass k sees `Le + ρ/π·E` from pass k−1 (direct light included), so
-//! `bounces = b` gives exactly b indirect bounces of sky, emitter and sun
-//! light alike, each pass with its own direction set. The final pass's
-//! irradiance plus the direct light is the result.
+//! The bounce scheme lives in [`bounces`]: exactly `--bounces b` Jacobi
+//! passes, or by default a bounce-by-bounce sum that stops when the rest is
+//! estimated below `--bounce-tolerance`. Its light plus the direct light is
+//! the result.
 
+pub mod bounces;
 pub mod bundle_tracer;
 pub mod cpu_tracer;
 pub mod lights;
@@ -41,13 +41,12 @@ pub use stats::{BakeEvent, BakeProgress, BakeStats, BundleStats, StageTimings};
 
 use crate::error::Result;
 use crate::scene::Scene;
-use crate::sky::Sky;
 use crate::volume::IrradianceVolume;
 use bundle_tracer::BundleTracer;
 use cpu_tracer::CpuTracer;
-use resolve::{lightmap_images, radiance_cache, Resolved};
+use resolve::{lightmap_images, Resolved};
 use texels::{ReceiverKind, TexelData};
-use tracer::{PassRequest, Tracer};
+use tracer::Tracer;
 
 /// Irradiance per texel of one lightmap, row-major, row 0 at v = 0.
 pub type LightmapImage = Vec<Vec3>;
@@ -88,7 +87,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     timings.gpu_setup = setup.elapsed().as_secs_f64();
 
     let direct = tracer.direct_light(&mut timings)?;
-    let bundle_light = bounce_passes(tracer.as_mut(), &texels, &direct, settings, &mut timings, events)?;
+    let bounces = bounces::bounce_passes(tracer.as_mut(), &texels, &direct, settings, &mut timings, events)?;
+    let bundle_light = bounces.light;
     let volume = tracer.volume()?;
     let report = tracer.finish(&mut timings)?;
 
@@ -104,8 +104,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         device_type: report.device_type,
         driver: report.driver,
         directions: settings.directions,
-        bounces: settings.bounces,
-        passes: settings.passes(),
+        bounce: bounces.report,
         seed: settings.seed,
         bundles: report.bundles,
         lights: lights.iter().map(|l| l.name.clone()).collect(),
@@ -126,41 +125,4 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         stats,
         validation_messages: report.validation_messages,
     })
-}
-
-/// The bounce passes: each pass rasterizes the light of the one before,
-/// and the last gathers the probes too. Returns the last pass's light.
-fn bounce_passes(
-    tracer: &mut dyn Tracer,
-    texels: &TexelData,
-    direct: &[Vec3],
-    settings: &BakeSettings,
-    timings: &mut StageTimings,
-    events: &mut dyn FnMut(BakeEvent<'_>),
-) -> Result<Resolved> {
-    let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
-    let passes = settings.passes();
-    let per_pass = u64::from(settings.directions);
-    let mut light: Option<Resolved> = None;
-    for pass in 0..passes {
-        let start = Instant::now();
-        let cache = radiance_cache(texels, light.as_ref().map(|previous| previous.with_direct(direct)).as_ref());
-        timings.cache_update += start.elapsed().as_secs_f64();
-        let request = PassRequest { pass, cache: &cache, sky: &sky, probes: pass + 1 == passes };
-        let sums = tracer.trace_pass(&request, timings, &mut |done| {
-            let progress = BakeProgress {
-                pass,
-                passes,
-                directions_done: u64::from(pass) * per_pass + done,
-                directions_total: u64::from(passes) * per_pass,
-            };
-            events(BakeEvent::Progress(progress));
-        })?;
-        light = Some(sums.resolve());
-    }
-    Ok(light.unwrap_or_else(|| Resolved {
-        irradiance: Vec::new(),
-        back_face_fraction: Vec::new(),
-        invalid: Vec::new(),
-    }))
 }

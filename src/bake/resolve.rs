@@ -1,8 +1,10 @@
 //! Bake stage "resolve": a pass's sums to irradiance, and irradiance to the
 //! radiance cache that the next bounce pass rasterizes.
 //!
-//! A receiver's estimate is E = 2π/N · Σ L·cos θ over its N hemisphere
-//! samples. A receiver whose rays mostly met back faces sits inside
+//! A receiver's estimate is E = Σ L·cos θ / Σ (cos θ / C) over its N
+//! hemisphere samples (C the cosine's integral over the hemisphere), which
+//! is 2π/N · Σ L·cos θ with the direction set's error in integrating the
+//! cosine divided out. A receiver whose rays mostly met back faces sits inside
 //! geometry: it is flagged invalid and, like texels outside every chart,
 //! takes the average of its valid neighbours (dilation), so that bilinear
 //! filtering at chart borders never pulls in black.
@@ -24,6 +26,11 @@ pub struct Resolved {
 }
 
 impl Resolved {
+    /// No receivers.
+    pub fn empty() -> Resolved {
+        Resolved { irradiance: Vec::new(), back_face_fraction: Vec::new(), invalid: Vec::new() }
+    }
+
     /// Bundle-gathered irradiance plus the direct light of the punctual lights.
     pub fn with_direct(&self, direct: &[Vec3]) -> Resolved {
         let mut total = self.clone();
@@ -43,6 +50,13 @@ pub struct PassSums {
     /// Turns a radiance sum into irradiance: 2π/N for N uniform hemisphere
     /// samples weighted by the cosine, π/N for N cosine-distributed ones.
     pub weight: f32,
+    /// Per receiver, Σ cos θ / C over its cosine-weighted samples, C the
+    /// cosine's integral over the sampled hemisphere (π for a flat
+    /// receiver). Its expectation is N/2π, so sum / weight is the same
+    /// estimate with the samples' own error in integrating the cosine
+    /// divided out: a uniform radiance field gives exactly L·C, however
+    /// few the samples. Where present, it replaces `weight`.
+    pub cosine_weights: Option<Vec<f32>>,
     /// Samples per receiver, to turn back-face hits into a fraction.
     pub samples: u32,
 }
@@ -52,8 +66,20 @@ impl PassSums {
     pub fn resolve(&self) -> Resolved {
         let samples = self.samples.max(1) as f32;
         let back_face_fraction: Vec<f32> = self.sums.iter().map(|a| a[3] / samples).collect();
+        let irradiance = self
+            .sums
+            .iter()
+            .enumerate()
+            .map(|(r, a)| {
+                let sum = Vec3::new(a[0], a[1], a[2]);
+                match self.cosine_weights.as_ref().map(|w| w[r]) {
+                    Some(w) if w > 0.0 => sum / w,
+                    _ => sum * self.weight,
+                }
+            })
+            .collect();
         Resolved {
-            irradiance: self.sums.iter().map(|a| Vec3::new(a[0], a[1], a[2]) * self.weight).collect(),
+            irradiance,
             invalid: back_face_fraction.iter().map(|&f| f > INVALID_BACK_FACE_FRACTION).collect(),
             back_face_fraction,
         }
@@ -126,12 +152,26 @@ fn spread_over_cache(texels: &TexelData, values: &[Vec3], valid: &[bool]) -> Vec
 /// The radiance cache for the bundle pass: outgoing radiance
 /// `Le + ρ/π · E` per entry (emission alone when `irradiance` is `None`).
 pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
+    outgoing_cache(texels, true, irradiance)
+}
+
+/// The radiance cache of one bounce: the reflected part `ρ/π · E` alone,
+/// for passes that carry the light of a single bounce.
+pub fn reflected_cache(texels: &TexelData, irradiance: &Resolved) -> Vec<[f32; 4]> {
+    outgoing_cache(texels, false, Some(irradiance))
+}
+
+fn outgoing_cache(texels: &TexelData, emission: bool, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
     let receivers = &texels.receivers;
     let outgoing: Vec<Vec3> = (0..receivers.len())
         .map(|r| {
             let reflected =
                 irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
-            receivers.emission[r] + reflected
+            if emission {
+                receivers.emission[r] + reflected
+            } else {
+                reflected
+            }
         })
         .collect();
     let valid: Vec<bool> = match irradiance {
@@ -173,9 +213,15 @@ mod tests {
 
     #[test]
     fn resolve_weights_sums_and_counts_back_faces() {
-        let sums = PassSums { sums: vec![[1.0, 2.0, 0.0, 3.0]], weight: std::f32::consts::TAU / 4.0, samples: 4 };
+        let sums = PassSums {
+            sums: vec![[1.0, 2.0, 0.0, 3.0], [1.0, 2.0, 0.0, 0.0]],
+            weight: std::f32::consts::TAU / 4.0,
+            cosine_weights: Some(vec![0.0, 0.5]),
+            samples: 4,
+        };
         let resolved = sums.resolve();
-        assert!((resolved.irradiance[0].x - std::f32::consts::TAU / 4.0).abs() < 1e-6);
-        assert!(resolved.invalid[0]);
+        assert!((resolved.irradiance[0].x - std::f32::consts::TAU / 4.0).abs() < 1e-6, "no weight: 2π/N");
+        assert_eq!(resolved.irradiance[1], Vec3::new(2.0, 4.0, 0.0), "sum over the cosine weight");
+        assert!(resolved.invalid[0] && !resolved.invalid[1]);
     }
 }

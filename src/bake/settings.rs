@@ -27,8 +27,13 @@ pub struct BakeSettings {
     pub backend: Backend,
     /// Global directions per bounce pass.
     pub directions: u32,
-    /// Indirect bounces (0 = direct light from sky and emitters only).
-    pub bounces: u32,
+    /// Exactly this many indirect bounces as Jacobi passes of `directions`
+    /// each (0 = direct light from sky and emitters only); `None` adds
+    /// bounces until the estimated rest is below `bounce_tolerance`.
+    pub bounces: Option<u32>,
+    /// With converged bounces: stop when the light the remaining bounces
+    /// would add is estimated below this fraction of the irradiance.
+    pub bounce_tolerance: f32,
     pub seed: u64,
     /// The bundle screen is this many rays on a side.
     pub bundle_resolution: u32,
@@ -70,7 +75,8 @@ impl Default for BakeSettings {
         BakeSettings {
             backend: Backend::Vulkan,
             directions: 512,
-            bounces: 3,
+            bounces: None,
+            bounce_tolerance: 1e-3,
             seed: 1,
             bundle_resolution: 512,
             fragment_pool_mib: 64,
@@ -94,16 +100,14 @@ impl Default for BakeSettings {
 }
 
 impl BakeSettings {
-    /// Bounce passes: `bounces` + 1.
-    pub fn passes(&self) -> u32 {
-        self.bounces + 1
-    }
-
     /// Refuses settings that no bake could use, naming the option.
     pub fn check(&self) -> Result<()> {
         let invalid = |setting, problem: &str| Err(BakeError::InvalidSetting { setting, problem: problem.into() });
         if self.directions == 0 {
             return invalid("--directions", "must be at least 1");
+        }
+        if !(self.bounce_tolerance.is_finite() && self.bounce_tolerance > 0.0 && self.bounce_tolerance < 1.0) {
+            return invalid("--bounce-tolerance", "must be a fraction in (0, 1)");
         }
         if self.bundle_resolution < 16 {
             return invalid("--bundle-resolution", "must be at least 16");

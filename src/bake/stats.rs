@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::bake::bounces::BounceReport;
 use crate::bake::memory::MemoryPlan;
 
 /// What a bake reports while it runs.
@@ -17,7 +18,8 @@ pub enum BakeEvent<'a> {
 #[derive(Debug, Clone, Copy)]
 pub struct BakeProgress {
     pub pass: u32,
-    pub passes: u32,
+    /// The passes in all, where they are known in advance (`--bounces`).
+    pub passes: Option<u32>,
     pub directions_done: u64,
     pub directions_total: u64,
 }
@@ -84,8 +86,8 @@ pub struct BakeStats {
     pub device_type: String,
     pub driver: String,
     pub directions: u32,
-    pub bounces: u32,
-    pub passes: u32,
+    #[serde(flatten)]
+    pub bounce: BounceReport,
     pub seed: u64,
     #[serde(flatten)]
     pub bundles: BundleStats,

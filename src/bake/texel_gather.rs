@@ -3,8 +3,8 @@
 //!
 //! It owns `gather.comp`, the receivers' footprint samples and two
 //! accumulators: one for the bundle light of the current pass (cleared
-//! each pass, resolved by the driver) and one for direct light from the
-//! punctual lights (gathered once). Each pass dispatches one invocation per
+//! each pass, resolved by the driver, with the pass's cosine weights) and
+//! one for direct light from the punctual lights (gathered once). Each pass dispatches one invocation per
 //! receiver, `BundlePush::texel_count` of them.
 
 use std::sync::Arc;
@@ -25,6 +25,7 @@ pub struct TexelGatherMemory {
     pub samples: MemoryEntry,
     pub accumulators: MemoryEntry,
     pub direct_accumulators: MemoryEntry,
+    pub cosine_weights: MemoryEntry,
     pub accumulator_readback: MemoryEntry,
 }
 
@@ -41,6 +42,12 @@ impl TexelGatherMemory {
                 accumulator_bytes,
                 BufferUse::Storage,
             ),
+            cosine_weights: MemoryEntry::new(
+                "cosine weights",
+                "accumulators",
+                texels.receivers.len() as u64 * u64::from(shared::COSINE_WEIGHT_BYTES),
+                BufferUse::Storage,
+            ),
             accumulator_readback: MemoryEntry::new(
                 "accumulator readback",
                 "readback",
@@ -52,7 +59,12 @@ impl TexelGatherMemory {
 
     /// The device-local entries, then the host-visible one.
     pub fn entries(&self) -> Vec<MemoryEntry> {
-        vec![self.samples.clone(), self.accumulators.clone(), self.direct_accumulators.clone()]
+        vec![
+            self.samples.clone(),
+            self.accumulators.clone(),
+            self.direct_accumulators.clone(),
+            self.cosine_weights.clone(),
+        ]
     }
 }
 
@@ -61,6 +73,7 @@ pub struct TexelGather {
     pipeline: ComputePipeline,
     accumulators: Buffer,
     direct_accumulators: Buffer,
+    cosine_weights: Buffer,
     samples: Buffer,
     receivers: usize,
 }
@@ -81,6 +94,7 @@ impl TexelGather {
             pipeline: ComputePipeline::new(device, layout, shaders::GATHER_COMP)?,
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
             direct_accumulators: Buffer::new(device, memory.direct_accumulators.buffer_desc())?,
+            cosine_weights: Buffer::new(device, memory.cosine_weights.buffer_desc())?,
             samples,
             receivers: texels.receivers.len(),
         })
@@ -93,6 +107,7 @@ impl TexelGather {
     /// Zeroes the bundle-light accumulators before a pass.
     pub fn clear(&self, recorder: &mut CommandRecorder<'_>) {
         recorder.fill(&self.accumulators, 0);
+        recorder.fill(&self.cosine_weights, 0);
     }
 
     /// Zeroes the direct-light accumulators before the light passes.
@@ -101,13 +116,17 @@ impl TexelGather {
     }
 
     /// The resolve step: a pass's sums over `directions` bundles, each a
-    /// hemisphere sample weighted by its cosine.
+    /// hemisphere sample weighted by its cosine, with the cosine weights
+    /// that normalize them.
     pub fn pass_sums(&self, submitter: &mut Submitter, directions: u32) -> Result<PassSums> {
         let bytes = submitter.download(&self.accumulators)?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        let bytes = submitter.download(&self.cosine_weights)?;
+        let cosine_weights: &[f32] = bytemuck::cast_slice(&bytes);
         Ok(PassSums {
             sums: sums[..self.receivers].to_vec(),
             weight: std::f32::consts::TAU / directions.max(1) as f32,
+            cosine_weights: Some(cosine_weights[..self.receivers].to_vec()),
             samples: directions,
         })
     }
@@ -126,6 +145,7 @@ impl Gather for TexelGather {
             (shared::BINDING_TEXEL_SAMPLES, &self.samples),
             (shared::BINDING_ACCUMULATORS, &self.accumulators),
             (shared::BINDING_DIRECT_ACCUMULATORS, &self.direct_accumulators),
+            (shared::BINDING_COSINE_WEIGHTS, &self.cosine_weights),
         ]
     }
 

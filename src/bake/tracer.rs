@@ -22,11 +22,15 @@ use crate::volume::IrradianceVolume;
 pub struct PassRequest<'a> {
     /// Which pass of the bake: each has its own direction set.
     pub pass: u32,
+    /// Directions (bundles, or rays per receiver) of this pass.
+    pub directions: u32,
     /// Outgoing radiance per radiance-cache entry (see
     /// [`crate::bake::resolve::radiance_cache`]).
     pub cache: &'a [[f32; 4]],
     /// What rays that leave the scene see.
     pub sky: &'a Sky,
+    /// Gather the receivers (otherwise their sums stay zero).
+    pub receivers: bool,
     /// Also gather the irradiance volume's probes (direct light included)
     /// in this pass.
     pub probes: bool,

@@ -1,5 +1,18 @@
 //! Test scenes: a small glTF writer for analytic cases, and shared checks.
-#![allow(dead_code)]
+#![allow(dead_code, unused_macros)]
+
+/// Runs each named scene as a test per backend: `vulkan::NAME` and
+/// `cpu::NAME`.
+macro_rules! scene_by_backend_matrix {
+    ($($scene:ident),+ $(,)?) => {
+        mod vulkan {
+            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Vulkan) })+
+        }
+        mod cpu {
+            $(#[test] fn $scene() { super::$scene(bundlebake::bake::Backend::Cpu) })+
+        }
+    };
+}
 
 use std::path::{Path, PathBuf};
 
@@ -210,11 +223,16 @@ pub fn test_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// Every lightmap `side` texels square.
+pub fn fixed_layout(side: u32) -> LayoutSettings {
+    LayoutSettings { fixed_resolution: Some(side), ..LayoutSettings::default() }
+}
+
 /// Small settings for analytic tests on lavapipe; validation on.
 pub fn test_settings() -> BakeSettings {
     BakeSettings {
         directions: 256,
-        bounces: 0,
+        bounces: Some(0),
         seed: 1,
         bundle_resolution: 256,
         fragment_pool_mib: 16,

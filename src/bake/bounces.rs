@@ -1,0 +1,364 @@
+//! The bounce schemes of the driver (see `docs/bounces.md`).
+//!
+//! **Jacobi** (`--bounces B`): B + 1 passes of N directions; pass k
+//! rasterizes `Le + ρ/π·E` of pass k − 1, so the result has exactly B
+//! indirect bounces. The last pass gathers the irradiance volume's probes.
+//!
+//! **Converged** (the default): first a radiance cache is converged bounce
+//! by bounce, a Neumann series. Its pass 0 gathers emission and sky; pass
+//! k ≥ 1 rasterizes only the light reflected once more, `ρ/π·ΔE(k−1)` (the
+//! punctual lights' direct light joins in pass 1), and gathers the next
+//! bounce ΔE(k). Each bounce is an unbiased estimate of its own term, so
+//! each gets its own direction count, in proportion to the share of the
+//! light it is predicted to carry (N·ΔÊ/Ê, at least `min_directions`): a
+//! faint tail of bounces costs a few directions each. The magnitudes fall
+//! geometrically once the light has spread; their ratio r gives the light
+//! all later bounces would add, ΔE(k)·r/(1 − r), which is added to the
+//! cache. Bouncing stops when the error that tail may bring to the result
+//! (`EXTRAPOLATION_ERROR` of it, reflected once more: times r) is below
+//! `bounce_tolerance` of the total. Then one **final gather**
+//! of N directions over the converged cache `Le + ρ/π·E` gives the result
+//! (and the volume's probes): its noise is that of one pass of N, the
+//! cache's own noise reaching it only averaged over N directions. A scene
+//! without emission or sky skips pass 0.
+
+use glam::Vec3;
+use serde::Serialize;
+
+use crate::bake::resolve::{radiance_cache, reflected_cache, Resolved};
+use crate::bake::settings::BakeSettings;
+use crate::bake::stats::{BakeEvent, BakeProgress, StageTimings};
+use crate::bake::texels::TexelData;
+use crate::bake::tracer::{PassRequest, Tracer};
+use crate::error::Result;
+use crate::sky::Sky;
+
+/// The converged cache's passes get this share of a pass's directions, times
+/// their predicted share of the light: its noise reaches the result only
+/// through one more gather, which averages it over N directions.
+const PRELIMINARY_SHARE: f32 = 2.0;
+
+/// The geometric tail added to the converged cache is taken to be off by
+/// this fraction of itself: once the light has spread, every later bounce
+/// has the shape of the last and falls by the same ratio, so the tail is
+/// close; this is the margin the truncation estimate allows for it.
+const EXTRAPOLATION_ERROR: f32 = 0.05;
+
+/// Converged bounces stop here whatever their estimate says.
+const MAX_BOUNCES: u32 = 512;
+
+/// A bounce ratio at or above this is treated as this, so that a noisy or
+/// nearly closed, white scene still gets a finite tail estimate.
+const MAX_RATIO: f32 = 0.999;
+
+/// One bounce of a converged bake, as `bake.json` reports it.
+#[derive(Debug, Clone, Serialize)]
+pub struct BounceRecord {
+    pub directions: u32,
+    /// Mean irradiance this bounce added over the valid receivers (the mean
+    /// of R, G and B).
+    pub mean_irradiance: f64,
+}
+
+/// What the bounce scheme did.
+#[derive(Debug, Clone, Serialize)]
+pub struct BounceReport {
+    /// `"jacobi"` or `"converged"`.
+    pub scheme: &'static str,
+    /// Indirect bounces in the result.
+    pub bounces: u32,
+    /// Bounce passes run (the probe pass of a converged bake included).
+    pub passes: u32,
+    /// Directions traced over every pass.
+    pub directions_traced: u64,
+    /// The light that the bounces left out are estimated to add, as a
+    /// fraction of the mean irradiance (0 where it cannot be estimated).
+    pub estimated_truncation: f64,
+    /// Converged bakes: the share of the cache's light that its geometric
+    /// tail, extrapolated from the last bounce, makes up.
+    pub extrapolated_tail: f64,
+    /// Converged bakes: each bounce, emission and sky first.
+    pub per_bounce: Vec<BounceRecord>,
+}
+
+/// The gathered light (without the punctual lights' direct light) and what
+/// it took.
+pub struct BounceResult {
+    pub light: Resolved,
+    pub report: BounceReport,
+}
+
+/// The passes of one bake, with progress.
+struct Passes<'a, 'e> {
+    tracer: &'a mut dyn Tracer,
+    texels: &'a TexelData,
+    sky: Sky,
+    timings: &'a mut StageTimings,
+    events: &'a mut dyn FnMut(BakeEvent<'e>),
+    traced: u64,
+    passes: u32,
+}
+
+impl Passes<'_, '_> {
+    /// One pass of `directions` over `cache`; `expected_total` is the
+    /// directions the bake is now expected to take in all, and `known` the
+    /// passes in all where they are known.
+    fn run(
+        &mut self,
+        pass: u32,
+        directions: u32,
+        cache: &[[f32; 4]],
+        probes: bool,
+        expected_total: u64,
+        known: Option<u32>,
+    ) -> Result<Resolved> {
+        let request = PassRequest { pass, directions, cache, sky: &self.sky, receivers: true, probes };
+        let (events, traced) = (&mut *self.events, self.traced);
+        let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
+            let directions_done = traced + done;
+            let progress = BakeProgress {
+                pass,
+                passes: known,
+                directions_done,
+                directions_total: expected_total.max(directions_done),
+            };
+            events(BakeEvent::Progress(progress));
+        })?;
+        self.traced += u64::from(directions);
+        self.passes += 1;
+        Ok(sums.resolve())
+    }
+
+    fn cache(&mut self, make: impl FnOnce() -> Vec<[f32; 4]>) -> Vec<[f32; 4]> {
+        let start = std::time::Instant::now();
+        let cache = make();
+        self.timings.cache_update += start.elapsed().as_secs_f64();
+        cache
+    }
+}
+
+/// Runs the bounce scheme `settings` asks for.
+pub fn bounce_passes<'e>(
+    tracer: &mut dyn Tracer,
+    texels: &TexelData,
+    direct: &[Vec3],
+    settings: &BakeSettings,
+    timings: &mut StageTimings,
+    events: &mut dyn FnMut(BakeEvent<'e>),
+) -> Result<BounceResult> {
+    let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
+    let mut passes = Passes { tracer, texels, sky, timings, events, traced: 0, passes: 0 };
+    match settings.bounces {
+        Some(bounces) => jacobi(&mut passes, direct, settings, bounces),
+        None => converged(&mut passes, direct, settings),
+    }
+}
+
+fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings, bounces: u32) -> Result<BounceResult> {
+    let total = u64::from(bounces + 1) * u64::from(settings.directions);
+    let mut light: Option<Resolved> = None;
+    for pass in 0..=bounces {
+        let texels = passes.texels;
+        let cache = passes.cache(|| radiance_cache(texels, light.as_ref().map(|l| l.with_direct(direct)).as_ref()));
+        light = Some(passes.run(pass, settings.directions, &cache, pass == bounces, total, Some(bounces + 1))?);
+    }
+    let light = light.unwrap_or_else(Resolved::empty);
+    let report = BounceReport {
+        scheme: "jacobi",
+        bounces,
+        passes: passes.passes,
+        directions_traced: passes.traced,
+        estimated_truncation: 0.0,
+        extrapolated_tail: 0.0,
+        per_bounce: Vec::new(),
+    };
+    Ok(BounceResult { light, report })
+}
+
+/// Mean of R, G and B over the receivers that baked validly.
+fn mean_irradiance(values: &[Vec3], valid: &Resolved) -> f32 {
+    let (sum, count) = values
+        .iter()
+        .zip(&valid.invalid)
+        .filter(|(_, &invalid)| !invalid)
+        .fold((0.0f64, 0u64), |(s, n), (e, _)| (s + f64::from(e.x + e.y + e.z) / 3.0, n + 1));
+    (sum / count.max(1) as f64) as f32
+}
+
+/// The bounce ratio after `magnitudes` (one per bounce so far, emission and
+/// sky first, then indirect bounces), from the last two indirect bounces,
+/// or `None` before there are two.
+fn bounce_ratio(magnitudes: &[f32]) -> Option<f32> {
+    let m = &magnitudes[1..];
+    let ratio = match m.len() {
+        0 | 1 => return None,
+        2 => m[1] / m[0],
+        n => (m[n - 1] + m[n - 2]) / (m[n - 2] + m[n - 3]),
+    };
+    Some(if ratio.is_finite() { ratio.clamp(0.0, MAX_RATIO) } else { 0.0 })
+}
+
+/// The light bounce `k` ≥ 1 is predicted to add, and the ratio of
+/// successive bounces: for the first, the receivers' albedo times the light
+/// they received (as if every reflected ray met a surface); for the
+/// second, the first's share of what lit it; after that, the measured ratio
+/// of the last bounces.
+fn predict_bounce(k: u32, magnitudes: &[f32], direct_mean: f32, texels: &TexelData, bounce: &Resolved) -> (f32, f32) {
+    let lit = direct_mean + magnitudes[0];
+    let clamp = |r: f32| if r.is_finite() { r.clamp(0.0, MAX_RATIO) } else { 0.0 };
+    match (k, bounce_ratio(magnitudes)) {
+        (1, _) => {
+            let reflected: Vec<Vec3> =
+                bounce.irradiance.iter().zip(&texels.receivers.albedo).map(|(e, albedo)| *e * *albedo).collect();
+            let predicted = mean_irradiance(&reflected, bounce);
+            (predicted, clamp(predicted / lit))
+        }
+        (_, Some(ratio)) => (magnitudes[magnitudes.len() - 1] * ratio, ratio),
+        (_, None) => {
+            let ratio = clamp(magnitudes[1] / lit);
+            (magnitudes[1] * ratio, ratio)
+        }
+    }
+}
+
+/// Directions for a bounce predicted to add `predicted` of a total
+/// `total`: a multiple of the footprint's sample count, so every sample
+/// point of a texel is used equally.
+fn directions_for(predicted: f32, total: f32, settings: &BakeSettings) -> u32 {
+    let step = crate::bake::texels::SAMPLES_PER_TEXEL as u32;
+    let minimum = min_directions(settings);
+    let wanted = (settings.directions as f32 * predicted / total.max(f32::MIN_POSITIVE)).ceil();
+    let wanted = if wanted.is_finite() { wanted.min(settings.directions as f32) as u32 } else { settings.directions };
+    wanted.div_ceil(step).saturating_mul(step).clamp(minimum, settings.directions)
+}
+
+/// The fewest directions a bounce gets: 1/64 of a pass, at least four.
+fn min_directions(settings: &BakeSettings) -> u32 {
+    (settings.directions / 64).max(4).min(settings.directions)
+}
+
+/// The directions the rest of a converged bake is expected to take, from
+/// its last bounce `last` at ratio `ratio`, out of a total `total`.
+fn expected_remaining(last: f32, ratio: f32, total: f32, settings: &BakeSettings) -> u64 {
+    let mut predicted = last;
+    let mut remaining = 0u64;
+    for _ in 0..MAX_BOUNCES {
+        let residual = ratio * EXTRAPOLATION_ERROR * predicted * ratio / (1.0 - ratio);
+        if residual <= settings.bounce_tolerance * total || predicted <= 0.0 {
+            break;
+        }
+        predicted *= ratio;
+        remaining += u64::from(directions_for(PRELIMINARY_SHARE * predicted, total, settings));
+    }
+    remaining
+}
+
+fn converged(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings) -> Result<BounceResult> {
+    let n = settings.directions;
+    let texels = passes.texels;
+    let cache = converged_cache(passes, direct, settings)?;
+    let expected = passes.traced + u64::from(n);
+    let final_pass = cache.per_bounce.len() as u32;
+    let cache_light = cache.light.with_direct(direct);
+    let radiance = passes.cache(|| radiance_cache(texels, Some(&cache_light)));
+    let light = passes.run(final_pass, n, &radiance, settings.volume.is_some(), expected, None)?;
+    let report = BounceReport {
+        scheme: "converged",
+        bounces: cache.per_bounce.len() as u32,
+        passes: passes.passes,
+        directions_traced: passes.traced,
+        estimated_truncation: f64::from(cache.truncation),
+        extrapolated_tail: f64::from(cache.extrapolated_tail),
+        per_bounce: cache.per_bounce,
+    };
+    Ok(BounceResult { light, report })
+}
+
+/// The light of a converged cache: its bounces, what each took, and the
+/// estimated truncation of the final gather over it.
+struct ConvergedCache {
+    light: Resolved,
+    per_bounce: Vec<BounceRecord>,
+    truncation: f32,
+    /// The geometric tail added after the last bounce, as a share of it all.
+    extrapolated_tail: f32,
+}
+
+/// Sums bounces into a cache until the rest is below the tolerance, with
+/// `PRELIMINARY_SHARE` of a pass's directions for emission and each bounce
+/// in proportion to its predicted share of the light.
+fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings) -> Result<ConvergedCache> {
+    let texels = passes.texels;
+    let receivers = texels.receivers.len();
+    // Emission and sky are gathered again, with N, by the final gather;
+    // here they only light the first bounce.
+    let first_directions = directions_for(0.5, 1.0, settings);
+    // A scene lit by punctual lights alone has neither emission nor sky,
+    // and skips gathering them.
+    let emits = settings.sky_map.is_some()
+        || settings.sky.max_element() > 0.0
+        || texels.receivers.emission.iter().any(|e| e.max_element() > 0.0);
+    let emitted = if emits {
+        let cache = passes.cache(|| radiance_cache(texels, None));
+        let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);
+        passes.run(0, first_directions, &cache, false, expected, None)?
+    } else {
+        Resolved {
+            irradiance: vec![Vec3::ZERO; receivers],
+            back_face_fraction: vec![0.0; receivers],
+            invalid: vec![false; receivers],
+        }
+    };
+    let mut light = emitted.clone();
+    let mut bounce = emitted.with_direct(direct);
+    let direct_mean = mean_irradiance(direct, &emitted);
+    let mut magnitudes = vec![mean_irradiance(&emitted.irradiance, &emitted)];
+    let mut per_bounce = vec![BounceRecord {
+        directions: if emits { first_directions } else { 0 },
+        mean_irradiance: f64::from(magnitudes[0]),
+    }];
+    let (mut truncation, mut extrapolated) = (0.0f32, 0.0f32);
+    let mut total = direct_mean + magnitudes[0];
+    for k in 1..=MAX_BOUNCES {
+        let (predicted, ratio) = predict_bounce(k, &magnitudes, direct_mean, texels, &bounce);
+        let predicted_total = total + predicted / (1.0 - ratio);
+        let directions = directions_for(PRELIMINARY_SHARE * predicted, predicted_total, settings);
+        let expected = passes.traced
+            + u64::from(directions)
+            + expected_remaining(predicted, ratio, predicted_total, settings)
+            + u64::from(settings.directions);
+        let cache = passes.cache(|| reflected_cache(texels, &bounce));
+        let mut gathered = passes.run(k, directions, &cache, false, expected, None)?;
+        // Which receivers lie inside geometry comes from the first pass.
+        if k == 1 && !emits {
+            light.invalid.clone_from(&gathered.invalid);
+            light.back_face_fraction.clone_from(&gathered.back_face_fraction);
+        }
+        gathered.invalid.clone_from(&light.invalid);
+        gathered.back_face_fraction.clone_from(&light.back_face_fraction);
+        let magnitude = mean_irradiance(&gathered.irradiance, &light);
+        for (sum, e) in light.irradiance.iter_mut().zip(&gathered.irradiance) {
+            *sum += *e;
+        }
+        magnitudes.push(magnitude);
+        per_bounce.push(BounceRecord { directions, mean_irradiance: f64::from(magnitude) });
+        total += magnitude;
+        bounce = gathered;
+        let ratio = bounce_ratio(&magnitudes);
+        let tail = ratio.map_or(f32::INFINITY, |r| magnitude * r / (1.0 - r));
+        // The final gather reflects the cache, tail included, once more:
+        // what reaches the result is the tail's error times the ratio.
+        let residual = ratio.map_or(f32::INFINITY, |r| r * EXTRAPOLATION_ERROR * tail);
+        truncation = if total > 0.0 && residual.is_finite() { residual / (total + tail) } else { 0.0 };
+        extrapolated = ratio.filter(|_| magnitude > 0.0).map_or(0.0, |r| r / (1.0 - r));
+        if magnitude <= 0.0 || total <= 0.0 || (residual.is_finite() && truncation <= settings.bounce_tolerance) {
+            break;
+        }
+    }
+    for (sum, e) in light.irradiance.iter_mut().zip(&bounce.irradiance) {
+        *sum += *e * extrapolated;
+    }
+    let tail_share = extrapolated * magnitudes[magnitudes.len() - 1]
+        / (total + extrapolated * magnitudes[magnitudes.len() - 1]).max(f32::MIN_POSITIVE);
+    Ok(ConvergedCache { light, per_bounce, truncation, extrapolated_tail: tail_share })
+}

@@ -1,0 +1,148 @@
+//! The default bounce scheme against closed forms and against many Jacobi
+//! passes, on both backends: how close it gets, for how many directions,
+//! and at what noise.
+
+#[macro_use]
+mod common;
+
+use bundlebake::bake::texels::ReceiverKind;
+use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
+use bundlebake::scene::Scene;
+use common::*;
+use glam::Vec3;
+
+scene_by_backend_matrix!(
+    furnace_of_albedo_half_converges_within_half_a_percent_for_two_and_a_half_passes,
+    furnace_of_albedo_nine_tenths_converges_within_one_percent_for_four_passes,
+    closed_room_matches_sixty_four_jacobi_bounces_within_noise,
+    converged_noise_is_within_a_fifth_of_one_pass,
+);
+
+/// Converged bounces (no `--bounces`) on the test settings.
+fn converged(backend: Backend, directions: u32) -> BakeSettings {
+    BakeSettings { backend, directions, bounces: None, ..test_settings() }
+}
+
+/// The closed furnace with walls of emission `le` and albedo `rho`: the
+/// mean E over the walls, its error against π·Le/(1−ρ), and the directions
+/// traced over those of one pass.
+fn furnace(backend: Backend, rho: f32) -> (f32, f32, f64) {
+    let le = 0.5f32;
+    let dir = test_dir(&format!("bounces_furnace_{rho}_{backend:?}"));
+    let path = write_gltf(
+        &dir,
+        "furnace",
+        &closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(rho, le)),
+    );
+    let scene = Scene::load(&path, 1).unwrap();
+    let settings = converged(backend, 256);
+    let output = bake_checked(&scene, &settings);
+    let walls = output.texels.lightmaps.len() as u32;
+    let mean = (0..walls).map(|l| mean_texel_irradiance(&output, l).x).sum::<f32>() / walls as f32;
+    let expected = std::f32::consts::PI * le / (1.0 - rho);
+    let cost = output.stats.bounce.directions_traced as f64 / f64::from(settings.directions);
+    println!(
+        "{backend:?} furnace ρ = {rho}: mean E {mean} vs {expected} ({:.3}%), {} bounces, {cost:.2} passes, estimated truncation {:.3}%",
+        100.0 * (mean - expected).abs() / expected,
+        output.stats.bounce.bounces,
+        100.0 * output.stats.bounce.estimated_truncation
+    );
+    (mean, (mean - expected).abs() / expected, cost)
+}
+
+fn furnace_of_albedo_half_converges_within_half_a_percent_for_two_and_a_half_passes(backend: Backend) {
+    let (_, error, cost) = furnace(backend, 0.5);
+    assert!(error < 0.005, "error {error}");
+    assert!(cost <= 2.5, "{cost} passes");
+}
+
+fn furnace_of_albedo_nine_tenths_converges_within_one_percent_for_four_passes(backend: Backend) {
+    let (_, error, cost) = furnace(backend, 0.9);
+    assert!(error < 0.01, "error {error}");
+    assert!(cost <= 4.0, "{cost} passes");
+}
+
+/// A closed 3 × 2.5 × 4 m room of albedo 0.7 with a box on its floor, lit
+/// only by a point light under the ceiling: the direct light is exact, the
+/// rest is bounces.
+fn room(backend: Backend) -> Scene {
+    let dir = test_dir(&format!("bounces_room_{backend:?}"));
+    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
+    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7)));
+    let light = LightSpec {
+        light: serde_json::json!({"type": "point", "intensity": 100.0}),
+        translation: Vec3::new(0.4, 2.2, 0.8),
+        rotation: glam::Quat::IDENTITY,
+    };
+    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+}
+
+/// Every valid texel's irradiance (mean of R, G, B), in receiver order.
+fn texel_values(output: &BakeOutput) -> Vec<Option<f32>> {
+    let receivers = &output.texels.receivers;
+    (0..receivers.len())
+        .map(|r| {
+            (matches!(receivers.kinds[r], ReceiverKind::Texel { .. }) && !output.resolved.invalid[r])
+                .then(|| output.resolved.irradiance[r].dot(Vec3::splat(1.0 / 3.0)))
+        })
+        .collect()
+}
+
+/// RMS difference of two bakes' texels over the mean, and the mean.
+fn relative_rms(a: &[Option<f32>], b: &[Option<f32>]) -> (f32, f32) {
+    let pairs: Vec<(f32, f32)> = a.iter().zip(b).filter_map(|(x, y)| Some(((*x)?, (*y)?))).collect();
+    let mean = pairs.iter().map(|p| p.1).sum::<f32>() / pairs.len() as f32;
+    let mse = pairs.iter().map(|(x, y)| (x - y).powi(2)).sum::<f32>() / pairs.len() as f32;
+    (mse.sqrt() / mean, mean)
+}
+
+fn closed_room_matches_sixty_four_jacobi_bounces_within_noise(backend: Backend) {
+    let scene = room(backend);
+    let base = BakeSettings { bundle_resolution: 128, layout: fixed_layout(8), ..converged(backend, 128) };
+    let converged_bake = bake_checked(&scene, &base);
+    let other_seed = bake_checked(&scene, &BakeSettings { seed: 2, ..base.clone() });
+    let jacobi = bake_checked(&scene, &BakeSettings { bounces: Some(64), seed: 3, ..base.clone() });
+    let (noise, _) = relative_rms(&texel_values(&converged_bake), &texel_values(&other_seed));
+    let (per_texel, jacobi_mean) = relative_rms(&texel_values(&converged_bake), &texel_values(&jacobi));
+    let (_, converged_mean) = relative_rms(&texel_values(&jacobi), &texel_values(&converged_bake));
+    let (_, other_mean) = relative_rms(&texel_values(&jacobi), &texel_values(&other_seed));
+    let mean_error = (converged_mean - jacobi_mean).abs() / jacobi_mean;
+    // The mean over all texels is noisy too, since every texel of a pass
+    // shares its directions (or, on the CPU, the cheap bounces' rays): the
+    // seed pair says how much.
+    let mean_noise = (converged_mean - other_mean).abs() / jacobi_mean;
+    println!(
+        "{backend:?} room: {} bounces in {:.2} passes; mean E {converged_mean} against {jacobi_mean} for 64 Jacobi \
+         bounces ({:.3}%; seed pair {:.3}%), per-texel RMS {:.3}% against seed-pair noise {:.3}%",
+        converged_bake.stats.bounce.bounces,
+        converged_bake.stats.bounce.directions_traced as f64 / 128.0,
+        100.0 * mean_error,
+        100.0 * mean_noise,
+        100.0 * per_texel,
+        100.0 * noise
+    );
+    // Both bakes are noisy, the Jacobi one about as much as one member of
+    // the seed pair: their difference stays within the pair's noise.
+    assert!(per_texel < 1.3 * noise, "per-texel RMS {per_texel} against seed-pair noise {noise}");
+    assert!(mean_error < 0.01f32.max(3.0 * mean_noise), "mean E differs by {mean_error} (seed pair: {mean_noise})");
+}
+
+fn converged_noise_is_within_a_fifth_of_one_pass(backend: Backend) {
+    let scene = room(backend);
+    let base = BakeSettings { bundle_resolution: 128, layout: fixed_layout(8), ..converged(backend, 128) };
+    let pair = |settings: &BakeSettings| {
+        let a = bake_checked(&scene, settings);
+        let b = bake_checked(&scene, &BakeSettings { seed: 2, ..settings.clone() });
+        (relative_rms(&texel_values(&a), &texel_values(&b)).0, a.stats.bounce.bounces)
+    };
+    let (converged_noise, bounces) = pair(&base);
+    // One pass of the same directions over a converged cache: the last of
+    // as many Jacobi passes as the converged bake had bounces.
+    let (one_pass_noise, _) = pair(&BakeSettings { bounces: Some(bounces), ..base.clone() });
+    println!(
+        "{backend:?} room: seed-pair noise {:.3}% converged ({bounces} bounces) against {:.3}% for one pass",
+        100.0 * converged_noise,
+        100.0 * one_pass_noise
+    );
+    assert!(converged_noise <= 1.2 * one_pass_noise, "{converged_noise} against {one_pass_noise}");
+}
