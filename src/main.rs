@@ -159,9 +159,10 @@ struct BakeArgs {
     /// Seed of the direction sets; the same seed gives the same lightmaps.
     #[arg(long, default_value_t = bake_defaults().seed)]
     seed: u64,
-    /// Rays on a side of each bundle (ray spacing = scene diameter / this).
-    #[arg(long, default_value_t = bake_defaults().bundle_resolution)]
-    bundle_resolution: u32,
+    /// Rays on a side of each bundle, or `auto`: from the texels, about two
+    /// rays across the typical texel (ray spacing = scene diameter / this).
+    #[arg(long, default_value = "auto", value_parser = parse_resolution)]
+    bundle_resolution: ResolutionArg,
     /// Size of the fragment pool in MiB (12 bytes per fragment).
     #[arg(long, default_value_t = bake_defaults().fragment_pool_mib)]
     fragment_pool_mib: u64,
@@ -275,6 +276,19 @@ fn parse_rgb(text: &str) -> Result<Vec3, String> {
         [l] => Ok(Vec3::splat(l)),
         _ => Err(format!("expected R,G,B, got '{text}'")),
     }
+}
+
+/// `--bundle-resolution`: `auto` (none) or a number of rays.
+#[derive(Clone, Copy)]
+struct ResolutionArg(Option<u32>);
+
+fn parse_resolution(text: &str) -> Result<ResolutionArg, String> {
+    if text == "auto" {
+        return Ok(ResolutionArg(None));
+    }
+    text.parse::<u32>()
+        .map(|rays| ResolutionArg(Some(rays)))
+        .map_err(|e| format!("expected auto or a number of rays, got '{text}': {e}"))
 }
 
 fn parse_box(text: &str) -> Result<(Vec3, Vec3), String> {
@@ -423,7 +437,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         bounces: args.bounces,
         bounce_tolerance: args.bounce_tolerance,
         seed: args.seed,
-        bundle_resolution: args.bundle_resolution,
+        bundle_resolution: args.bundle_resolution.0,
         fragment_pool_mib: args.fragment_pool_mib,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
@@ -553,6 +567,11 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         }
     })?;
     bar.finish_and_clear();
+    if !quiet {
+        for warning in &output.stats.warnings {
+            eprintln!("warning: {warning}");
+        }
+    }
     let report = report(&scene, &output);
     let mut extra = Vec::new();
     if args.write_gltf {
@@ -581,7 +600,7 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let base = BakeSettings {
         directions: args.directions,
         bounces: Some(args.bounces),
-        bundle_resolution: args.bundle_resolution,
+        bundle_resolution: Some(args.bundle_resolution),
         layout: LayoutSettings { texels_per_meter: args.texels_per_meter, ..LayoutSettings::default() },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         ..BakeSettings::default()

@@ -124,7 +124,7 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
             .filter(|i| i.lightmap_uv.is_none())
             .map(|i| format!("{} (mesh {})", i.node_name, i.mesh_name))
             .collect(),
-        warnings: scene.warnings.clone(),
+        warnings: scene.warnings.iter().chain(&output.stats.warnings).cloned().collect(),
         invalid_back_face_fraction: INVALID_BACK_FACE_FRACTION,
         volume: output.volume.as_ref().map(VolumeReport::new),
         bake: output.stats.clone(),

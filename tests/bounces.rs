@@ -98,7 +98,7 @@ fn relative_rms(a: &[Option<f32>], b: &[Option<f32>]) -> (f32, f32) {
 
 fn closed_room_matches_sixty_four_jacobi_bounces_within_noise(backend: Backend) {
     let scene = room(backend);
-    let base = BakeSettings { bundle_resolution: 128, layout: fixed_layout(8), ..converged(backend, 128) };
+    let base = BakeSettings { bundle_resolution: Some(128), layout: fixed_layout(8), ..converged(backend, 128) };
     let converged_bake = bake_checked(&scene, &base);
     let other_seed = bake_checked(&scene, &BakeSettings { seed: 2, ..base.clone() });
     let jacobi = bake_checked(&scene, &BakeSettings { bounces: Some(64), seed: 3, ..base.clone() });
@@ -129,7 +129,7 @@ fn closed_room_matches_sixty_four_jacobi_bounces_within_noise(backend: Backend) 
 
 fn converged_noise_is_within_a_fifth_of_one_pass(backend: Backend) {
     let scene = room(backend);
-    let base = BakeSettings { bundle_resolution: 128, layout: fixed_layout(8), ..converged(backend, 128) };
+    let base = BakeSettings { bundle_resolution: Some(128), layout: fixed_layout(8), ..converged(backend, 128) };
     let pair = |settings: &BakeSettings| {
         let a = bake_checked(&scene, settings);
         let b = bake_checked(&scene, &BakeSettings { seed: 2, ..settings.clone() });

@@ -22,7 +22,7 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let mut settings = test_settings();
     settings.directions = 512;
     settings.bounces = Some(1);
-    settings.bundle_resolution = 384;
+    settings.bundle_resolution = Some(384);
     settings.layout = LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() };
     settings.volume = Some(VolumeGrid::from_node(&scene, "IrradianceVolume", None, Some([4, 3, 4])).unwrap());
     let output = bake_checked(&scene, &settings);

@@ -17,7 +17,7 @@ fn cpu_and_gpu_agree_on_the_cornell_box() {
     let mut settings = test_settings();
     settings.directions = 512;
     settings.bounces = Some(1);
-    settings.bundle_resolution = 384;
+    settings.bundle_resolution = Some(384);
     settings.layout = LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() };
     let gpu = bake_checked(&scene, &settings);
     let cpu = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });

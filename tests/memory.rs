@@ -44,7 +44,7 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
     let mut settings = test_settings();
     settings.directions = 32;
     settings.bounces = Some(1);
-    settings.bundle_resolution = 384;
+    settings.bundle_resolution = Some(384);
     settings.sky = Vec3::new(1.0, 0.8, 0.6);
     settings.layout.fixed_resolution = Some(8);
 
@@ -119,7 +119,7 @@ fn density_tiling_removes_the_thin_wall_leak() {
     let scene = thin_walled_room(&test_dir("thin_wall"));
     let mut settings = test_settings();
     settings.directions = 64;
-    settings.bundle_resolution = 128;
+    settings.bundle_resolution = Some(128);
     settings.sky = Vec3::ONE;
     settings.layout.fixed_resolution = Some(16);
 
@@ -143,6 +143,39 @@ fn density_tiling_removes_the_thin_wall_leak() {
     assert!(inside(&coarse) > 0.01 * pi, "the coarse bundle should leak through a 1 cm wall");
     assert!(inside(&fine) < 1e-3 * pi, "the tiled bundle still leaks: {}", inside(&fine));
     assert!((roof(&fine) - pi).abs() < 0.01 * pi, "the roof sees the open sky: E = π·L");
+}
+
+#[test]
+fn auto_resolution_puts_two_rays_across_the_typical_texel_and_names_the_outlier() {
+    let dir = test_dir("auto_resolution");
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-2.0, 0.0, 2.0), Vec3::X * 4.0, Vec3::Z * -4.0, MaterialSpec::diffuse(0.5));
+    let prop =
+        MeshSpec::quad("prop", Vec3::new(0.0, 0.5, 0.05), Vec3::X * 0.1, Vec3::Z * -0.1, MaterialSpec::diffuse(0.5));
+    let scene = Scene::load(&write_gltf(&dir, "auto", &[floor, prop]), 1).unwrap();
+    let mut settings = test_settings();
+    settings.directions = 8;
+    settings.sky = Vec3::ONE;
+    settings.bundle_resolution = None;
+    // The floor: 32 texels per metre (0.031 m); the prop: the minimum 16
+    // texels on 0.1 m (0.006 m), 1.5% of the texels.
+    settings.layout = bundlebake::bake::texels::LayoutSettings { texels_per_meter: 32.0, ..Default::default() };
+    let auto = bake_checked(&scene, &settings);
+    let stats = &auto.stats.bundles;
+    println!(
+        "auto: {}² × {} tile(s), ray spacing {:.4} m, typical texel {:.4} m, warnings {:?}",
+        stats.bundle_resolution, stats.tiles_per_direction, stats.ray_spacing, stats.typical_texel, auto.stats.warnings
+    );
+    assert!(stats.bundle_resolution_auto);
+    assert!((stats.typical_texel - 4.0 / 128.0).abs() < 1e-4, "the floor's texels are the typical ones");
+    assert!(stats.ray_spacing <= 0.5 * stats.typical_texel && stats.ray_spacing > 0.45 * stats.typical_texel);
+    assert_eq!(auto.stats.warnings.len(), 1);
+    assert!(auto.stats.warnings[0].starts_with("prop:"), "{}", auto.stats.warnings[0]);
+
+    settings.bundle_resolution = Some(100);
+    let forced = bake_checked(&scene, &settings);
+    assert_eq!((forced.stats.bundles.bundle_resolution, forced.stats.bundles.bundle_resolution_auto), (100, false));
+    assert!(forced.stats.warnings.is_empty());
 }
 
 #[test]

@@ -22,11 +22,12 @@ use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
 use crate::bake::resolve::PassSums;
 use crate::bake::resources::{BundleMemory, BundleResources};
+use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
-use crate::bake::tile_queue::{density_tiles, PassCounts, TileQueue};
+use crate::bake::tile_queue::{PassCounts, TileQueue};
 use crate::bake::tracer::{PassRequest, Tracer};
 use crate::directions::bundle_directions;
 use crate::error::{BakeError, Result};
@@ -70,10 +71,10 @@ struct BundleBakeMemory {
 }
 
 impl BundleBakeMemory {
-    fn new(texels: &TexelData, point_lights: usize, settings: &BakeSettings) -> Self {
+    fn new(texels: &TexelData, point_lights: usize, screen: &BundleScreen, settings: &BakeSettings) -> Self {
         let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
         BundleBakeMemory {
-            bundles: BundleMemory::new(texels, point_lights, settings),
+            bundles: BundleMemory::new(texels, point_lights, screen, settings),
             texels: TexelGatherMemory::new(texels),
             probes: ProbeGatherMemory::new(probes),
         }
@@ -191,17 +192,21 @@ pub struct BundleTracer<'a> {
     light_templates: Vec<BundlePush>,
     memory: MemoryPlan,
     fragments: FragmentTally,
-    ray_spacing: f32,
+    screen: BundleScreen,
     settings: &'a BakeSettings,
 }
 
 impl<'a> BundleTracer<'a> {
     /// Checks the memory plan (before touching the GPU, then against the
     /// device), and builds every buffer and pipeline of the bake.
-    pub fn new(texels: &TexelData, lights: &[PunctualLight], settings: &'a BakeSettings) -> Result<Self> {
-        let (tiles, ray_spacing) = density_tiles(texels, settings)?;
+    pub fn new(
+        texels: &TexelData,
+        lights: &[PunctualLight],
+        screen: BundleScreen,
+        settings: &'a BakeSettings,
+    ) -> Result<Self> {
         let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
-        let memory = BundleBakeMemory::new(texels, light_params.len(), settings);
+        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings);
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
@@ -214,7 +219,7 @@ impl<'a> BundleTracer<'a> {
         let pipeline_layout =
             PipelineLayout::new(&device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
         let mut submitter = Submitter::new(&device, "bake")?;
-        let virtual_resolution = tiles * settings.bundle_resolution;
+        let virtual_resolution = screen.virtual_resolution();
         let resources = BundleResources::new(
             &device,
             &mut submitter,
@@ -267,8 +272,8 @@ impl<'a> BundleTracer<'a> {
             mode: shared::MODE_SAMPLE,
         };
         let queue = TileQueue {
-            tiles,
-            side: settings.bundle_resolution,
+            tiles: screen.tiles,
+            side: screen.resolution,
             passes_per_submit: settings.directions_per_submit,
             capacity: memory.bundles.node_capacity(),
             pool_mib: settings.fragment_pool_mib,
@@ -283,7 +288,7 @@ impl<'a> BundleTracer<'a> {
             light_templates: light_templates(lights, texels, settings, template),
             memory: plan,
             fragments: FragmentTally::default(),
-            ray_spacing,
+            screen,
             settings,
         })
     }
@@ -399,18 +404,8 @@ impl Tracer for BundleTracer<'_> {
     }
 
     fn finish(self: Box<Self>, timings: &mut StageTimings) -> Result<TracerReport> {
-        let BundleTracer {
-            gpu,
-            device,
-            instance,
-            queue,
-            light_templates,
-            memory,
-            fragments,
-            ray_spacing,
-            settings,
-            ..
-        } = *self;
+        let BundleTracer { gpu, device, instance, queue, light_templates, memory, fragments, screen, settings, .. } =
+            *self;
         device.wait_idle()?;
         if gpu.timestamps.is_some() {
             (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
@@ -424,20 +419,23 @@ impl Tracer for BundleTracer<'_> {
             device_type: info.device_type.into(),
             driver: info.driver,
             bundles: BundleStats {
-                bundle_resolution: settings.bundle_resolution,
+                bundle_resolution: screen.resolution,
+                bundle_resolution_auto: screen.auto,
+                typical_texel: screen.typical_texel,
                 fragment_pool_mib: settings.fragment_pool_mib,
                 fragment_pool_capacity: capacity,
                 peak_fragments_per_direction: fragments.peak,
                 mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
                 peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,
                 tiles_per_direction: queue.tiles * queue.tiles,
-                ray_spacing,
+                ray_spacing: screen.ray_spacing,
                 bundle_passes: queue.counts.bundle_passes,
                 overflowed_passes: queue.counts.overflowed_passes,
                 retried_passes: queue.counts.retried_passes,
                 light_passes: light_templates.len() as u32,
             },
             memory,
+            warnings: screen.warnings,
             validation_messages: instance.validation_log().messages(),
         })
     }

@@ -284,6 +284,7 @@ impl Tracer for CpuTracer<'_> {
             driver: "obvhs CWBVH, texel-major".into(),
             bundles: BundleStats::default(),
             memory: MemoryPlan::empty(),
+            warnings: Vec::new(),
             validation_messages: Vec::new(),
         })
     }

@@ -3,8 +3,9 @@
 //! 1. **lay out receivers** ([`texels`]): lightmap layout, receivers and
 //!    bundle geometry, on the CPU.
 //! 2. **build the tracer** ([`tracer::Tracer`]): the ray-bundle tracer on
-//!    a Vulkan device ([`bundle_tracer`]) or the texel-major CPU tracer
-//!    ([`cpu_tracer`]); the Vulkan one checks its memory plan first.
+//!    a Vulkan device ([`bundle_tracer`]), with its screen chosen from the
+//!    texels ([`screen`]) and its memory plan checked first, or the
+//!    texel-major CPU tracer ([`cpu_tracer`]).
 //! 3. **direct light** from the punctual lights ([`lights`]), once.
 //! 4. **bounces** ([`bounces`]): for each bounce pass a **radiance
 //!    cache** ([`resolve`]), then **trace a pass** (every receiver gathers
@@ -25,6 +26,7 @@ pub mod memory;
 pub mod probe_gather;
 pub mod resolve;
 pub mod resources;
+pub mod screen;
 pub mod settings;
 pub mod stats;
 pub mod texel_gather;
@@ -78,7 +80,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let lights = lights::bake_lights(scene, settings);
     let mut tracer: Box<dyn Tracer + '_> = match settings.backend {
         Backend::Vulkan => {
-            let tracer = BundleTracer::new(&texels, &lights, settings)?;
+            let screen = screen::bundle_screen(scene, &texels, settings)?;
+            let tracer = BundleTracer::new(&texels, &lights, screen, settings)?;
             events(BakeEvent::Plan(tracer.memory_plan()));
             Box::new(tracer)
         }
@@ -113,6 +116,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),
         probes: settings.volume.as_ref().map_or(0, |g| g.probe_count()),
         triangles: texels.indices.len() / 3,
+        warnings: report.warnings,
         validation_messages: report.validation_messages.len() as u64,
         timings,
     };

@@ -12,6 +12,7 @@
 use std::sync::Arc;
 
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
+use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
@@ -37,8 +38,8 @@ pub struct BundleMemory {
 }
 
 impl BundleMemory {
-    pub fn new(texels: &TexelData, point_lights: usize, settings: &BakeSettings) -> Self {
-        let side = u64::from(settings.bundle_resolution);
+    pub fn new(texels: &TexelData, point_lights: usize, screen: &BundleScreen, settings: &BakeSettings) -> Self {
+        let side = u64::from(screen.resolution);
         let storage = |name, category, bytes| MemoryEntry::new(name, category, bytes, BufferUse::Storage);
         BundleMemory {
             pool: MemoryEntry::new(

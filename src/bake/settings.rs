@@ -35,8 +35,9 @@ pub struct BakeSettings {
     /// would add is estimated below this fraction of the irradiance.
     pub bounce_tolerance: f32,
     pub seed: u64,
-    /// The bundle screen is this many rays on a side.
-    pub bundle_resolution: u32,
+    /// The bundle screen is this many rays on a side; `None` chooses it
+    /// from the texels (see [`crate::bake::screen`]).
+    pub bundle_resolution: Option<u32>,
     /// Size of the fragment (linked-list node) pool.
     pub fragment_pool_mib: u64,
     /// Bundle passes (a direction, or one tile of it) per submission.
@@ -78,7 +79,7 @@ impl Default for BakeSettings {
             bounces: None,
             bounce_tolerance: 1e-3,
             seed: 1,
-            bundle_resolution: 512,
+            bundle_resolution: None,
             fragment_pool_mib: 64,
             directions_per_submit: 16,
             vram_budget_mib: None,
@@ -109,7 +110,7 @@ impl BakeSettings {
         if !(self.bounce_tolerance.is_finite() && self.bounce_tolerance > 0.0 && self.bounce_tolerance < 1.0) {
             return invalid("--bounce-tolerance", "must be a fraction in (0, 1)");
         }
-        if self.bundle_resolution < 16 {
+        if self.bundle_resolution.is_some_and(|r| r < 16) {
             return invalid("--bundle-resolution", "must be at least 16");
         }
         if self.fragment_pool_mib == 0 {

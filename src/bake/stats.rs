@@ -47,7 +47,11 @@ pub struct StageTimings {
 /// What the ray-bundle tracer did; zero for the CPU backend.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct BundleStats {
+    /// Rays on a side of one tile pass, and whether `auto` chose it.
     pub bundle_resolution: u32,
+    pub bundle_resolution_auto: bool,
+    /// The typical (10th-percentile) texel size `auto` aims at, metres.
+    pub typical_texel: f32,
     pub fragment_pool_mib: u64,
     pub fragment_pool_capacity: u64,
     pub peak_fragments_per_direction: u64,
@@ -75,6 +79,9 @@ pub struct TracerReport {
     pub driver: String,
     pub bundles: BundleStats,
     pub memory: MemoryPlan,
+    /// What the user should know about the bake (lightmaps the bundles
+    /// serve poorly, and such).
+    pub warnings: Vec<String>,
     /// What the validation layer said, if anything.
     pub validation_messages: Vec<String>,
 }
@@ -98,6 +105,7 @@ pub struct BakeStats {
     pub vertex_receivers: usize,
     pub probes: usize,
     pub triangles: usize,
+    pub warnings: Vec<String>,
     pub validation_messages: u64,
     pub timings: StageTimings,
 }

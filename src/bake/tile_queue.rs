@@ -9,20 +9,11 @@
 //! exactly the rays the untiled pass would: the result does not depend on
 //! the pool size or the tiling. Only a single ray that overflows the pool
 //! is an error.
-//!
-//! The tile count per side for ray density ([`density_tiles`]) is chosen
-//! here too, from the texel sizes and the density settings.
 
 use std::collections::VecDeque;
 
-use crate::bake::settings::BakeSettings;
-use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::BundlePush;
-
-/// Tiles per side beyond which a density request is refused rather than
-/// silently costing hours.
-pub const MAX_DENSITY_TILES: u32 = 64;
 
 /// One bundle pass: a tile of one pass template's virtual screen.
 #[derive(Debug, Clone, Copy)]
@@ -142,36 +133,4 @@ impl TileQueue {
         }
         Ok(())
     }
-}
-
-/// How many tiles a side each direction needs for the requested ray
-/// density, and the ray spacing that gives; refuses a density that needs
-/// [`MAX_DENSITY_TILES`] or more.
-pub fn density_tiles(texels: &TexelData, settings: &BakeSettings) -> Result<(u32, f32)> {
-    let diameter = 2.0 * texels.radius;
-    let smallest_texel = texels
-        .lightmaps
-        .iter()
-        .filter(|l| l.uv_area > 0.0)
-        .map(|l| (l.world_area / l.uv_area).sqrt() / l.width as f32)
-        .fold(f32::INFINITY, f32::min);
-    let wanted = match (settings.ray_spacing, settings.rays_per_texel) {
-        (Some(spacing), _) => Some(spacing),
-        (None, Some(rays)) if smallest_texel.is_finite() => Some(smallest_texel / rays),
-        _ => None,
-    };
-    let tiles = settings.tiles.unwrap_or_else(|| {
-        wanted.map_or(1, |spacing| {
-            ((diameter / (settings.bundle_resolution as f32 * spacing)).ceil() as u32).clamp(1, MAX_DENSITY_TILES)
-        })
-    });
-    if tiles >= MAX_DENSITY_TILES {
-        return Err(BakeError::InvalidSetting {
-            setting: "--ray-spacing/--rays-per-texel",
-            problem: format!(
-                "that density needs {MAX_DENSITY_TILES}² or more tiles per direction; raise --bundle-resolution or ask for fewer rays"
-            ),
-        });
-    }
-    Ok((tiles, diameter / (tiles * settings.bundle_resolution) as f32))
 }

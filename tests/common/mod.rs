@@ -234,7 +234,7 @@ pub fn test_settings() -> BakeSettings {
         directions: 256,
         bounces: Some(0),
         seed: 1,
-        bundle_resolution: 256,
+        bundle_resolution: Some(256),
         fragment_pool_mib: 16,
         directions_per_submit: 32,
         sky: Vec3::ZERO,

@@ -1,0 +1,160 @@
+//! The bundle screen: how many rays a side each bundle pass rasterizes and
+//! into how many tiles a direction is split, chosen from the texels.
+//!
+//! A receiver's ray runs through the centre of its bundle pixel, so the
+//! ray spacing is the lateral error of every hit: it should be below the
+//! texel size, or texels see past walls and light leaks at junctions; far
+//! below it, the bake rasterizes many fragments per receiver for nothing.
+//! `--bundle-resolution auto` (the default) aims at half the typical
+//! texel, the 10th percentile of the texel sizes weighted by texel count
+//! (not the single smallest, which one tiny prop would set), splits a
+//! direction into tiles where that needs more than `MAX_AUTO_RESOLUTION`
+//! rays a side, and names the lightmaps whose texels are much finer than
+//! that. `--ray-spacing` and `--rays-per-texel` set the spacing instead,
+//! and a number for `--bundle-resolution` (or `--tiles`) fixes the screen.
+
+use serde::Serialize;
+
+use crate::bake::settings::BakeSettings;
+use crate::bake::texels::TexelData;
+use crate::error::{BakeError, Result};
+use crate::scene::Scene;
+
+/// Tiles per side beyond which a density request is refused rather than
+/// silently costing hours.
+pub const MAX_DENSITY_TILES: u32 = 64;
+
+/// The largest side `auto` gives one tile: 4 MiB of list heads.
+pub const MAX_AUTO_RESOLUTION: u32 = 1024;
+
+/// The smallest side `auto` gives a bundle, however coarse the texels.
+pub const MIN_AUTO_RESOLUTION: u32 = 64;
+
+/// The side a bundle has without `auto` and without a number (with
+/// `--tiles`).
+pub const DEFAULT_RESOLUTION: u32 = 512;
+
+/// `auto` aims at this many ray spacings per typical texel.
+const RAYS_PER_TYPICAL_TEXEL: f32 = 2.0;
+
+/// Lightmaps whose texels are this much finer than the typical texel are
+/// named in a warning.
+const OUTLIER_FACTOR: f32 = 4.0;
+
+/// What the bundle passes of a bake rasterize.
+#[derive(Debug, Clone, Serialize)]
+pub struct BundleScreen {
+    /// Rays on a side of one tile pass (the list heads are this squared).
+    pub resolution: u32,
+    /// Tiles per side of a direction's screen.
+    pub tiles: u32,
+    /// Distance between neighbouring rays, metres.
+    pub ray_spacing: f32,
+    /// Whether `auto` chose the resolution.
+    pub auto: bool,
+    /// The 10th percentile of the texel sizes, metres (0 without lightmaps).
+    pub typical_texel: f32,
+    /// Lightmaps much finer than the spacing serves, for the user to see.
+    pub warnings: Vec<String>,
+}
+
+impl BundleScreen {
+    /// Rays on a side of a direction's whole (virtual) screen.
+    pub fn virtual_resolution(&self) -> u32 {
+        self.resolution * self.tiles
+    }
+}
+
+/// The size of one texel of each lightmap, metres, with its texel count.
+fn texel_sizes(texels: &TexelData) -> Vec<(f32, f32)> {
+    texels
+        .lightmaps
+        .iter()
+        .filter(|l| l.uv_area > 0.0 && l.world_area > 0.0)
+        .map(|l| ((l.world_area / l.uv_area).sqrt() / l.width as f32, l.uv_area * (l.width * l.height) as f32))
+        .collect()
+}
+
+/// The size below which `fraction` of all texels lie.
+fn percentile(mut sizes: Vec<(f32, f32)>, fraction: f32) -> Option<f32> {
+    sizes.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f32 = sizes.iter().map(|s| s.1).sum();
+    let mut seen = 0.0;
+    for (size, count) in &sizes {
+        seen += count;
+        if seen >= fraction * total {
+            return Some(*size);
+        }
+    }
+    sizes.last().map(|s| s.0)
+}
+
+/// Chooses the screen for `texels` of `scene` under `settings`.
+pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings) -> Result<BundleScreen> {
+    let diameter = 2.0 * texels.radius;
+    let sizes = texel_sizes(texels);
+    let smallest = sizes.iter().map(|s| s.0).fold(f32::INFINITY, f32::min);
+    let typical = percentile(sizes.clone(), 0.1);
+    let wanted = match (settings.ray_spacing, settings.rays_per_texel) {
+        (Some(spacing), _) => Some(spacing),
+        (None, Some(rays)) if smallest.is_finite() => Some(smallest / rays),
+        _ => None,
+    };
+    let auto = settings.bundle_resolution.is_none() && settings.tiles.is_none();
+    let (resolution, tiles) = match (settings.bundle_resolution, settings.tiles) {
+        (resolution, Some(tiles)) => (resolution.unwrap_or(DEFAULT_RESOLUTION), tiles),
+        (Some(resolution), None) => {
+            let tiles = wanted.map_or(1, |spacing| (diameter / (resolution as f32 * spacing)).ceil() as u32);
+            (resolution, tiles.max(1))
+        }
+        (None, None) => {
+            let spacing = wanted.or(typical.map(|t| t / RAYS_PER_TYPICAL_TEXEL));
+            let rays = spacing.map_or(DEFAULT_RESOLUTION, |s| (diameter / s).ceil().min(u32::MAX as f32) as u32);
+            let tiles = rays.div_ceil(MAX_AUTO_RESOLUTION).max(1);
+            (rays.div_ceil(tiles).clamp(MIN_AUTO_RESOLUTION, MAX_AUTO_RESOLUTION), tiles)
+        }
+    };
+    if tiles >= MAX_DENSITY_TILES {
+        return Err(BakeError::InvalidSetting {
+            setting: "--ray-spacing/--rays-per-texel",
+            problem: format!(
+                "that density needs {tiles}² tiles per direction ({MAX_DENSITY_TILES}² at most); raise --bundle-resolution or ask for fewer rays"
+            ),
+        });
+    }
+    let ray_spacing = diameter / (tiles * resolution) as f32;
+    let warnings = texels
+        .lightmaps
+        .iter()
+        .filter(|l| l.uv_area > 0.0 && l.world_area > 0.0)
+        .filter_map(|l| {
+            let size = (l.world_area / l.uv_area).sqrt() / l.width as f32;
+            (auto && size * OUTLIER_FACTOR < ray_spacing * RAYS_PER_TYPICAL_TEXEL).then(|| {
+                format!(
+                    "{}: texels of {:.4} m get {:.2} bundle rays across (ray spacing {:.4} m, chosen for the typical texel of {:.4} m); \
+                     --rays-per-texel or --ray-spacing serve it better",
+                    scene.instances[l.instance].node_name,
+                    size,
+                    size / ray_spacing,
+                    ray_spacing,
+                    typical.unwrap_or(0.0)
+                )
+            })
+        })
+        .collect();
+    Ok(BundleScreen { resolution, tiles, ray_spacing, auto, typical_texel: typical.unwrap_or(0.0), warnings })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_percentile_weighs_lightmaps_by_their_texels() {
+        // One tiny prop of 100 fine texels among 10 000 coarse ones.
+        let sizes = vec![(0.001, 100.0), (0.05, 10_000.0)];
+        assert_eq!(percentile(sizes.clone(), 0.1), Some(0.05));
+        assert_eq!(percentile(sizes, 0.005), Some(0.001));
+        assert_eq!(percentile(Vec::new(), 0.1), None);
+    }
+}
