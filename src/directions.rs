@@ -8,7 +8,8 @@
 //! turned by a random rotation and visited in a random order, both drawn
 //! from the seed, so a bake is reproducible and different seeds give
 //! independent estimates. Every bounce pass draws its own rotation, so the
-//! passes' errors do not line up.
+//! passes' errors do not line up, and every direction its own turn of the
+//! ray grid about its axis and sub-ray offset ([`bundle_frames`]).
 
 use glam::{Quat, Vec3};
 use rand::{Rng, SeedableRng};
@@ -72,6 +73,36 @@ pub fn screen_basis(d: Vec3) -> (Vec3, Vec3) {
     (u, v)
 }
 
+/// How one direction's bundle grid lies: its screen axes, turned about the
+/// direction by a random angle, and a random offset of the grid in
+/// [−½, ½)² ray spacings. Without them every bundle's ray grid keeps one
+/// orientation and phase relative to the scene, and their aliasing with
+/// the geometry adds up over the directions into moiré; with them it
+/// averages out into noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BundleFrame {
+    pub u: Vec3,
+    pub v: Vec3,
+    /// The grid's offset along u and v, in ray spacings.
+    pub offset: [f32; 2],
+}
+
+/// The frame of each of `directions` for bounce pass `pass` of a bake
+/// seeded with `seed`: reproducible, and independent of the directions'
+/// own random draws.
+pub fn bundle_frames(directions: &[Vec3], seed: u64, pass: u32) -> Vec<BundleFrame> {
+    let mut rng = Pcg64::seed_from_u64(!seed ^ (u64::from(pass) + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+    directions
+        .iter()
+        .map(|&d| {
+            let (u, v) = screen_basis(d);
+            let (sin, cos) = (std::f32::consts::TAU * rng.random::<f32>()).sin_cos();
+            let offset = [rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5];
+            BundleFrame { u: u * cos + v * sin, v: v * cos - u * sin, offset }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,6 +124,29 @@ mod tests {
         for normal in [Vec3::Y, Vec3::new(1.0, 2.0, -3.0).normalize(), Vec3::Z] {
             let mean_cos: f32 = directions.iter().map(|d| d.dot(normal).abs()).sum::<f32>() / 256.0;
             assert!((mean_cos - 0.5).abs() < 0.005, "mean cos {mean_cos} for {normal}");
+        }
+    }
+
+    #[test]
+    fn frames_turn_the_grid_about_its_direction_and_offset_it_by_under_a_ray() {
+        let directions = bundle_directions(512, 2, 0);
+        let frames = bundle_frames(&directions, 2, 0);
+        assert_eq!(frames, bundle_frames(&directions, 2, 0));
+        assert_ne!(frames, bundle_frames(&directions, 2, 1));
+        let mut quadrants = [0usize; 4];
+        let mut angles = [0usize; 4];
+        for (frame, d) in frames.iter().zip(&directions) {
+            assert!((frame.u.cross(frame.v) - *d).length() < 1e-5, "still a right-handed basis about d");
+            assert!(frame.offset.iter().all(|o| (-0.5..0.5).contains(o)));
+            quadrants[usize::from(frame.offset[0] > 0.0) + 2 * usize::from(frame.offset[1] > 0.0)] += 1;
+            // The angle between the turned u and the untouched one.
+            let (u, v) = screen_basis(*d);
+            let angle = frame.u.dot(v).atan2(frame.u.dot(u)).rem_euclid(std::f32::consts::TAU);
+            angles[(angle / std::f32::consts::FRAC_PI_2) as usize % 4] += 1;
+        }
+        // Uniform: each quarter of offsets and of angles within 20% of 128.
+        for count in quadrants.iter().chain(&angles) {
+            assert!((*count as i32 - 128).abs() < 26, "{quadrants:?} {angles:?}");
         }
     }
 

@@ -17,19 +17,19 @@ use std::time::Instant;
 
 use glam::Vec3;
 
-use crate::bake::lights::{light_params, light_templates, oriented, point_lights};
+use crate::bake::lights::{light_params, light_templates, point_lights};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
 use crate::bake::resolve::PassSums;
 use crate::bake::resources::{BundleMemory, BundleResources};
-use crate::bake::screen::BundleScreen;
+use crate::bake::screen::{screen_half_size, BundleScreen};
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
 use crate::bake::tracer::{PassRequest, Tracer};
-use crate::directions::bundle_directions;
+use crate::directions::{bundle_directions, bundle_frames, BundleFrame};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
@@ -60,6 +60,23 @@ pub trait Gather {
         if groups > 0 {
             recorder.dispatch(self.pipeline(), layout, set, bytemuck::bytes_of(push), groups);
         }
+    }
+}
+
+/// `push` looking along `d` through `frame`: its screen axes turned, its
+/// centre moved by the grid offset, and its half-size grown by two ray
+/// spacings so that the moved screen still covers the bounding sphere.
+fn framed(d: Vec3, frame: &BundleFrame, push: BundlePush) -> BundlePush {
+    let [x, y, z, radius] = push.center_radius;
+    let grown = screen_half_size(radius, push.virtual_resolution);
+    let spacing = 2.0 * grown / push.virtual_resolution as f32;
+    let centre = Vec3::new(x, y, z) + (frame.u * frame.offset[0] + frame.v * frame.offset[1]) * spacing;
+    BundlePush {
+        axis_u: frame.u.extend(0.0).to_array(),
+        axis_v: frame.v.extend(0.0).to_array(),
+        axis_d: d.extend(0.0).to_array(),
+        center_radius: centre.extend(grown).to_array(),
+        ..push
     }
 }
 
@@ -372,11 +389,13 @@ impl Tracer for BundleTracer<'_> {
         timings.cache_update += start.elapsed().as_secs_f64();
 
         let start = Instant::now();
+        let frames = bundle_frames(&directions, settings.seed, request.pass);
         let templates: Vec<BundlePush> = directions
             .iter()
+            .zip(&frames)
             .enumerate()
-            .map(|(k, &d)| {
-                oriented(d, BundlePush { direction_index: k as u32, texel_count, probe_count, ..self.template })
+            .map(|(k, (&d, frame))| {
+                framed(d, frame, BundlePush { direction_index: k as u32, texel_count, probe_count, ..self.template })
             })
             .collect();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));

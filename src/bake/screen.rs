@@ -41,6 +41,13 @@ const RAYS_PER_TYPICAL_TEXEL: f32 = 2.0;
 /// named in a warning.
 const OUTLIER_FACTOR: f32 = 4.0;
 
+/// The half-size of a direction's screen for a bounding sphere of `radius`:
+/// two ray spacings larger, so that a screen moved by a sub-ray grid offset
+/// ([`crate::directions::BundleFrame`]) still covers the sphere.
+pub fn screen_half_size(radius: f32, virtual_resolution: u32) -> f32 {
+    radius * (1.0 + 4.0 / virtual_resolution as f32)
+}
+
 /// What the bundle passes of a bake rasterize.
 #[derive(Debug, Clone, Serialize)]
 pub struct BundleScreen {
@@ -109,7 +116,9 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
         }
         (None, None) => {
             let spacing = wanted.or(typical.map(|t| t / RAYS_PER_TYPICAL_TEXEL));
-            let rays = spacing.map_or(DEFAULT_RESOLUTION, |s| (diameter / s).ceil().min(u32::MAX as f32) as u32);
+            // Five rays more than the diameter needs pay for the screen's
+            // margin for the grid offset (`screen_half_size`).
+            let rays = spacing.map_or(DEFAULT_RESOLUTION, |s| (diameter / s).ceil().min(u32::MAX as f32) as u32 + 5);
             let tiles = rays.div_ceil(MAX_AUTO_RESOLUTION).max(1);
             (rays.div_ceil(tiles).clamp(MIN_AUTO_RESOLUTION, MAX_AUTO_RESOLUTION), tiles)
         }
@@ -122,7 +131,7 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
             ),
         });
     }
-    let ray_spacing = diameter / (tiles * resolution) as f32;
+    let ray_spacing = 2.0 * screen_half_size(texels.radius, tiles * resolution) / (tiles * resolution) as f32;
     let warnings = texels
         .lightmaps
         .iter()
