@@ -3,8 +3,10 @@
 #extension GL_EXT_buffer_reference_uvec2 : require
 // Texel gather: one invocation per receiver (lightmap texel or vertex).
 //
-// MODE_SAMPLE: the receiver projects itself onto the bundle screen, walks
-// its pixel's list, and adds the radiance of the first surface its ray
+// MODE_SAMPLE: the receiver projects itself onto the bundle screen, takes
+// the pixel nearby whose ray crosses its tangent plane nearest to it (a
+// ray that starts far along the plane may start past the edge of the
+// surface, beyond a junction, and see outside), walks that pixel's list, and adds the radiance of the first surface its ray
 // meets, times the cosine, to its accumulator, and the cosine over its
 // hemisphere integral to its cosine weight: the host divides the one by
 // the other, so that the direction set's own error in integrating the
@@ -52,7 +54,7 @@ void gather_sample(uint texel) {
     float cos_shading = max(dot(ray, s.shading_normal.xyz), 0.0);
 
     vec3 view = bundle_view(s.position.xyz);
-    uvec2 virtual_pixel = virtual_pixel_of(ortho_screen(view));
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, virtual_pixel_of(ortho_screen(view)), ng, cos_geometric);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return;

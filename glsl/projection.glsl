@@ -75,6 +75,28 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
+// Of the 3 × 3 pixels around `virtual_pixel`, the one whose ray crosses the
+// tangent plane through view-frame point `view` nearest to it.
+uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+    uvec2 best = virtual_pixel;
+    float best_distance = 1e30;
+    float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            ivec2 q = clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u));
+            vec2 lateral = pixel_centre_ndc(uvec2(q)) * bundle.center_radius.w - view.xy;
+            vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+            float along = -dot(offset, ng) / divisor;
+            float distance = length(offset + along * bundle.axis_d.xyz);
+            if (distance < best_distance) {
+                best_distance = distance;
+                best = uvec2(q);
+            }
+        }
+    }
+    return best;
+}
+
 // Point-light face: the view-axis distance at which the ray from the light
 // through `virtual_pixel` crosses the tangent plane through the point at
 // `rel` from the light (view-axis distance view_z), clamped to within a
