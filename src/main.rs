@@ -100,10 +100,12 @@ struct BenchArgs {
     /// Directions (or rays per texel) per pass where one count is used.
     #[arg(long, default_value_t = 64)]
     directions: u32,
-    #[arg(long, default_value_t = 1)]
-    bounces: u32,
-    #[arg(long, default_value_t = 384)]
-    bundle_resolution: u32,
+    /// Exactly this many bounces (default: converged, as a bake).
+    #[arg(long)]
+    bounces: Option<u32>,
+    /// Rays on a side of each bundle, or `auto` as a bake.
+    #[arg(long, default_value = "auto", value_parser = parse_resolution)]
+    bundle_resolution: ResolutionArg,
     #[arg(long, default_value_t = 8.0)]
     texels_per_meter: f32,
     /// Directions per pass for the ray-bundle runs of the methods suite.
@@ -599,8 +601,8 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let scene = Scene::load(&args.scene, 1)?;
     let base = BakeSettings {
         directions: args.directions,
-        bounces: Some(args.bounces),
-        bundle_resolution: Some(args.bundle_resolution),
+        bounces: args.bounces,
+        bundle_resolution: args.bundle_resolution.0,
         layout: LayoutSettings { texels_per_meter: args.texels_per_meter, ..LayoutSettings::default() },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         ..BakeSettings::default()
