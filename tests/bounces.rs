@@ -62,19 +62,9 @@ fn furnace_of_albedo_nine_tenths_converges_within_one_percent_for_four_passes(ba
     assert!(cost <= 4.0, "{cost} passes");
 }
 
-/// A closed 3 × 2.5 × 4 m room of albedo 0.7 with a box on its floor, lit
-/// only by a point light under the ceiling: the direct light is exact, the
-/// rest is bounces.
+/// The point-lit room: the direct light is exact, the rest is bounces.
 fn room(backend: Backend) -> Scene {
-    let dir = test_dir(&format!("bounces_room_{backend:?}"));
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7)));
-    let light = LightSpec {
-        light: serde_json::json!({"type": "point", "intensity": 100.0}),
-        translation: Vec3::new(0.4, 2.2, 0.8),
-        rotation: glam::Quat::IDENTITY,
-    };
-    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+    point_lit_room(&format!("bounces_room_{backend:?}"))
 }
 
 /// Every valid texel's irradiance (mean of R, G, B), in receiver order.

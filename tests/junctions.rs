@@ -11,20 +11,6 @@ use bundlebake::scene::Scene;
 use common::*;
 use glam::Vec3;
 
-/// A closed 3 × 2.5 × 4 m room with a box on its floor and a point light,
-/// under a sky 100 times brighter than anything inside.
-fn sealed_room() -> Scene {
-    let dir = test_dir("junctions_room");
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7)));
-    let light = LightSpec {
-        light: serde_json::json!({"type": "point", "intensity": 100.0}),
-        translation: Vec3::new(0.4, 2.2, 0.8),
-        rotation: glam::Quat::IDENTITY,
-    };
-    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
-}
-
 /// Mean irradiance of the valid texels `ring` texels from the border of
 /// each of the room's six walls (not the box), in wall order.
 fn ring_means(scene: &Scene, output: &BakeOutput, ring: u32) -> Vec<f32> {
@@ -53,7 +39,8 @@ fn ring_means(scene: &Scene, output: &BakeOutput, ring: u32) -> Vec<f32> {
 
 #[test]
 fn default_screen_keeps_sky_light_out_of_the_junctions_of_a_sealed_room() {
-    let scene = sealed_room();
+    // Under a sky 100 times brighter than anything inside.
+    let scene = point_lit_room("junctions_room");
     let settings = BakeSettings {
         directions: 128,
         bounces: Some(1),

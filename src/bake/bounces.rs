@@ -10,8 +10,9 @@
 //! punctual lights' direct light joins in pass 1), and gathers the next
 //! bounce ΔE(k). Each bounce is an unbiased estimate of its own term, so
 //! each gets its own direction count, in proportion to the share of the
-//! light it is predicted to carry (N·ΔÊ/Ê, at least `min_directions`): a
-//! faint tail of bounces costs a few directions each. The magnitudes fall
+//! light it is predicted to carry (`PRELIMINARY_SHARE`·N·ΔÊ/Ê, at least
+//! `min_directions`; N/2 for emission and sky): a faint tail of bounces
+//! costs a few directions each. The magnitudes fall
 //! geometrically once the light has spread; their ratio r gives the light
 //! all later bounces would add, ΔE(k)·r/(1 − r), which is added to the
 //! cache. Bouncing stops when the error that tail may bring to the result
@@ -67,7 +68,7 @@ pub struct BounceReport {
     pub scheme: &'static str,
     /// Indirect bounces in the result.
     pub bounces: u32,
-    /// Bounce passes run (the probe pass of a converged bake included).
+    /// Passes run (the final gather of a converged bake included).
     pub passes: u32,
     /// Directions traced over every pass.
     pub directions_traced: u64,
@@ -112,7 +113,7 @@ impl Passes<'_, '_> {
         expected_total: u64,
         known: Option<u32>,
     ) -> Result<Resolved> {
-        let request = PassRequest { pass, directions, cache, sky: &self.sky, receivers: true, probes };
+        let request = PassRequest { pass, directions, cache, sky: &self.sky, probes };
         let (events, traced) = (&mut *self.events, self.traced);
         let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
             let directions_done = traced + done;
@@ -155,14 +156,16 @@ pub fn bounce_passes<'e>(
 }
 
 fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings, bounces: u32) -> Result<BounceResult> {
-    let total = u64::from(bounces + 1) * u64::from(settings.directions);
-    let mut light: Option<Resolved> = None;
-    for pass in 0..=bounces {
-        let texels = passes.texels;
-        let cache = passes.cache(|| radiance_cache(texels, light.as_ref().map(|l| l.with_direct(direct)).as_ref()));
-        light = Some(passes.run(pass, settings.directions, &cache, pass == bounces, total, Some(bounces + 1))?);
+    let (n, texels) = (settings.directions, passes.texels);
+    let total = u64::from(bounces + 1) * u64::from(n);
+    let known = Some(bounces + 1);
+    let cache = passes.cache(|| radiance_cache(texels, None));
+    let mut light = passes.run(0, n, &cache, bounces == 0, total, known)?;
+    for pass in 1..=bounces {
+        let previous = light.with_direct(direct);
+        let cache = passes.cache(|| radiance_cache(texels, Some(&previous)));
+        light = passes.run(pass, n, &cache, pass == bounces, total, known)?;
     }
-    let light = light.unwrap_or_else(Resolved::empty);
     let report = BounceReport {
         scheme: "jacobi",
         bounces,
@@ -195,7 +198,28 @@ fn bounce_ratio(magnitudes: &[f32]) -> Option<f32> {
         2 => m[1] / m[0],
         n => (m[n - 1] + m[n - 2]) / (m[n - 2] + m[n - 3]),
     };
-    Some(if ratio.is_finite() { ratio.clamp(0.0, MAX_RATIO) } else { 0.0 })
+    Some(clamp_ratio(ratio))
+}
+
+/// A measured or predicted ratio of successive bounces, made safe for a
+/// geometric tail: within [0, `MAX_RATIO`], and 0 where it is not finite.
+fn clamp_ratio(ratio: f32) -> f32 {
+    if ratio.is_finite() {
+        ratio.clamp(0.0, MAX_RATIO)
+    } else {
+        0.0
+    }
+}
+
+/// The light every bounce after one of magnitude `last` adds, at `ratio`.
+fn geometric_tail(last: f32, ratio: f32) -> f32 {
+    last * ratio / (1.0 - ratio)
+}
+
+/// What an extrapolated `tail` may bring to the result: its assumed error,
+/// reflected once more by the final gather.
+fn tail_residual(tail: f32, ratio: f32) -> f32 {
+    ratio * EXTRAPOLATION_ERROR * tail
 }
 
 /// The light bounce `k` ≥ 1 is predicted to add, and the ratio of
@@ -205,17 +229,16 @@ fn bounce_ratio(magnitudes: &[f32]) -> Option<f32> {
 /// of the last bounces.
 fn predict_bounce(k: u32, magnitudes: &[f32], direct_mean: f32, texels: &TexelData, bounce: &Resolved) -> (f32, f32) {
     let lit = direct_mean + magnitudes[0];
-    let clamp = |r: f32| if r.is_finite() { r.clamp(0.0, MAX_RATIO) } else { 0.0 };
     match (k, bounce_ratio(magnitudes)) {
         (1, _) => {
             let reflected: Vec<Vec3> =
                 bounce.irradiance.iter().zip(&texels.receivers.albedo).map(|(e, albedo)| *e * *albedo).collect();
             let predicted = mean_irradiance(&reflected, bounce);
-            (predicted, clamp(predicted / lit))
+            (predicted, clamp_ratio(predicted / lit))
         }
         (_, Some(ratio)) => (magnitudes[magnitudes.len() - 1] * ratio, ratio),
         (_, None) => {
-            let ratio = clamp(magnitudes[1] / lit);
+            let ratio = clamp_ratio(magnitudes[1] / lit);
             (magnitudes[1] * ratio, ratio)
         }
     }
@@ -243,8 +266,8 @@ fn expected_remaining(last: f32, ratio: f32, total: f32, settings: &BakeSettings
     let mut predicted = last;
     let mut remaining = 0u64;
     for _ in 0..MAX_BOUNCES {
-        let residual = ratio * EXTRAPOLATION_ERROR * predicted * ratio / (1.0 - ratio);
-        if residual <= settings.bounce_tolerance * total || predicted <= 0.0 {
+        let tail = geometric_tail(predicted, ratio);
+        if tail_residual(tail, ratio) <= settings.bounce_tolerance * (total + tail) || predicted <= 0.0 {
             break;
         }
         predicted *= ratio;
@@ -284,12 +307,11 @@ struct ConvergedCache {
     extrapolated_tail: f32,
 }
 
-/// Sums bounces into a cache until the rest is below the tolerance, with
-/// `PRELIMINARY_SHARE` of a pass's directions for emission and each bounce
-/// in proportion to its predicted share of the light.
+/// Sums bounces into a cache until the rest is below the tolerance, each
+/// bounce with `PRELIMINARY_SHARE` times its predicted share of a pass's
+/// directions (emission and sky with half a pass).
 fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings) -> Result<ConvergedCache> {
     let texels = passes.texels;
-    let receivers = texels.receivers.len();
     // Emission and sky are gathered again, with N, by the final gather;
     // here they only light the first bounce.
     let first_directions = directions_for(0.5, 1.0, settings);
@@ -303,11 +325,7 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
         let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);
         passes.run(0, first_directions, &cache, false, expected, None)?
     } else {
-        Resolved {
-            irradiance: vec![Vec3::ZERO; receivers],
-            back_face_fraction: vec![0.0; receivers],
-            invalid: vec![false; receivers],
-        }
+        Resolved::dark(texels.receivers.len())
     };
     let mut light = emitted.clone();
     let mut bounce = emitted.with_direct(direct);
@@ -345,10 +363,8 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
         total += magnitude;
         bounce = gathered;
         let ratio = bounce_ratio(&magnitudes);
-        let tail = ratio.map_or(f32::INFINITY, |r| magnitude * r / (1.0 - r));
-        // The final gather reflects the cache, tail included, once more:
-        // what reaches the result is the tail's error times the ratio.
-        let residual = ratio.map_or(f32::INFINITY, |r| r * EXTRAPOLATION_ERROR * tail);
+        let tail = ratio.map_or(f32::INFINITY, |r| geometric_tail(magnitude, r));
+        let residual = ratio.map_or(f32::INFINITY, |r| tail_residual(tail, r));
         truncation = if total > 0.0 && residual.is_finite() { residual / (total + tail) } else { 0.0 };
         extrapolated = ratio.filter(|_| magnitude > 0.0).map_or(0.0, |r| r / (1.0 - r));
         if magnitude <= 0.0 || total <= 0.0 || (residual.is_finite() && truncation <= settings.bounce_tolerance) {

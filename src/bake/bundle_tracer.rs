@@ -354,7 +354,6 @@ impl Tracer for BundleTracer<'_> {
         let settings = self.settings;
         let start = Instant::now();
         let probe_count = if request.probes { self.gpu.probe_gather.probes() } else { 0 };
-        let texel_count = if request.receivers { self.gpu.texel_gather.receivers() } else { 0 };
         let gpu = &mut self.gpu;
         let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
         gpu.submitter.submit("clear accumulators", |recorder| {
@@ -395,7 +394,7 @@ impl Tracer for BundleTracer<'_> {
             .zip(&frames)
             .enumerate()
             .map(|(k, (&d, frame))| {
-                framed(d, frame, BundlePush { direction_index: k as u32, texel_count, probe_count, ..self.template })
+                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, ..self.template })
             })
             .collect();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));

@@ -236,14 +236,6 @@ impl Tracer for CpuTracer<'_> {
     ) -> Result<PassSums> {
         let start = Instant::now();
         let (n, seed, pass) = (request.directions, self.settings.seed, request.pass);
-        if !request.receivers {
-            return Ok(PassSums {
-                sums: vec![[0.0; 4]; self.bvh.texels.receivers.len()],
-                weight: 0.0,
-                cosine_weights: None,
-                samples: n,
-            });
-        }
         let bvh = &self.bvh;
         let sums: Vec<[f32; 4]> = (0..bvh.texels.receivers.len())
             .into_par_iter()

@@ -26,9 +26,13 @@ pub struct Resolved {
 }
 
 impl Resolved {
-    /// No receivers.
-    pub fn empty() -> Resolved {
-        Resolved { irradiance: Vec::new(), back_face_fraction: Vec::new(), invalid: Vec::new() }
+    /// `receivers` receivers in darkness, none inside geometry.
+    pub fn dark(receivers: usize) -> Resolved {
+        Resolved {
+            irradiance: vec![Vec3::ZERO; receivers],
+            back_face_fraction: vec![0.0; receivers],
+            invalid: vec![false; receivers],
+        }
     }
 
     /// Bundle-gathered irradiance plus the direct light of the punctual lights.

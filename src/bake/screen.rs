@@ -16,7 +16,7 @@
 use serde::Serialize;
 
 use crate::bake::settings::BakeSettings;
-use crate::bake::texels::TexelData;
+use crate::bake::texels::{Lightmap, TexelData};
 use crate::error::{BakeError, Result};
 use crate::scene::Scene;
 
@@ -72,14 +72,16 @@ impl BundleScreen {
     }
 }
 
+/// The size of one of a lightmap's texels, metres; none for a lightmap
+/// with no area.
+fn texel_size(lightmap: &Lightmap) -> Option<f32> {
+    (lightmap.uv_area > 0.0 && lightmap.world_area > 0.0)
+        .then(|| (lightmap.world_area / lightmap.uv_area).sqrt() / lightmap.width as f32)
+}
+
 /// The size of one texel of each lightmap, metres, with its texel count.
 fn texel_sizes(texels: &TexelData) -> Vec<(f32, f32)> {
-    texels
-        .lightmaps
-        .iter()
-        .filter(|l| l.uv_area > 0.0 && l.world_area > 0.0)
-        .map(|l| ((l.world_area / l.uv_area).sqrt() / l.width as f32, l.uv_area * (l.width * l.height) as f32))
-        .collect()
+    texels.lightmaps.iter().filter_map(|l| Some((texel_size(l)?, l.uv_area * (l.width * l.height) as f32))).collect()
 }
 
 /// The size below which `fraction` of all texels lie.
@@ -135,9 +137,8 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
     let warnings = texels
         .lightmaps
         .iter()
-        .filter(|l| l.uv_area > 0.0 && l.world_area > 0.0)
         .filter_map(|l| {
-            let size = (l.world_area / l.uv_area).sqrt() / l.width as f32;
+            let size = texel_size(l)?;
             (auto && size * OUTLIER_FACTOR < ray_spacing * RAYS_PER_TYPICAL_TEXEL).then(|| {
                 format!(
                     "{}: texels of {:.4} m get {:.2} bundle rays across (ray spacing {:.4} m, chosen for the typical texel of {:.4} m); \

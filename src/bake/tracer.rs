@@ -29,8 +29,6 @@ pub struct PassRequest<'a> {
     pub cache: &'a [[f32; 4]],
     /// What rays that leave the scene see.
     pub sky: &'a Sky,
-    /// Gather the receivers (otherwise their sums stay zero).
-    pub receivers: bool,
     /// Also gather the irradiance volume's probes (direct light included)
     /// in this pass.
     pub probes: bool,

@@ -215,6 +215,20 @@ pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], light
     path
 }
 
+/// A closed 3 × 2.5 × 4 m room of albedo 0.7 with a box on its floor, lit
+/// only by a 100 cd point light under the ceiling, written to `test_dir(name)`.
+pub fn point_lit_room(name: &str) -> Scene {
+    let dir = test_dir(name);
+    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
+    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7)));
+    let light = LightSpec {
+        light: json!({"type": "point", "intensity": 100.0}),
+        translation: Vec3::new(0.4, 2.2, 0.8),
+        rotation: glam::Quat::IDENTITY,
+    };
+    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+}
+
 /// A fresh directory under the target directory for one test's files.
 pub fn test_dir(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
