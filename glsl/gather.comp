@@ -87,7 +87,7 @@ vec3 directional_sample(TexelSample s) {
         return vec3(0.0);
     }
     vec3 view = bundle_view(s.position.xyz);
-    uvec2 virtual_pixel = virtual_pixel_of(ortho_screen(view));
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, virtual_pixel_of(ortho_screen(view)), ng, cos_geometric);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
@@ -109,30 +109,46 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(to_light, ng);
     float cos_shading = dot(to_light, s.shading_normal.xyz);
-    if (cos_geometric <= 0.0 || cos_shading <= 0.0) {
+    // An emitter sample only probes the visibility of its triangle, which
+    // may lie in the shading hemisphere where the sample itself does not.
+    bool emitter = light.emitter_corner_weight.w > 0.0;
+    if (cos_geometric <= 0.0 || (cos_shading <= 0.0 && !emitter)) {
         return vec3(0.0);
     }
     vec3 view = bundle_view(s.position.xyz);
-    uvec2 virtual_pixel = virtual_pixel_of(point_face_screen(view));
+    float lateral;
+    uvec2 virtual_pixel =
+        point_face_nearest_crossing_pixel(rel, view.z, virtual_pixel_of(point_face_screen(view)), ng, lateral);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
     float z = point_face_tangent_distance(rel, view.z, virtual_pixel, ng);
-    bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z) * (1.0 - 4.0 * DEPTH_EPSILON)));
-    return shadowed ? vec3(0.0) : light.intensity_cos_inner.rgb * (cos_shading * point_light_falloff(light, rel));
+    bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z - 0.5 * lateral) * (1.0 - 4.0 * DEPTH_EPSILON)));
+    return shadowed ? vec3(0.0)
+                    : light.intensity_cos_inner.rgb
+                        * light_irradiance(light, s.position.xyz, s.shading_normal.xyz, rel, cos_shading);
 }
 
 void gather_light(uint texel) {
+    // An emitter triangle with four samples or more: each footprint sample
+    // of a texel sees every fourth of them, in turn, as the direction
+    // gather takes them. A triangle with fewer lights all four, or the
+    // turns would print its samples' pattern along it.
+    uint light = bundle.direction_index / 6u;
+    float share = lights[light].emitter_corner_weight.w;
+    bool rotated = bundle.mode == MODE_POINT_FACE && share > 0.0
+        && share * float(ROTATED_EMITTER_SAMPLES) <= 1.0;
+    uint first = rotated ? (light + texel) % SAMPLES_PER_TEXEL : 0u;
+    uint count = rotated ? 1u : SAMPLES_PER_TEXEL;
     vec3 sum = vec3(0.0);
     bool in_pass = false;
-    for (uint k = 0u; k < SAMPLES_PER_TEXEL; ++k) {
+    for (uint k = first; k < first + count; ++k) {
         TexelSample s = samples[texel * SAMPLES_PER_TEXEL + k];
         vec3 e;
         if (bundle.mode == MODE_DIRECTIONAL) {
             e = directional_sample(s);
         } else {
-            uint light = bundle.direction_index / 6u;
             e = point_face_sample(s, lights[light], bundle.direction_index % 6u);
             e.rgb *= bundle.light.rgb;
         }
@@ -142,7 +158,7 @@ void gather_light(uint texel) {
         }
     }
     if (in_pass) {
-        direct_accumulators[texel] += vec4(sum / float(SAMPLES_PER_TEXEL), 0.0);
+        direct_accumulators[texel] += vec4(sum / float(count), 0.0);
     }
 }
 

@@ -5,9 +5,16 @@ layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights {
 };
 
 // The glTF KHR_lights_punctual falloff at `to_point` from the light:
-// inverse square, the range window, and the spot cone.
+// inverse square, the range window, and the spot cone. The probes see an
+// emitter sample of area a as a disc of that area, a·cos θ_e / (d² + a/π),
+// which stays finite at the surface.
 float point_light_falloff(LightParams light, vec3 to_point) {
     float distance_squared = dot(to_point, to_point);
+    float area = light.emitter_corner_area.w;
+    if (area > 0.0) {
+        float cos_emitter = dot(light.direction_cos_outer.xyz, to_point) * inversesqrt(distance_squared);
+        return max(cos_emitter, 0.0) * area / (distance_squared + area * 0.31830989);
+    }
     float range = light.position_range.w;
     float window = 1.0;
     if (range > 0.0) {
@@ -23,4 +30,54 @@ float point_light_falloff(LightParams light, vec3 to_point) {
         cone = t * t;
     }
     return window * cone / distance_squared;
+}
+
+// ∫ cos θ_e cos θ_r / r² dA over a triangle seen from `x` with normal `n`:
+// Lambert's formula, ½ Σ γ_k n·ĉ_k over the edges of the triangle clipped
+// to the receiver's hemisphere, exact however near (as
+// `triangle_irradiance` in src/bake/lights.rs).
+float triangle_irradiance(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
+    vec3 corners[3] = vec3[3](c0 - x, c1 - x, c2 - x);
+    vec3 clipped[4];
+    uint count = 0u;
+    for (uint k = 0u; k < 3u; ++k) {
+        vec3 a = corners[k];
+        vec3 b = corners[(k + 1u) % 3u];
+        float da = dot(a, n);
+        float db = dot(b, n);
+        if (da >= 0.0) {
+            clipped[count++] = a;
+        }
+        if ((da >= 0.0) != (db >= 0.0)) {
+            clipped[count++] = a + (b - a) * (da / (da - db));
+        }
+    }
+    float sum = 0.0;
+    for (uint k = 0u; k < count; ++k) {
+        vec3 a = normalize(clipped[k]);
+        vec3 b = normalize(clipped[(k + 1u) % count]);
+        vec3 c = cross(a, b);
+        float len = length(c);
+        if (len > 1e-7) {
+            sum += atan(len, dot(a, b)) * dot(c, n) / len;
+        }
+    }
+    return abs(0.5 * sum);
+}
+
+// The irradiance per unit intensity a light gives, unshadowed, at `x` with
+// normal `n`, `rel` = x minus the light's position, `cos_receiver` the
+// cosine toward it: the cosine times the falloff for a punctual light; for
+// an emitter sample its share of its triangle's exact irradiance, on the
+// side it emits to (as `light_irradiance` in src/bake/lights.rs).
+float light_irradiance(LightParams light, vec3 x, vec3 n, vec3 rel, float cos_receiver) {
+    float weight = light.emitter_corner_weight.w;
+    if (weight > 0.0) {
+        vec3 c0 = light.emitter_corner_weight.xyz;
+        if (dot(light.direction_cos_outer.xyz, x - c0) <= 0.0) {
+            return 0.0;
+        }
+        return weight * triangle_irradiance(x, n, c0, light.emitter_corner_area.xyz, light.emitter_corner.xyz);
+    }
+    return cos_receiver * point_light_falloff(light, rel);
 }

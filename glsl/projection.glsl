@@ -108,6 +108,30 @@ float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, v
     return clamp(t, 0.5 * view_z, 2.0 * view_z);
 }
 
+// Of the 3 × 3 pixels around `virtual_pixel` of a point-light face, the
+// one whose ray from the light crosses the tangent plane through the point
+// at `rel` nearest to it: as for `nearest_crossing_pixel`, a ray that
+// crosses far along the plane may cross past a crease, and be shadowed by
+// the surface beyond it. `lateral` is how far from the point it crosses.
+uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng, out float lateral) {
+    uvec2 best = virtual_pixel;
+    float best_distance = 1e30;
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            uvec2 q = uvec2(clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u)));
+            vec2 centre = pixel_centre_ndc(q);
+            vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
+            float distance = length(ray * point_face_tangent_distance(rel, view_z, q, ng) - rel);
+            if (distance < best_distance) {
+                best_distance = distance;
+                best = q;
+            }
+        }
+    }
+    lateral = best_distance;
+    return best;
+}
+
 // Which cube face (+X, -X, +Y, -Y, +Z, -Z) a direction from a point light
 // falls in: one face each, ties broken the same way everywhere.
 uint cube_face(vec3 rel) {

@@ -34,7 +34,10 @@
 // first one's w counts back-face hits.
 #define SH_COEFFICIENTS 9
 #define PROBE_ACCUMULATOR_BYTES 144
-#define LIGHT_BYTES 48
+#define LIGHT_BYTES 96
+// An emitter sample that carries at most 1/this of its triangle's light
+// lights one footprint sample of each texel, in turn; others light all.
+#define ROTATED_EMITTER_SAMPLES 4
 
 // BundlePush.mode: what a pass computes.
 // Sample: a global direction; receivers gather radiance from both
@@ -116,7 +119,12 @@ layout(buffer_reference, std430, buffer_reference_align = 4) buffer FragmentPool
 struct LightParams {
     vec4 position_range;      // xyz; w = range, 0 for none
     vec4 direction_cos_outer; // xyz travel direction; w = cos(outer cone), -2 for a point light
-    vec4 intensity_cos_inner; // rgb candela; w = cos(inner cone)
+    vec4 intensity_cos_inner; // rgb candela (an emitter sample: radiance); w = cos(inner cone)
+    // An emitter sample's triangle: three corners; w = the share of it
+    // the sample carries (0 for a punctual light), then that share's area.
+    vec4 emitter_corner_weight;
+    vec4 emitter_corner_area;
+    vec4 emitter_corner;
 };
 
 struct TexelSample {

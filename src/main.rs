@@ -206,6 +206,12 @@ struct BakeArgs {
     /// Bundles inside the sun's disc when --sun-angle is set.
     #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
+    /// Light samples on small emissive surfaces, split over them by power:
+    /// their direct light then comes from light bundles instead of the
+    /// directions that happen to meet them (0: leave every emitter to the
+    /// direction bundles).
+    #[arg(long, default_value_t = bake_defaults().emitter_samples)]
+    emitter_samples: u32,
     /// Also write DIR/report.html: preview, lightmap thumbnails, memory
     /// plan, timings and warnings on one self-contained page.
     #[arg(long)]
@@ -474,6 +480,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             .collect(),
         sun_angle: args.sun_angle,
         sun_samples: args.sun_samples,
+        emitter_samples: args.emitter_samples,
         split_direct: args.split_direct,
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,

@@ -19,6 +19,7 @@ scene_by_backend_matrix!(
     closed_furnace_converges_to_pi_le_over_one_minus_rho,
     patch_under_parallel_square_occluder_matches_view_factor,
     point_light_gives_i_cos_over_d_squared,
+    small_square_emitter_gives_its_view_factor,
 );
 
 fn settings_for(backend: Backend) -> BakeSettings {
@@ -191,5 +192,51 @@ fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
         assert!((e.y / e.x - 0.5).abs() < 1e-3, "light colour: {e} vs analytic {analytic}");
     }
     println!("{backend:?} point light: worst texel error {worst:.6}");
+    assert!(worst < 0.01);
+}
+
+/// ∫ cos θ_e cos θ_r / r² dA over the rectangle [0, a] × [0, b] of a plane
+/// at height h, seen from the foot of its corner: π times the classic
+/// corner view factor; odd in a and in b, so rectangles anywhere above the
+/// point are sums and differences of four.
+fn corner_rectangle_irradiance(a: f32, b: f32, h: f32) -> f32 {
+    let (ra, rb) = ((a * a + h * h).sqrt(), (b * b + h * h).sqrt());
+    0.5 * (a / ra * (b / ra).atan() + b / rb * (a / rb).atan())
+}
+
+/// A 0.5 m square emitter (Le = 2, one-sided, facing down) 1 m above a
+/// floor, sampled as a light: under it the floor receives the rectangle's
+/// view factor, π·Le·F, at every texel, where direction bundles alone
+/// would meet it in 1.3% of their directions.
+fn small_square_emitter_gives_its_view_factor(backend: Backend) {
+    let dir = test_dir(&format!("square_emitter_{backend:?}"));
+    let (le, h, side) = (2.0f32, 1.0f32, 0.5f32);
+    let corner = Vec3::new(-0.1, h, -0.3);
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-2.0, 0.0, 2.0), Vec3::X * 4.0, Vec3::Z * -4.0, MaterialSpec::diffuse(0.5));
+    let emitter = MeshSpec::quad("emitter", corner, Vec3::X * side, Vec3::Z * side, MaterialSpec::emitter(0.0, le))
+        .without_lightmap();
+    let scene = Scene::load(&write_gltf(&dir, "square_emitter", &[floor, emitter]), 1).unwrap();
+    let output = bake_checked(&scene, &settings_for(backend));
+    let record = &output.stats.emitters[0];
+    assert!(record.samples > 0, "the emitter is sampled: {record:?}");
+    let mut worst = 0f32;
+    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+            continue;
+        }
+        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
+            .iter()
+            .map(|s| {
+                let (x0, z0) = (corner.x - s.position[0], corner.z - s.position[2]);
+                let (x1, z1) = (x0 + side, z0 + side);
+                let f = |a, b| corner_rectangle_irradiance(a, b, h);
+                le * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
+            })
+            .sum::<f32>()
+            / 4.0;
+        worst = worst.max((output.resolved.irradiance[r].x - analytic).abs() / analytic);
+    }
+    println!("{backend:?} square emitter, {} samples: worst texel error {worst:.6}", record.samples);
     assert!(worst < 0.01);
 }

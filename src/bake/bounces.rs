@@ -319,7 +319,7 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
     // and skips gathering them.
     let emits = settings.sky_map.is_some()
         || settings.sky.max_element() > 0.0
-        || texels.receivers.emission.iter().any(|e| e.max_element() > 0.0);
+        || texels.receivers.bundled_emission.iter().any(|e| e.max_element() > 0.0);
     let emitted = if emits {
         let cache = passes.cache(|| radiance_cache(texels, None));
         let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);

@@ -9,100 +9,32 @@
 //! across a vertex-lit triangle), the same sky, emitters and direct lights.
 //! Only the visibility differs: per receiver, `directions`
 //! cosine-weighted random rays (sample k on footprint point k mod 4) traced
-//! through an obvhs CWBVH on all cores with rayon, instead of shared
-//! bundles. obvhs was chosen over Embree for being pure Rust (nothing to
-//! install, same build everywhere) with a SIMD wide BVH fast enough that
-//! the comparison is against a serious CPU tracer.
+//! through the [`SceneBvh`] on all cores with rayon, instead of shared
+//! bundles.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use glam::{Vec2, Vec3, Vec3A};
-use obvhs::cwbvh::builder::build_cwbvh_from_tris;
-use obvhs::cwbvh::CwBvh;
-use obvhs::ray::{Ray, RayHit};
-use obvhs::triangle::Triangle;
-use obvhs::BvhBuildParams;
-use rand::{Rng, SeedableRng};
+use glam::{Vec2, Vec3};
+use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::lights::sun_directions;
+use crate::bake::lights::{light_irradiance, sun_directions};
 use crate::bake::memory::MemoryPlan;
 use crate::bake::resolve::PassSums;
+use crate::bake::scene_bvh::{cosine_direction, Hit, SceneBvh};
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::{PassRequest, Tracer};
 use crate::error::Result;
-use crate::gpu::interface::{LightmapInfo, TexelSample};
+use crate::gpu::interface::TexelSample;
 use crate::gpu::shared;
 use crate::scene::{LightKind, PunctualLight};
 use crate::volume::IrradianceVolume;
 
-/// The scene as the CPU tracer sees it.
-struct SceneBvh<'a> {
-    bvh: CwBvh,
-    triangles: Vec<Triangle>,
-    texels: &'a TexelData,
-    lightmaps: Vec<LightmapInfo>,
-    /// Offset of ray origins along the geometric normal.
-    epsilon: f32,
-}
-
-struct Hit {
-    triangle: usize,
-    point: Vec3,
-}
-
-impl<'a> SceneBvh<'a> {
-    fn new(texels: &'a TexelData) -> Self {
-        let triangles: Vec<Triangle> = texels
-            .indices
-            .chunks_exact(3)
-            .map(|t| {
-                let p = |i: u32| Vec3A::from(texels.vertices[i as usize].position);
-                Triangle { v0: p(t[0]), v1: p(t[1]), v2: p(t[2]) }
-            })
-            .collect();
-        let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
-        SceneBvh { bvh, triangles, texels, lightmaps: texels.lightmap_infos(), epsilon: texels.radius * 1e-5 }
-    }
-
-    fn first_hit(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<Hit> {
-        let ray = Ray::new(origin.into(), direction.into(), 0.0, max);
-        let mut hit = RayHit::none();
-        if self.triangles.is_empty()
-            || !self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
-                self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
-            })
-        {
-            return None;
-        }
-        Some(Hit {
-            triangle: self.bvh.primitive_indices[hit.primitive_id as usize] as usize,
-            point: origin + direction * hit.t,
-        })
-    }
-
-    fn visible(&self, origin: Vec3, direction: Vec3, max: f32) -> bool {
-        self.first_hit(origin, direction, max).is_none()
-    }
-
-    fn face_normal(&self, triangle: usize) -> Vec3 {
-        let t = &self.triangles[triangle];
-        Vec3::from((t.v1 - t.v0).cross(t.v2 - t.v0)).normalize_or_zero()
-    }
-
-    fn barycentric(&self, triangle: usize, p: Vec3) -> [f32; 3] {
-        let t = &self.triangles[triangle];
-        let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
-        let n = (b - a).cross(c - a);
-        let area = n.length_squared().max(1e-30);
-        let w0 = (c - b).cross(p - b).dot(n) / area;
-        let w1 = (a - c).cross(p - c).dot(n) / area;
-        [w0, w1, 1.0 - w0 - w1]
-    }
-
+/// The CPU tracer's reading of the radiance cache.
+impl SceneBvh<'_> {
     /// The outgoing radiance the cache holds at a hit, as the bundle
     /// fragment shader computes it; `None` for the back of a one-sided face.
     fn hit_radiance(&self, hit: &Hit, direction: Vec3, cache: &[[f32; 4]]) -> Option<Vec3> {
@@ -137,14 +69,6 @@ impl<'a> SceneBvh<'a> {
     }
 }
 
-fn cosine_direction(n: Vec3, rng: &mut Pcg64) -> Vec3 {
-    let (u1, u2): (f32, f32) = (rng.random(), rng.random());
-    let r = u1.sqrt();
-    let phi = std::f32::consts::TAU * u2;
-    let (t, b) = n.any_orthonormal_pair();
-    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u1).max(0.0).sqrt()).normalize()
-}
-
 fn sample_vectors(s: &TexelSample) -> (Vec3, Vec3, Vec3) {
     (
         Vec3::from_slice(&s.position[..3]),
@@ -153,43 +77,34 @@ fn sample_vectors(s: &TexelSample) -> (Vec3, Vec3, Vec3) {
     )
 }
 
-/// Direct light at one sample point from every punctual light.
-fn direct_at(tracer: &SceneBvh, s: &TexelSample, lights: &[PunctualLight], settings: &BakeSettings) -> Vec3 {
+/// Direct light at one sample point from one punctual light.
+fn direct_at(tracer: &SceneBvh, s: &TexelSample, light: &PunctualLight, settings: &BakeSettings) -> Vec3 {
     let (p, ns, ng) = sample_vectors(s);
     let origin = p + ng * tracer.epsilon;
     let mut e = Vec3::ZERO;
-    for light in lights {
-        match light.kind {
-            LightKind::Directional => {
-                let cone = sun_directions(light, settings);
-                let weight = 1.0 / cone.len() as f32;
-                for d in cone {
-                    if d.dot(ng) > 0.0 && d.dot(ns) > 0.0 && tracer.visible(origin, d, f32::INFINITY) {
-                        e += light.intensity * (d.dot(ns) * weight);
-                    }
+    match light.kind {
+        LightKind::Directional => {
+            let cone = sun_directions(light, settings);
+            let weight = 1.0 / cone.len() as f32;
+            for d in cone {
+                if d.dot(ng) > 0.0 && d.dot(ns) > 0.0 && tracer.visible(origin, d, f32::INFINITY) {
+                    e += light.intensity * (d.dot(ns) * weight);
                 }
             }
-            LightKind::Point | LightKind::Spot { .. } => {
-                let to_point = p - light.position;
-                let distance = to_point.length();
-                let to_light = -to_point / distance.max(1e-12);
-                if to_light.dot(ng) <= 0.0
-                    || to_light.dot(ns) <= 0.0
-                    || !tracer.visible(origin, to_light, distance * (1.0 - 1e-5))
-                {
-                    continue;
-                }
-                let window = light.range.map_or(1.0, |r| (1.0 - (distance / r).powi(4)).clamp(0.0, 1.0));
-                let cone = match light.kind {
-                    LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
-                        let cd = light.direction.dot(-to_light);
-                        let (ci, co) = (inner_cone_angle.cos(), outer_cone_angle.cos());
-                        let t = ((cd - co) / (ci - co).max(1e-3)).clamp(0.0, 1.0);
-                        t * t
-                    }
-                    _ => 1.0,
-                };
-                e += light.intensity * (to_light.dot(ns) * window * cone / (distance * distance));
+        }
+        LightKind::Point | LightKind::Spot { .. } | LightKind::EmitterSample { .. } => {
+            let to_point = p - light.position;
+            let distance = to_point.length();
+            let to_light = -to_point / distance.max(1e-12);
+            // An emitter sample only probes the visibility of its
+            // triangle, which may lie in the shading hemisphere where the
+            // sample itself does not.
+            let emitter = matches!(light.kind, LightKind::EmitterSample { .. });
+            if to_light.dot(ng) > 0.0
+                && (to_light.dot(ns) > 0.0 || emitter)
+                && tracer.visible(origin, to_light, distance * (1.0 - 1e-5))
+            {
+                e += light.intensity * light_irradiance(light, p, ns);
             }
         }
     }
@@ -217,11 +132,36 @@ impl<'a> CpuTracer<'a> {
 impl Tracer for CpuTracer<'_> {
     fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>> {
         let start = Instant::now();
+        // As in the ray-bundle gather: an emitter sample that carries at
+        // most 1/ROTATED_EMITTER_SAMPLES of its triangle lights one
+        // footprint sample of each receiver, in turn by its index among
+        // the point lights; every other light lights all four.
+        let mut point_index = 0usize;
+        let rotation: Vec<Option<usize>> = self
+            .lights
+            .iter()
+            .map(|light| {
+                let index = point_index;
+                point_index += usize::from(light.kind != LightKind::Directional);
+                let rotated = matches!(light.kind, LightKind::EmitterSample { weight, .. }
+                    if weight * shared::ROTATED_EMITTER_SAMPLES as f32 <= 1.0);
+                rotated.then_some(index)
+            })
+            .collect();
         let direct = (0..self.bvh.texels.receivers.len())
             .into_par_iter()
             .map(|r| {
-                self.samples_of(r).iter().map(|s| direct_at(&self.bvh, s, self.lights, self.settings)).sum::<Vec3>()
-                    / 4.0
+                let samples = self.samples_of(r);
+                self.lights
+                    .iter()
+                    .zip(&rotation)
+                    .map(|(light, rotation)| match rotation {
+                        Some(index) => direct_at(&self.bvh, &samples[(index + r) % 4], light, self.settings),
+                        None => {
+                            samples.iter().map(|s| direct_at(&self.bvh, s, light, self.settings)).sum::<Vec3>() / 4.0
+                        }
+                    })
+                    .sum::<Vec3>()
             })
             .collect();
         timings.trace_and_gather += start.elapsed().as_secs_f64();

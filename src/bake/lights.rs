@@ -3,7 +3,9 @@
 //! Directional lights are traced as one bundle toward the light, or
 //! `sun_samples` bundles spread over its disc when it has an angle; each
 //! bundle carries its share of the illuminance. Point and spot lights are
-//! six perspective bundles each, one per cube face from the light. The
+//! six perspective bundles each, one per cube face from the light;
+//! emitter samples ([`crate::bake::emitters`]) are too, less the faces
+//! wholly behind their surface. The
 //! ray-bundle tracer turns these into pass templates ([`light_templates`]);
 //! the CPU tracer casts shadow rays along the same cone directions.
 
@@ -20,11 +22,85 @@ use crate::scene::{LightKind, PunctualLight, Scene};
 /// them: +X, −X, +Y, −Y, +Z, −Z.
 const CUBE_FACES: [Vec3; 6] = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
 
-/// The scene's lights and the `--sun`s, in that order.
-pub fn bake_lights(scene: &Scene, settings: &BakeSettings) -> Vec<PunctualLight> {
+/// The scene's lights, the `--sun`s and the emitter samples, in that
+/// order.
+pub fn bake_lights(scene: &Scene, settings: &BakeSettings, emitter_samples: Vec<PunctualLight>) -> Vec<PunctualLight> {
     let mut lights = scene.lights.clone();
     lights.extend(settings.suns.iter().cloned());
+    lights.extend(emitter_samples);
     lights
+}
+
+/// The irradiance per unit intensity that a point, spot or emitter-sample
+/// light gives, unshadowed, at `point` with normal `normal` (as
+/// `light_irradiance` in `glsl/lights.glsl`): the glTF inverse square,
+/// range window and spot cone times the cosine; for an emitter sample, its
+/// weight times the exact irradiance of its triangle, clipped to the
+/// receiver's hemisphere ([`triangle_irradiance`]).
+pub fn light_irradiance(light: &PunctualLight, point: Vec3, normal: Vec3) -> f32 {
+    let to_point = point - light.position;
+    let distance_squared = to_point.length_squared();
+    let cos_receiver = -normal.dot(to_point) / distance_squared.sqrt();
+    if let LightKind::EmitterSample { corners, weight } = light.kind {
+        if light.direction.dot(point - corners[0]) <= 0.0 {
+            return 0.0;
+        }
+        return weight * triangle_irradiance(point, normal, corners);
+    }
+    let window = light.range.map_or(1.0, |r| (1.0 - (distance_squared / (r * r)).powi(2)).clamp(0.0, 1.0));
+    let cone = match light.kind {
+        LightKind::Spot { inner_cone_angle, outer_cone_angle } => {
+            let cd = light.direction.dot(to_point) / distance_squared.sqrt();
+            let (ci, co) = (inner_cone_angle.cos(), outer_cone_angle.cos());
+            let t = ((cd - co) / (ci - co).max(1e-3)).clamp(0.0, 1.0);
+            t * t
+        }
+        _ => 1.0,
+    };
+    cos_receiver.max(0.0) * window * cone / distance_squared
+}
+
+/// ∫ cos θ_e cos θ_r / r² dA over the triangle `corners`, seen from `point`
+/// with normal `normal`: the irradiance a unit-radiance triangle gives,
+/// unshadowed. Lambert's formula, ½ Σ γ_k n·ĉ_k over the edges of the
+/// triangle clipped to the receiver's hemisphere, exact however near.
+pub fn triangle_irradiance(point: Vec3, normal: Vec3, corners: [Vec3; 3]) -> f32 {
+    let mut clipped = [Vec3::ZERO; 4];
+    let mut count = 0;
+    for k in 0..3 {
+        let (a, b) = (corners[k] - point, corners[(k + 1) % 3] - point);
+        let (da, db) = (a.dot(normal), b.dot(normal));
+        if da >= 0.0 {
+            clipped[count] = a;
+            count += 1;
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            clipped[count] = a + (b - a) * (da / (da - db));
+            count += 1;
+        }
+    }
+    let mut sum = 0.0;
+    for k in 0..count {
+        let (a, b) = (clipped[k].normalize_or_zero(), clipped[(k + 1) % count].normalize_or_zero());
+        let c = a.cross(b);
+        let length = c.length();
+        if length > 1e-7 {
+            sum += length.atan2(a.dot(b)) * c.dot(normal) / length;
+        }
+    }
+    (0.5 * sum).abs()
+}
+
+/// Whether any direction of the cube face `axis` leaves the light on the
+/// side it shines to: all do for point and spot lights; for an emitter
+/// sample, those in front of its surface.
+fn face_lit(light: &PunctualLight, axis: Vec3) -> bool {
+    if !matches!(light.kind, LightKind::EmitterSample { .. }) {
+        return true;
+    }
+    let (u, v) = screen_basis(axis);
+    let n = light.direction;
+    n.dot(axis) + n.dot(u).abs() + n.dot(v).abs() > 0.0
 }
 
 /// The directions toward a directional light that its bundles (or shadow
@@ -40,14 +116,24 @@ pub fn light_params(light: &PunctualLight) -> LightParams {
         LightKind::Spot { inner_cone_angle, outer_cone_angle } => (outer_cone_angle.cos(), inner_cone_angle.cos()),
         _ => (-2.0, -2.0),
     };
+    // A punctual light has no triangle: weight 0 tells the shaders.
+    let (corners, weight) = match light.kind {
+        LightKind::EmitterSample { corners, weight } => (corners, weight),
+        _ => ([Vec3::ZERO; 3], 0.0),
+    };
+    let element_area = 0.5 * (corners[1] - corners[0]).cross(corners[2] - corners[0]).length();
     LightParams {
         position_range: light.position.extend(light.range.unwrap_or(0.0)).to_array(),
         direction_cos_outer: light.direction.extend(cos_outer).to_array(),
         intensity_cos_inner: light.intensity.extend(cos_inner).to_array(),
+        emitter_corner_weight: corners[0].extend(weight).to_array(),
+        emitter_corner_area: corners[1].extend(weight * element_area).to_array(),
+        emitter_corner: corners[2].extend(0.0).to_array(),
     }
 }
 
-/// The point and spot lights, in the order the lights buffer holds them.
+/// The point and spot lights and emitter samples, in the order the
+/// lights buffer holds them.
 pub fn point_lights(lights: &[PunctualLight]) -> Vec<&PunctualLight> {
     lights.iter().filter(|l| l.kind != LightKind::Directional).collect()
 }
@@ -64,7 +150,7 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
 }
 
 /// The bundle passes of direct light: one per directional-light sample,
-/// then six cube faces per point light, each from `template`.
+/// then the lit cube faces of each point light, each from `template`.
 pub fn light_templates(
     lights: &[PunctualLight],
     texels: &TexelData,
@@ -84,7 +170,7 @@ pub fn light_templates(
     }
     for (index, light) in point_lights(lights).iter().enumerate() {
         let far = (light.position - texels.center).length() + texels.radius;
-        for (face, &d) in CUBE_FACES.iter().enumerate() {
+        for (face, &d) in CUBE_FACES.iter().enumerate().filter(|(_, &d)| face_lit(light, d)) {
             templates.push(oriented(
                 d,
                 BundlePush {
@@ -98,4 +184,36 @@ pub fn light_templates(
         }
     }
     templates
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// π times the corner view factor of the rectangle [0, a] × [0, b] at
+    /// height h, from the foot of its corner.
+    fn corner_rectangle(a: f32, b: f32, h: f32) -> f32 {
+        let (ra, rb) = ((a * a + h * h).sqrt(), (b * b + h * h).sqrt());
+        0.5 * (a / ra * (b / ra).atan() + b / rb * (a / rb).atan())
+    }
+
+    #[test]
+    fn triangle_irradiance_matches_the_rectangle_view_factor() {
+        let (a, b, h) = (0.7f32, 0.4f32, 0.3f32);
+        let c = [Vec3::new(0.0, h, 0.0), Vec3::new(a, h, 0.0), Vec3::new(a, h, b), Vec3::new(0.0, h, b)];
+        let e = triangle_irradiance(Vec3::ZERO, Vec3::Y, [c[0], c[1], c[2]])
+            + triangle_irradiance(Vec3::ZERO, Vec3::Y, [c[0], c[2], c[3]]);
+        assert!((e - corner_rectangle(a, b, h)).abs() < 1e-5, "{e} vs {}", corner_rectangle(a, b, h));
+    }
+
+    #[test]
+    fn triangle_irradiance_is_clipped_to_the_hemisphere_and_bounded_by_pi() {
+        // A huge triangle through the receiver's plane, tilted: only the
+        // half above the plane lights it, at most π·Le.
+        let big = [Vec3::new(-1e4, -1e4, 1.0), Vec3::new(1e4, -1e4, 1.0), Vec3::new(0.0, 1e4, 1.0)];
+        let e = triangle_irradiance(Vec3::ZERO, Vec3::Y, big);
+        assert!((e - std::f32::consts::FRAC_PI_2).abs() < 1e-3, "a wall beside the receiver gives π/2, got {e}");
+        let facing = [Vec3::new(-1e4, 1.0, -1e4), Vec3::new(1e4, 1.0, -1e4), Vec3::new(0.0, 1.0, 1e4)];
+        assert!((triangle_irradiance(Vec3::ZERO, Vec3::Y, facing) - std::f32::consts::PI).abs() < 1e-3);
+    }
 }

@@ -1,12 +1,15 @@
 //! The bake: a short driver over named stages, with two backends.
 //!
 //! 1. **lay out receivers** ([`texels`]): lightmap layout, receivers and
-//!    bundle geometry, on the CPU.
+//!    bundle geometry, on the CPU, leaving out of the bundles' emission the
+//!    small emitters that **sample emitters** ([`emitters`]) turns into
+//!    lights.
 //! 2. **build the tracer** ([`tracer::Tracer`]): the ray-bundle tracer on
 //!    a Vulkan device ([`bundle_tracer`]), with its screen chosen from the
 //!    texels ([`screen`]) and its memory plan checked first, or the
 //!    texel-major CPU tracer ([`cpu_tracer`]).
-//! 3. **direct light** from the punctual lights ([`lights`]), once.
+//! 3. **direct light** from the punctual lights and emitter samples
+//!    ([`lights`]), once.
 //! 4. **bounces** ([`bounces`]): for each bounce pass a **radiance
 //!    cache** ([`resolve`]), then **trace a pass** (every receiver gathers
 //!    what its rays meet), then **resolve** its sums to irradiance.
@@ -21,11 +24,13 @@
 pub mod bounces;
 pub mod bundle_tracer;
 pub mod cpu_tracer;
+pub mod emitters;
 pub mod lights;
 pub mod memory;
 pub mod probe_gather;
 pub mod resolve;
 pub mod resources;
+pub mod scene_bvh;
 pub mod screen;
 pub mod settings;
 pub mod stats;
@@ -42,10 +47,11 @@ pub use settings::{Backend, BakeSettings};
 pub use stats::{BakeEvent, BakeProgress, BakeStats, BundleStats, StageTimings};
 
 use crate::error::Result;
-use crate::scene::Scene;
+use crate::scene::{LightKind, Scene};
 use crate::volume::IrradianceVolume;
 use bundle_tracer::BundleTracer;
 use cpu_tracer::CpuTracer;
+use emitters::EmitterSelection;
 use resolve::{lightmap_images, Resolved};
 use texels::{ReceiverKind, TexelData};
 use tracer::Tracer;
@@ -73,11 +79,12 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     settings.check()?;
     let start = Instant::now();
     let mut timings = StageTimings::default();
-    let texels = texels::layout_receivers(scene, settings)?;
+    let emitters = EmitterSelection::select(scene, settings);
+    let texels = texels::layout_receivers(scene, settings, &emitters)?;
     timings.rasterize_texels = start.elapsed().as_secs_f64();
 
     let setup = Instant::now();
-    let lights = lights::bake_lights(scene, settings);
+    let lights = lights::bake_lights(scene, settings, emitters.lights(&texels, settings));
     let mut tracer: Box<dyn Tracer + '_> = match settings.backend {
         Backend::Vulkan => {
             let screen = screen::bundle_screen(scene, &texels, settings)?;
@@ -110,7 +117,12 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         bounce: bounces.report,
         seed: settings.seed,
         bundles: report.bundles,
-        lights: lights.iter().map(|l| l.name.clone()).collect(),
+        lights: lights
+            .iter()
+            .filter(|l| !matches!(l.kind, LightKind::EmitterSample { .. }))
+            .map(|l| l.name.clone())
+            .collect(),
+        emitters: emitters.records(),
         memory: report.memory,
         receivers: texels.receivers.len(),
         vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),

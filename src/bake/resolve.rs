@@ -154,7 +154,9 @@ fn spread_over_cache(texels: &TexelData, values: &[Vec3], valid: &[bool]) -> Vec
 }
 
 /// The radiance cache for the bundle pass: outgoing radiance
-/// `Le + ρ/π · E` per entry (emission alone when `irradiance` is `None`).
+/// `Le + ρ/π · E` per entry (emission alone when `irradiance` is `None`),
+/// Le being the emission the bundles carry (emitters sampled as lights
+/// reach the receivers through the direct light instead).
 pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
     outgoing_cache(texels, true, irradiance)
 }
@@ -172,7 +174,7 @@ fn outgoing_cache(texels: &TexelData, emission: bool, irradiance: Option<&Resolv
             let reflected =
                 irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
             if emission {
-                receivers.emission[r] + reflected
+                receivers.bundled_emission[r] + reflected
             } else {
                 reflected
             }

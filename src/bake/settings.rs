@@ -62,6 +62,9 @@ pub struct BakeSettings {
     pub sun_angle: f32,
     /// Bundles inside the disc of a directional light with an angle.
     pub sun_samples: u32,
+    /// Light samples on small emissive surfaces, in all (see
+    /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.
+    pub emitter_samples: u32,
     /// Also keep direct (punctual-light) and bundle-gathered light apart.
     pub split_direct: bool,
     pub layout: LayoutSettings,
@@ -91,6 +94,7 @@ impl Default for BakeSettings {
             suns: Vec::new(),
             sun_angle: 0.0,
             sun_samples: 16,
+            emitter_samples: 64,
             split_direct: false,
             layout: LayoutSettings::default(),
             volume: None,

@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use crate::bake::bounces::BounceReport;
+use crate::bake::emitters::EmitterRecord;
 use crate::bake::memory::MemoryPlan;
 
 /// What a bake reports while it runs.
@@ -100,6 +101,8 @@ pub struct BakeStats {
     pub bundles: BundleStats,
     /// Punctual lights baked as direct light.
     pub lights: Vec<String>,
+    /// Every emissive surface, and whether it was sampled as light.
+    pub emitters: Vec<EmitterRecord>,
     pub memory: MemoryPlan,
     pub receivers: usize,
     pub vertex_receivers: usize,

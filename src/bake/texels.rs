@@ -23,6 +23,7 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
+use crate::bake::emitters::EmitterSelection;
 use crate::bake::settings::BakeSettings;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundleVertex, LightmapInfo, TexelSample};
@@ -80,6 +81,9 @@ pub struct Receivers {
     /// Footprint-averaged diffuse albedo and emitted radiance.
     pub albedo: Vec<Vec3>,
     pub emission: Vec<Vec3>,
+    /// The part of `emission` the direction bundles carry: all of it but
+    /// that of emitters sampled as lights ([`crate::bake::emitters`]).
+    pub bundled_emission: Vec<Vec3>,
     /// Fraction of the texel's square inside its triangles (1 for vertices).
     pub coverage: Vec<f32>,
 }
@@ -99,7 +103,7 @@ impl Receivers {
         cache_index: u32,
         samples: &[TexelSample],
         albedo: Vec3,
-        emission: Vec3,
+        emission: Emission,
         coverage: f32,
     ) {
         for k in 0..SAMPLES_PER_TEXEL {
@@ -108,7 +112,8 @@ impl Receivers {
         self.kinds.push(kind);
         self.cache_index.push(cache_index);
         self.albedo.push(albedo);
-        self.emission.push(emission);
+        self.emission.push(emission.all);
+        self.bundled_emission.push(emission.bundled);
         self.coverage.push(coverage);
     }
 }
@@ -155,14 +160,30 @@ fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
     (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
 }
 
+/// Emitted radiance: all of it, and the part the direction bundles carry.
+#[derive(Debug, Clone, Copy)]
+struct Emission {
+    all: Vec3,
+    bundled: Vec3,
+}
+
 /// The attributes of a surface point, from barycentric coordinates.
 struct SurfacePoint {
     sample: TexelSample,
     albedo: Vec3,
-    emission: Vec3,
+    emission: Emission,
 }
 
-fn surface_point(scene: &Scene, instance: &MeshInstance, triangle: usize, b: [f32; 3]) -> SurfacePoint {
+/// The instance being laid out and which of its emission is sampled.
+struct Surface<'a> {
+    scene: &'a Scene,
+    instance: &'a MeshInstance,
+    index: usize,
+    emitters: &'a EmitterSelection,
+}
+
+fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> SurfacePoint {
+    let (scene, instance) = (surface.scene, surface.instance);
     let t = instance.triangles[triangle];
     let corners = t.map(|i| i as usize);
     let p = corners.map(|i| instance.positions[i]);
@@ -176,7 +197,10 @@ fn surface_point(scene: &Scene, instance: &MeshInstance, triangle: usize, b: [f3
     let texcoords: Vec<Vec2> =
         instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
     let color: Vec4 = corners.iter().zip(b).map(|(&i, w)| instance.colors[i] * w).sum();
-    let material = &scene.materials[instance.triangle_materials[triangle] as usize];
+    let material_index = instance.triangle_materials[triangle];
+    let material = &scene.materials[material_index as usize];
+    let emission = material.emission(&texcoords);
+    let sampled = surface.emitters.is_sampled(surface.index, material_index);
     SurfacePoint {
         sample: TexelSample {
             position: position.extend(1.0).to_array(),
@@ -184,7 +208,7 @@ fn surface_point(scene: &Scene, instance: &MeshInstance, triangle: usize, b: [f3
             geometric_normal: geometric.extend(0.0).to_array(),
         },
         albedo: material.diffuse_albedo(&texcoords, color),
-        emission: material.emission(&texcoords),
+        emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
     }
 }
 
@@ -224,19 +248,14 @@ struct TexelFootprint {
     quadrants: [Option<TexelSample>; SAMPLES_PER_TEXEL],
     albedo_sum: Vec3,
     emission_sum: Vec3,
+    bundled_emission_sum: Vec3,
     fallback: Option<SurfacePoint>,
 }
 
-fn rasterize_lightmap(
-    scene: &Scene,
-    instance: &MeshInstance,
-    uv: &[Vec2],
-    width: u32,
-    height: u32,
-) -> Vec<TexelFootprint> {
+fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u32) -> Vec<TexelFootprint> {
     let mut grid: Vec<TexelFootprint> = (0..width * height).map(|_| TexelFootprint::default()).collect();
     let size = Vec2::new(width as f32, height as f32);
-    for (triangle, t) in instance.triangles.iter().enumerate() {
+    for (triangle, t) in surface.instance.triangles.iter().enumerate() {
         let p = t.map(|i| uv[i as usize] * size);
         let double_area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
         if double_area.abs() < 1e-12 {
@@ -255,7 +274,7 @@ fn rasterize_lightmap(
                     );
                     let b = barycentric(p, double_area, q);
                     if centre.is_none() && b.iter().all(|&w| w >= 0.0) {
-                        *centre = Some(surface_point(scene, instance, triangle, b).sample);
+                        *centre = Some(surface_point(surface, triangle, b).sample);
                     }
                 }
                 for j in 0..SUBSAMPLES {
@@ -272,10 +291,11 @@ fn rasterize_lightmap(
                         if b.iter().any(|&w| w < 0.0) {
                             continue;
                         }
-                        let point = surface_point(scene, instance, triangle, b);
+                        let point = surface_point(surface, triangle, b);
                         footprint.covered |= bit;
                         footprint.albedo_sum += point.albedo;
-                        footprint.emission_sum += point.emission;
+                        footprint.emission_sum += point.emission.all;
+                        footprint.bundled_emission_sum += point.emission.bundled;
                         let quadrant = (i * 2 / SUBSAMPLES) + 2 * (j * 2 / SUBSAMPLES);
                         footprint.quadrants[quadrant].get_or_insert(point.sample);
                         hit_here = true;
@@ -288,7 +308,7 @@ fn rasterize_lightmap(
                     if offset.x <= 0.5 && offset.y <= 0.5 {
                         let b = barycentric(p, double_area, nearest).map(|w| w.clamp(0.0, 1.0));
                         let sum = b[0] + b[1] + b[2];
-                        footprint.fallback = Some(surface_point(scene, instance, triangle, b.map(|w| w / sum)));
+                        footprint.fallback = Some(surface_point(surface, triangle, b.map(|w| w / sum)));
                     }
                 }
             }
@@ -300,7 +320,7 @@ fn rasterize_lightmap(
 /// Bake stage "rasterize texels": lays out the lightmaps and lists every
 /// receiver with its footprint samples and material, and builds the bundle
 /// geometry.
-pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
+pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &EmitterSelection) -> TexelData {
     let mut lightmaps = Vec::new();
     let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
@@ -320,7 +340,8 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
             uv_area,
             world_area,
         });
-        let grid = rasterize_lightmap(scene, instance, uv, side, side);
+        let surface = Surface { scene, instance, index, emitters };
+        let grid = rasterize_lightmap(&surface, uv, side, side);
         for (cell, footprint) in grid.into_iter().enumerate() {
             let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % side, y: cell as u32 / side };
             let cache_index = cache_len + cell as u32;
@@ -342,7 +363,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
                     cache_index,
                     &samples,
                     footprint.albedo_sum / n,
-                    footprint.emission_sum / n,
+                    Emission { all: footprint.emission_sum / n, bundled: footprint.bundled_emission_sum / n },
                     coverage,
                 );
             } else if let Some(point) = footprint.fallback {
@@ -352,7 +373,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
         cache_len += side * side;
     }
 
-    let (vertices, indices) = bundle_geometry(scene, &lightmaps, &mut receivers, &mut cache_len);
+    let (vertices, indices) = bundle_geometry(scene, &lightmaps, emitters, &mut receivers, &mut cache_len);
     let (min, max) = scene.bounds();
     let (center, radius) = bounding_sphere(min, max);
     TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
@@ -365,6 +386,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings) -> TexelData {
 fn bundle_geometry(
     scene: &Scene,
     lightmaps: &[Lightmap],
+    emitters: &EmitterSelection,
     receivers: &mut Receivers,
     cache_len: &mut u32,
 ) -> (Vec<BundleVertex>, Vec<u32>) {
@@ -382,7 +404,8 @@ fn bundle_geometry(
         }
         let lightmap = lightmap_of(index);
         for (v, position) in instance.positions.iter().enumerate() {
-            let material = vertex_triangle[v].map(|t| &scene.materials[instance.triangle_materials[t] as usize]);
+            let material_index = vertex_triangle[v].map(|t| instance.triangle_materials[t]);
+            let material = material_index.map(|m| &scene.materials[m as usize]);
             let mut flags = if material.is_some_and(|m| m.double_sided) { shared::VERTEX_FLAG_TWO_SIDED } else { 0 };
             let (radiance_source, lightmap_uv) = match (lightmap, &instance.lightmap_uv) {
                 (Some(l), Some(uv)) => (l as u32, uv[v].to_array()),
@@ -401,7 +424,9 @@ fn bundle_geometry(
                         geometric_normal: normal.extend(0.0).to_array(),
                     };
                     let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
-                    receivers.push(kind, entry, &[sample], albedo, emission, 1.0);
+                    let sampled = material_index.is_some_and(|m| emitters.is_sampled(index, m));
+                    let bundled = if sampled { Vec3::ZERO } else { emission };
+                    receivers.push(kind, entry, &[sample], albedo, Emission { all: emission, bundled }, 1.0);
                     (entry, [0.0, 0.0])
                 }
             };
@@ -420,8 +445,8 @@ fn bundle_geometry(
 /// The texel stage of a bake: the layout and receivers of
 /// [`rasterize_texels`], with the bounding sphere grown to hold the
 /// irradiance volume's probes; refuses a scene with nothing to bake.
-pub fn layout_receivers(scene: &Scene, settings: &BakeSettings) -> Result<TexelData> {
-    let mut texels = rasterize_texels(scene, &settings.layout);
+pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &EmitterSelection) -> Result<TexelData> {
+    let mut texels = rasterize_texels(scene, &settings.layout, emitters);
     if let Some(grid) = &settings.volume {
         let (lo, hi) = texels
             .vertices
@@ -497,7 +522,7 @@ mod tests {
     #[test]
     fn charts_thinner_than_a_texel_keep_their_texels() {
         let settings = LayoutSettings { fixed_resolution: Some(16), ..LayoutSettings::default() };
-        let data = rasterize_texels(&sliver_scene(), &settings);
+        let data = rasterize_texels(&sliver_scene(), &settings, &EmitterSelection::default());
         // The chart crosses column 3 only, rows 4..12, and no subsample
         // centre (x = 3.125, 3.375, 3.625, 3.875) falls inside 3.40..3.60:
         // only the nearest-point fallback can keep these texels.

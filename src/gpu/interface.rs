@@ -58,6 +58,9 @@ pub struct LightParams {
     pub position_range: [f32; 4],
     pub direction_cos_outer: [f32; 4],
     pub intensity_cos_inner: [f32; 4],
+    pub emitter_corner_weight: [f32; 4],
+    pub emitter_corner_area: [f32; 4],
+    pub emitter_corner: [f32; 4],
 }
 
 /// Push constants of the bundle raster and the gathers: one pass of one
@@ -157,7 +160,18 @@ mod tests {
             host_struct!(LightmapInfo, shared::LIGHTMAP_INFO_BYTES, [cache_offset, width, height, padding]),
             host_struct!(FragmentNode, shared::FRAGMENT_NODE_BYTES, [key, radiance, next]),
             host_struct!(TexelSample, shared::TEXEL_SAMPLE_BYTES, [position, shading_normal, geometric_normal]),
-            host_struct!(LightParams, shared::LIGHT_BYTES, [position_range, direction_cos_outer, intensity_cos_inner]),
+            host_struct!(
+                LightParams,
+                shared::LIGHT_BYTES,
+                [
+                    position_range,
+                    direction_cos_outer,
+                    intensity_cos_inner,
+                    emitter_corner_weight,
+                    emitter_corner_area,
+                    emitter_corner
+                ]
+            ),
             host_struct!(
                 BundlePush,
                 shared::BUNDLE_PUSH_BYTES,

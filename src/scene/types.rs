@@ -44,6 +44,11 @@ pub enum LightKind {
     Point,
     /// A point light limited to a cone around `direction`, angles in radians.
     Spot { inner_cone_angle: f32, outer_cone_angle: f32 },
+    /// A point sampled on an emissive triangle (not a glTF light): it
+    /// emits on the side `direction` points to, and `intensity` is the
+    /// surface's radiance. It stands for `weight` of the triangle
+    /// `corners`, whose light it carries (see `crate::bake::emitters`).
+    EmitterSample { corners: [Vec3; 3], weight: f32 },
 }
 
 /// A punctual light in world space.

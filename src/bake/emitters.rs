@@ -1,0 +1,430 @@
+//! Bake stage "sample emitters": small emissive surfaces become lights.
+//!
+//! Every receiver shares each global direction, so a direction either sees
+//! a small emitter or misses it for a whole region at once: a lamp that
+//! subtends 1% of the hemisphere prints bands that many more directions
+//! only thin out. Such emitters are sampled as lights instead. Points on
+//! them become one-sided lights of the emitter's radiance, each standing
+//! for a patch of its surface, traced as point lights are (cube faces from
+//! the point, skipping the faces behind its plane). Their emission leaves
+//! the radiance cache, so the direction bundles carry only the light that
+//! is not sampled and nothing is counted twice.
+//!
+//! **Which emitters.** An emitter is the emitting surface of one
+//! (instance, material): the area where its emission is not black,
+//! measured per element (a triangle, or for textured emission a
+//! sub-triangle about [`ELEMENT_TEXELS`] texels of the emissive texture
+//! across). It is sampled when both hold:
+//! - it subtends at most [`MAX_SAMPLED_HEMISPHERE`] of the hemisphere seen
+//!   from across the scene, `A / (2π r²)` with r the scene's bounding
+//!   radius: a larger emitter is met by enough bundles (at 10% and 1,200
+//!   directions, about 120 of them);
+//! - it carries at least [`MIN_POWER_SHARE`] of all emitted power: a dimmer
+//!   one adds little noise, and its light passes would cost more than it.
+//!
+//! **Samples.** `--emitter-samples` are split over the sampled emitters in
+//! proportion to power, at least [`MIN_SAMPLES`] each. An element's weight
+//! is area × luminance × (u + [`USEFULNESS_FLOOR`]), u being the share of
+//! [`USEFULNESS_RAYS`] cosine rays from its triangle that meet the front of
+//! a surface (the top of a ceiling lamp, flush with the ceiling, lights
+//! nothing); the floor keeps every element that emits in. An emitter with
+//! no more elements than samples gives each element its share of them and
+//! at least one, so that no element is missed by the receivers beside it;
+//! one with more picks elements stratified over the CDF of the weights.
+//! The point is uniform in its element.
+//!
+//! **What a sample carries.** A sample is a light that stands for a share
+//! w of its element's light: w = 1/k for one of k samples on it, or
+//! 1/(S·P) when picked with probability P of S. A receiver adds w times
+//! the element's exact unshadowed irradiance, Lambert's polygon formula
+//! clipped to its hemisphere (`triangle_irradiance`), where the sample's
+//! point is visible. That is exact where the whole element is visible,
+//! however near (a 1 cm strip beside the ceiling it lights), and its
+//! shadows are the average of the samples' hard shadows. An element with
+//! four samples or more lights each footprint sample of a texel with every
+//! fourth of them in turn, as the direction gather does, a quarter of the
+//! work; one with fewer lights all four, so that its few samples do not
+//! print a pattern along it.
+
+use std::collections::HashMap;
+
+use glam::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::Serialize;
+
+use crate::bake::scene_bvh::{cosine_direction, SceneBvh};
+use crate::bake::settings::BakeSettings;
+use crate::bake::texels::{bounding_sphere, TexelData};
+use crate::scene::{LightKind, MeshInstance, PunctualLight, Scene};
+
+/// Emitters that subtend more of the hemisphere than this, seen from the
+/// scene's bounding radius, stay with the direction bundles.
+pub const MAX_SAMPLED_HEMISPHERE: f32 = 0.1;
+
+/// Emitters with less than this share of the emitted power stay with the
+/// direction bundles.
+pub const MIN_POWER_SHARE: f32 = 0.01;
+
+/// Every sampled emitter gets at least this many samples.
+pub const MIN_SAMPLES: u32 = 4;
+
+/// Textured emission is measured on sub-triangles about this many texels of
+/// the emissive texture across.
+pub const ELEMENT_TEXELS: f32 = 2.0;
+
+/// Sub-triangles of one triangle stop at 4^this.
+const MAX_SUBDIVISION: u32 = 7;
+
+/// Rays per triangle that measure which of its elements light anything.
+pub const USEFULNESS_RAYS: u32 = 16;
+
+/// Elements whose rays all miss still get this much of the usefulness
+/// weight: a few rays can miss the receivers a face does light.
+pub const USEFULNESS_FLOOR: f32 = 0.1;
+
+/// One emitter as `bake.json` reports it.
+#[derive(Debug, Clone, Serialize)]
+pub struct EmitterRecord {
+    pub node: String,
+    pub material: String,
+    /// World area of the surface that emits, m².
+    pub emitting_area: f32,
+    /// Emitted power π·Le·A, in the lightmaps' units × m² (luminance).
+    pub power: f32,
+    /// `A / (2π r²)`: the share of the hemisphere it subtends from across
+    /// the scene.
+    pub hemisphere_share: f32,
+    /// Light samples on it; 0 when the direction bundles carry it.
+    pub samples: u32,
+    /// Why it is or is not sampled.
+    pub rule: &'static str,
+}
+
+/// A patch of an emitter's surface, one side of it.
+#[derive(Debug, Clone, Copy)]
+struct Element {
+    corners: [Vec3; 3],
+    normal: Vec3,
+    radiance: Vec3,
+    area: f32,
+    /// The triangle of the bundle geometry it lies on.
+    triangle: usize,
+}
+
+#[derive(Debug, Clone)]
+struct Emitter {
+    instance: usize,
+    material: u32,
+    elements: Vec<Element>,
+    record: EmitterRecord,
+}
+
+/// Which emitters are sampled as lights, and their surfaces.
+#[derive(Debug, Clone, Default)]
+pub struct EmitterSelection {
+    emitters: Vec<Emitter>,
+}
+
+fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+/// The sub-triangles of `corners` on a regular grid of `n` per edge, as
+/// barycentric corner triples.
+fn sub_triangles(n: u32) -> Vec<[[f32; 3]; 3]> {
+    let step = 1.0 / n as f32;
+    let point = |i: u32, j: u32| {
+        let (a, b) = (i as f32 * step, j as f32 * step);
+        [1.0 - a - b, a, b]
+    };
+    let mut out = Vec::with_capacity((n * n) as usize);
+    for j in 0..n {
+        for i in 0..n - j {
+            out.push([point(i, j), point(i + 1, j), point(i, j + 1)]);
+            if i + j + 1 < n {
+                out.push([point(i + 1, j), point(i + 1, j + 1), point(i, j + 1)]);
+            }
+        }
+    }
+    out
+}
+
+fn mix<T: std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T> + Copy>(v: [T; 3], b: [f32; 3]) -> T {
+    v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+}
+
+/// The emitting elements of one triangle, each side it emits from.
+fn triangle_elements(scene: &Scene, instance: &MeshInstance, triangle: usize, global: usize) -> Vec<Element> {
+    let material = &scene.materials[instance.triangle_materials[triangle] as usize];
+    if material.emissive.max_element() <= 0.0 {
+        return Vec::new();
+    }
+    let t = instance.triangles[triangle].map(|i| i as usize);
+    let p = t.map(|i| instance.positions[i]);
+    let face = (p[1] - p[0]).cross(p[2] - p[0]);
+    let Some(normal) = face.try_normalize() else {
+        return Vec::new();
+    };
+    let sets: Vec<[Vec2; 3]> = instance.texcoords.iter().map(|set| t.map(|i| set[i])).collect();
+    let n = material.emissive_texture.as_ref().map_or(1, |texture| {
+        let Some(uv) = sets.get(texture.tex_coord as usize) else {
+            return 1;
+        };
+        let size = Vec2::new(texture.width as f32, texture.height as f32);
+        let extent =
+            [(0, 1), (1, 2), (2, 0)].iter().map(|&(a, b)| ((uv[a] - uv[b]) * size).length()).fold(0.0f32, f32::max);
+        let levels = (extent / ELEMENT_TEXELS).max(1.0).log2().ceil() as u32;
+        1u32 << levels.min(MAX_SUBDIVISION)
+    });
+    let sides: &[f32] = if material.double_sided { &[1.0, -1.0] } else { &[1.0] };
+    let mut elements = Vec::new();
+    for b in sub_triangles(n) {
+        let corners = b.map(|w| mix(p, w));
+        let centroid = [0, 1, 2].map(|k| (b[0][k] + b[1][k] + b[2][k]) / 3.0);
+        let texcoords: Vec<Vec2> = sets.iter().map(|uv| mix(*uv, centroid)).collect();
+        let radiance = material.emission(&texcoords);
+        if radiance.max_element() <= 0.0 {
+            continue;
+        }
+        let area = 0.5 * (corners[1] - corners[0]).cross(corners[2] - corners[0]).length();
+        for &side in sides {
+            elements.push(Element { corners, normal: normal * side, radiance, area, triangle: global });
+        }
+    }
+    elements
+}
+
+impl EmitterSelection {
+    /// Finds the scene's emitters and decides, by the rules of the module
+    /// doc, which are sampled with `settings.emitter_samples` in all.
+    pub fn select(scene: &Scene, settings: &BakeSettings) -> Self {
+        let (min, max) = scene.bounds();
+        let (_, radius) = bounding_sphere(min, max);
+        let mut emitters: Vec<Emitter> = Vec::new();
+        let mut global = 0usize;
+        for (index, instance) in scene.instances.iter().enumerate() {
+            let mut by_material: HashMap<u32, Vec<Element>> = HashMap::new();
+            for triangle in 0..instance.triangles.len() {
+                let elements = triangle_elements(scene, instance, triangle, global + triangle);
+                if !elements.is_empty() {
+                    by_material.entry(instance.triangle_materials[triangle]).or_default().extend(elements);
+                }
+            }
+            global += instance.triangles.len();
+            let mut materials: Vec<_> = by_material.into_iter().collect();
+            materials.sort_by_key(|(m, _)| *m);
+            for (material, elements) in materials {
+                let sides = if scene.materials[material as usize].double_sided { 2.0 } else { 1.0 };
+                let emitting_area = elements.iter().map(|e| e.area).sum::<f32>() / sides;
+                let power: f32 = elements.iter().map(|e| std::f32::consts::PI * luminance(e.radiance) * e.area).sum();
+                let record = EmitterRecord {
+                    node: instance.node_name.clone(),
+                    material: scene.materials[material as usize].name.clone(),
+                    emitting_area,
+                    power,
+                    hemisphere_share: emitting_area / (std::f32::consts::TAU * radius * radius),
+                    samples: 0,
+                    rule: "",
+                };
+                emitters.push(Emitter { instance: index, material, elements, record });
+            }
+        }
+        let total_power: f32 = emitters.iter().map(|e| e.record.power).sum();
+        let sampled_power: f32 = emitters
+            .iter_mut()
+            .map(|e| {
+                e.record.rule = if settings.emitter_samples == 0 {
+                    "bundles: --emitter-samples 0"
+                } else if e.record.hemisphere_share > MAX_SAMPLED_HEMISPHERE {
+                    "bundles: large enough for the direction bundles"
+                } else if e.record.power < MIN_POWER_SHARE * total_power {
+                    "bundles: too dim to be worth its light passes"
+                } else {
+                    "sampled: small and bright"
+                };
+                if e.record.rule.starts_with("sampled") {
+                    e.record.power
+                } else {
+                    0.0
+                }
+            })
+            .sum();
+        for e in &mut emitters {
+            if e.record.rule.starts_with("sampled") {
+                let share = e.record.power / sampled_power;
+                e.record.samples = ((settings.emitter_samples as f32 * share).round() as u32).max(MIN_SAMPLES);
+            }
+        }
+        EmitterSelection { emitters }
+    }
+
+    /// Whether the emission of `material` on `instance` is sampled as
+    /// light, and so left out of the radiance cache.
+    pub fn is_sampled(&self, instance: usize, material: u32) -> bool {
+        self.emitters.iter().any(|e| e.instance == instance && e.material == material && e.record.samples > 0)
+    }
+
+    /// Every emitter, sampled or not, for `bake.json`.
+    pub fn records(&self) -> Vec<EmitterRecord> {
+        self.emitters.iter().map(|e| e.record.clone()).collect()
+    }
+
+    /// The light samples of the sampled emitters.
+    pub fn lights(&self, texels: &TexelData, settings: &BakeSettings) -> Vec<PunctualLight> {
+        if self.emitters.iter().all(|e| e.record.samples == 0) {
+            return Vec::new();
+        }
+        let bvh = SceneBvh::new(texels);
+        let mut rng = Pcg64::seed_from_u64(settings.seed ^ 0xE417_7E25);
+        let mut lights = Vec::new();
+        for emitter in self.emitters.iter().filter(|e| e.record.samples > 0) {
+            let usefulness = usefulness(&bvh, &emitter.elements, &mut rng);
+            let weights: Vec<f32> = emitter
+                .elements
+                .iter()
+                .zip(&usefulness)
+                .map(|(e, u)| e.area * luminance(e.radiance) * (u + USEFULNESS_FLOOR))
+                .collect();
+            for (k, (chosen, weight, r1)) in
+                allocate(&weights, emitter.record.samples, &mut rng).into_iter().enumerate()
+            {
+                let element = &emitter.elements[chosen];
+                let s = r1.sqrt();
+                let r2: f32 = rng.random();
+                let point = mix(element.corners, [1.0 - s, s * (1.0 - r2), s * r2]);
+                lights.push(PunctualLight {
+                    name: format!("{} emitter sample {k}", emitter.record.node),
+                    kind: LightKind::EmitterSample { corners: element.corners, weight },
+                    intensity: element.radiance,
+                    range: None,
+                    position: point + element.normal * (texels.radius * 1e-4),
+                    direction: element.normal,
+                });
+            }
+        }
+        lights
+    }
+}
+
+/// The samples of one emitter: for each, its element, the share of the
+/// element's light it carries, and a stratified first coordinate of its
+/// point: `count` of them. With no more elements than samples every
+/// element gets its share and at least one, so that no element is missed by the receivers next to
+/// it; otherwise elements are picked stratified over the CDF of `weights`,
+/// each sample carrying 1/(count·P).
+fn allocate(weights: &[f32], count: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
+    let total: f32 = weights.iter().sum();
+    if weights.len() as u32 <= count {
+        let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
+        let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(1)).collect();
+        // The ones the minimum added come off the elements with most.
+        while per_element.iter().sum::<u32>() > count {
+            if let Some(most) = per_element.iter_mut().filter(|k| **k > 1).max_by_key(|k| **k) {
+                *most -= 1;
+            }
+        }
+        let left = count.saturating_sub(per_element.iter().sum());
+        let mut by_remainder: Vec<usize> = (0..shares.len()).collect();
+        by_remainder.sort_by(|&a, &b| (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor())));
+        for &e in by_remainder.iter().cycle().take(left as usize) {
+            per_element[e] += 1;
+        }
+        return per_element
+            .iter()
+            .enumerate()
+            .flat_map(|(e, &k)| (0..k).map(move |j| (e, 1.0 / k as f32, j)))
+            .map(|(e, weight, j)| (e, weight, (j as f32 + rng.random::<f32>()) / (1.0 / weight)))
+            .collect();
+    }
+    let mut cdf = Vec::with_capacity(weights.len());
+    let mut running = 0.0f32;
+    for w in weights {
+        running += w;
+        cdf.push(running / total);
+    }
+    (0..count)
+        .map(|k| {
+            let u = (k as f32 + rng.random::<f32>()) / count as f32;
+            let chosen = cdf.partition_point(|&c| c < u).min(cdf.len() - 1);
+            (chosen, total / (count as f32 * weights[chosen]), rng.random())
+        })
+        .collect()
+}
+
+/// Per element, the share of cosine rays from its triangle's centre, on its
+/// side, that meet the front of a surface (or either side of a two-sided
+/// one). Measured once per triangle and side.
+fn usefulness(bvh: &SceneBvh, elements: &[Element], rng: &mut Pcg64) -> Vec<f32> {
+    let mut by_side: HashMap<(usize, bool), f32> = HashMap::new();
+    elements
+        .iter()
+        .map(|e| {
+            let key = (e.triangle, e.normal.dot(bvh.face_normal(e.triangle)) >= 0.0);
+            *by_side.entry(key).or_insert_with(|| {
+                let t = &bvh.texels.indices[e.triangle * 3..e.triangle * 3 + 3];
+                let centre =
+                    t.iter().map(|&v| Vec3::from(bvh.texels.vertices[v as usize].position)).sum::<Vec3>() / 3.0;
+                let origin = centre + e.normal * (bvh.epsilon * 10.0);
+                let hits = (0..USEFULNESS_RAYS)
+                    .filter(|_| {
+                        let d = cosine_direction(e.normal, rng);
+                        bvh.first_hit(origin, d, f32::INFINITY).is_some_and(|hit| {
+                            bvh.two_sided(hit.triangle) || bvh.face_normal(hit.triangle).dot(d) < 0.0
+                        })
+                    })
+                    .count();
+                hits as f32 / USEFULNESS_RAYS as f32
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_element_gets_its_share_and_at_least_one_sample() {
+        let mut rng = Pcg64::seed_from_u64(7);
+        let weights = [10.0, 0.01, 5.0, 0.2];
+        let samples = allocate(&weights, 16, &mut rng);
+        assert_eq!(samples.len(), 16);
+        for element in 0..weights.len() {
+            let carried: f32 = samples.iter().filter(|s| s.0 == element).map(|s| s.1).sum();
+            assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
+        }
+        assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
+    }
+
+    #[test]
+    fn many_elements_are_sampled_in_proportion_to_weight() {
+        let mut rng = Pcg64::seed_from_u64(7);
+        let weights: Vec<f32> = (0..1000).map(|i| 1.0 + (i % 10) as f32).collect();
+        let samples = allocate(&weights, 64, &mut rng);
+        assert_eq!(samples.len(), 64);
+        let total: f32 = weights.iter().sum();
+        for &(element, carried, _) in &samples {
+            let probability = weights[element] / total;
+            assert!((carried * 64.0 * probability - 1.0).abs() < 1e-4, "a sample carries 1/(S·P)");
+        }
+        // Stratified over the CDF: no element is picked twice.
+        let mut picked: Vec<usize> = samples.iter().map(|s| s.0).collect();
+        picked.dedup();
+        assert_eq!(picked.len(), 64);
+    }
+
+    #[test]
+    fn sub_triangles_tile_the_triangle() {
+        for n in [1, 2, 8] {
+            let parts = sub_triangles(n);
+            assert_eq!(parts.len() as u32, n * n);
+            let area = |b: &[[f32; 3]; 3]| {
+                let p = b.map(|w| Vec2::new(w[1], w[2]));
+                0.5 * (p[1] - p[0]).perp_dot(p[2] - p[0]).abs()
+            };
+            let total: f32 = parts.iter().map(area).sum();
+            assert!((total - 0.5).abs() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,105 @@
+//! The bundle geometry as a CPU ray-tracing structure: an obvhs CWBVH
+//! over the world-space triangles the bundles rasterize, in the same order,
+//! so a hit's triangle indexes the bundle geometry. The texel-major tracer
+//! traces its rays through it; the emitter sampler asks it which sides of
+//! an emitter face other surfaces. obvhs was chosen over Embree for being
+//! pure Rust (nothing to install, same build everywhere) with a SIMD wide
+//! BVH fast enough that the bench compares against a serious CPU tracer.
+
+use std::time::Duration;
+
+use glam::{Vec3, Vec3A};
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use rand::Rng;
+use rand_pcg::Pcg64;
+
+use crate::bake::texels::TexelData;
+use crate::gpu::interface::LightmapInfo;
+use crate::gpu::shared;
+
+/// The bundle geometry in a BVH.
+pub struct SceneBvh<'a> {
+    bvh: CwBvh,
+    triangles: Vec<Triangle>,
+    pub texels: &'a TexelData,
+    pub lightmaps: Vec<LightmapInfo>,
+    /// Offset of ray origins along the geometric normal.
+    pub epsilon: f32,
+}
+
+/// Where a ray first meets the geometry.
+pub struct Hit {
+    /// Index into the bundle geometry's triangles.
+    pub triangle: usize,
+    pub point: Vec3,
+}
+
+impl<'a> SceneBvh<'a> {
+    pub fn new(texels: &'a TexelData) -> Self {
+        let triangles: Vec<Triangle> = texels
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let p = |i: u32| Vec3A::from(texels.vertices[i as usize].position);
+                Triangle { v0: p(t[0]), v1: p(t[1]), v2: p(t[2]) }
+            })
+            .collect();
+        let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
+        SceneBvh { bvh, triangles, texels, lightmaps: texels.lightmap_infos(), epsilon: texels.radius * 1e-5 }
+    }
+
+    pub fn first_hit(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<Hit> {
+        let ray = Ray::new(origin.into(), direction.into(), 0.0, max);
+        let mut hit = RayHit::none();
+        if self.triangles.is_empty()
+            || !self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
+                self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
+            })
+        {
+            return None;
+        }
+        Some(Hit {
+            triangle: self.bvh.primitive_indices[hit.primitive_id as usize] as usize,
+            point: origin + direction * hit.t,
+        })
+    }
+
+    pub fn visible(&self, origin: Vec3, direction: Vec3, max: f32) -> bool {
+        self.first_hit(origin, direction, max).is_none()
+    }
+
+    pub fn face_normal(&self, triangle: usize) -> Vec3 {
+        let t = &self.triangles[triangle];
+        Vec3::from((t.v1 - t.v0).cross(t.v2 - t.v0)).normalize_or_zero()
+    }
+
+    pub fn barycentric(&self, triangle: usize, p: Vec3) -> [f32; 3] {
+        let t = &self.triangles[triangle];
+        let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
+        let n = (b - a).cross(c - a);
+        let area = n.length_squared().max(1e-30);
+        let w0 = (c - b).cross(p - b).dot(n) / area;
+        let w1 = (a - c).cross(p - c).dot(n) / area;
+        [w0, w1, 1.0 - w0 - w1]
+    }
+
+    /// Whether a triangle's material is double-sided: its back face is a
+    /// surface too.
+    pub fn two_sided(&self, triangle: usize) -> bool {
+        let first = self.texels.indices[triangle * 3] as usize;
+        self.texels.vertices[first].flags & shared::VERTEX_FLAG_TWO_SIDED != 0
+    }
+}
+
+/// A cosine-distributed direction about `n`.
+pub fn cosine_direction(n: Vec3, rng: &mut Pcg64) -> Vec3 {
+    let (u1, u2): (f32, f32) = (rng.random(), rng.random());
+    let r = u1.sqrt();
+    let phi = std::f32::consts::TAU * u2;
+    let (t, b) = n.any_orthonormal_pair();
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u1).max(0.0).sqrt()).normalize()
+}
