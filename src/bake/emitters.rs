@@ -12,30 +12,32 @@
 //!
 //! **Which emitters.** An emitter is the emitting surface of one
 //! (instance, material): the area where its emission is not black,
-//! measured per element (a triangle, or for textured emission a
-//! sub-triangle about [`ELEMENT_TEXELS`] texels of the emissive texture
-//! across). It is sampled when both hold:
+//! measured per element (a triangle; for textured emission, sub-triangles
+//! about [`ELEMENT_TEXELS`] texels of the emissive texture across, or the
+//! whole triangle where the texture emits evenly over it). It is sampled
+//! when all three hold:
 //! - it subtends at most [`MAX_SAMPLED_HEMISPHERE`] of the hemisphere seen
 //!   from across the scene, `A / (2π r²)` with r the scene's bounding
 //!   radius: a larger emitter is met by enough bundles (at 10% and 1,200
 //!   directions, about 120 of them);
 //! - it carries at least [`MIN_POWER_SHARE`] of all emitted power: a dimmer
-//!   one adds little noise, and its light passes would cost more than it.
+//!   one adds little noise, and its light passes would cost more than it;
+//! - it has no more elements than the samples its power earns it: then
+//!   every element gets a sample of its own. An emitter spread thinly over
+//!   many (the LED strips of a texture mask) would get isolated samples
+//!   that print spots along it, worse than the bundles' noise.
 //!
 //! **Samples.** `--emitter-samples` are split over the sampled emitters in
-//! proportion to power, at least [`MIN_SAMPLES`] each. An element's weight
-//! is area × luminance × (u + [`USEFULNESS_FLOOR`]), u being the share of
-//! [`USEFULNESS_RAYS`] cosine rays from its triangle that meet the front of
-//! a surface (the top of a ceiling lamp, flush with the ceiling, lights
-//! nothing); the floor keeps every element that emits in. An emitter with
-//! no more elements than samples gives each element its share of them and
-//! at least one, so that no element is missed by the receivers beside it;
-//! one with more picks elements stratified over the CDF of the weights.
-//! The point is uniform in its element.
+//! proportion to power, at least [`MIN_SAMPLES`] each. Within an emitter
+//! every element gets its share by weight, area × luminance × (u +
+//! [`USEFULNESS_FLOOR`]), and at least one, u being the share of
+//! [`USEFULNESS_RAYS`] cosine rays from its triangle that meet the front
+//! of a surface (the top of a ceiling lamp, flush with the ceiling, lights
+//! nothing); the floor keeps every element in. The points are uniform in
+//! their element, stratified.
 //!
 //! **What a sample carries.** A sample is a light that stands for a share
-//! w of its element's light: w = 1/k for one of k samples on it, or
-//! 1/(S·P) when picked with probability P of S. A receiver adds w times
+//! w = 1/k of its element's light, one of k samples on it. A receiver adds w times
 //! the element's exact unshadowed irradiance, Lambert's polygon formula
 //! clipped to its hemisphere (`triangle_irradiance`), where the sample's
 //! point is visible. That is exact where the whole element is visible,
@@ -73,8 +75,15 @@ pub const MIN_SAMPLES: u32 = 4;
 /// the emissive texture across.
 pub const ELEMENT_TEXELS: f32 = 2.0;
 
+/// A textured triangle whose sub-triangles' luminance stays within this
+/// share of their mean is taken as one element of the mean radiance.
+const UNIFORM_EMISSION: f32 = 0.1;
+
 /// Sub-triangles of one triangle stop at 4^this.
 const MAX_SUBDIVISION: u32 = 7;
+
+/// The rule of the emitters sampled as lights.
+const SAMPLED: &str = "sampled: small and bright";
 
 /// Rays per triangle that measure which of its elements light anything.
 pub const USEFULNESS_RAYS: u32 = 16;
@@ -177,16 +186,21 @@ fn triangle_elements(scene: &Scene, instance: &MeshInstance, triangle: usize, gl
         let levels = (extent / ELEMENT_TEXELS).max(1.0).log2().ceil() as u32;
         1u32 << levels.min(MAX_SUBDIVISION)
     });
+    let parts: Vec<([Vec3; 3], Vec3)> = sub_triangles(n)
+        .into_iter()
+        .map(|b| {
+            let centroid = [0, 1, 2].map(|k| (b[0][k] + b[1][k] + b[2][k]) / 3.0);
+            let texcoords: Vec<Vec2> = sets.iter().map(|uv| mix(*uv, centroid)).collect();
+            (b.map(|w| mix(p, w)), material.emission(&texcoords))
+        })
+        .collect();
+    // A triangle whose texture emits evenly over it is one element.
+    let mean = parts.iter().map(|(_, l)| *l).sum::<Vec3>() / parts.len() as f32;
+    let even = parts.iter().all(|(_, l)| (luminance(*l) - luminance(mean)).abs() <= UNIFORM_EMISSION * luminance(mean));
+    let parts = if even { vec![(p, mean)] } else { parts };
     let sides: &[f32] = if material.double_sided { &[1.0, -1.0] } else { &[1.0] };
     let mut elements = Vec::new();
-    for b in sub_triangles(n) {
-        let corners = b.map(|w| mix(p, w));
-        let centroid = [0, 1, 2].map(|k| (b[0][k] + b[1][k] + b[2][k]) / 3.0);
-        let texcoords: Vec<Vec2> = sets.iter().map(|uv| mix(*uv, centroid)).collect();
-        let radiance = material.emission(&texcoords);
-        if radiance.max_element() <= 0.0 {
-            continue;
-        }
+    for (corners, radiance) in parts.into_iter().filter(|(_, l)| l.max_element() > 0.0) {
         let area = 0.5 * (corners[1] - corners[0]).cross(corners[2] - corners[0]).length();
         for &side in sides {
             elements.push(Element { corners, normal: normal * side, radiance, area, triangle: global });
@@ -231,29 +245,35 @@ impl EmitterSelection {
             }
         }
         let total_power: f32 = emitters.iter().map(|e| e.record.power).sum();
-        let sampled_power: f32 = emitters
-            .iter_mut()
-            .map(|e| {
-                e.record.rule = if settings.emitter_samples == 0 {
-                    "bundles: --emitter-samples 0"
-                } else if e.record.hemisphere_share > MAX_SAMPLED_HEMISPHERE {
-                    "bundles: large enough for the direction bundles"
-                } else if e.record.power < MIN_POWER_SHARE * total_power {
-                    "bundles: too dim to be worth its light passes"
-                } else {
-                    "sampled: small and bright"
-                };
-                if e.record.rule.starts_with("sampled") {
-                    e.record.power
-                } else {
-                    0.0
-                }
-            })
-            .sum();
         for e in &mut emitters {
-            if e.record.rule.starts_with("sampled") {
+            e.record.rule = if settings.emitter_samples == 0 {
+                "bundles: --emitter-samples 0"
+            } else if e.record.hemisphere_share > MAX_SAMPLED_HEMISPHERE {
+                "bundles: large enough for the direction bundles"
+            } else if e.record.power < MIN_POWER_SHARE * total_power {
+                "bundles: too dim to be worth its light passes"
+            } else {
+                SAMPLED
+            };
+        }
+        // Samples go by power. An emitter spread over more elements than
+        // it gets samples cannot give each element its own: its samples
+        // would print spots along it. It stays with the bundles, and the
+        // others share the samples again.
+        loop {
+            let sampled_power: f32 = emitters.iter().filter(|e| e.record.rule == SAMPLED).map(|e| e.record.power).sum();
+            let mut dropped = false;
+            for e in emitters.iter_mut().filter(|e| e.record.rule == SAMPLED) {
                 let share = e.record.power / sampled_power;
                 e.record.samples = ((settings.emitter_samples as f32 * share).round() as u32).max(MIN_SAMPLES);
+                if e.elements.len() > e.record.samples as usize {
+                    e.record.rule = "bundles: more emitting elements than samples (see --emitter-samples)";
+                    e.record.samples = 0;
+                    dropped = true;
+                }
+            }
+            if !dropped {
+                break;
             }
         }
         EmitterSelection { emitters }
@@ -307,48 +327,32 @@ impl EmitterSelection {
     }
 }
 
-/// The samples of one emitter: for each, its element, the share of the
-/// element's light it carries, and a stratified first coordinate of its
-/// point: `count` of them. With no more elements than samples every
-/// element gets its share and at least one, so that no element is missed by the receivers next to
-/// it; otherwise elements are picked stratified over the CDF of `weights`,
-/// each sample carrying 1/(count·P).
+/// The samples of one emitter, `count` of them, no fewer than its
+/// elements: for each, its element, the share of the element's light it
+/// carries, and a stratified first coordinate of its point. Every element
+/// gets its share of `count` by weight and at least one, so that no
+/// element is missed by the receivers beside it.
 fn allocate(weights: &[f32], count: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
     let total: f32 = weights.iter().sum();
-    if weights.len() as u32 <= count {
-        let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
-        let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(1)).collect();
-        // The ones the minimum added come off the elements with most.
-        while per_element.iter().sum::<u32>() > count {
-            if let Some(most) = per_element.iter_mut().filter(|k| **k > 1).max_by_key(|k| **k) {
-                *most -= 1;
-            }
+    let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
+    let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(1)).collect();
+    // The ones the minimum added come off the elements with most.
+    while per_element.iter().sum::<u32>() > count {
+        if let Some(most) = per_element.iter_mut().filter(|k| **k > 1).max_by_key(|k| **k) {
+            *most -= 1;
         }
-        let left = count.saturating_sub(per_element.iter().sum());
-        let mut by_remainder: Vec<usize> = (0..shares.len()).collect();
-        by_remainder.sort_by(|&a, &b| (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor())));
-        for &e in by_remainder.iter().cycle().take(left as usize) {
-            per_element[e] += 1;
-        }
-        return per_element
-            .iter()
-            .enumerate()
-            .flat_map(|(e, &k)| (0..k).map(move |j| (e, 1.0 / k as f32, j)))
-            .map(|(e, weight, j)| (e, weight, (j as f32 + rng.random::<f32>()) / (1.0 / weight)))
-            .collect();
     }
-    let mut cdf = Vec::with_capacity(weights.len());
-    let mut running = 0.0f32;
-    for w in weights {
-        running += w;
-        cdf.push(running / total);
+    let left = count.saturating_sub(per_element.iter().sum());
+    let mut by_remainder: Vec<usize> = (0..shares.len()).collect();
+    by_remainder.sort_by(|&a, &b| (shares[b] - shares[b].floor()).total_cmp(&(shares[a] - shares[a].floor())));
+    for &e in by_remainder.iter().cycle().take(left as usize) {
+        per_element[e] += 1;
     }
-    (0..count)
-        .map(|k| {
-            let u = (k as f32 + rng.random::<f32>()) / count as f32;
-            let chosen = cdf.partition_point(|&c| c < u).min(cdf.len() - 1);
-            (chosen, total / (count as f32 * weights[chosen]), rng.random())
-        })
+    per_element
+        .iter()
+        .enumerate()
+        .flat_map(|(e, &k)| (0..k).map(move |j| (e, k, j)))
+        .map(|(e, k, j)| (e, 1.0 / k as f32, (j as f32 + rng.random::<f32>()) / k as f32))
         .collect()
 }
 
@@ -395,23 +399,6 @@ mod tests {
             assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
         }
         assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
-    }
-
-    #[test]
-    fn many_elements_are_sampled_in_proportion_to_weight() {
-        let mut rng = Pcg64::seed_from_u64(7);
-        let weights: Vec<f32> = (0..1000).map(|i| 1.0 + (i % 10) as f32).collect();
-        let samples = allocate(&weights, 64, &mut rng);
-        assert_eq!(samples.len(), 64);
-        let total: f32 = weights.iter().sum();
-        for &(element, carried, _) in &samples {
-            let probability = weights[element] / total;
-            assert!((carried * 64.0 * probability - 1.0).abs() < 1e-4, "a sample carries 1/(S·P)");
-        }
-        // Stratified over the CDF: no element is picked twice.
-        let mut picked: Vec<usize> = samples.iter().map(|s| s.0).collect();
-        picked.dedup();
-        assert_eq!(picked.len(), 64);
     }
 
     #[test]
