@@ -94,7 +94,7 @@ impl Default for BakeSettings {
             suns: Vec::new(),
             sun_angle: 0.0,
             sun_samples: 16,
-            emitter_samples: 64,
+            emitter_samples: 48,
             split_direct: false,
             layout: LayoutSettings::default(),
             volume: None,
