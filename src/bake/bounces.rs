@@ -21,7 +21,8 @@
 //! of N directions over the converged cache `Le + ρ/π·E` gives the result
 //! (and the volume's probes): its noise is that of one pass of N, the
 //! cache's own noise reaching it only averaged over N directions. A scene
-//! without emission or sky skips pass 0.
+//! without emission or sky skips pass 0 (emitters sampled as lights do not
+//! count: their light comes with the direct light).
 
 use glam::Vec3;
 use serde::Serialize;
