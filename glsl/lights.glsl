@@ -73,10 +73,12 @@ float triangle_irradiance(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
 float light_irradiance(LightParams light, vec3 x, vec3 n, vec3 rel, float cos_receiver) {
     float weight = light.emitter_corner_weight.w;
     if (weight > 0.0) {
-        vec3 c0 = light.emitter_corner_weight.xyz;
-        if (dot(light.direction_cos_outer.xyz, x - c0) <= 0.0) {
+        // In front of the sample, which sits just off its triangle's plane:
+        // a receiver on that plane (the emitter's own texels) gets nothing.
+        if (dot(light.direction_cos_outer.xyz, rel) <= 0.0) {
             return 0.0;
         }
+        vec3 c0 = light.emitter_corner_weight.xyz;
         return weight * triangle_irradiance(x, n, c0, light.emitter_corner_area.xyz, light.emitter_corner.xyz);
     }
     return cos_receiver * point_light_falloff(light, rel);

@@ -14,6 +14,7 @@ use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_atomically, write_bake};
 use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
+use bundlebake::scene::unwrap::{self, GeneratedUvsReport, UnwrapSettings};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::sky::EnvironmentMap;
 use bundlebake::volume::VolumeGrid;
@@ -212,6 +213,11 @@ struct BakeArgs {
     /// direction bundles).
     #[arg(long, default_value_t = bake_defaults().emitter_samples)]
     emitter_samples: u32,
+    /// Generate lightmap UVs for the meshes that lack the --uv-set set
+    /// (charts at --texels-per-meter with padding, cached under
+    /// DIR/lightmap-uvs/), so that they get lightmaps too.
+    #[arg(long)]
+    generate_uvs: bool,
     /// Also write DIR/report.html: preview, lightmap thumbnails, memory
     /// plan, timings and warnings on one self-contained page.
     #[arg(long)]
@@ -334,7 +340,8 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 }
 
 fn run_preview(args: PreviewArgs) -> Result<ExitCode, BakeError> {
-    let scene = Scene::load(&args.scene, 1)?;
+    let mut scene = Scene::load(&args.scene, 1)?;
+    bundlebake::preview::apply_generated_uvs(&mut scene, &args.lightmaps)?;
     let settings = PreviewSettings {
         width: args.size.0,
         height: args.size.1,
@@ -540,19 +547,48 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
 
 fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     let quiet = args.quiet || args.json;
-    let scene = Scene::load(&args.scene, args.uv_set)?;
+    let mut scene = Scene::load(&args.scene, args.uv_set)?;
+    if args.write_gltf && args.generate_uvs {
+        return Err(BakeError::InvalidSetting {
+            setting: "--write-gltf",
+            problem: "cannot yet write generated lightmap UVs into the glTF; bake without one of \
+                      --write-gltf and --generate-uvs"
+                .into(),
+        });
+    }
+    let settings = bake_settings(&args, &scene)?;
+    let generated = if args.generate_uvs {
+        let unwrap = UnwrapSettings {
+            texels_per_meter: settings.layout.texels_per_meter,
+            max_resolution: settings.layout.max_resolution,
+            fixed_resolution: settings.layout.fixed_resolution,
+        };
+        let start = std::time::Instant::now();
+        let instances = scene.generate_lightmap_uvs(&unwrap, Some(&args.out.join(unwrap::CACHE_DIR)))?;
+        if !quiet && !instances.is_empty() {
+            let cached = instances.iter().filter(|i| i.cached).count();
+            eprintln!(
+                "generated lightmap UVs for {} instance(s) ({cached} from the cache) in {:.1} s",
+                instances.len(),
+                start.elapsed().as_secs_f64()
+            );
+        }
+        Some(GeneratedUvsReport { settings: unwrap, padding_texels: unwrap::PADDING_TEXELS, instances })
+    } else {
+        None
+    };
     if !quiet {
         for warning in &scene.warnings {
             eprintln!("warning: {warning}");
         }
         for instance in scene.instances.iter().filter(|i| i.lightmap_uv.is_none()) {
             eprintln!(
-                "note: {} (mesh {}) has no TEXCOORD_{}: it occludes, reflects and emits, but gets no lightmap",
+                "note: {} (mesh {}) has no TEXCOORD_{}: it occludes, reflects and emits, but gets no lightmap \
+                 (--generate-uvs gives it one)",
                 instance.node_name, instance.mesh_name, args.uv_set
             );
         }
     }
-    let settings = bake_settings(&args, &scene)?;
     let passes = settings.bounces.map_or(2, |b| b + 1);
     let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(passes));
     if quiet || !std::io::stderr().is_terminal() {
@@ -581,7 +617,8 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             eprintln!("warning: {warning}");
         }
     }
-    let report = report(&scene, &output);
+    let mut report = report(&scene, &output);
+    report.generated_lightmap_uvs = generated;
     let mut extra = Vec::new();
     if args.write_gltf {
         extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &output, args.uv_set)?);

@@ -25,6 +25,7 @@ use crate::gpu::{
 };
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
+use crate::scene::unwrap::{UnwrapSettings, CACHE_DIR};
 use crate::scene::Scene;
 
 /// What the preview shows.
@@ -80,6 +81,28 @@ pub struct Preview {
     pub height: u32,
     pub rgba: Vec<u8>,
     pub validation_messages: u64,
+}
+
+/// Gives the scene the lightmap UVs the bake in `dir` generated, if it did:
+/// the same unwraps, from the bake's cache (or made again, identically,
+/// from the settings `bake.json` records).
+pub fn apply_generated_uvs(scene: &mut Scene, dir: &Path) -> Result<()> {
+    let report_path = dir.join("bake.json");
+    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
+    let report: serde_json::Value = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
+        setting: "--lightmaps",
+        problem: format!("{}: {e}", report_path.display()),
+    })?;
+    let recorded = &report["generated_lightmap_uvs"]["settings"];
+    if recorded.is_null() {
+        return Ok(());
+    }
+    let settings: UnwrapSettings = serde_json::from_value(recorded.clone()).map_err(|e| BakeError::InvalidSetting {
+        setting: "--lightmaps",
+        problem: format!("{}: generated_lightmap_uvs: {e}", report_path.display()),
+    })?;
+    scene.generate_lightmap_uvs(&settings, Some(&dir.join(CACHE_DIR)))?;
+    Ok(())
 }
 
 /// The lightmaps of a bake, as the preview needs them.

@@ -42,7 +42,9 @@ pub fn light_irradiance(light: &PunctualLight, point: Vec3, normal: Vec3) -> f32
     let distance_squared = to_point.length_squared();
     let cos_receiver = -normal.dot(to_point) / distance_squared.sqrt();
     if let LightKind::EmitterSample { corners, weight } = light.kind {
-        if light.direction.dot(point - corners[0]) <= 0.0 {
+        // In front of the sample, which sits just off its triangle's
+        // plane: a receiver on that plane gets nothing.
+        if light.direction.dot(to_point) <= 0.0 {
             return 0.0;
         }
         return weight * triangle_irradiance(point, normal, corners);

@@ -331,19 +331,20 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         let world_area: f32 = instance.triangles.iter().map(|&t| triangle_world_area(instance, t)).sum();
         let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
         let side = resolution(settings, world_area, uv_area);
+        let [width, height] = instance.lightmap_size.unwrap_or([side, side]);
         let lightmap_index = lightmaps.len() as u32;
         lightmaps.push(Lightmap {
             instance: index,
-            width: side,
-            height: side,
+            width,
+            height,
             cache_offset: cache_len,
             uv_area,
             world_area,
         });
         let surface = Surface { scene, instance, index, emitters };
-        let grid = rasterize_lightmap(&surface, uv, side, side);
+        let grid = rasterize_lightmap(&surface, uv, width, height);
         for (cell, footprint) in grid.into_iter().enumerate() {
-            let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % side, y: cell as u32 / side };
+            let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
             let cache_index = cache_len + cell as u32;
             let count = footprint.covered.count_ones();
             if count > 0 {
@@ -370,7 +371,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
                 receivers.push(kind, cache_index, &[point.sample], point.albedo, point.emission, 0.0);
             }
         }
-        cache_len += side * side;
+        cache_len += width * height;
     }
 
     let (vertices, indices) = bundle_geometry(scene, &lightmaps, emitters, &mut receivers, &mut cache_len);
@@ -458,7 +459,7 @@ pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &Emitt
     if texels.lightmaps.is_empty() && settings.volume.is_none() {
         return Err(BakeError::InvalidScene {
             path: scene.path.clone(),
-            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set)".into(),
+            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set, or --generate-uvs)".into(),
         });
     }
     Ok(texels)
@@ -493,6 +494,7 @@ mod tests {
             normals: vec![Vec3::Y; 4],
             texcoords: vec![uv.clone()],
             lightmap_uv: Some(uv),
+            lightmap_size: None,
             colors: vec![Vec4::ONE; 4],
             triangles: vec![[0, 1, 2], [0, 2, 3]],
             triangle_materials: vec![0, 0],

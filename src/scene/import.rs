@@ -234,6 +234,7 @@ impl Importer<'_> {
             normals: Vec::new(),
             texcoords: vec![Vec::new(); set_count],
             lightmap_uv: None,
+            lightmap_size: None,
             colors: Vec::new(),
             triangles: Vec::new(),
             triangle_materials: Vec::new(),

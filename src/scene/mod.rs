@@ -25,6 +25,7 @@ pub mod geometry;
 mod import;
 mod materials;
 mod types;
+pub mod unwrap;
 
 use std::path::Path;
 

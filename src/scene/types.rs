@@ -94,6 +94,9 @@ pub struct MeshInstance {
     /// The lightmap UV set per vertex, when every primitive of the mesh has
     /// it. `None` makes the instance an occluder/emitter without a lightmap.
     pub lightmap_uv: Option<Vec<Vec2>>,
+    /// The lightmap's size when its UVs were generated for it
+    /// ([`crate::scene::unwrap`]): their padding holds at this size only.
+    pub lightmap_size: Option<[u32; 2]>,
     /// COLOR_0 per vertex as linear RGBA (ones when absent).
     pub colors: Vec<Vec4>,
     /// Triangles as indices into the vertex arrays, front face

@@ -1,0 +1,224 @@
+//! Lightmap UV generation (`--generate-uvs`) for meshes without the
+//! lightmap UV set, as Unity, Bakery and Godot generate theirs.
+//!
+//! **Unwrapper.** `uvunwrap`: a pure-Rust implementation of xatlas's
+//! pipeline (charts grown within a normal cone, LSCM flattening with
+//! as-rigid-as-possible refinement, shape packing), chosen over the one
+//! crate that binds xatlas (`xatlas-rs`, which vendors xatlas as of 2019 and
+//! hands out slices of C memory with unchecked lifetimes) for being
+//! maintained, safe and deterministic. Its output is checked here, not
+//! trusted: `tests/unwrap.rs` rasterizes the charts and counts overlaps.
+//!
+//! **Density and padding.** Each unwrap is packed at the bake's
+//! `--texels-per-meter` in world units, with [`PADDING_TEXELS`] empty texels
+//! around every chart, onto one page that grows to fit; the page is that
+//! instance's lightmap, so the padding holds in real texels and bilinear
+//! filtering and dilation never bleed between charts. A page over
+//! `--max-resolution` (or any page with `--resolution N`) is packed instead
+//! at the density that fills one page of that side.
+//!
+//! **Sharing.** Instances of one mesh with the same world area share one
+//! unwrap (their vertex order is the mesh's); every instance still gets its
+//! own lightmap.
+//!
+//! **Cache.** An unwrap is stored under `DIR/lightmap-uvs/<hash>.bin`,
+//! the hash covering the world positions, the triangles and the packing
+//! options, so a re-bake into the same directory reuses it and `preview`
+//! maps the lightmaps with the same UVs.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::BakeError;
+use crate::scene::{MeshInstance, Scene};
+
+/// Empty texels around every chart (charts are twice this apart).
+pub const PADDING_TEXELS: u32 = 2;
+
+/// The directory of cached unwraps inside a bake's output directory.
+pub const CACHE_DIR: &str = "lightmap-uvs";
+
+/// How generated lightmaps are sized (recorded in `bake.json`, so that
+/// `preview` finds the same cached unwraps).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UnwrapSettings {
+    pub texels_per_meter: f32,
+    pub max_resolution: u32,
+    /// Every generated lightmap packed into one page this many texels wide.
+    pub fixed_resolution: Option<u32>,
+}
+
+/// One unwrap: the new vertices (each the input vertex `xref`), the same
+/// triangles, the lightmap UVs, and the page the charts were packed on.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Unwrap {
+    xref: Vec<u32>,
+    indices: Vec<u32>,
+    uv: Vec<[f32; 2]>,
+    width: u32,
+    height: u32,
+}
+
+/// What `--generate-uvs` did, for `bake.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct GeneratedUvsReport {
+    pub settings: UnwrapSettings,
+    pub padding_texels: u32,
+    pub instances: Vec<GeneratedUvs>,
+}
+
+/// What `--generate-uvs` did to one instance.
+#[derive(Debug, Clone, Serialize)]
+pub struct GeneratedUvs {
+    pub node: String,
+    pub mesh: String,
+    pub width: u32,
+    pub height: u32,
+    /// Whether the unwrap came from the cache.
+    pub cached: bool,
+}
+
+fn pack(positions: &[[f32; 3]], indices: &[u32], density: uvunwrap::Density) -> Result<uvunwrap::Atlas, String> {
+    let mesh = uvunwrap::MeshInput::new(positions, indices);
+    let options = uvunwrap::Options { density, padding: PADDING_TEXELS, ..uvunwrap::Options::default() };
+    uvunwrap::generate(&[mesh], &options).map_err(|e| e.to_string())
+}
+
+fn unwrap(instance: &MeshInstance, settings: &UnwrapSettings) -> Result<Unwrap, String> {
+    let positions: Vec<[f32; 3]> = instance.positions.iter().map(|p| p.to_array()).collect();
+    let indices: Vec<u32> = instance.triangles.iter().flatten().copied().collect();
+    let fit_page = |side: u32| uvunwrap::Density::Auto { page_size: side };
+    let mut atlas = match settings.fixed_resolution {
+        Some(side) => pack(&positions, &indices, fit_page(side))?,
+        None => pack(
+            &positions,
+            &indices,
+            uvunwrap::Density::Fixed { texels_per_unit: settings.texels_per_meter, page_size: None },
+        )?,
+    };
+    if atlas.width.max(atlas.height) > settings.max_resolution {
+        atlas = pack(&positions, &indices, fit_page(settings.max_resolution))?;
+    }
+    if atlas.page_count != 1 {
+        return Err(format!("its charts do not fit one {}-texel lightmap", atlas.width));
+    }
+    let mesh = atlas.meshes.into_iter().next().ok_or("the unwrapper returned no mesh")?;
+    Ok(Unwrap {
+        xref: mesh.vertices.iter().map(|v| v.xref).collect(),
+        uv: mesh.vertices.iter().map(|v| v.uv).collect(),
+        indices: mesh.indices,
+        width: atlas.width,
+        height: atlas.height,
+    })
+}
+
+/// The cache key of one unwrap: its input and options.
+fn unwrap_hash(instance: &MeshInstance, settings: &UnwrapSettings) -> String {
+    let mut hasher = blake3::Hasher::new();
+    hasher.update(b"bundlebake unwrap 1");
+    for p in &instance.positions {
+        hasher.update(bytemuck::cast_slice(&p.to_array()));
+    }
+    for t in &instance.triangles {
+        hasher.update(bytemuck::cast_slice(t));
+    }
+    hasher.update(&settings.texels_per_meter.to_le_bytes());
+    hasher.update(&settings.max_resolution.to_le_bytes());
+    hasher.update(&settings.fixed_resolution.unwrap_or(0).to_le_bytes());
+    hasher.update(&PADDING_TEXELS.to_le_bytes());
+    hasher.finalize().to_hex()[..32].to_owned()
+}
+
+/// The instance with the unwrap's vertices: every attribute copied from
+/// the vertex each new one came from.
+fn apply(instance: &mut MeshInstance, unwrap: &Unwrap) {
+    let pick = |values: &[Vec3]| unwrap.xref.iter().map(|&x| values[x as usize]).collect::<Vec<_>>();
+    instance.positions = pick(&instance.positions);
+    instance.normals = pick(&instance.normals);
+    instance.texcoords = instance
+        .texcoords
+        .iter()
+        .map(|set| unwrap.xref.iter().map(|&x| set[x as usize]).collect())
+        .collect();
+    instance.colors = unwrap.xref.iter().map(|&x| instance.colors[x as usize]).collect();
+    instance.triangles = unwrap.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+    instance.lightmap_uv = Some(unwrap.uv.iter().map(|&uv| Vec2::from(uv)).collect());
+    instance.lightmap_size = Some([unwrap.width, unwrap.height]);
+}
+
+impl Scene {
+    /// Gives every instance without lightmap UVs generated ones, reading
+    /// and writing unwraps under `cache` (a bake's `DIR/lightmap-uvs`)
+    /// when given.
+    pub fn generate_lightmap_uvs(
+        &mut self,
+        settings: &UnwrapSettings,
+        cache: Option<&Path>,
+    ) -> Result<Vec<GeneratedUvs>, BakeError> {
+        let mut shared: HashMap<(usize, u32), (Unwrap, bool)> = HashMap::new();
+        let mut records = Vec::new();
+        let path = self.path.clone();
+        for instance in self.instances.iter_mut().filter(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty()) {
+            let area: f32 = instance
+                .triangles
+                .iter()
+                .map(|t| {
+                    let p = t.map(|i| instance.positions[i as usize]);
+                    0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+                })
+                .sum();
+            // Same mesh, same world area to 0.1%: the same unwrap.
+            let key = (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32);
+            if !shared.contains_key(&key) {
+                let hash = unwrap_hash(instance, settings);
+                let file = cache.map(|dir| dir.join(format!("{hash}.bin")));
+                let cached = file
+                    .as_ref()
+                    .and_then(|f| std::fs::read(f).ok())
+                    .and_then(|bytes| bincode::deserialize::<Unwrap>(&bytes).ok())
+                    .filter(|u| u.xref.iter().all(|&x| (x as usize) < instance.positions.len()));
+                let (unwrap, from_cache) = match cached {
+                    Some(u) => (u, true),
+                    None => {
+                        let u = unwrap(instance, settings).map_err(|problem| BakeError::InvalidScene {
+                            path: path.clone(),
+                            problem: format!(
+                                "cannot generate lightmap UVs for {} (mesh {}): {problem}",
+                                instance.node_name, instance.mesh_name
+                            ),
+                        })?;
+                        if let (Some(file), Ok(bytes)) = (&file, bincode::serialize(&u)) {
+                            write_cache(file, &bytes)?;
+                        }
+                        (u, false)
+                    }
+                };
+                shared.insert(key, (unwrap, from_cache));
+            }
+            let (unwrap, cached) = &shared[&key];
+            apply(instance, unwrap);
+            records.push(GeneratedUvs {
+                node: instance.node_name.clone(),
+                mesh: instance.mesh_name.clone(),
+                width: unwrap.width,
+                height: unwrap.height,
+                cached: *cached,
+            });
+        }
+        Ok(records)
+    }
+}
+
+/// Writes one cache file atomically: a temporary name, renamed.
+fn write_cache(file: &Path, bytes: &[u8]) -> Result<(), BakeError> {
+    let io = |e: std::io::Error| BakeError::Io { path: file.to_path_buf(), source: e };
+    if let Some(dir) = file.parent() {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let temporary = file.with_extension("bin.tmp");
+    std::fs::write(&temporary, bytes).map_err(io)?;
+    std::fs::rename(&temporary, file).map_err(io)
+}
