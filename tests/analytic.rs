@@ -195,15 +195,6 @@ fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
     assert!(worst < 0.01);
 }
 
-/// ∫ cos θ_e cos θ_r / r² dA over the rectangle [0, a] × [0, b] of a plane
-/// at height h, seen from the foot of its corner: π times the classic
-/// corner view factor; odd in a and in b, so rectangles anywhere above the
-/// point are sums and differences of four.
-fn corner_rectangle_irradiance(a: f32, b: f32, h: f32) -> f32 {
-    let (ra, rb) = ((a * a + h * h).sqrt(), (b * b + h * h).sqrt());
-    0.5 * (a / ra * (b / ra).atan() + b / rb * (a / rb).atan())
-}
-
 /// A 0.5 m square emitter (Le = 2, one-sided, facing down) 1 m above a
 /// floor, sampled as a light: under it the floor receives the rectangle's
 /// view factor, π·Le·F, at every texel, where direction bundles alone
@@ -230,8 +221,10 @@ fn small_square_emitter_gives_its_view_factor(backend: Backend) {
             .map(|s| {
                 let (x0, z0) = (corner.x - s.position[0], corner.z - s.position[2]);
                 let (x1, z1) = (x0 + side, z0 + side);
-                let f = |a, b| corner_rectangle_irradiance(a, b, h);
-                le * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
+                // The corner view factor is odd in a and b: the
+                // rectangle anywhere above the point is four of them.
+                let f = |a, b| corner_view_factor(a, b, h);
+                le * std::f32::consts::PI * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
             })
             .sum::<f32>()
             / 4.0;

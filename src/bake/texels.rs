@@ -333,14 +333,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         let side = resolution(settings, world_area, uv_area);
         let [width, height] = instance.lightmap_size.unwrap_or([side, side]);
         let lightmap_index = lightmaps.len() as u32;
-        lightmaps.push(Lightmap {
-            instance: index,
-            width,
-            height,
-            cache_offset: cache_len,
-            uv_area,
-            world_area,
-        });
+        lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area });
         let surface = Surface { scene, instance, index, emitters };
         let grid = rasterize_lightmap(&surface, uv, width, height);
         for (cell, footprint) in grid.into_iter().enumerate() {
@@ -459,7 +452,8 @@ pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &Emitt
     if texels.lightmaps.is_empty() && settings.volume.is_none() {
         return Err(BakeError::InvalidScene {
             path: scene.path.clone(),
-            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set, or --generate-uvs)".into(),
+            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set, or --generate-uvs)"
+                .into(),
         });
     }
     Ok(texels)

@@ -138,11 +138,8 @@ fn apply(instance: &mut MeshInstance, unwrap: &Unwrap) {
     let pick = |values: &[Vec3]| unwrap.xref.iter().map(|&x| values[x as usize]).collect::<Vec<_>>();
     instance.positions = pick(&instance.positions);
     instance.normals = pick(&instance.normals);
-    instance.texcoords = instance
-        .texcoords
-        .iter()
-        .map(|set| unwrap.xref.iter().map(|&x| set[x as usize]).collect())
-        .collect();
+    instance.texcoords =
+        instance.texcoords.iter().map(|set| unwrap.xref.iter().map(|&x| set[x as usize]).collect()).collect();
     instance.colors = unwrap.xref.iter().map(|&x| instance.colors[x as usize]).collect();
     instance.triangles = unwrap.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
     instance.lightmap_uv = Some(unwrap.uv.iter().map(|&uv| Vec2::from(uv)).collect());

@@ -1,0 +1,166 @@
+//! Generated lightmap UVs (`--generate-uvs`): charts that never overlap,
+//! texels for every triangle, and padding that leaks nothing.
+
+mod common;
+
+use std::path::PathBuf;
+
+use bundlebake::bake::texels::{LayoutSettings, ReceiverKind};
+use bundlebake::bake::{Backend, BakeSettings};
+use bundlebake::scene::unwrap::UnwrapSettings;
+use bundlebake::scene::{MeshInstance, Scene};
+use common::*;
+use glam::{Vec2, Vec3};
+
+fn unwrap_settings(texels_per_meter: f32) -> UnwrapSettings {
+    UnwrapSettings { texels_per_meter, max_resolution: 1024, fixed_resolution: None }
+}
+
+/// Points of a 4 × 4 grid per texel inside more than one triangle of the
+/// instance's lightmap, and its triangles with no UV area.
+fn overlaps(instance: &MeshInstance) -> (usize, usize) {
+    let [width, height] = instance.lightmap_size.expect("generated");
+    let uv = instance.lightmap_uv.as_ref().unwrap();
+    let size = Vec2::new(width as f32, height as f32);
+    let mut hits = vec![0u8; (width * height * 16) as usize];
+    let mut flat = 0;
+    for t in &instance.triangles {
+        let p = t.map(|i| uv[i as usize] * size * 4.0);
+        let double_area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+        if double_area.abs() < 1e-9 {
+            flat += 1;
+            continue;
+        }
+        let (lo, hi) = (p[0].min(p[1]).min(p[2]).floor(), p[0].max(p[1]).max(p[2]).ceil());
+        for y in lo.y.max(0.0) as u32..(hi.y as u32).min(height * 4) {
+            for x in lo.x.max(0.0) as u32..(hi.x as u32).min(width * 4) {
+                let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let inside = (0..3).all(|k| {
+                    let (a, b) = (p[k], p[(k + 1) % 3]);
+                    (b - a).perp_dot(q - a) * double_area.signum() > 1e-4
+                });
+                if inside {
+                    hits[(y * width * 4 + x) as usize] += 1;
+                }
+            }
+        }
+    }
+    (hits.iter().filter(|&&h| h > 1).count(), flat)
+}
+
+#[test]
+fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/cornell-box/cornellBox-2.80-Eevee-gltf.gltf");
+    let mut scene = Scene::load(&path, 1).unwrap();
+    let without: Vec<String> =
+        scene.instances.iter().filter(|i| i.lightmap_uv.is_none()).map(|i| i.node_name.clone()).collect();
+    assert_eq!(without.len(), 8, "the lamp and seven logo parts lack TEXCOORD_1");
+    let cache = test_dir("unwrap_cache");
+    let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache)).unwrap();
+    assert_eq!(generated.len(), 8);
+    assert!(generated.iter().all(|g| !g.cached));
+    for instance in scene.instances.iter().filter(|i| without.contains(&i.node_name)) {
+        let (overlapping, flat) = overlaps(instance);
+        println!(
+            "{}: {:?} texels, {overlapping} overlapping points, {flat} flat triangles",
+            instance.node_name, instance.lightmap_size
+        );
+        assert_eq!(overlapping, 0, "{}: charts overlap", instance.node_name);
+        assert_eq!(flat, 0, "{}: a triangle without UV area", instance.node_name);
+        let uv = instance.lightmap_uv.as_ref().unwrap();
+        assert!(uv.iter().all(|u| (0.0..=1.0).contains(&u.x) && (0.0..=1.0).contains(&u.y)));
+    }
+
+    // Every triangle of them gets at least one receiver sample.
+    let settings = BakeSettings { layout: LayoutSettings::default(), ..test_settings() };
+    let texels = bundlebake::bake::texels::layout_receivers(&scene, &settings, &Default::default()).unwrap();
+    for lightmap in &texels.lightmaps {
+        let instance = &scene.instances[lightmap.instance];
+        if !without.contains(&instance.node_name) {
+            continue;
+        }
+        let samples: Vec<Vec3> = texels
+            .receivers
+            .kinds
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| matches!(k, ReceiverKind::Texel { lightmap: l, .. } if texels.lightmaps[*l as usize].instance == lightmap.instance))
+            .flat_map(|(r, _)| texels.receivers.samples[r * 4..r * 4 + 4].iter().map(|s| Vec3::from_slice(&s.position[..3])))
+            .collect();
+        let bare = instance
+            .triangles
+            .iter()
+            .filter(|t| {
+                let p = t.map(|i| instance.positions[i as usize]);
+                let n = (p[1] - p[0]).cross(p[2] - p[0]);
+                // Degenerate triangles have nothing to light.
+                n.length() > 1e-10
+                    && !samples.iter().any(|&s| {
+                        let inside = (0..3).all(|k| (p[(k + 1) % 3] - p[k]).cross(s - p[k]).dot(n) >= -1e-7);
+                        inside && (s - p[0]).dot(n.normalize()).abs() < 1e-4
+                    })
+            })
+            .count();
+        println!("{}: {bare} of {} triangles without a sample", instance.node_name, instance.triangles.len());
+        assert_eq!(bare, 0, "{}: triangles without texels", instance.node_name);
+    }
+
+    // A second run reads every unwrap from the cache.
+    let mut again = Scene::load(&path, 1).unwrap();
+    let cached = again.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache)).unwrap();
+    assert!(cached.iter().all(|g| g.cached));
+    for (a, b) in again.instances.iter().zip(&scene.instances) {
+        assert_eq!(a.lightmap_uv, b.lightmap_uv);
+    }
+}
+
+/// The closed furnace (Le = ρ = 0.5) built as one mesh without lightmap
+/// UVs: its six walls are charts of one generated lightmap, two texels of
+/// padding apart, and the converged bake still gives π·Le/(1−ρ): neither
+/// the padding nor dilation lets a chart read its neighbour.
+fn generated_furnace(backend: Backend) {
+    let dir = test_dir(&format!("generated_furnace_{backend:?}"));
+    let walls = closed_box("", Vec3::splat(-1.0), Vec3::new(1.0, 1.5, 2.0), MaterialSpec::emitter(0.5, 0.5));
+    let mut merged = walls[0].clone().without_lightmap();
+    merged.name = "furnace".into();
+    merged.positions.clear();
+    merged.normals = Some(Vec::new());
+    merged.indices.clear();
+    for wall in &walls {
+        let base = merged.positions.len() as u32;
+        merged.positions.extend(&wall.positions);
+        merged.normals.as_mut().unwrap().extend(wall.normals.as_ref().unwrap());
+        merged.indices.extend(wall.indices.iter().map(|i| base + i));
+    }
+    let mut scene = Scene::load(&write_gltf(&dir, "furnace", &[merged]), 1).unwrap();
+    scene.generate_lightmap_uvs(&unwrap_settings(8.0), None).unwrap();
+    let settings = BakeSettings {
+        backend,
+        bounces: None,
+        layout: LayoutSettings { texels_per_meter: 8.0, ..LayoutSettings::default() },
+        ..test_settings()
+    };
+    let output = bake_checked(&scene, &settings);
+    assert_eq!(output.texels.lightmaps.len(), 1);
+    let mean = mean_texel_irradiance(&output, 0).x;
+    let expected = std::f32::consts::PI * 0.5 / (1.0 - 0.5);
+    let error = (mean - expected).abs() / expected;
+    // The dilated image too: every texel a runtime may filter.
+    let image = &output.lightmaps[0];
+    let lowest = image.iter().map(|e| e.x).fold(f32::MAX, f32::min);
+    println!(
+        "{backend:?} generated-UV furnace: mean E {mean} against {expected} (error {error:.5}), lowest texel {lowest}"
+    );
+    assert!(error < 0.01);
+    assert!(lowest > 0.9 * expected, "a texel reads black or a neighbour's light: {lowest}");
+}
+
+#[test]
+fn furnace_with_generated_uvs_gives_pi_le_over_one_minus_rho_on_vulkan() {
+    generated_furnace(Backend::Vulkan);
+}
+
+#[test]
+fn furnace_with_generated_uvs_gives_pi_le_over_one_minus_rho_on_cpu() {
+    generated_furnace(Backend::Cpu);
+}
