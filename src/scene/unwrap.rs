@@ -26,6 +26,7 @@
 //! options, so a re-bake into the same directory reuses it and `preview`
 //! maps the lightmaps with the same UVs.
 
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -169,31 +170,14 @@ impl Scene {
                 .sum();
             // Same mesh, same world area to 0.1%: the same unwrap.
             let key = (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32);
-            if !shared.contains_key(&key) {
-                let hash = unwrap_hash(instance, settings);
-                let file = cache.map(|dir| dir.join(format!("{hash}.bin")));
-                let cached = file
-                    .as_ref()
-                    .and_then(|f| std::fs::read(f).ok())
-                    .and_then(|bytes| bincode::deserialize::<Unwrap>(&bytes).ok())
-                    .filter(|u| u.xref.iter().all(|&x| (x as usize) < instance.positions.len()));
-                let (unwrap, from_cache) = match cached {
-                    Some(u) => (u, true),
-                    None => {
-                        let u = unwrap(instance, settings).map_err(|problem| BakeError::InvalidScene {
-                            path: path.clone(),
-                            problem: format!(
-                                "cannot generate lightmap UVs for {} (mesh {}): {problem}",
-                                instance.node_name, instance.mesh_name
-                            ),
-                        })?;
-                        if let (Some(file), Ok(bytes)) = (&file, bincode::serialize(&u)) {
-                            write_cache(file, &bytes)?;
-                        }
-                        (u, false)
-                    }
-                };
-                shared.insert(key, (unwrap, from_cache));
+            if let Entry::Vacant(slot) = shared.entry(key) {
+                slot.insert(cached_unwrap(instance, settings, cache).map_err(|problem| BakeError::InvalidScene {
+                    path: path.clone(),
+                    problem: format!(
+                        "cannot generate lightmap UVs for {} (mesh {}): {problem}",
+                        instance.node_name, instance.mesh_name
+                    ),
+                })?);
             }
             let (unwrap, cached) = &shared[&key];
             apply(instance, unwrap);
@@ -207,6 +191,30 @@ impl Scene {
         }
         Ok(records)
     }
+}
+
+/// The unwrap of `instance`, from the cache under `cache` when it holds it
+/// (and whether it did), or made and stored there.
+fn cached_unwrap(
+    instance: &MeshInstance,
+    settings: &UnwrapSettings,
+    cache: Option<&Path>,
+) -> Result<(Unwrap, bool), String> {
+    let file = cache.map(|dir| dir.join(format!("{}.bin", unwrap_hash(instance, settings))));
+    let cached = file
+        .as_ref()
+        .and_then(|f| std::fs::read(f).ok())
+        .and_then(|bytes| bincode::deserialize::<Unwrap>(&bytes).ok())
+        .filter(|u| u.xref.iter().all(|&x| (x as usize) < instance.positions.len()));
+    if let Some(unwrap) = cached {
+        return Ok((unwrap, true));
+    }
+    let made = unwrap(instance, settings)?;
+    if let Some(file) = &file {
+        let bytes = bincode::serialize(&made).map_err(|e| e.to_string())?;
+        write_cache(file, &bytes).map_err(|e| e.to_string())?;
+    }
+    Ok((made, false))
 }
 
 /// Writes one cache file atomically: a temporary name, renamed.
