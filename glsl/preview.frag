@@ -45,18 +45,19 @@ vec3 lightmap_irradiance(uint lightmap, vec2 uv) {
     return mix(top, bottom, f.y);
 }
 
-// Bilinear with repeat, texel centres at (i + 0.5) / size.
-vec4 base_color_texture(PreviewMaterial m, vec2 uv) {
-    vec2 p = uv * vec2(m.texture_width, m.texture_height) - 0.5;
+// Bilinear with repeat, texel centres at (i + 0.5) / size, of the texture
+// whose first texel is `offset` in the texture buffer.
+vec4 sample_texture(uint offset, uint width, uint height, vec2 uv) {
+    vec2 p = uv * vec2(width, height) - 0.5;
     vec2 base = floor(p);
     vec2 f = p - base;
-    ivec2 size = ivec2(m.texture_width, m.texture_height);
+    ivec2 size = ivec2(width, height);
     ivec2 i0 = ivec2(base);
     vec4 t[4];
     for (int k = 0; k < 4; ++k) {
         ivec2 c = (i0 + ivec2(k & 1, k >> 1)) % size;
         c += size * ivec2(lessThan(c, ivec2(0)));
-        t[k] = texture_texels[m.texture_offset + uint(c.y * size.x + c.x)];
+        t[k] = texture_texels[offset + uint(c.y * size.x + c.x)];
     }
     return mix(mix(t[0], t[1], f.x), mix(t[2], t[3], f.x), f.y);
 }
@@ -95,10 +96,15 @@ void main() {
     } else {
         vec4 base = m.base_color * in_color;
         if (m.texture_offset != PREVIEW_NO_TEXTURE) {
-            base *= base_color_texture(m, in_material_uv);
+            base *= sample_texture(m.texture_offset, m.texture_width, m.texture_height, in_material_uv);
+        }
+        vec3 emission = m.emissive_two_sided.rgb;
+        if (m.emissive_texture_offset != PREVIEW_NO_TEXTURE) {
+            emission *= sample_texture(
+                m.emissive_texture_offset, m.emissive_texture_width, m.emissive_texture_height, in_material_uv).rgb;
         }
         vec3 albedo = clamp(base.rgb * (1.0 - m.metallic), 0.0, 1.0);
-        color = albedo * e / 3.14159265 + m.emissive_two_sided.rgb;
+        color = albedo * e / 3.14159265 + emission;
     }
     // The back of a one-sided surface carries no light (as in the bake).
     if (!gl_FrontFacing && !two_sided) {

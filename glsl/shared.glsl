@@ -77,7 +77,7 @@
 #define PREVIEW_BINDING_LIGHTMAPS 3
 #define PREVIEW_BINDING_IRRADIANCE 4
 #define PREVIEW_VERTEX_BYTES 64
-#define PREVIEW_MATERIAL_BYTES 48
+#define PREVIEW_MATERIAL_BYTES 64
 #define PREVIEW_PUSH_BYTES 96
 #define PREVIEW_NO_LIGHTMAP 0xffffffff
 #define PREVIEW_NO_TEXTURE 0xffffffff
@@ -172,6 +172,11 @@ struct PreviewMaterial {
     uint texture_width;
     uint texture_height;
     float metallic;
+    // The emissive texture, sampled with the base colour's UV set.
+    uint emissive_texture_offset; // or PREVIEW_NO_TEXTURE
+    uint emissive_texture_width;
+    uint emissive_texture_height;
+    uint padding;
 };
 
 #ifdef PREVIEW_SIDE

@@ -26,7 +26,7 @@ use crate::gpu::{
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
 use crate::scene::unwrap::{UnwrapSettings, CACHE_DIR};
-use crate::scene::Scene;
+use crate::scene::{Scene, Texture};
 
 /// What the preview shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -212,18 +212,21 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     }
     let baked = load_lightmaps(scene, lightmap_dir)?;
     let mut textures: Vec<[f32; 4]> = Vec::new();
+    let mut upload = |texture: Option<&Texture>| match texture {
+        Some(t) => {
+            let offset = textures.len() as u32;
+            textures.extend(t.texels.iter().map(|v| v.to_array()));
+            (offset, t.width, t.height)
+        }
+        None => (shared::PREVIEW_NO_TEXTURE, 0, 0),
+    };
     let materials: Vec<PreviewMaterial> = scene
         .materials
         .iter()
         .map(|m| {
-            let (texture_offset, texture_width, texture_height) = match &m.base_color_texture {
-                Some(t) => {
-                    let offset = textures.len() as u32;
-                    textures.extend(t.texels.iter().map(|v| v.to_array()));
-                    (offset, t.width, t.height)
-                }
-                None => (shared::PREVIEW_NO_TEXTURE, 0, 0),
-            };
+            let (texture_offset, texture_width, texture_height) = upload(m.base_color_texture.as_ref());
+            let (emissive_texture_offset, emissive_texture_width, emissive_texture_height) =
+                upload(m.emissive_texture.as_ref());
             PreviewMaterial {
                 base_color: m.base_color_factor.to_array(),
                 emissive_two_sided: m.emissive.extend(if m.double_sided { 1.0 } else { 0.0 }).to_array(),
@@ -231,6 +234,10 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
                 texture_width,
                 texture_height,
                 metallic: m.metallic_factor,
+                emissive_texture_offset,
+                emissive_texture_width,
+                emissive_texture_height,
+                padding: 0,
             }
         })
         .collect();
@@ -247,7 +254,13 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
         }
         for v in 0..instance.positions.len() {
             let material = &scene.materials[material_of[v] as usize];
-            let set = material.base_color_texture.as_ref().map_or(0, |t| t.tex_coord as usize);
+            // One UV set per vertex: the base colour's, else the emissive
+            // texture's.
+            let set = material
+                .base_color_texture
+                .as_ref()
+                .or(material.emissive_texture.as_ref())
+                .map_or(0, |t| t.tex_coord as usize);
             vertices.push(PreviewVertex {
                 position: instance.positions[v].to_array(),
                 material: material_of[v],

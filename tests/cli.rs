@@ -240,3 +240,38 @@ fn report_is_one_page_with_preview_thumbnails_plan_and_timings() {
     }
     assert!(!html.contains("src=\"http"), "the report must be self-contained");
 }
+
+#[test]
+fn generated_uvs_give_every_mesh_a_lightmap_that_preview_maps() {
+    let dir = test_dir("cli_generated_uvs");
+    // The plane has TEXCOORD_1; a second, bare quad has none.
+    let bare =
+        MeshSpec::quad("bare", Vec3::new(-1.0, 0.5, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5))
+            .without_lightmap();
+    let (plane_mesh, _) = plane(&dir);
+    let scene = write_gltf(&dir, "two", &[plane_mesh, bare]);
+    let out = dir.join("out");
+    let (scene, out) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = small_bake_args(scene, out);
+    args.push("--generate-uvs");
+    let baked = bundlebake(&args);
+    assert!(baked.status.success(), "{}", String::from_utf8_lossy(&baked.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/bake.json")).unwrap()).unwrap();
+    assert_eq!(report["lightmaps"].as_array().unwrap().len(), 2, "the bare quad gets a lightmap");
+    let generated = &report["generated_lightmap_uvs"]["instances"];
+    assert_eq!(generated[0]["node"], "bare");
+    let png = dir.join("preview.png");
+    let previewed =
+        bundlebake(&["preview", scene, "--lightmaps", out, "--out", png.to_str().unwrap(), "--size", "64x48"]);
+    assert!(previewed.status.success(), "{}", String::from_utf8_lossy(&previewed.stderr));
+
+    // Generated UVs cannot go into --write-gltf yet: refused before baking.
+    let refused_out = dir.join("refused");
+    let mut refused = small_bake_args(scene, refused_out.to_str().unwrap());
+    refused.extend(["--generate-uvs", "--write-gltf"]);
+    let refused = bundlebake(&refused);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--write-gltf"));
+    assert!(!refused_out.exists(), "nothing written");
+}

@@ -107,6 +107,10 @@ pub struct PreviewMaterial {
     pub texture_width: u32,
     pub texture_height: u32,
     pub metallic: f32,
+    pub emissive_texture_offset: u32,
+    pub emissive_texture_width: u32,
+    pub emissive_texture_height: u32,
+    pub padding: u32,
 }
 
 /// Push constants of the preview renderer.
