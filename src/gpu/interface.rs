@@ -204,7 +204,18 @@ mod tests {
             host_struct!(
                 PreviewMaterial,
                 shared::PREVIEW_MATERIAL_BYTES,
-                [base_color, emissive_two_sided, texture_offset, texture_width, texture_height, metallic]
+                [
+                    base_color,
+                    emissive_two_sided,
+                    texture_offset,
+                    texture_width,
+                    texture_height,
+                    metallic,
+                    emissive_texture_offset,
+                    emissive_texture_width,
+                    emissive_texture_height,
+                    padding
+                ]
             ),
             host_struct!(
                 PreviewPush,
