@@ -255,18 +255,18 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
         for v in 0..instance.positions.len() {
             let material = &scene.materials[material_of[v] as usize];
             // One UV set per vertex: the base colour's, else the emissive
-            // texture's.
-            let set = material
-                .base_color_texture
-                .as_ref()
-                .or(material.emissive_texture.as_ref())
-                .map_or(0, |t| t.tex_coord as usize);
+            // texture's, with its texture transform (affine: applied per
+            // vertex, it interpolates exactly).
+            let texture = material.base_color_texture.as_ref().or(material.emissive_texture.as_ref());
+            let set = texture.map_or(0, |t| t.tex_coord as usize);
+            let uv = instance.texcoords.get(set).map_or(Vec2::ZERO, |s| s[v]);
+            let material_uv = texture.map_or(uv, |t| t.uv_transform.transform_point2(uv));
             vertices.push(PreviewVertex {
                 position: instance.positions[v].to_array(),
                 material: material_of[v],
                 normal: instance.normals[v].to_array(),
                 lightmap: baked.of_instance[i].unwrap_or(shared::PREVIEW_NO_LIGHTMAP),
-                material_uv: instance.texcoords.get(set).map_or(Vec2::ZERO, |s| s[v]).to_array(),
+                material_uv: material_uv.to_array(),
                 lightmap_uv: instance.lightmap_uv.as_ref().map_or(Vec2::ZERO, |uv| uv[v]).to_array(),
                 color: instance.colors.get(v).copied().unwrap_or(Vec4::ONE).to_array(),
             });

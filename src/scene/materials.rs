@@ -7,7 +7,8 @@ use glam::{Vec2, Vec3, Vec4};
 use crate::scene::types::{Material, Texture};
 
 impl Texture {
-    /// Bilinearly filtered texel at `uv`, texel centres at
+    /// Bilinearly filtered texel at `uv` (after the texture's
+    /// KHR_texture_transform), texel centres at
     /// ((i + 0.5) / width, (j + 0.5) / height).
     ///
     /// The glTF sampler is ignored: wrapping is always REPEAT and filtering
@@ -18,6 +19,7 @@ impl Texture {
     /// If `texels` holds fewer than `width × height` texels (textures from
     /// [`Scene::load`] always hold exactly that many).
     pub fn sample(&self, uv: Vec2) -> Vec4 {
+        let uv = self.uv_transform.transform_point2(uv);
         let width = self.width as usize;
         let height = self.height as usize;
         // Wrapping uv into [0, 1) before scaling keeps precision for UVs far
@@ -139,7 +141,19 @@ fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb
             }
         })
         .collect();
-    Ok(Texture { width: image.width, height: image.height, texels, tex_coord: info.tex_coord() })
+    let (uv_transform, tex_coord) = match info.texture_transform() {
+        Some(t) => (uv_transform(t.offset(), t.rotation(), t.scale()), t.tex_coord().unwrap_or(info.tex_coord())),
+        None => (glam::Affine2::IDENTITY, info.tex_coord()),
+    };
+    Ok(Texture { width: image.width, height: image.height, texels, tex_coord, uv_transform })
+}
+
+/// KHR_texture_transform's `translation · rotation · scale`, the rotation
+/// matrix as the extension's GLSL has it (columns (cos, sin), (−sin, cos)):
+/// `(u, v) → (cos·u − sin·v, sin·u + cos·v)`.
+pub(super) fn uv_transform(offset: [f32; 2], rotation: f32, scale: [f32; 2]) -> glam::Affine2 {
+    let linear = glam::Mat2::from_angle(rotation) * glam::Mat2::from_diagonal(Vec2::from(scale));
+    glam::Affine2::from_mat2_translation(linear, Vec2::from(offset))
 }
 
 /// The channel encodings of [`gltf::image::Format`].

@@ -570,7 +570,13 @@ mod tests {
     fn texture_sampling_wraps_and_filters_bilinearly() {
         let red = Vec4::new(1.0, 0.0, 0.0, 1.0);
         let blue = Vec4::new(0.0, 0.0, 1.0, 1.0);
-        let texture = Texture { width: 2, height: 1, texels: vec![red, blue], tex_coord: 1 };
+        let texture = Texture {
+            width: 2,
+            height: 1,
+            texels: vec![red, blue],
+            tex_coord: 1,
+            uv_transform: glam::Affine2::IDENTITY,
+        };
         assert_eq!(texture.sample(Vec2::new(0.25, 0.5)), red);
         assert_eq!(texture.sample(Vec2::new(0.75, 0.5)), blue);
         assert_eq!(texture.sample(Vec2::new(0.5, 0.5)), red.lerp(blue, 0.5));
@@ -596,6 +602,25 @@ mod tests {
         // A missing set samples at (0, 0): the red/blue midpoint.
         assert_close(material.emission(&[]), Vec3::new(1.0, 0.0, 1.0));
         assert!((srgb_to_linear(0.5) - 0.214_041_14).abs() < 1e-6);
+    }
+
+    #[test]
+    fn texture_transform_is_translation_rotation_scale() {
+        // KHR_texture_transform: scale (2, 3), then the extension's rotation
+        // matrix, columns (cos, sin) and (−sin, cos), then the offset.
+        let t = super::materials::uv_transform([0.1, 0.2], std::f32::consts::FRAC_PI_2, [2.0, 3.0]);
+        let uv = t.transform_point2(Vec2::ONE);
+        assert!((uv - Vec2::new(-2.9, 2.2)).length() < 1e-5, "{uv}");
+        let red = Vec4::new(1.0, 0.0, 0.0, 1.0);
+        let blue = Vec4::new(0.0, 0.0, 1.0, 1.0);
+        let shifted = Texture {
+            width: 2,
+            height: 1,
+            texels: vec![red, blue],
+            tex_coord: 0,
+            uv_transform: super::materials::uv_transform([0.5, 0.0], 0.0, [1.0, 1.0]),
+        };
+        assert_eq!(shifted.sample(Vec2::new(0.25, 0.5)), blue, "the offset moves the lookup half a texture");
     }
 
     #[test]

@@ -116,6 +116,9 @@ pub struct Texture {
     pub texels: Vec<Vec4>,
     /// Which TEXCOORD_n the material samples this texture with.
     pub tex_coord: u32,
+    /// KHR_texture_transform: texture coordinates are `uv_transform · uv`
+    /// (identity without the extension).
+    pub uv_transform: glam::Affine2,
 }
 
 /// What the diffuse bake needs from a glTF material.
