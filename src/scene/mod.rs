@@ -624,6 +624,31 @@ mod tests {
     }
 
     #[test]
+    fn unlit_materials_are_diffuse_with_their_base_colour() {
+        let dir = TempDir::new("unlit");
+        let mut buffer = Buffer::default();
+        let position = buffer.positions(&TRIANGLE);
+        let path = buffer.write(
+            &dir,
+            "unlit",
+            json!({
+                "extensionsUsed": ["KHR_materials_unlit"],
+                "scene": 0,
+                "scenes": [{"nodes": [0]}],
+                "nodes": [{"mesh": 0}],
+                "materials": [{
+                    "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.4, 0.2, 1.0], "metallicFactor": 0.0},
+                    "extensions": {"KHR_materials_unlit": {}},
+                }],
+                "meshes": [{"primitives": [{"attributes": {"POSITION": position}, "material": 0}]}],
+            }),
+        );
+        let scene = Scene::load(&path, 1).expect("loads");
+        assert_close(scene.materials[0].diffuse_albedo(&[], Vec4::ONE), Vec3::new(0.8, 0.4, 0.2));
+        assert_eq!(scene.materials[0].emissive, Vec3::ZERO);
+    }
+
+    #[test]
     fn loads_the_cornell_box() {
         let path =
             Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/cornell-box/cornellBox-2.80-Eevee-gltf.gltf"));
