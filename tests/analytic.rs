@@ -15,6 +15,7 @@ use serde_json::json;
 
 scene_by_backend_matrix!(
     open_plane_under_uniform_sky_receives_pi_l,
+    open_plane_under_uniform_sky_with_converged_bounces_receives_pi_l,
     closed_furnace_without_bounces_receives_pi_le,
     closed_furnace_converges_to_pi_le_over_one_minus_rho,
     patch_under_parallel_square_occluder_matches_view_factor,
@@ -27,7 +28,17 @@ fn settings_for(backend: Backend) -> BakeSettings {
 }
 
 fn open_plane_under_uniform_sky_receives_pi_l(backend: Backend) {
-    let dir = test_dir(&format!("open_plane_{backend:?}"));
+    open_plane(backend, Some(0));
+}
+
+/// The plane cannot see itself: every bounce adds nothing, and the sky is
+/// counted once however many bounces the converged scheme traces.
+fn open_plane_under_uniform_sky_with_converged_bounces_receives_pi_l(backend: Backend) {
+    open_plane(backend, None);
+}
+
+fn open_plane(backend: Backend, bounces: Option<u32>) {
+    let dir = test_dir(&format!("open_plane_{bounces:?}_{backend:?}"));
     let path = write_gltf(
         &dir,
         "plane",
@@ -42,12 +53,22 @@ fn open_plane_under_uniform_sky_receives_pi_l(backend: Backend) {
     let scene = Scene::load(&path, 1).unwrap();
     let mut settings = settings_for(backend);
     settings.sky = Vec3::new(1.0, 0.5, 2.0);
+    settings.bounces = bounces;
     let output = bake_checked(&scene, &settings);
     let mean = mean_texel_irradiance(&output, 0);
     let expected = settings.sky * std::f32::consts::PI;
     let error = ((mean - expected) / expected).abs().max_element();
-    println!("{backend:?} open plane: mean E {mean}, expected {expected}, relative error {error:.5}");
+    let traced = output.stats.bounce.bounces;
+    println!(
+        "{backend:?} open plane, bounces {bounces:?}: mean E {mean}, expected {expected}, relative error {error:.5}, \
+         {traced} bounce(s) traced"
+    );
     assert!(error < 0.01, "mean E {mean} vs π·L = {expected}");
+    if bounces.is_none() {
+        // Bounce 1 meets nothing but the sky, which the sky's own pass
+        // already gave: it adds nothing, and the scheme stops there.
+        assert!(traced <= 2, "{traced} bounces: the sky came back with each");
+    }
 }
 
 /// The closed furnace (every wall Le = ρ = 0.5) after `bounces` bounces:

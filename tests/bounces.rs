@@ -63,8 +63,9 @@ fn furnace_of_albedo_nine_tenths_converges_within_one_percent_for_four_passes(ba
 }
 
 /// The point-lit room: the direct light is exact, the rest is bounces.
-fn room(backend: Backend) -> Scene {
-    point_lit_room(&format!("bounces_room_{backend:?}"))
+/// Each test writes its own copy (`test` names it), as tests run at once.
+fn room(backend: Backend, test: &str) -> Scene {
+    point_lit_room(&format!("bounces_room_{test}_{backend:?}"))
 }
 
 /// Every valid texel's irradiance (mean of R, G, B), in receiver order.
@@ -87,7 +88,7 @@ fn relative_rms(a: &[Option<f32>], b: &[Option<f32>]) -> (f32, f32) {
 }
 
 fn closed_room_matches_sixty_four_jacobi_bounces_within_noise(backend: Backend) {
-    let scene = room(backend);
+    let scene = room(backend, "jacobi");
     let base = BakeSettings { bundle_resolution: Some(128), layout: fixed_layout(8), ..converged(backend, 128) };
     let converged_bake = bake_checked(&scene, &base);
     let other_seed = bake_checked(&scene, &BakeSettings { seed: 2, ..base.clone() });
@@ -118,7 +119,7 @@ fn closed_room_matches_sixty_four_jacobi_bounces_within_noise(backend: Backend) 
 }
 
 fn converged_noise_is_within_a_fifth_of_one_pass(backend: Backend) {
-    let scene = room(backend);
+    let scene = room(backend, "noise");
     let base = BakeSettings { bundle_resolution: Some(128), layout: fixed_layout(8), ..converged(backend, 128) };
     let pair = |settings: &BakeSettings| {
         let a = bake_checked(&scene, settings);

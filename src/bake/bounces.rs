@@ -95,14 +95,28 @@ struct Passes<'a, 'e> {
     tracer: &'a mut dyn Tracer,
     texels: &'a TexelData,
     sky: Sky,
+    /// What rays that leave the scene see in passes that carry only light
+    /// reflected once more: nothing, or each such pass would add the sky
+    /// again.
+    black: Sky,
     timings: &'a mut StageTimings,
     events: &'a mut dyn FnMut(BakeEvent<'e>),
     traced: u64,
     passes: u32,
 }
 
+/// What the rays of a pass that leave the scene see.
+#[derive(Debug, Clone, Copy)]
+enum Escape {
+    /// The sky: passes whose cache is the whole outgoing light.
+    Sky,
+    /// Nothing: passes whose cache is one more bounce of reflected light.
+    Black,
+}
+
 impl Passes<'_, '_> {
-    /// One pass of `directions` over `cache`; `expected_total` is the
+    /// One pass of `directions` over `cache`, its escaping rays seeing
+    /// `escape`; `expected_total` is the
     /// directions the bake is now expected to take in all, and `known` the
     /// passes in all where they are known.
     fn run(
@@ -110,11 +124,16 @@ impl Passes<'_, '_> {
         pass: u32,
         directions: u32,
         cache: &[[f32; 4]],
+        escape: Escape,
         probes: bool,
         expected_total: u64,
         known: Option<u32>,
     ) -> Result<Resolved> {
-        let request = PassRequest { pass, directions, cache, sky: &self.sky, probes };
+        let sky = match escape {
+            Escape::Sky => &self.sky,
+            Escape::Black => &self.black,
+        };
+        let request = PassRequest { pass, directions, cache, sky, probes };
         let (events, traced) = (&mut *self.events, self.traced);
         let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
             let directions_done = traced + done;
@@ -149,7 +168,8 @@ pub fn bounce_passes<'e>(
     events: &mut dyn FnMut(BakeEvent<'e>),
 ) -> Result<BounceResult> {
     let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
-    let mut passes = Passes { tracer, texels, sky, timings, events, traced: 0, passes: 0 };
+    let mut passes =
+        Passes { tracer, texels, sky, black: Sky::Uniform(Vec3::ZERO), timings, events, traced: 0, passes: 0 };
     match settings.bounces {
         Some(bounces) => jacobi(&mut passes, direct, settings, bounces),
         None => converged(&mut passes, direct, settings),
@@ -161,11 +181,11 @@ fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings,
     let total = u64::from(bounces + 1) * u64::from(n);
     let known = Some(bounces + 1);
     let cache = passes.cache(|| radiance_cache(texels, None));
-    let mut light = passes.run(0, n, &cache, bounces == 0, total, known)?;
+    let mut light = passes.run(0, n, &cache, Escape::Sky, bounces == 0, total, known)?;
     for pass in 1..=bounces {
         let previous = light.with_direct(direct);
         let cache = passes.cache(|| radiance_cache(texels, Some(&previous)));
-        light = passes.run(pass, n, &cache, pass == bounces, total, known)?;
+        light = passes.run(pass, n, &cache, Escape::Sky, pass == bounces, total, known)?;
     }
     let report = BounceReport {
         scheme: "jacobi",
@@ -285,7 +305,7 @@ fn converged(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettin
     let final_pass = cache.per_bounce.len() as u32;
     let cache_light = cache.light.with_direct(direct);
     let radiance = passes.cache(|| radiance_cache(texels, Some(&cache_light)));
-    let light = passes.run(final_pass, n, &radiance, settings.volume.is_some(), expected, None)?;
+    let light = passes.run(final_pass, n, &radiance, Escape::Sky, settings.volume.is_some(), expected, None)?;
     let report = BounceReport {
         scheme: "converged",
         bounces: cache.per_bounce.len() as u32,
@@ -324,7 +344,7 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
     let emitted = if emits {
         let cache = passes.cache(|| radiance_cache(texels, None));
         let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);
-        passes.run(0, first_directions, &cache, false, expected, None)?
+        passes.run(0, first_directions, &cache, Escape::Sky, false, expected, None)?
     } else {
         Resolved::dark(texels.receivers.len())
     };
@@ -347,7 +367,7 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
             + expected_remaining(predicted, ratio, predicted_total, settings)
             + u64::from(settings.directions);
         let cache = passes.cache(|| reflected_cache(texels, &bounce));
-        let mut gathered = passes.run(k, directions, &cache, false, expected, None)?;
+        let mut gathered = passes.run(k, directions, &cache, Escape::Black, false, expected, None)?;
         // Which receivers lie inside geometry comes from the first pass.
         if k == 1 && !emits {
             light.invalid.clone_from(&gathered.invalid);
