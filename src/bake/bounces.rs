@@ -6,7 +6,8 @@
 //!
 //! **Converged** (the default): first a radiance cache is converged bounce
 //! by bounce, a Neumann series. Its pass 0 gathers emission and sky; pass
-//! k ≥ 1 rasterizes only the light reflected once more, `ρ/π·ΔE(k−1)` (the
+//! k ≥ 1 rasterizes only the light reflected once more, `ρ/π·ΔE(k−1)`, with
+//! a black sky (the sky came in pass 0) (the
 //! punctual lights' direct light joins in pass 1), and gathers the next
 //! bounce ΔE(k). Each bounce is an unbiased estimate of its own term, so
 //! each gets its own direction count, in proportion to the share of the
