@@ -6,9 +6,9 @@
 //!
 //! **Converged** (the default): first a radiance cache is converged bounce
 //! by bounce, a Neumann series. Its pass 0 gathers emission and sky; pass
-//! k ≥ 1 rasterizes only the light reflected once more, `ρ/π·ΔE(k−1)`, with
-//! a black sky (the sky came in pass 0) (the
-//! punctual lights' direct light joins in pass 1), and gathers the next
+//! k ≥ 1 rasterizes only the light reflected once more, `ρ/π·ΔE(k−1)` (the
+//! punctual lights' direct light joins in pass 1), under a black sky (the
+//! sky came in pass 0), and gathers the next
 //! bounce ΔE(k). Each bounce is an unbiased estimate of its own term, so
 //! each gets its own direction count, in proportion to the share of the
 //! light it is predicted to carry (`PRELIMINARY_SHARE`·N·ΔÊ/Ê, at least
