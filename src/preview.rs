@@ -202,6 +202,55 @@ fn camera_matrix(scene: &Scene, settings: &PreviewSettings) -> (Mat4, Vec3) {
     (flip * perspective(fov, aspect, near.max(1e-4), far) * view, eye)
 }
 
+/// The preview's textures, as 16-byte texels, stay within this: one storage
+/// binding (128 MiB on lavapipe) holds them all. Sponza's 70 textures
+/// would take 4.5 GiB at full size.
+const TEXTURE_BUDGET_BYTES: usize = 96 << 20;
+
+/// The power of two every texture's sides are divided by so that the
+/// scene's base colour and emissive textures fit [`TEXTURE_BUDGET_BYTES`].
+fn texture_reduction(scene: &Scene) -> u32 {
+    let sides: Vec<(u32, u32)> = scene
+        .materials
+        .iter()
+        .flat_map(|m| [m.base_color_texture.as_ref(), m.emissive_texture.as_ref()])
+        .flatten()
+        .map(|t| (t.width, t.height))
+        .collect();
+    let bytes = |factor: u32| -> usize {
+        sides.iter().map(|&(w, h)| (w.div_ceil(factor) * h.div_ceil(factor)) as usize * 16).sum()
+    };
+    let mut factor = 1;
+    while bytes(factor) > TEXTURE_BUDGET_BYTES && factor < 1 << 12 {
+        factor *= 2;
+    }
+    factor
+}
+
+/// The mean of a metallicRoughness texture's blue (metalness) channel.
+fn mean_metalness(texture: &Texture) -> f32 {
+    texture.texels.iter().map(|t| t.z).sum::<f32>() / texture.texels.len().max(1) as f32
+}
+
+/// Appends `texture` to `out`, each block of `factor` × `factor` texels
+/// averaged into one; returns its new size.
+fn reduced(texture: &Texture, factor: u32, out: &mut Vec<[f32; 4]>) -> (u32, u32) {
+    let (width, height) = (texture.width.div_ceil(factor), texture.height.div_ceil(factor));
+    for y in 0..height {
+        for x in 0..width {
+            let (mut sum, mut n) = (Vec4::ZERO, 0.0);
+            for sy in y * factor..((y + 1) * factor).min(texture.height) {
+                for sx in x * factor..((x + 1) * factor).min(texture.width) {
+                    sum += texture.texels[(sy * texture.width + sx) as usize];
+                    n += 1.0;
+                }
+            }
+            out.push((sum / n).to_array());
+        }
+    }
+    (width, height)
+}
+
 /// Renders the preview of `scene` lit by the bake in `lightmap_dir`.
 pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSettings) -> Result<Preview> {
     if settings.width == 0 || settings.height == 0 || settings.width > 8192 || settings.height > 8192 {
@@ -212,11 +261,12 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     }
     let baked = load_lightmaps(scene, lightmap_dir)?;
     let mut textures: Vec<[f32; 4]> = Vec::new();
+    let reduction = texture_reduction(scene);
     let mut upload = |texture: Option<&Texture>| match texture {
         Some(t) => {
             let offset = textures.len() as u32;
-            textures.extend(t.texels.iter().map(|v| v.to_array()));
-            (offset, t.width, t.height)
+            let (width, height) = reduced(t, reduction, &mut textures);
+            (offset, width, height)
         }
         None => (shared::PREVIEW_NO_TEXTURE, 0, 0),
     };
@@ -233,7 +283,10 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
                 texture_offset,
                 texture_width,
                 texture_height,
-                metallic: m.metallic_factor,
+                // The preview does not sample the metallicRoughness
+                // texture: its mean metalness stands for it (the bake's
+                // albedo samples it per texel).
+                metallic: m.metallic_factor * m.metallic_roughness_texture.as_ref().map_or(1.0, mean_metalness),
                 emissive_texture_offset,
                 emissive_texture_width,
                 emissive_texture_height,
