@@ -106,6 +106,16 @@ struct Passes<'a, 'e> {
     passes: u32,
 }
 
+/// One pass to trace: which, how many directions, what its escaping rays
+/// see, and whether it also gathers the volume's probes.
+#[derive(Debug, Clone, Copy)]
+struct Pass {
+    index: u32,
+    directions: u32,
+    escape: Escape,
+    probes: bool,
+}
+
 /// What the rays of a pass that leave the scene see.
 #[derive(Debug, Clone, Copy)]
 enum Escape {
@@ -116,30 +126,21 @@ enum Escape {
 }
 
 impl Passes<'_, '_> {
-    /// One pass of `directions` over `cache`, its escaping rays seeing
-    /// `escape`; `expected_total` is the
+    /// One pass over `cache`; `expected_total` is the
     /// directions the bake is now expected to take in all, and `known` the
     /// passes in all where they are known.
-    fn run(
-        &mut self,
-        pass: u32,
-        directions: u32,
-        cache: &[[f32; 4]],
-        escape: Escape,
-        probes: bool,
-        expected_total: u64,
-        known: Option<u32>,
-    ) -> Result<Resolved> {
-        let sky = match escape {
+    fn run(&mut self, pass: Pass, cache: &[[f32; 4]], expected_total: u64, known: Option<u32>) -> Result<Resolved> {
+        let sky = match pass.escape {
             Escape::Sky => &self.sky,
             Escape::Black => &self.black,
         };
-        let request = PassRequest { pass, directions, cache, sky, probes };
+        let (index, directions) = (pass.index, pass.directions);
+        let request = PassRequest { pass: index, directions, cache, sky, probes: pass.probes };
         let (events, traced) = (&mut *self.events, self.traced);
         let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
             let directions_done = traced + done;
             let progress = BakeProgress {
-                pass,
+                pass: index,
                 passes: known,
                 directions_done,
                 directions_total: expected_total.max(directions_done),
@@ -182,11 +183,21 @@ fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings,
     let total = u64::from(bounces + 1) * u64::from(n);
     let known = Some(bounces + 1);
     let cache = passes.cache(|| radiance_cache(texels, None));
-    let mut light = passes.run(0, n, &cache, Escape::Sky, bounces == 0, total, known)?;
+    let mut light = passes.run(
+        Pass { index: 0, directions: n, escape: Escape::Sky, probes: bounces == 0 },
+        &cache,
+        total,
+        known,
+    )?;
     for pass in 1..=bounces {
         let previous = light.with_direct(direct);
         let cache = passes.cache(|| radiance_cache(texels, Some(&previous)));
-        light = passes.run(pass, n, &cache, Escape::Sky, pass == bounces, total, known)?;
+        light = passes.run(
+            Pass { index: pass, directions: n, escape: Escape::Sky, probes: pass == bounces },
+            &cache,
+            total,
+            known,
+        )?;
     }
     let report = BounceReport {
         scheme: "jacobi",
@@ -306,7 +317,12 @@ fn converged(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettin
     let final_pass = cache.per_bounce.len() as u32;
     let cache_light = cache.light.with_direct(direct);
     let radiance = passes.cache(|| radiance_cache(texels, Some(&cache_light)));
-    let light = passes.run(final_pass, n, &radiance, Escape::Sky, settings.volume.is_some(), expected, None)?;
+    let light = passes.run(
+        Pass { index: final_pass, directions: n, escape: Escape::Sky, probes: settings.volume.is_some() },
+        &radiance,
+        expected,
+        None,
+    )?;
     let report = BounceReport {
         scheme: "converged",
         bounces: cache.per_bounce.len() as u32,
@@ -345,7 +361,12 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
     let emitted = if emits {
         let cache = passes.cache(|| radiance_cache(texels, None));
         let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);
-        passes.run(0, first_directions, &cache, Escape::Sky, false, expected, None)?
+        passes.run(
+            Pass { index: 0, directions: first_directions, escape: Escape::Sky, probes: false },
+            &cache,
+            expected,
+            None,
+        )?
     } else {
         Resolved::dark(texels.receivers.len())
     };
@@ -368,7 +389,8 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
             + expected_remaining(predicted, ratio, predicted_total, settings)
             + u64::from(settings.directions);
         let cache = passes.cache(|| reflected_cache(texels, &bounce));
-        let mut gathered = passes.run(k, directions, &cache, Escape::Black, false, expected, None)?;
+        let mut gathered =
+            passes.run(Pass { index: k, directions, escape: Escape::Black, probes: false }, &cache, expected, None)?;
         // Which receivers lie inside geometry comes from the first pass.
         if k == 1 && !emits {
             light.invalid.clone_from(&gathered.invalid);
