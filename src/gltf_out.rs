@@ -16,7 +16,7 @@ use std::path::Path;
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use crate::bake::resolve::radiance_cache;
+use crate::bake::resolve::outgoing_radiance;
 use crate::bake::BakeOutput;
 use crate::error::{BakeError, Result};
 use crate::output::BakeReport;
@@ -25,10 +25,10 @@ use crate::scene::Scene;
 
 /// The exposure applied to the baked-light PNGs before the tone curve.
 pub const BAKED_PNG_EXPOSURE: f32 = 1.0;
-/// The baked outgoing radiance per texel of each lightmap (what the
-/// radiance cache holds after the last pass, dilated like the lightmaps).
+/// The baked outgoing radiance per texel of each lightmap, all emission
+/// included (dilated like the lightmaps).
 pub fn baked_radiance(output: &BakeOutput) -> Vec<Vec<Vec3>> {
-    let cache = radiance_cache(&output.texels, Some(&output.resolved));
+    let cache = outgoing_radiance(&output.texels, &output.resolved);
     output
         .texels
         .lightmaps

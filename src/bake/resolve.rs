@@ -153,31 +153,49 @@ fn spread_over_cache(texels: &TexelData, values: &[Vec3], valid: &[bool]) -> Vec
     cache
 }
 
+/// Which emission an outgoing-radiance cache holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Emission {
+    /// None: one more bounce of reflected light.
+    Without,
+    /// What the direction bundles carry (emitters sampled as lights reach
+    /// the receivers through the direct light instead).
+    Bundled,
+    /// All of it: the light a surface sends out, as a viewer shows it.
+    All,
+}
+
 /// The radiance cache for the bundle pass: outgoing radiance
 /// `Le + ρ/π · E` per entry (emission alone when `irradiance` is `None`),
-/// Le being the emission the bundles carry (emitters sampled as lights
-/// reach the receivers through the direct light instead).
+/// Le being the emission the bundles carry.
 pub fn radiance_cache(texels: &TexelData, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
-    outgoing_cache(texels, true, irradiance)
+    outgoing_cache(texels, Emission::Bundled, irradiance)
 }
 
 /// The radiance cache of one bounce: the reflected part `ρ/π · E` alone,
 /// for passes that carry the light of a single bounce.
 pub fn reflected_cache(texels: &TexelData, irradiance: &Resolved) -> Vec<[f32; 4]> {
-    outgoing_cache(texels, false, Some(irradiance))
+    outgoing_cache(texels, Emission::Without, Some(irradiance))
 }
 
-fn outgoing_cache(texels: &TexelData, emission: bool, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
+/// The outgoing radiance `Le + ρ/π · E` per entry with all of Le, sampled
+/// emitters included: what the baked glTF shows.
+pub fn outgoing_radiance(texels: &TexelData, irradiance: &Resolved) -> Vec<[f32; 4]> {
+    outgoing_cache(texels, Emission::All, Some(irradiance))
+}
+
+fn outgoing_cache(texels: &TexelData, emission: Emission, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
     let receivers = &texels.receivers;
     let outgoing: Vec<Vec3> = (0..receivers.len())
         .map(|r| {
             let reflected =
                 irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
-            if emission {
-                receivers.bundled_emission[r] + reflected
-            } else {
-                reflected
-            }
+            reflected
+                + match emission {
+                    Emission::Without => Vec3::ZERO,
+                    Emission::Bundled => receivers.bundled_emission[r],
+                    Emission::All => receivers.emission[r],
+                }
         })
         .collect();
     let valid: Vec<bool> = match irradiance {
