@@ -7,8 +7,8 @@
 //! baked outgoing radiance (`ρ·E/π + Le` per texel, exposure, ACES, sRGB)
 //! as an `emissiveTexture` on the lightmap UV set, so that a stock glTF
 //! viewer shows the baked light. The buffers and images the input
-//! references are copied beside it, so the directory is self-contained.
-//! Only `.gltf` input is supported (a `.glb` has its buffer inside).
+//! references are copied beside it, so the directory is self-contained; a
+//! `.glb`'s embedded buffer is written beside it as `<name>.bin`.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -53,15 +53,16 @@ pub fn baked_gltf(
     lightmap_uv_set: u32,
 ) -> Result<OutputFiles> {
     let source = &scene.path;
-    if source.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("glb")) {
-        return Err(BakeError::InvalidSetting {
-            setting: "--write-gltf",
-            problem: "only .gltf input is supported, not .glb".into(),
-        });
-    }
-    let text = std::fs::read_to_string(source).map_err(|e| BakeError::io(source, e))?;
-    let mut document: Value =
-        serde_json::from_str(&text).map_err(|e| BakeError::Gltf { path: source.clone(), message: e.to_string() })?;
+    let gltf_error = |message: String| BakeError::Gltf { path: source.clone(), message };
+    let bytes = std::fs::read(source).map_err(|e| BakeError::io(source, e))?;
+    let glb = source.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("glb"));
+    let (mut document, embedded): (Value, Option<Vec<u8>>) = if glb {
+        let container = gltf::Glb::from_slice(&bytes).map_err(|e| gltf_error(e.to_string()))?;
+        let document = serde_json::from_slice(&container.json).map_err(|e| gltf_error(e.to_string()))?;
+        (document, container.bin.map(|b| b.into_owned()))
+    } else {
+        (serde_json::from_slice(&bytes).map_err(|e| gltf_error(e.to_string()))?, None)
+    };
     let base = source.parent().unwrap_or_else(|| Path::new("."));
     let mut files: OutputFiles = Vec::new();
 
@@ -75,6 +76,14 @@ pub fn baked_gltf(
                 files.push((decoded, bytes));
             }
         }
+    }
+
+    // A .glb's buffer 0 is its BIN chunk (images embedded by buffer view
+    // included): it goes beside the output as a file of its own.
+    if let Some(bin) = embedded {
+        let name = format!("{}.bin", source.file_stem().and_then(|s| s.to_str()).unwrap_or("scene"));
+        document["buffers"][0]["uri"] = json!(name);
+        files.push((name, bin));
     }
 
     let radiance = baked_radiance(output);

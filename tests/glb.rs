@@ -85,9 +85,17 @@ fn glb_with_an_embedded_texture_bakes_its_albedo_and_previews_it() {
             assert!((albedo - expected).abs().max_element() < 1e-3, "albedo {albedo}");
         }
     }
+    // --write-gltf from the .glb: its BIN chunk goes beside scene.gltf,
+    // which loads with the same texture and a lightmap variant.
     let out = dir.join("out");
     let report = bundlebake::output::report(&scene, &output);
-    bundlebake::output::write_bake(&out, &report, &output, &[]).unwrap();
+    let files = bundlebake::gltf_out::baked_gltf(&scene, &report, &output, 1).unwrap();
+    assert!(files.iter().any(|(name, _)| name == "floor.bin"));
+    bundlebake::output::write_bake(&out, &report, &output, &files).unwrap();
+    let written = Scene::load(&out.join("scene.gltf"), 1).unwrap();
+    assert_eq!(written.instances.len(), 1);
+    let copy = written.materials[0].base_color_texture.as_ref().expect("the texture, from the written .bin");
+    assert_eq!(copy.texels, texture.texels);
     let preview = render_preview(
         &scene,
         &out,
