@@ -11,7 +11,7 @@
 //! Lightmaps are read as `bake` wrote them: `DIR/bake.json` names each
 //! lightmap's node and file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use ash::vk;
@@ -83,16 +83,22 @@ pub struct Preview {
     pub validation_messages: u64,
 }
 
+/// `DIR/bake.json` of the bake in `dir`, parsed, and its path.
+fn read_bake_report(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
+    let report_path = dir.join("bake.json");
+    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
+    let report = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
+        setting: "--lightmaps",
+        problem: format!("{}: {e}", report_path.display()),
+    })?;
+    Ok((report_path, report))
+}
+
 /// Gives the scene the lightmap UVs the bake in `dir` generated, if it did:
 /// the same unwraps, from the bake's cache (or made again, identically,
 /// from the settings `bake.json` records).
 pub fn apply_generated_uvs(scene: &mut Scene, dir: &Path) -> Result<()> {
-    let report_path = dir.join("bake.json");
-    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
-    let report: serde_json::Value = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
-        setting: "--lightmaps",
-        problem: format!("{}: {e}", report_path.display()),
-    })?;
+    let (report_path, report) = read_bake_report(dir)?;
     let recorded = &report["generated_lightmap_uvs"]["settings"];
     if recorded.is_null() {
         return Ok(());
@@ -114,12 +120,7 @@ struct BakedLightmaps {
 }
 
 fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
-    let report_path = dir.join("bake.json");
-    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
-    let report: serde_json::Value = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
-        setting: "--lightmaps",
-        problem: format!("{}: {e}", report_path.display()),
-    })?;
+    let (report_path, report) = read_bake_report(dir)?;
     let entries = report["lightmaps"].as_array().cloned().unwrap_or_default();
     let mut baked =
         BakedLightmaps { of_instance: vec![None; scene.instances.len()], infos: Vec::new(), irradiance: Vec::new() };

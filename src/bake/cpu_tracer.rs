@@ -38,12 +38,11 @@ impl SceneBvh<'_> {
     /// The outgoing radiance the cache holds at a hit, as the bundle
     /// fragment shader computes it; `None` for the back of a one-sided face.
     fn hit_radiance(&self, hit: &Hit, direction: Vec3, cache: &[[f32; 4]]) -> Option<Vec3> {
-        let corners = &self.texels.indices[hit.triangle * 3..hit.triangle * 3 + 3];
-        let first = &self.texels.vertices[corners[0] as usize];
-        let two_sided = first.flags & shared::VERTEX_FLAG_TWO_SIDED != 0;
-        if !two_sided && self.face_normal(hit.triangle).dot(direction) > 0.0 {
+        if !self.meets_surface(hit.triangle, direction) {
             return None;
         }
+        let corners = &self.texels.indices[hit.triangle * 3..hit.triangle * 3 + 3];
+        let first = &self.texels.vertices[corners[0] as usize];
         let b = self.barycentric(hit.triangle, hit.point);
         let entry = |e: u32| Vec3::from_slice(&cache[e as usize][..3]);
         if first.flags & shared::VERTEX_FLAG_PER_VERTEX_RADIANCE != 0 {

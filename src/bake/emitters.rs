@@ -373,9 +373,7 @@ fn usefulness(bvh: &SceneBvh, elements: &[Element], rng: &mut Pcg64) -> Vec<f32>
                 let hits = (0..USEFULNESS_RAYS)
                     .filter(|_| {
                         let d = cosine_direction(e.normal, rng);
-                        bvh.first_hit(origin, d, f32::INFINITY).is_some_and(|hit| {
-                            bvh.two_sided(hit.triangle) || bvh.face_normal(hit.triangle).dot(d) < 0.0
-                        })
+                        bvh.first_hit(origin, d, f32::INFINITY).is_some_and(|hit| bvh.meets_surface(hit.triangle, d))
                     })
                     .count();
                 hits as f32 / USEFULNESS_RAYS as f32

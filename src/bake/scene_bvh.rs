@@ -87,11 +87,12 @@ impl<'a> SceneBvh<'a> {
         [w0, w1, 1.0 - w0 - w1]
     }
 
-    /// Whether a triangle's material is double-sided: its back face is a
-    /// surface too.
-    pub fn two_sided(&self, triangle: usize) -> bool {
+    /// Whether a ray along `direction` that meets `triangle` meets a
+    /// surface: its front, or either side of a double-sided material.
+    pub fn meets_surface(&self, triangle: usize, direction: Vec3) -> bool {
         let first = self.texels.indices[triangle * 3] as usize;
-        self.texels.vertices[first].flags & shared::VERTEX_FLAG_TWO_SIDED != 0
+        let two_sided = self.texels.vertices[first].flags & shared::VERTEX_FLAG_TWO_SIDED != 0;
+        two_sided || self.face_normal(triangle).dot(direction) <= 0.0
     }
 }
 

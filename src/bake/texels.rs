@@ -141,11 +141,6 @@ impl TexelData {
     }
 }
 
-fn triangle_world_area(instance: &MeshInstance, t: [u32; 3]) -> f32 {
-    let p = t.map(|i| instance.positions[i as usize]);
-    0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
-}
-
 fn triangle_uv_area(uv: &[Vec2], t: [u32; 3]) -> f32 {
     let q = t.map(|i| uv[i as usize]);
     0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs()
@@ -328,7 +323,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         let Some(uv) = &instance.lightmap_uv else {
             continue;
         };
-        let world_area: f32 = instance.triangles.iter().map(|&t| triangle_world_area(instance, t)).sum();
+        let world_area = instance.world_area();
         let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
         let side = resolution(settings, world_area, uv_area);
         let [width, height] = instance.lightmap_size.unwrap_or([side, side]);

@@ -1,6 +1,19 @@
 //! Transforms of imported geometry that keep every surface where it is.
 
-use crate::scene::Scene;
+use crate::scene::{MeshInstance, Scene};
+
+impl MeshInstance {
+    /// The world area of the instance's triangles.
+    pub fn world_area(&self) -> f32 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let p = t.map(|i| self.positions[i as usize]);
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
+            })
+            .sum()
+    }
+}
 
 /// Each triangle split in four at its edge midpoints, every attribute
 /// interpolated: the same surfaces with 4× the triangles.

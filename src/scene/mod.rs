@@ -566,17 +566,18 @@ mod tests {
         assert_eq!(scene.warnings.len(), 1, "{:?}", scene.warnings);
     }
 
+    const RED: Vec4 = Vec4::new(1.0, 0.0, 0.0, 1.0);
+    const BLUE: Vec4 = Vec4::new(0.0, 0.0, 1.0, 1.0);
+
+    /// A 2 × 1 texture, red then blue, on TEXCOORD_`tex_coord`.
+    fn red_blue(tex_coord: u32, uv_transform: glam::Affine2) -> Texture {
+        Texture { width: 2, height: 1, texels: vec![RED, BLUE], tex_coord, uv_transform }
+    }
+
     #[test]
     fn texture_sampling_wraps_and_filters_bilinearly() {
-        let red = Vec4::new(1.0, 0.0, 0.0, 1.0);
-        let blue = Vec4::new(0.0, 0.0, 1.0, 1.0);
-        let texture = Texture {
-            width: 2,
-            height: 1,
-            texels: vec![red, blue],
-            tex_coord: 1,
-            uv_transform: glam::Affine2::IDENTITY,
-        };
+        let (red, blue) = (RED, BLUE);
+        let texture = red_blue(1, glam::Affine2::IDENTITY);
         assert_eq!(texture.sample(Vec2::new(0.25, 0.5)), red);
         assert_eq!(texture.sample(Vec2::new(0.75, 0.5)), blue);
         assert_eq!(texture.sample(Vec2::new(0.5, 0.5)), red.lerp(blue, 0.5));
@@ -611,16 +612,8 @@ mod tests {
         let t = super::materials::uv_transform([0.1, 0.2], std::f32::consts::FRAC_PI_2, [2.0, 3.0]);
         let uv = t.transform_point2(Vec2::ONE);
         assert!((uv - Vec2::new(-2.9, 2.2)).length() < 1e-5, "{uv}");
-        let red = Vec4::new(1.0, 0.0, 0.0, 1.0);
-        let blue = Vec4::new(0.0, 0.0, 1.0, 1.0);
-        let shifted = Texture {
-            width: 2,
-            height: 1,
-            texels: vec![red, blue],
-            tex_coord: 0,
-            uv_transform: super::materials::uv_transform([0.5, 0.0], 0.0, [1.0, 1.0]),
-        };
-        assert_eq!(shifted.sample(Vec2::new(0.25, 0.5)), blue, "the offset moves the lookup half a texture");
+        let shifted = red_blue(0, super::materials::uv_transform([0.5, 0.0], 0.0, [1.0, 1.0]));
+        assert_eq!(shifted.sample(Vec2::new(0.25, 0.5)), BLUE, "the offset moves the lookup half a texture");
     }
 
     #[test]

@@ -160,14 +160,7 @@ impl Scene {
         let mut records = Vec::new();
         let path = self.path.clone();
         for instance in self.instances.iter_mut().filter(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty()) {
-            let area: f32 = instance
-                .triangles
-                .iter()
-                .map(|t| {
-                    let p = t.map(|i| instance.positions[i as usize]);
-                    0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
-                })
-                .sum();
+            let area = instance.world_area();
             // Same mesh, same world area to 0.1%: the same unwrap.
             let key = (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32);
             if let Entry::Vacant(slot) = shared.entry(key) {
