@@ -1,9 +1,9 @@
 #version 450
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_buffer_reference_uvec2 : require
-// Bundle pass, vertex stage: the bundle projection of projection.glsl.
-// Vertices are pulled from a storage buffer so that the same buffers serve
-// the gather and the tessellation stages.
+// Bundle pass, vertex stage of untessellated meshes: the bundle projection
+// of projection.glsl. Vertices are pulled from a storage buffer so that
+// the same buffers serve the gather and the tessellation stages.
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "projection.glsl"
@@ -23,23 +23,7 @@ layout(location = 4) out vec3 out_vertex_radiance;
 
 void main() {
     BundleVertex v = vertices[gl_VertexIndex];
-    vec3 view = bundle_view(v.position);
-    // The whole virtual screen, for every tile: the render area selects
-    // the tile, so each ray is rasterized the same in any tiling.
-    if (bundle.mode == MODE_POINT_FACE) {
-        // A 90-degree frustum from the light; depth is the view-axis
-        // distance over the far distance, linear in world space, so its
-        // perspective-correct interpolation is exact.
-        float far_distance = bundle.center_radius.w;
-        float near_distance = far_distance * 1e-5;
-        float a = far_distance / (far_distance - near_distance);
-        gl_Position = vec4(view.x, view.y, a * (view.z - near_distance), view.z);
-        out_depth = point_face_depth(view.z);
-    } else {
-        float depth = ortho_depth(view.z);
-        gl_Position = vec4(ortho_ndc(view), depth, 1.0);
-        out_depth = depth;
-    }
+    gl_Position = bundle_clip_position(v.position, out_depth);
     out_lightmap_uv = v.lightmap_uv;
     out_radiance_source = v.radiance_source;
     out_flags = v.flags;

@@ -48,6 +48,25 @@ float point_face_depth(float view_z) {
     return view_z / bundle.center_radius.w;
 }
 
+// Where the bundle raster puts a world point: its clip position, over the
+// whole virtual screen (the render area selects the tile, so each ray is
+// rasterized the same in any tiling), and the depth its fragment stores.
+// A point-light face is a 90-degree frustum from the light whose depth is
+// the view-axis distance over the far distance: linear in world space, so
+// its perspective-correct interpolation is exact.
+vec4 bundle_clip_position(vec3 position, out float depth) {
+    vec3 view = bundle_view(position);
+    if (bundle.mode == MODE_POINT_FACE) {
+        float far_distance = bundle.center_radius.w;
+        float near_distance = far_distance * 1e-5;
+        float a = far_distance / (far_distance - near_distance);
+        depth = point_face_depth(view.z);
+        return vec4(view.x, view.y, a * (view.z - near_distance), view.z);
+    }
+    depth = ortho_depth(view.z);
+    return vec4(ortho_ndc(view), depth, 1.0);
+}
+
 // The ray of the whole virtual screen that a [0, 1] screen position falls
 // on (tiles included).
 uvec2 virtual_pixel_of(vec2 screen) {

@@ -17,9 +17,15 @@
 #define BINDING_LIGHTS 10
 #define BINDING_SKY_RADIANCE 11
 #define BINDING_COSINE_WEIGHTS 12
-#define BINDING_COUNT 13
+#define BINDING_TESSELLATION 13
+#define BINDING_DISPLACEMENT 14
+#define BINDING_PATCH_QUERIES 15
+#define BINDING_PATCH_POINTS 16
+#define BINDING_COUNT 17
 
-#define BUNDLE_VERTEX_BYTES 32
+#define BUNDLE_VERTEX_BYTES 48
+#define TESSELLATION_PARAMS_BYTES 48
+#define PATCH_QUERY_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
 #define RADIANCE_ENTRY_BYTES 16
 #define FRAGMENT_NODE_BYTES 12
@@ -61,6 +67,17 @@
 #define VERTEX_FLAG_PER_VERTEX_RADIANCE 1
 #define VERTEX_FLAG_TWO_SIDED 2
 
+// TessellationParams.mode (see tessellation.glsl)
+#define TESSELLATION_FLAT 0
+#define TESSELLATION_PN 1
+#define TESSELLATION_PHONG 2
+// BundleVertex.tessellation of an untessellated material, and
+// TessellationParams.displacement_texture_offset without a texture.
+#define NO_TESSELLATION 0xffffffff
+#define NO_DISPLACEMENT_TEXTURE 0xffffffff
+// The bundle pass's patch lists: three control points, the base triangle.
+#define PATCH_CONTROL_POINTS 3
+
 // Fragment node key: depth in the high 30 bits, then the two-sided bit, then
 // the facing bit (1 = back-facing as seen along +d), so one unsigned compare
 // orders fragments by depth.
@@ -76,7 +93,9 @@
 #define PREVIEW_BINDING_TEXTURES 2
 #define PREVIEW_BINDING_LIGHTMAPS 3
 #define PREVIEW_BINDING_IRRADIANCE 4
-#define PREVIEW_VERTEX_BYTES 64
+#define PREVIEW_BINDING_TESSELLATION 5
+#define PREVIEW_BINDING_DISPLACEMENT 6
+#define PREVIEW_VERTEX_BYTES 80
 #define PREVIEW_MATERIAL_BYTES 64
 #define PREVIEW_PUSH_BYTES 96
 #define PREVIEW_NO_LIGHTMAP 0xffffffff
@@ -93,7 +112,34 @@ struct BundleVertex {
     uint radiance_source; // lightmap index, or radiance-cache entry for per-vertex radiance
     vec2 lightmap_uv;
     uint flags;
+    uint tessellation;    // index into the TessellationParams, or NO_TESSELLATION
+    uint normal;          // unit normal, octahedral, packSnorm2x16
     uint padding;
+    vec2 displacement_uv; // the displacement texture's UV set, its transform applied
+};
+
+// One point of one patch for tessellation_check.comp: the patch's three
+// vertex indices and the corners' weights.
+struct PatchQuery {
+    uvec4 vertices;    // xyz; w unused
+    vec4 coordinates;  // xyz; w unused
+};
+
+// How a material tessellates (tessellation.glsl): one per tessellated
+// material of the scene.
+struct TessellationParams {
+    uint mode;                  // TESSELLATION_FLAT, _PN or _PHONG
+    float phong_alpha;          // Phong tessellation's shape factor
+    float edge_length;          // target world-space edge length, metres
+    float max_level;            // largest tessellation level
+    float displacement_factor;  // metres per unit of the texture's red channel
+    float displacement_offset;  // metres
+    uint displacement_texture_offset; // first texel in the displacement texels, or NO_DISPLACEMENT_TEXTURE
+    uint displacement_texture_width;
+    uint displacement_texture_height;
+    uint padding0;
+    uint padding1;
+    uint padding2;
 };
 
 struct LightmapInfo {
@@ -163,6 +209,9 @@ struct PreviewVertex {
     vec2 material_uv;  // the texcoord set the base colour texture uses
     vec2 lightmap_uv;
     vec4 color;        // COLOR_0
+    vec2 displacement_uv; // as BundleVertex's
+    uint tessellation;    // as BundleVertex's
+    uint padding;
 };
 
 struct PreviewMaterial {

@@ -14,6 +14,7 @@ use bundlebake::gpu::{device, DeviceSelection, Instance};
 use bundlebake::output::{report, write_atomically, write_bake};
 use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
+use bundlebake::scene::tessellation::TessellationOverride;
 use bundlebake::scene::unwrap::{self, GeneratedUvsReport, UnwrapSettings};
 use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use bundlebake::sky::EnvironmentMap;
@@ -218,6 +219,18 @@ struct BakeArgs {
     /// DIR/lightmap-uvs/), so that they get lightmaps too.
     #[arg(long)]
     generate_uvs: bool,
+    /// Tessellate every material so (off, flat, pn, phong or phong=ALPHA),
+    /// over what the glTF file says (KHR_materials_displacement and
+    /// extras.bundlebake.tessellation; see the README); off bakes the base
+    /// meshes.
+    #[arg(long, value_parser = parse_tessellation_mode)]
+    tessellation: Option<String>,
+    /// Target world edge length of tessellated triangles, metres.
+    #[arg(long)]
+    tessellation_edge: Option<f32>,
+    /// Largest tessellation level (1 to 64).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    tessellation_max_level: Option<u32>,
     /// Also write DIR/report.html: preview, lightmap thumbnails, memory
     /// plan, timings and warnings on one self-contained page.
     #[arg(long)]
@@ -333,6 +346,12 @@ fn parse_camera(text: &str) -> Result<CameraSpec, String> {
     Ok(CameraSpec { eye: parse_rgb(parts[0])?, target: parse_rgb(parts[1])?, fov_degrees })
 }
 
+/// Checks `--tessellation` while clap parses, so that its usage message
+/// shows.
+fn parse_tessellation_mode(text: &str) -> Result<String, String> {
+    TessellationOverride::parse_mode(text).map(|_| text.to_owned())
+}
+
 fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once('x').ok_or_else(|| format!("expected WIDTHxHEIGHT, got '{text}'"))?;
     let parse = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("'{v}': {e}"));
@@ -342,6 +361,7 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 fn run_preview(args: PreviewArgs) -> Result<ExitCode, BakeError> {
     let mut scene = Scene::load(&args.scene, 1)?;
     bundlebake::preview::apply_generated_uvs(&mut scene, &args.lightmaps)?;
+    bundlebake::preview::apply_tessellation_override(&mut scene, &args.lightmaps)?;
     let settings = PreviewSettings {
         width: args.size.0,
         height: args.size.1,
@@ -548,6 +568,23 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
 fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     let quiet = args.quiet || args.json;
     let mut scene = Scene::load(&args.scene, args.uv_set)?;
+    let tessellation_override = TessellationOverride {
+        mode: args
+            .tessellation
+            .as_deref()
+            .map(TessellationOverride::parse_mode)
+            .transpose()
+            .map_err(|problem| BakeError::InvalidSetting { setting: "--tessellation", problem })?,
+        edge_length: args.tessellation_edge,
+        max_level: args.tessellation_max_level,
+    };
+    if tessellation_override.edge_length.is_some_and(|e| !(e > 0.0 && e.is_finite())) {
+        return Err(BakeError::InvalidSetting {
+            setting: "--tessellation-edge",
+            problem: "must be a positive length in metres".into(),
+        });
+    }
+    tessellation_override.apply(&mut scene.materials);
     if args.write_gltf && args.generate_uvs {
         return Err(BakeError::InvalidSetting {
             setting: "--write-gltf",
@@ -619,6 +656,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     }
     let mut report = report(&scene, &output);
     report.generated_lightmap_uvs = generated;
+    report.tessellation_override = (!tessellation_override.is_empty()).then_some(tessellation_override);
     let mut extra = Vec::new();
     if args.write_gltf {
         extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &output, args.uv_set)?);

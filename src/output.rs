@@ -17,6 +17,7 @@ use crate::bake::resolve::INVALID_BACK_FACE_FRACTION;
 use crate::bake::texels::ReceiverKind;
 use crate::bake::{BakeOutput, BakeStats};
 use crate::error::{BakeError, Result};
+use crate::scene::tessellation::TessellationOverride;
 use crate::scene::unwrap::GeneratedUvsReport;
 use crate::scene::Scene;
 use crate::volume::{write_exr, VolumeReport};
@@ -49,6 +50,8 @@ pub struct BakeReport {
     pub meshes_without_lightmap: Vec<String>,
     /// Lightmap UVs `--generate-uvs` made, and how.
     pub generated_lightmap_uvs: Option<GeneratedUvsReport>,
+    /// `--tessellation*` as given: the preview tessellates the same way.
+    pub tessellation_override: Option<TessellationOverride>,
     pub warnings: Vec<String>,
     pub invalid_back_face_fraction: f32,
     /// The irradiance volume, when one was baked (also in `volume.json`).
@@ -128,6 +131,7 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
             .map(|i| format!("{} (mesh {})", i.node_name, i.mesh_name))
             .collect(),
         generated_lightmap_uvs: None,
+        tessellation_override: None,
         warnings: scene.warnings.iter().chain(&output.stats.warnings).cloned().collect(),
         invalid_back_face_fraction: INVALID_BACK_FACE_FRACTION,
         volume: output.volume.as_ref().map(VolumeReport::new),

@@ -17,14 +17,17 @@ use std::sync::Arc;
 use ash::vk;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 
+use crate::bake::tessellation::{tessellated_draws, unpack_octahedral_normal, IndexRange, Tessellator};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{LightmapInfo, PreviewMaterial, PreviewPush, PreviewVertex};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc,
-    GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter,
+    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, DrawRange,
+    GraphicsDesc, GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter,
+    TessellationStages,
 };
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
+use crate::scene::tessellation::TessellationOverride;
 use crate::scene::unwrap::{UnwrapSettings, CACHE_DIR};
 use crate::scene::{Scene, Texture};
 
@@ -108,6 +111,23 @@ pub fn apply_generated_uvs(scene: &mut Scene, dir: &Path) -> Result<()> {
         problem: format!("{}: generated_lightmap_uvs: {e}", report_path.display()),
     })?;
     scene.generate_lightmap_uvs(&settings, Some(&dir.join(CACHE_DIR)))?;
+    Ok(())
+}
+
+/// Tessellates the scene as the bake in `dir` did when it was told to
+/// override the file's tessellation.
+pub fn apply_tessellation_override(scene: &mut Scene, dir: &Path) -> Result<()> {
+    let (report_path, report) = read_bake_report(dir)?;
+    let recorded = &report["tessellation_override"];
+    if recorded.is_null() {
+        return Ok(());
+    }
+    let settings: TessellationOverride =
+        serde_json::from_value(recorded.clone()).map_err(|e| BakeError::InvalidSetting {
+            setting: "--lightmaps",
+            problem: format!("{}: tessellation_override: {e}", report_path.display()),
+        })?;
+    settings.apply(&mut scene.materials);
     Ok(())
 }
 
@@ -295,16 +315,29 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
             }
         })
         .collect();
+    // Tessellated as the bake tessellated them: the same levels and
+    // surface from the same include, and the same packed normals.
+    let tessellator = Tessellator::new(scene);
     let mut vertices = Vec::new();
     let mut indices = Vec::new();
+    let mut tessellated_indices = Vec::new();
+    let mut generated = Vec::new();
     for (i, instance) in scene.instances.iter().enumerate() {
         let base = vertices.len() as u32;
         let mut material_of = vec![0u32; instance.positions.len()];
+        let mut tessellation_of = vec![shared::NO_TESSELLATION; instance.positions.len()];
         for (t, tri) in instance.triangles.iter().enumerate() {
+            let tessellation = tessellator.triangle_params(i, t);
             for &v in tri {
                 material_of[v as usize] = instance.triangle_materials[t];
+                tessellation_of[v as usize] = tessellation;
             }
-            indices.extend(tri.iter().map(|&v| base + v));
+            if tessellation == shared::NO_TESSELLATION {
+                indices.extend(tri.iter().map(|&v| base + v));
+            } else {
+                tessellated_indices.extend(tri.iter().map(|&v| base + v));
+                generated.push(tessellator.generated_triangles(scene, i, t));
+            }
         }
         for v in 0..instance.positions.len() {
             let material = &scene.materials[material_of[v] as usize];
@@ -315,17 +348,29 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
             let set = texture.map_or(0, |t| t.tex_coord as usize);
             let uv = instance.texcoords.get(set).map_or(Vec2::ZERO, |s| s[v]);
             let material_uv = texture.map_or(uv, |t| t.uv_transform.transform_point2(uv));
+            let tessellation = tessellation_of[v];
+            let normal = match tessellation {
+                shared::NO_TESSELLATION => instance.normals[v],
+                _ => unpack_octahedral_normal(tessellator.packed_normal(i, v)),
+            };
             vertices.push(PreviewVertex {
                 position: instance.positions[v].to_array(),
                 material: material_of[v],
-                normal: instance.normals[v].to_array(),
+                normal: normal.to_array(),
                 lightmap: baked.of_instance[i].unwrap_or(shared::PREVIEW_NO_LIGHTMAP),
                 material_uv: material_uv.to_array(),
                 lightmap_uv: instance.lightmap_uv.as_ref().map_or(Vec2::ZERO, |uv| uv[v]).to_array(),
                 color: instance.colors.get(v).copied().unwrap_or(Vec4::ONE).to_array(),
+                displacement_uv: tessellator.displacement_uv(i, v).to_array(),
+                tessellation,
+                padding: 0,
             });
         }
     }
+    let tessellated_indices_start = indices.len() as u32;
+    indices.extend(tessellated_indices);
+    let tessellated_draws = tessellated_draws(tessellated_indices_start as usize, &generated);
+    let geometry = PreviewGeometry { vertices, indices, tessellated_indices_start, tessellated_draws, tessellator };
     let fallback = if baked.irradiance.is_empty() {
         0.0
     } else {
@@ -347,7 +392,7 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
 
     let instance = Instance::new(settings.validate)?;
     let device = Device::new(instance.clone(), &settings.device)?;
-    let rgba = draw(&device, &vertices, &indices, &materials, &textures, &baked, &push, settings)?;
+    let rgba = draw(&device, &geometry, &materials, &textures, &baked, &push, settings)?;
     device.wait_idle()?;
     Ok(Preview {
         width: settings.width,
@@ -357,11 +402,19 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What the preview draws: untessellated triangles first, then from
+/// `tessellated_indices_start` on those the tessellation stages draw.
+struct PreviewGeometry {
+    vertices: Vec<PreviewVertex>,
+    indices: Vec<u32>,
+    tessellated_indices_start: u32,
+    tessellated_draws: Vec<IndexRange>,
+    tessellator: Tessellator,
+}
+
 fn draw(
     device: &Arc<Device>,
-    vertices: &[PreviewVertex],
-    indices: &[u32],
+    geometry: &PreviewGeometry,
     materials: &[PreviewMaterial],
     textures: &[[f32; 4]],
     baked: &BakedLightmaps,
@@ -377,8 +430,13 @@ fn draw(
         Ok(buffer)
     };
     let none = vk::BufferUsageFlags::empty();
-    let vertex_buffer = storage("preview vertices", bytemuck::cast_slice(vertices), none)?;
-    let index_buffer = storage("preview indices", bytemuck::cast_slice(indices), vk::BufferUsageFlags::INDEX_BUFFER)?;
+    let vertex_buffer = storage("preview vertices", bytemuck::cast_slice(&geometry.vertices), none)?;
+    let index_buffer =
+        storage("preview indices", bytemuck::cast_slice(&geometry.indices), vk::BufferUsageFlags::INDEX_BUFFER)?;
+    let tessellation_buffer =
+        storage("preview tessellation params", bytemuck::cast_slice(&geometry.tessellator.params), none)?;
+    let displacement_buffer =
+        storage("preview displacement texels", bytemuck::cast_slice(&geometry.tessellator.displacement.texels), none)?;
     let material_buffer = storage("preview materials", bytemuck::cast_slice(materials), none)?;
     let texture_buffer = storage("preview textures", bytemuck::cast_slice(textures), none)?;
     let info_buffer = storage("preview lightmap infos", bytemuck::cast_slice(&baked.infos), none)?;
@@ -390,6 +448,8 @@ fn draw(
         (shared::PREVIEW_BINDING_TEXTURES, &texture_buffer),
         (shared::PREVIEW_BINDING_LIGHTMAPS, &info_buffer),
         (shared::PREVIEW_BINDING_IRRADIANCE, &irradiance_buffer),
+        (shared::PREVIEW_BINDING_TESSELLATION, &tessellation_buffer),
+        (shared::PREVIEW_BINDING_DISPLACEMENT, &displacement_buffer),
     ];
     let set_layout =
         DescriptorSetLayout::storage_buffers(device, "preview bindings", &bindings.map(|(binding, _)| binding))?;
@@ -400,19 +460,41 @@ fn draw(
     let depth_format = vk::Format::D32_SFLOAT;
     // Flipping y in clip space matches Vulkan's y-down framebuffer, so
     // glTF's counter-clockwise fronts stay counter-clockwise there.
-    let pipeline = GraphicsPipeline::new(
-        device,
-        &layout,
-        &GraphicsDesc {
-            name: "preview",
-            vertex: shaders::PREVIEW_VERT,
-            tessellation: None,
-            fragment: shaders::PREVIEW_FRAG,
-            color_format: Some(color_format),
-            depth_format: Some(depth_format),
-            front_face: vk::FrontFace::COUNTER_CLOCKWISE,
-        },
-    )?;
+    let desc = GraphicsDesc {
+        name: "preview",
+        vertex: shaders::PREVIEW_VERT,
+        tessellation: None,
+        fragment: shaders::PREVIEW_FRAG,
+        color_format: Some(color_format),
+        depth_format: Some(depth_format),
+        front_face: vk::FrontFace::COUNTER_CLOCKWISE,
+    };
+    let pipeline = GraphicsPipeline::new(device, &layout, &desc)?;
+    let index_count = geometry.indices.len() as u32;
+    let tessellated_pipeline = (geometry.tessellated_indices_start < index_count)
+        .then(|| {
+            let tessellated = GraphicsDesc {
+                name: "preview tessellated",
+                vertex: shaders::PREVIEW_PATCH_VERT,
+                tessellation: Some(TessellationStages {
+                    control: shaders::PREVIEW_TESC,
+                    evaluation: shaders::PREVIEW_TESE,
+                    patch_control_points: shared::PATCH_CONTROL_POINTS,
+                }),
+                ..desc
+            };
+            GraphicsPipeline::new(device, &layout, &tessellated)
+        })
+        .transpose()?;
+    let start = geometry.tessellated_indices_start;
+    let mut ranges = vec![DrawRange { pipeline: &pipeline, first_index: 0, index_count: start }];
+    if let Some(tessellated_pipeline) = &tessellated_pipeline {
+        ranges.extend(geometry.tessellated_draws.iter().map(|d| DrawRange {
+            pipeline: tessellated_pipeline,
+            first_index: d.first,
+            index_count: d.count,
+        }));
+    }
     let (width, height) = (settings.width, settings.height);
     let color = Image::gpu_only(
         device,
@@ -442,12 +524,11 @@ fn draw(
         recorder.transition(&color, vk::ImageLayout::UNDEFINED, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL);
         recorder.transition(&depth, vk::ImageLayout::UNDEFINED, vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL);
         let draw = IndexedDraw {
-            pipeline: &pipeline,
             layout: &layout,
             set: &set,
             push_constants: bytemuck::bytes_of(push),
             indices: &index_buffer,
-            index_count: indices.len() as u32,
+            ranges: &ranges,
         };
         recorder.draw_to(&color, &depth, [0.0, 0.0, 0.0, 1.0], &draw);
         recorder.transition(&color, vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL, vk::ImageLayout::TRANSFER_SRC_OPTIMAL);

@@ -25,6 +25,7 @@ use crate::bake::resources::{BundleMemory, BundleResources};
 use crate::bake::screen::{screen_half_size, BundleScreen};
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
+use crate::bake::tessellation_check::{TessellationCheck, TessellationCheckMemory};
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
@@ -85,6 +86,7 @@ struct BundleBakeMemory {
     bundles: BundleMemory,
     texels: TexelGatherMemory,
     probes: ProbeGatherMemory,
+    tessellation_check: TessellationCheckMemory,
 }
 
 impl BundleBakeMemory {
@@ -94,6 +96,7 @@ impl BundleBakeMemory {
             bundles: BundleMemory::new(texels, point_lights, screen, settings),
             texels: TexelGatherMemory::new(texels),
             probes: ProbeGatherMemory::new(probes),
+            tessellation_check: TessellationCheckMemory::new(texels),
         }
     }
 
@@ -103,6 +106,7 @@ impl BundleBakeMemory {
         let mut entries = self.bundles.entries();
         entries.extend(self.texels.entries());
         entries.extend(self.probes.entries());
+        entries.extend(self.tessellation_check.entries());
         let uploads =
             [&self.bundles.vertices, &self.bundles.indices, &self.texels.samples, &self.bundles.radiance_cache];
         let largest_upload = uploads.iter().map(|e| e.bytes).max().unwrap_or(0);
@@ -122,6 +126,7 @@ struct BundleGpu {
     submitter: Submitter,
     texel_gather: TexelGather,
     probe_gather: ProbeGather,
+    tessellation_check: TessellationCheck,
     resources: BundleResources,
     descriptor_set: DescriptorSet,
     pipeline_layout: PipelineLayout,
@@ -209,6 +214,8 @@ pub struct BundleTracer<'a> {
     light_templates: Vec<BundlePush>,
     memory: MemoryPlan,
     fragments: FragmentTally,
+    /// What "check tessellation" measured, when something tessellates.
+    tessellation_difference: Option<f32>,
     screen: BundleScreen,
     settings: &'a BakeSettings,
 }
@@ -249,12 +256,15 @@ impl<'a> BundleTracer<'a> {
         let texel_gather = TexelGather::new(&device, &mut submitter, &pipeline_layout, &memory.texels, texels)?;
         let probe_gather =
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
-        let gpu = BundleGpu {
+        let tessellation_check =
+            TessellationCheck::new(&device, &mut submitter, &pipeline_layout, &memory.tessellation_check, texels)?;
+        let mut gpu = BundleGpu {
             timestamps: TimestampQueries::new(&device, "stage timestamps", settings.directions_per_submit * 3)?,
             gpu_seconds: (0.0, 0.0),
             submitter,
             texel_gather,
             probe_gather,
+            tessellation_check,
             resources,
             descriptor_set,
             pipeline_layout,
@@ -262,6 +272,7 @@ impl<'a> BundleTracer<'a> {
         };
         let mut bindings = gpu.resources.bindings();
         bindings.extend(gpu.gathers().iter().flat_map(|g| g.bindings()));
+        bindings.extend(gpu.tessellation_check.bindings());
         let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).collect();
         numbers.sort_unstable();
         if numbers != binding_numbers {
@@ -288,6 +299,14 @@ impl<'a> BundleTracer<'a> {
             probe_count: 0,
             mode: shared::MODE_SAMPLE,
         };
+        let tessellation_difference = gpu.tessellation_check.run(
+            &mut gpu.submitter,
+            &gpu.pipeline_layout,
+            &gpu.descriptor_set,
+            &template,
+            texels,
+            &device.info.name,
+        )?;
         let queue = TileQueue {
             tiles: screen.tiles,
             side: screen.resolution,
@@ -305,6 +324,7 @@ impl<'a> BundleTracer<'a> {
             light_templates: light_templates(lights, texels, settings, template),
             memory: plan,
             fragments: FragmentTally::default(),
+            tessellation_difference,
             screen,
             settings,
         })
@@ -422,8 +442,19 @@ impl Tracer for BundleTracer<'_> {
     }
 
     fn finish(self: Box<Self>, timings: &mut StageTimings) -> Result<TracerReport> {
-        let BundleTracer { gpu, device, instance, queue, light_templates, memory, fragments, screen, settings, .. } =
-            *self;
+        let BundleTracer {
+            gpu,
+            device,
+            instance,
+            queue,
+            light_templates,
+            memory,
+            fragments,
+            screen,
+            settings,
+            tessellation_difference,
+            ..
+        } = *self;
         device.wait_idle()?;
         if gpu.timestamps.is_some() {
             (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
@@ -436,6 +467,7 @@ impl Tracer for BundleTracer<'_> {
             device: info.name,
             device_type: info.device_type.into(),
             driver: info.driver,
+            tessellation_difference,
             bundles: BundleStats {
                 bundle_resolution: screen.resolution,
                 bundle_resolution_auto: screen.auto,

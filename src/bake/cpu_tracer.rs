@@ -210,6 +210,7 @@ impl Tracer for CpuTracer<'_> {
 
     fn finish(self: Box<Self>, _timings: &mut StageTimings) -> Result<TracerReport> {
         Ok(TracerReport {
+            tessellation_difference: None,
             device: format!("CPU, {} threads", rayon::current_num_threads()),
             device_type: "CPU".into(),
             driver: "obvhs CWBVH, texel-major".into(),

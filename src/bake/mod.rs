@@ -34,6 +34,8 @@ pub mod scene_bvh;
 pub mod screen;
 pub mod settings;
 pub mod stats;
+pub mod tessellation;
+pub mod tessellation_check;
 pub mod texel_gather;
 pub mod texels;
 pub mod tile_queue;
@@ -81,6 +83,14 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let mut timings = StageTimings::default();
     let emitters = EmitterSelection::select(scene, settings);
     let texels = texels::layout_receivers(scene, settings, &emitters)?;
+    if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
+        return Err(crate::error::BakeError::InvalidSetting {
+            setting: "--backend",
+            problem: "the cpu backend traces base meshes only, and this scene tessellates; bake it with \
+                      --backend vulkan, or with --tessellation off"
+                .into(),
+        });
+    }
     timings.rasterize_texels = start.elapsed().as_secs_f64();
 
     let setup = Instant::now();
@@ -128,6 +138,10 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),
         probes: settings.volume.as_ref().map_or(0, |g| g.probe_count()),
         triangles: texels.indices.len() / 3,
+        tessellation: texels.tessellator.report(scene).map(|tessellation| tessellation::TessellationReport {
+            device_difference: report.tessellation_difference,
+            ..tessellation
+        }),
         warnings: report.warnings,
         validation_messages: report.validation_messages.len() as u64,
         timings,

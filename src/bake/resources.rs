@@ -2,7 +2,10 @@
 //! (the bundle geometry with its lightmap infos and radiance cache), where
 //! it goes (the list heads, the fragment pool and its counter), what
 //! escaped rays see (the sky radiance per direction), the point lights the
-//! gathers read, and the raster pipeline itself.
+//! gathers read, and the raster pipelines themselves: one for base meshes,
+//! and one with the tessellation stages (`glsl/tessellation.glsl`) for the
+//! triangles of tessellated materials, which read the tessellation params
+//! and displacement texels.
 //!
 //! The fragment pool is exactly the size the user chose and is reached by
 //! its device address, so it may exceed the largest storage binding. Each
@@ -14,12 +17,13 @@ use std::sync::Arc;
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
 use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
+use crate::bake::tessellation::IndexRange;
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
-    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, GraphicsDesc, GraphicsPipeline, IndexedDraw,
-    PipelineLayout, Submitter,
+    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, DrawRange, GraphicsDesc, GraphicsPipeline,
+    IndexedDraw, PipelineLayout, Submitter, TessellationStages,
 };
 
 /// The bundle raster's buffers.
@@ -34,6 +38,8 @@ pub struct BundleMemory {
     pub radiance_cache: MemoryEntry,
     pub lights: MemoryEntry,
     pub sky_radiance: MemoryEntry,
+    pub tessellation: MemoryEntry,
+    pub displacement: MemoryEntry,
     pub fragment_counts: MemoryEntry,
 }
 
@@ -73,6 +79,16 @@ impl BundleMemory {
             ),
             lights: storage("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
             sky_radiance: storage("sky radiance per direction", "lights", u64::from(settings.directions) * 2 * 16),
+            tessellation: storage(
+                "tessellation params",
+                "tessellation",
+                texels.tessellator.params.len() as u64 * u64::from(shared::TESSELLATION_PARAMS_BYTES),
+            ),
+            displacement: storage(
+                "displacement texels",
+                "tessellation",
+                texels.tessellator.displacement.texels.len() as u64 * 4,
+            ),
             fragment_counts: MemoryEntry::new(
                 "fragment counts per pass",
                 "readback",
@@ -94,6 +110,8 @@ impl BundleMemory {
             &self.radiance_cache,
             &self.lights,
             &self.sky_radiance,
+            &self.tessellation,
+            &self.displacement,
         ]
         .into_iter()
         .cloned()
@@ -109,6 +127,8 @@ impl BundleMemory {
 /// The bundle raster: its pipeline and buffers.
 pub struct BundleResources {
     raster: GraphicsPipeline,
+    /// Only when some material tessellates.
+    tessellated_raster: Option<GraphicsPipeline>,
     pool: Buffer,
     heads: Buffer,
     fragment_counter: Buffer,
@@ -119,7 +139,10 @@ pub struct BundleResources {
     radiance_cache: Buffer,
     lights: Buffer,
     sky_radiance: Buffer,
-    index_count: u32,
+    tessellation: Buffer,
+    displacement: Buffer,
+    tessellated_indices_start: u32,
+    tessellated_draws: Vec<IndexRange>,
 }
 
 impl BundleResources {
@@ -145,9 +168,25 @@ impl BundleResources {
         let lightmap_infos =
             with_data(submitter, &memory.lightmap_infos, bytemuck::cast_slice(&texels.lightmap_infos()))?;
         let lights = with_data(submitter, &memory.lights, bytemuck::cast_slice(lights))?;
+        let tessellation =
+            with_data(submitter, &memory.tessellation, bytemuck::cast_slice(&texels.tessellator.params))?;
+        let displacement =
+            with_data(submitter, &memory.displacement, bytemuck::cast_slice(&texels.tessellator.displacement.texels))?;
         let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, shaders::BUNDLE_FRAG);
+        let tessellated_desc = GraphicsDesc {
+            vertex: shaders::BUNDLE_PATCH_VERT,
+            tessellation: Some(TessellationStages {
+                control: shaders::BUNDLE_TESC,
+                evaluation: shaders::BUNDLE_TESE,
+                patch_control_points: shared::PATCH_CONTROL_POINTS,
+            }),
+            ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, shaders::BUNDLE_FRAG)
+        };
         Ok(BundleResources {
             raster: GraphicsPipeline::new(device, layout, &desc)?,
+            tessellated_raster: (texels.tessellated_indices_start < texels.indices.len())
+                .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
+                .transpose()?,
             pool: Buffer::new(device, memory.pool.buffer_desc())?,
             heads: Buffer::new(device, memory.heads.buffer_desc())?,
             fragment_counter: Buffer::new(device, memory.fragment_counter.buffer_desc())?,
@@ -158,7 +197,10 @@ impl BundleResources {
             radiance_cache: Buffer::new(device, memory.radiance_cache.buffer_desc())?,
             lights,
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
-            index_count: texels.indices.len() as u32,
+            tessellation,
+            displacement,
+            tessellated_indices_start: texels.tessellated_indices_start as u32,
+            tessellated_draws: texels.tessellated_draws.clone(),
         })
     }
 
@@ -172,6 +214,8 @@ impl BundleResources {
             (shared::BINDING_FRAGMENT_COUNTER, &self.fragment_counter),
             (shared::BINDING_LIGHTS, &self.lights),
             (shared::BINDING_SKY_RADIANCE, &self.sky_radiance),
+            (shared::BINDING_TESSELLATION, &self.tessellation),
+            (shared::BINDING_DISPLACEMENT, &self.displacement),
         ]
     }
 
@@ -206,13 +250,21 @@ impl BundleResources {
         set: &DescriptorSet,
         push: &BundlePush,
     ) {
+        let mut ranges =
+            vec![DrawRange { pipeline: &self.raster, first_index: 0, index_count: self.tessellated_indices_start }];
+        if let Some(tessellated_raster) = &self.tessellated_raster {
+            ranges.extend(self.tessellated_draws.iter().map(|d| DrawRange {
+                pipeline: tessellated_raster,
+                first_index: d.first,
+                index_count: d.count,
+            }));
+        }
         let draw = IndexedDraw {
-            pipeline: &self.raster,
             layout,
             set,
             push_constants: bytemuck::bytes_of(push),
             indices: &self.indices,
-            index_count: self.index_count,
+            ranges: &ranges,
         };
         recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
     }

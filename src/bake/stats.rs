@@ -80,6 +80,9 @@ pub struct TracerReport {
     pub driver: String,
     pub bundles: BundleStats,
     pub memory: MemoryPlan,
+    /// The largest distance between the device's tessellated surface and
+    /// the host's, metres ([`crate::bake::tessellation_check`]).
+    pub tessellation_difference: Option<f32>,
     /// What the user should know about the bake (lightmaps the bundles
     /// serve poorly, and such).
     pub warnings: Vec<String>,
@@ -108,6 +111,8 @@ pub struct BakeStats {
     pub vertex_receivers: usize,
     pub probes: usize,
     pub triangles: usize,
+    /// The tessellated materials and their levels, when any tessellates.
+    pub tessellation: Option<crate::bake::tessellation::TessellationReport>,
     pub warnings: Vec<String>,
     pub validation_messages: u64,
     pub timings: StageTimings,

@@ -25,6 +25,7 @@ use glam::{Vec2, Vec3, Vec4};
 
 use crate::bake::emitters::EmitterSelection;
 use crate::bake::settings::BakeSettings;
+use crate::bake::tessellation::{tessellated_draws, IndexRange, Tessellator};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundleVertex, LightmapInfo, TexelSample};
 use crate::gpu::shared;
@@ -126,8 +127,15 @@ pub struct TexelData {
     /// Entries of the radiance cache: every lightmap grid, then vertices.
     pub cache_len: u32,
     pub vertices: Vec<BundleVertex>,
+    /// Untessellated triangles first, then from `tessellated_indices_start`
+    /// on those the tessellation stages draw.
     pub indices: Vec<u32>,
-    /// The scene's bounding sphere.
+    pub tessellated_indices_start: usize,
+    /// The draws of the tessellated triangles (see
+    /// [`crate::bake::tessellation::MAX_GENERATED_TRIANGLES_PER_DRAW`]).
+    pub tessellated_draws: Vec<IndexRange>,
+    pub tessellator: Tessellator,
+    /// The scene's bounding sphere, tessellated surfaces included.
     pub center: Vec3,
     pub radius: f32,
 }
@@ -175,6 +183,7 @@ struct Surface<'a> {
     instance: &'a MeshInstance,
     index: usize,
     emitters: &'a EmitterSelection,
+    tessellator: &'a Tessellator,
 }
 
 fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> SurfacePoint {
@@ -185,10 +194,16 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     let position = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
     let face = (p[1] - p[0]).cross(p[2] - p[0]);
     let interpolated = corners.iter().zip(b).map(|(&i, w)| instance.normals[i] * w).sum::<Vec3>();
-    let geometric = face.try_normalize().or_else(|| interpolated.try_normalize()).unwrap_or(Vec3::Y);
+    let mut geometric = face.try_normalize().or_else(|| interpolated.try_normalize()).unwrap_or(Vec3::Y);
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
-    let shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
+    let mut shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
+    let mut position = position;
+    // On a tessellated surface the receiver is the surface's own point,
+    // with the surface's normal for both.
+    if let Some(point) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
+        (position, geometric, shading) = (point.position, point.normal, point.normal);
+    }
     let texcoords: Vec<Vec2> =
         instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
     let color: Vec4 = corners.iter().zip(b).map(|(&i, w)| instance.colors[i] * w).sum();
@@ -316,6 +331,7 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
 /// receiver with its footprint samples and material, and builds the bundle
 /// geometry.
 pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &EmitterSelection) -> TexelData {
+    let tessellator = Tessellator::new(scene);
     let mut lightmaps = Vec::new();
     let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
@@ -329,7 +345,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         let [width, height] = instance.lightmap_size.unwrap_or([side, side]);
         let lightmap_index = lightmaps.len() as u32;
         lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area });
-        let surface = Surface { scene, instance, index, emitters };
+        let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator };
         let grid = rasterize_lightmap(&surface, uv, width, height);
         for (cell, footprint) in grid.into_iter().enumerate() {
             let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
@@ -362,10 +378,21 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         cache_len += width * height;
     }
 
-    let (vertices, indices) = bundle_geometry(scene, &lightmaps, emitters, &mut receivers, &mut cache_len);
-    let (min, max) = scene.bounds();
+    let geometry = bundle_geometry(scene, &lightmaps, emitters, &tessellator, &mut receivers, &mut cache_len);
+    let (min, max) = tessellator.bounds(scene);
     let (center, radius) = bounding_sphere(min, max);
-    TexelData { lightmaps, receivers, cache_len, vertices, indices, center, radius }
+    TexelData {
+        lightmaps,
+        receivers,
+        cache_len,
+        vertices: geometry.vertices,
+        indices: geometry.indices,
+        tessellated_indices_start: geometry.tessellated_indices_start,
+        tessellated_draws: geometry.tessellated_draws,
+        tessellator,
+        center,
+        radius,
+    }
 }
 
 /// The bundle geometry: every instance's triangles in world space, each
@@ -376,11 +403,14 @@ fn bundle_geometry(
     scene: &Scene,
     lightmaps: &[Lightmap],
     emitters: &EmitterSelection,
+    tessellator: &Tessellator,
     receivers: &mut Receivers,
     cache_len: &mut u32,
-) -> (Vec<BundleVertex>, Vec<u32>) {
+) -> BundleGeometry {
     let mut vertices = Vec::new();
     let mut indices = Vec::new();
+    let mut tessellated_indices = Vec::new();
+    let mut generated = Vec::new();
     let lightmap_of = |instance: usize| lightmaps.iter().position(|l: &Lightmap| l.instance == instance);
     for (index, instance) in scene.instances.iter().enumerate() {
         let base = vertices.len() as u32;
@@ -389,7 +419,12 @@ fn bundle_geometry(
             for &v in t {
                 vertex_triangle[v as usize].get_or_insert(triangle);
             }
-            indices.extend(t.iter().map(|&v| base + v));
+            let tessellated = tessellator.triangle_params(index, triangle) != shared::NO_TESSELLATION;
+            let list = if tessellated { &mut tessellated_indices } else { &mut indices };
+            list.extend(t.iter().map(|&v| base + v));
+            if tessellated {
+                generated.push(tessellator.generated_triangles(scene, index, triangle));
+            }
         }
         let lightmap = lightmap_of(index);
         for (v, position) in instance.positions.iter().enumerate() {
@@ -406,7 +441,15 @@ fn bundle_geometry(
                     let (albedo, emission) = material
                         .map(|m| (m.diffuse_albedo(&texcoords, instance.colors[v]), m.emission(&texcoords)))
                         .unwrap_or((Vec3::ZERO, Vec3::ZERO));
-                    let normal = instance.normals[v].try_normalize().unwrap_or(Vec3::Y);
+                    let mut normal = instance.normals[v].try_normalize().unwrap_or(Vec3::Y);
+                    let mut position = *position;
+                    if let Some(triangle) = vertex_triangle[v] {
+                        let corner = instance.triangles[triangle].iter().position(|&c| c as usize == v);
+                        let b = [0, 1, 2].map(|k| if Some(k) == corner { 1.0 } else { 0.0 });
+                        if let Some(point) = tessellator.surface_point(scene, index, triangle, b) {
+                            (position, normal) = (point.position, point.normal);
+                        }
+                    }
                     let sample = TexelSample {
                         position: position.extend(1.0).to_array(),
                         shading_normal: normal.extend(0.0).to_array(),
@@ -424,11 +467,26 @@ fn bundle_geometry(
                 radiance_source,
                 lightmap_uv,
                 flags,
+                tessellation: vertex_triangle[v]
+                    .map_or(shared::NO_TESSELLATION, |t| tessellator.triangle_params(index, t)),
+                normal: tessellator.packed_normal(index, v),
                 padding: 0,
+                displacement_uv: tessellator.displacement_uv(index, v).to_array(),
             });
         }
     }
-    (vertices, indices)
+    let tessellated_indices_start = indices.len();
+    indices.extend(tessellated_indices);
+    let tessellated_draws = tessellated_draws(tessellated_indices_start, &generated);
+    BundleGeometry { vertices, indices, tessellated_indices_start, tessellated_draws }
+}
+
+/// What the bundle pass draws.
+struct BundleGeometry {
+    vertices: Vec<BundleVertex>,
+    indices: Vec<u32>,
+    tessellated_indices_start: usize,
+    tessellated_draws: Vec<IndexRange>,
 }
 
 /// The texel stage of a bake: the layout and receivers of
@@ -437,12 +495,8 @@ fn bundle_geometry(
 pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &EmitterSelection) -> Result<TexelData> {
     let mut texels = rasterize_texels(scene, &settings.layout, emitters);
     if let Some(grid) = &settings.volume {
-        let (lo, hi) = texels
-            .vertices
-            .iter()
-            .map(|v| Vec3::from(v.position))
-            .fold((Vec3::from(grid.min), Vec3::from(grid.max)), |(lo, hi), p| (lo.min(p), hi.max(p)));
-        (texels.center, texels.radius) = bounding_sphere(lo, hi);
+        let (lo, hi) = texels.tessellator.bounds(scene);
+        (texels.center, texels.radius) = bounding_sphere(lo.min(Vec3::from(grid.min)), hi.max(Vec3::from(grid.max)));
     }
     if texels.lightmaps.is_empty() && settings.volume.is_none() {
         return Err(BakeError::InvalidScene {
@@ -498,6 +552,7 @@ mod tests {
             emissive: Vec3::ZERO,
             emissive_texture: None,
             double_sided: false,
+            tessellation: None,
         };
         Scene {
             path: "sliver".into(),

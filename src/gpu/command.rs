@@ -140,13 +140,22 @@ impl Drop for Submitter {
     }
 }
 
-/// What one indexed draw binds.
+/// What the indexed draws of one rendering pass bind: one index buffer,
+/// drawn in ranges, each with its own pipeline (say, untessellated meshes
+/// and then tessellated ones), all with the same layout, set and push
+/// constants.
 pub struct IndexedDraw<'a> {
-    pub pipeline: &'a GraphicsPipeline,
     pub layout: &'a PipelineLayout,
     pub set: &'a DescriptorSet,
     pub push_constants: &'a [u8],
     pub indices: &'a Buffer,
+    pub ranges: &'a [DrawRange<'a>],
+}
+
+/// A range of an index buffer and the pipeline that draws it.
+pub struct DrawRange<'a> {
+    pub pipeline: &'a GraphicsPipeline,
+    pub first_index: u32,
     pub index_count: u32,
 }
 
@@ -268,7 +277,6 @@ impl CommandRecorder<'_> {
         unsafe {
             let d = &self.device.raw;
             d.cmd_begin_rendering(self.raw, rendering);
-            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, draw.pipeline.raw);
             d.cmd_set_viewport(self.raw, 0, std::slice::from_ref(viewport));
             d.cmd_set_scissor(self.raw, 0, &[scissor]);
             d.cmd_bind_descriptor_sets(
@@ -281,7 +289,10 @@ impl CommandRecorder<'_> {
             );
             d.cmd_push_constants(self.raw, draw.layout.raw, vk::ShaderStageFlags::ALL, 0, draw.push_constants);
             d.cmd_bind_index_buffer(self.raw, draw.indices.raw, 0, vk::IndexType::UINT32);
-            d.cmd_draw_indexed(self.raw, draw.index_count, 1, 0, 0, 0);
+            for range in draw.ranges.iter().filter(|r| r.index_count > 0) {
+                d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::GRAPHICS, range.pipeline.raw);
+                d.cmd_draw_indexed(self.raw, range.index_count, 1, range.first_index, 0, 0);
+            }
             d.cmd_end_rendering(self.raw);
         }
     }

@@ -19,7 +19,40 @@ pub struct BundleVertex {
     pub radiance_source: u32,
     pub lightmap_uv: [f32; 2],
     pub flags: u32,
+    /// Index into the [`TessellationParams`], or `NO_TESSELLATION`.
+    pub tessellation: u32,
+    /// The unit normal, octahedral, as `packSnorm2x16` packs it.
+    pub normal: u32,
     pub padding: u32,
+    /// The displacement texture's UV set, its texture transform applied.
+    pub displacement_uv: [f32; 2],
+}
+
+/// One point of one patch for `tessellation_check.comp`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct PatchQuery {
+    pub vertices: [u32; 4],
+    pub coordinates: [f32; 4],
+}
+
+/// How one material tessellates (see `glsl/tessellation.glsl`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct TessellationParams {
+    pub mode: u32,
+    pub phong_alpha: f32,
+    pub edge_length: f32,
+    pub max_level: f32,
+    pub displacement_factor: f32,
+    pub displacement_offset: f32,
+    /// First texel in the displacement texels, or `NO_DISPLACEMENT_TEXTURE`.
+    pub displacement_texture_offset: u32,
+    pub displacement_texture_width: u32,
+    pub displacement_texture_height: u32,
+    pub padding0: u32,
+    pub padding1: u32,
+    pub padding2: u32,
 }
 
 /// Where a lightmap sits in the radiance cache.
@@ -95,6 +128,9 @@ pub struct PreviewVertex {
     pub material_uv: [f32; 2],
     pub lightmap_uv: [f32; 2],
     pub color: [f32; 4],
+    pub displacement_uv: [f32; 2],
+    pub tessellation: u32,
+    pub padding: u32,
 }
 
 /// A material of the preview renderer.
@@ -159,7 +195,26 @@ mod tests {
             host_struct!(
                 BundleVertex,
                 shared::BUNDLE_VERTEX_BYTES,
-                [position, radiance_source, lightmap_uv, flags, padding]
+                [position, radiance_source, lightmap_uv, flags, tessellation, normal, padding, displacement_uv]
+            ),
+            host_struct!(PatchQuery, shared::PATCH_QUERY_BYTES, [vertices, coordinates]),
+            host_struct!(
+                TessellationParams,
+                shared::TESSELLATION_PARAMS_BYTES,
+                [
+                    mode,
+                    phong_alpha,
+                    edge_length,
+                    max_level,
+                    displacement_factor,
+                    displacement_offset,
+                    displacement_texture_offset,
+                    displacement_texture_width,
+                    displacement_texture_height,
+                    padding0,
+                    padding1,
+                    padding2
+                ]
             ),
             host_struct!(LightmapInfo, shared::LIGHTMAP_INFO_BYTES, [cache_offset, width, height, padding]),
             host_struct!(FragmentNode, shared::FRAGMENT_NODE_BYTES, [key, radiance, next]),
@@ -199,7 +254,18 @@ mod tests {
             host_struct!(
                 PreviewVertex,
                 shared::PREVIEW_VERTEX_BYTES,
-                [position, material, normal, lightmap, material_uv, lightmap_uv, color]
+                [
+                    position,
+                    material,
+                    normal,
+                    lightmap,
+                    material_uv,
+                    lightmap_uv,
+                    color,
+                    displacement_uv,
+                    tessellation,
+                    padding
+                ]
             ),
             host_struct!(
                 PreviewMaterial,

@@ -42,7 +42,7 @@ pub mod shaders {
 }
 
 pub use buffer::{Buffer, BufferDesc, MemoryIntent};
-pub use command::{CommandRecorder, IndexedDraw, Submitter};
+pub use command::{CommandRecorder, DrawRange, IndexedDraw, Submitter};
 pub use descriptor::{DescriptorSet, DescriptorSetLayout};
 pub use device::{Device, DeviceInfo, DeviceSelection};
 pub use image::{Image, ImageDesc};

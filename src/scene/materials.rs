@@ -86,16 +86,57 @@ pub(super) fn convert_material(material: &gltf::Material, images: &[gltf::image:
         emissive: Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0),
         emissive_texture: texture(material.emissive_texture(), "emissive", true)?,
         double_sided: material.double_sided(),
+        tessellation: None,
         name,
     })
 }
 
+/// Decodes a textureInfo's image to linear RGBA.
+fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb: bool) -> Result<Texture, String> {
+    let (uv_transform, tex_coord) = match info.texture_transform() {
+        Some(t) => (uv_transform(t.offset(), t.rotation(), t.scale()), t.tex_coord().unwrap_or(info.tex_coord())),
+        None => (glam::Affine2::IDENTITY, info.tex_coord()),
+    };
+    decode_image(info.texture().source().index(), images, srgb, tex_coord, uv_transform)
+}
+
+/// Decodes a textureInfo that an extension gltf does not know holds: its
+/// `index` (or the bare index), `texCoord` and KHR_texture_transform, a
+/// linear (not sRGB) texture of `document`.
+pub(super) fn decode_texture_json(
+    info: &serde_json::Value,
+    document: &gltf::Document,
+    images: &[gltf::image::Data],
+) -> Result<Texture, String> {
+    let index = info.as_u64().or_else(|| info.get("index").and_then(serde_json::Value::as_u64));
+    let texture = index
+        .and_then(|i| document.textures().nth(i as usize))
+        .ok_or_else(|| "its index names no texture of the file".to_owned())?;
+    let tex_coord = info.get("texCoord").and_then(serde_json::Value::as_u64).unwrap_or(0) as u32;
+    let transform = info.get("extensions").and_then(|e| e.get("KHR_texture_transform"));
+    let pair = |key: &str, default: [f32; 2]| {
+        transform.and_then(|t| t.get(key)).and_then(serde_json::Value::as_array).map_or(default, |a| {
+            [0, 1].map(|k| a.get(k).and_then(serde_json::Value::as_f64).map_or(default[k], |x| x as f32))
+        })
+    };
+    let rotation = transform.and_then(|t| t.get("rotation")).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+    let tex_coord =
+        transform.and_then(|t| t.get("texCoord")).and_then(serde_json::Value::as_u64).map_or(tex_coord, |t| t as u32);
+    let transform = uv_transform(pair("offset", [0.0, 0.0]), rotation as f32, pair("scale", [1.0, 1.0]));
+    decode_image(texture.source().index(), images, false, tex_coord, transform)
+}
+
 /// Decodes an image to linear RGBA. Grey (and grey-alpha) images are
 /// replicated to RGB, since that is what the image file means by them.
-fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb: bool) -> Result<Texture, String> {
+fn decode_image(
+    index: usize,
+    images: &[gltf::image::Data],
+    srgb: bool,
+    tex_coord: u32,
+    uv_transform: glam::Affine2,
+) -> Result<Texture, String> {
     use gltf::image::Format;
 
-    let index = info.texture().source().index();
     let image = images.get(index).ok_or_else(|| format!("image {index} was not loaded"))?;
     let (channels, channel) = match image.format {
         Format::R8 => (1, Channel::U8),
@@ -141,10 +182,6 @@ fn decode_texture(info: &gltf::texture::Info, images: &[gltf::image::Data], srgb
             }
         })
         .collect();
-    let (uv_transform, tex_coord) = match info.texture_transform() {
-        Some(t) => (uv_transform(t.offset(), t.rotation(), t.scale()), t.tex_coord().unwrap_or(info.tex_coord())),
-        None => (glam::Affine2::IDENTITY, info.tex_coord()),
-    };
     Ok(Texture { width: image.width, height: image.height, texels, tex_coord, uv_transform })
 }
 

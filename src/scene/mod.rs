@@ -24,6 +24,7 @@ mod accessors;
 pub mod geometry;
 mod import;
 mod materials;
+pub mod tessellation;
 mod types;
 pub mod unwrap;
 
@@ -69,8 +70,18 @@ impl Scene {
             .map_err(|e| gltf_error(format!("loading images: {e}")))?;
         let materials = document
             .materials()
-            .map(|material| convert_material(&material, &images))
-            .collect::<Result<Vec<_>, _>>()
+            .map(|material| {
+                let mut converted = convert_material(&material, &images)?;
+                let extras = material.extras().as_ref().and_then(|raw| serde_json::from_str(raw.get()).ok());
+                converted.tessellation = tessellation::material_tessellation(
+                    material.extension_value("KHR_materials_displacement"),
+                    extras.as_ref(),
+                    |info| materials::decode_texture_json(info, &document, &images),
+                )
+                .map_err(|problem| format!("material '{}': {problem}", converted.name))?;
+                Ok(converted)
+            })
+            .collect::<Result<Vec<_>, String>>()
             .map_err(gltf_error)?;
 
         let mut importer = Importer {
@@ -594,6 +605,7 @@ mod tests {
             emissive: Vec3::splat(2.0),
             emissive_texture: Some(texture),
             double_sided: false,
+            tessellation: None,
         };
         // texcoords[1] picks the texture's set; half metallic halves it.
         let texcoords = [Vec2::new(0.75, 0.5), Vec2::new(0.25, 0.5)];

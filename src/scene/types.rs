@@ -5,6 +5,8 @@ use std::path::PathBuf;
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
 
+use crate::scene::tessellation::Tessellation;
+
 /// A glTF scene, flattened to world space.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -134,4 +136,6 @@ pub struct Material {
     pub emissive: Vec3,
     pub emissive_texture: Option<Texture>,
     pub double_sided: bool,
+    /// How the surface is tessellated at run time, and so in the bake.
+    pub tessellation: Option<Tessellation>,
 }
