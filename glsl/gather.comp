@@ -64,8 +64,9 @@ void gather_sample(uint texel) {
     // curving away from its tangent plane.
     float back_epsilon = DEPTH_EPSILON + 0.25 / float(bundle.virtual_resolution);
     float side = along_d ? 1.0 : -1.0;
-    uint front_bound = quantize_depth(origin_depth + side * DEPTH_EPSILON);
-    uint back_bound = quantize_depth(origin_depth + side * back_epsilon);
+    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
+    uint front_bound = quantize_depth(origin_depth + side * (DEPTH_EPSILON + clearance));
+    uint back_bound = quantize_depth(origin_depth + side * (back_epsilon + clearance));
 
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
@@ -93,7 +94,8 @@ vec3 directional_sample(TexelSample s) {
         return vec3(-1.0);
     }
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
-    bool shadowed = any_between(head, quantize_depth(origin_depth + DEPTH_EPSILON), uint(NODE_DEPTH_MAX) + 1u);
+    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
+    bool shadowed = any_between(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)), uint(NODE_DEPTH_MAX) + 1u);
     return shadowed ? vec3(0.0) : bundle.light.rgb * cos_shading;
 }
 
@@ -124,7 +126,10 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
         return vec3(-1.0);
     }
     float z = point_face_tangent_distance(rel, view.z, virtual_pixel, ng);
-    bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z - 0.5 * lateral) * (1.0 - 4.0 * DEPTH_EPSILON)));
+    // As concave_clearance: the rise of a curved surface over the tangent
+    // plane where the ray crosses it, along the ray, at most `lateral`.
+    float clearance = min(0.5 * s.geometric_normal.w * lateral * lateral / max(cos_geometric, 1e-4), lateral);
+    bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
     return shadowed ? vec3(0.0)
                     : light.intensity_cos_inner.rgb
                         * light_irradiance(light, s.position.xyz, s.shading_normal.xyz, rel, cos_shading);

@@ -94,6 +94,26 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
+// A curved surface (tessellated, with concavity κ > 0: TexelSample's
+// geometric_normal.w) rises above its tangent plane by ½·κ·s² at s from
+// the point, so a ray that starts on the plane s away may start under it
+// and shadow the point by its own surface. The distance along the ray, in
+// depth units, that clears that rise: ½·κ·s² over the ray's cosine to the
+// normal, at most two ray spacings. Zero for κ = 0.
+float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, float concavity) {
+    if (concavity <= 0.0) {
+        return 0.0;
+    }
+    vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
+    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    float cosine = max(abs(cos_geometric), 1e-4);
+    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float along = clamp(-dot(offset, ng) / (cos_geometric >= 0.0 ? cosine : -cosine), -64.0 * ray_spacing, 64.0 * ray_spacing);
+    float s = length(offset + along * bundle.axis_d.xyz);
+    float distance = min(0.5 * concavity * s * s / cosine, 2.0 * ray_spacing);
+    return distance * (0.5 / bundle.center_radius.w);
+}
+
 // Of the 3 × 3 pixels around `virtual_pixel`, the one whose ray crosses the
 // tangent plane through view-frame point `view` nearest to it.
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {

@@ -176,7 +176,7 @@ struct LightParams {
 struct TexelSample {
     vec4 position;          // xyz world position
     vec4 shading_normal;    // xyz
-    vec4 geometric_normal;  // xyz; the hemisphere never goes below it
+    vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
 };
 
 // One pass of one bundle: a global direction's orthographic screen,

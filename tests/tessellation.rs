@@ -325,14 +325,15 @@ fn displaced_plane_under_a_low_sun_shadows_itself_where_the_analytic_ray_says() 
     let texel_width = PLANE_SIZE / 128.0;
     let (mut checked, mut wrong, mut shadowed) = (0, 0, 0);
     for (x, analytic, e) in wave_texels(&output, elevation, 1000.0) {
-        // Away from the far edge, whose rays leave the plane, and from the
-        // texels a shadow boundary crosses.
+        // Away from the far edge, whose rays leave the plane, and from
+        // shadow boundaries by two texels (3 cm, three ray spacings: rays
+        // that graze a crest start up to two spacings along their way).
         if x > PLANE_SIZE - WAVELENGTH || analytic < 50.0 {
             continue;
         }
         let near = |d: f32| wave_shadowed(x + d, elevation);
         let expected = near(0.0);
-        if near(-texel_width) != expected || near(texel_width) != expected {
+        if [-2.0, -1.0, 1.0, 2.0].iter().any(|&k| near(k * texel_width) != expected) {
             continue;
         }
         checked += 1;
@@ -392,7 +393,8 @@ fn bump_scene(name: &str, displaced: bool) -> Scene {
     scene
 }
 
-/// Shadowed area on the ground outside the plate (and 2 cm around it),
+/// Shadowed area on the ground outside the plate (and 5 cm around it,
+/// where the plate's own edge shadows within a ray spacing),
 /// each texel counting its shadowed fraction: m².
 fn ground_shadow_area(scene: &Scene, output: &BakeOutput, lit: f32) -> f32 {
     let ground = lightmap_of(scene, output, "ground");
@@ -402,7 +404,7 @@ fn ground_shadow_area(scene: &Scene, output: &BakeOutput, lit: f32) -> f32 {
         .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == ground))
         .filter(|&r| {
             let p = receivers.samples[r * SAMPLES_PER_TEXEL].position;
-            p[0].abs().max(p[2].abs()) > 0.52
+            p[0].abs().max(p[2].abs()) > 0.55
         })
         .map(|r| (1.0 - output.resolved.irradiance[r].x / lit).clamp(0.0, 1.0) * texel_area)
         .sum()
@@ -428,7 +430,7 @@ fn displaced_bump_casts_the_shadow_its_height_gives() {
     for i in 0..(4.0 / step) as i32 {
         for k in 0..(4.0 / step) as i32 {
             let (x, z) = (-2.0 + (i as f32 + 0.5) * step, -2.0 + (k as f32 + 0.5) * step);
-            if x.abs().max(z.abs()) <= 0.52 {
+            if x.abs().max(z.abs()) <= 0.55 {
                 continue;
             }
             let shadowed = (1..400).any(|s| {

@@ -44,6 +44,31 @@ pub struct PatchPoint {
     pub displacement: f32,
 }
 
+/// How sharply the surface around a receiver rises above its tangent
+/// plane, 1/m (0 where it only falls away): the largest concave normal
+/// curvature over three directions, by second differences one tessellation
+/// step apart. The gather lifts a ray that starts on the tangent plane s
+/// away from the receiver by ½·κ·s², so that a concave surface does not
+/// shadow itself between bundle rays.
+fn concavity(c: &PatchCorners, t: &TessellationParams, map: &DisplacementTexels, b: Vec3, normal: Vec3) -> f32 {
+    let (_, inner) = tessellation_levels(c, t);
+    let step = 1.0 / inner.max(4.0);
+    let centre = patch_position(c, t, map, b);
+    [Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, -1.0), Vec3::new(-1.0, 0.0, 1.0)]
+        .iter()
+        .map(|&e| {
+            let (ahead, behind) = (patch_position(c, t, map, b + e * step), patch_position(c, t, map, b - e * step));
+            let rise = ((ahead + behind) * 0.5 - centre).dot(normal);
+            let half_chord = (ahead - behind).length() * 0.5;
+            if half_chord > 0.0 {
+                2.0 * rise / (half_chord * half_chord)
+            } else {
+                0.0
+            }
+        })
+        .fold(0.0, f32::max)
+}
+
 /// A normal packed as octahedral snorm16 × 2, as `unpackSnorm2x16` reads it.
 pub fn pack_octahedral_normal(n: Vec3) -> u32 {
     let n = n.try_normalize().unwrap_or(Vec3::Z);
@@ -441,9 +466,16 @@ impl Tessellator {
     }
 
     /// Where a receiver at barycentric `b` of a triangle lies, with its
-    /// normal, when tessellation moves it off the base triangle; `None`
+    /// normal and concavity (see [`concavity`]), when tessellation moves it
+    /// off the base triangle; `None`
     /// when the triangle's surface is the base triangle itself.
-    pub fn surface_point(&self, scene: &Scene, instance: usize, triangle: usize, b: [f32; 3]) -> Option<PatchPoint> {
+    pub fn surface_point(
+        &self,
+        scene: &Scene,
+        instance: usize,
+        triangle: usize,
+        b: [f32; 3],
+    ) -> Option<(PatchPoint, f32)> {
         let patches = self.patches(instance);
         let t = &self.params[patches.params[triangle]? as usize];
         if !changes_surface(t) {
@@ -451,8 +483,9 @@ impl Tessellator {
         }
         let corners = corners_of(&scene.instances[instance], patches, triangle);
         let mut point = evaluate_patch(&corners, t, &self.displacement, Vec3::from(b));
+        let concavity = concavity(&corners, t, &self.displacement, Vec3::from(b), point.normal);
         point.position += point.normal * patches.lift[triangle];
-        Some(point)
+        Some((point, concavity))
     }
 
     /// The box around every point the tessellated scene reaches: the base

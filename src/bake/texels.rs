@@ -198,11 +198,11 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
     let mut shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
-    let mut position = position;
+    let (mut position, mut concavity) = (position, 0.0);
     // On a tessellated surface the receiver is the surface's own point,
     // with the surface's normal for both.
-    if let Some(point) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
-        (position, geometric, shading) = (point.position, point.normal, point.normal);
+    if let Some((point, curvature)) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
+        (position, geometric, shading, concavity) = (point.position, point.normal, point.normal, curvature);
     }
     let texcoords: Vec<Vec2> =
         instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
@@ -215,7 +215,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
         sample: TexelSample {
             position: position.extend(1.0).to_array(),
             shading_normal: shading.extend(0.0).to_array(),
-            geometric_normal: geometric.extend(0.0).to_array(),
+            geometric_normal: geometric.extend(concavity).to_array(),
         },
         albedo: material.diffuse_albedo(&texcoords, color),
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
@@ -446,7 +446,7 @@ fn bundle_geometry(
                     if let Some(triangle) = vertex_triangle[v] {
                         let corner = instance.triangles[triangle].iter().position(|&c| c as usize == v);
                         let b = [0, 1, 2].map(|k| if Some(k) == corner { 1.0 } else { 0.0 });
-                        if let Some(point) = tessellator.surface_point(scene, index, triangle, b) {
+                        if let Some((point, _)) = tessellator.surface_point(scene, index, triangle, b) {
                             (position, normal) = (point.position, point.normal);
                         }
                     }
