@@ -149,19 +149,50 @@ fn pn_sphere_under_uniform_sky_receives_pi_l_everywhere() {
     let dir = test_dir("tessellated_sphere_sky");
     let mut scene = icosphere(&dir);
     tessellate(&mut scene, TessellationMode::Pn, 0.03, 16, None);
+    // Inside, a receiver that only a crack between patches (whose shared
+    // edges differ in length from patch to patch, so in level) could light.
+    let inner = Scene::load(
+        &write_gltf(
+            &dir,
+            "inner",
+            &[MeshSpec::quad("inner", Vec3::new(-0.3, -0.2, -0.3), Vec3::Z * 0.6, Vec3::X * 0.6, MaterialSpec::diffuse(0.5))],
+        ),
+        1,
+    )
+    .unwrap();
+    let mut inner_instance = inner.instances[0].clone();
+    inner_instance.triangle_materials.iter_mut().for_each(|m| *m = scene.materials.len() as u32);
+    scene.materials.push(inner.materials[0].clone());
+    scene.instances.push(inner_instance);
+    for material in &mut scene.materials {
+        material.double_sided = true;
+    }
     let settings = BakeSettings { sky: Vec3::ONE, layout: fixed_layout(288), ..test_settings() };
     let output = bake_checked(&scene, &settings);
     let report = output.stats.tessellation.as_ref().expect("a tessellation report");
     assert_eq!(report.triangles, 320);
     assert!(report.max_level >= 9.0, "levels {report:?}");
+    let sphere = lightmap_of(&scene, &output, "sphere");
     let mut worst = 0.0f32;
+    let mut inside = 0.0f32;
     for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        assert!(matches!(kind, ReceiverKind::Texel { .. }));
+        let &ReceiverKind::Texel { lightmap, .. } = kind else {
+            panic!("every receiver is a texel");
+        };
         assert!(!output.resolved.invalid[r], "receiver {r} invalid");
-        worst = worst.max((output.resolved.irradiance[r].x / PI - 1.0).abs());
+        if lightmap == sphere {
+            worst = worst.max((output.resolved.irradiance[r].x / PI - 1.0).abs());
+        } else {
+            inside = inside.max(output.resolved.irradiance[r].x);
+        }
     }
-    eprintln!("pn sphere under L = 1: worst |E/π − 1| = {worst:.2e}");
+    eprintln!("pn sphere under L = 1: worst |E/π − 1| = {worst:.2e}; inside, E at most {inside:.2e}");
     assert!(worst < 0.005, "worst relative error {worst}");
+    // One ray through a crack would add about 2π·L/N.
+    let one_ray = 2.0 * PI / settings.directions as f32;
+    assert!(inside < 0.1 * one_ray, "sky leaks through a crack: E = {inside} inside");
+    let difference = report.device_difference.expect("the device check ran");
+    assert!(difference < 1e-6, "device and host tessellate {difference} m apart");
 }
 
 /// The memory plan's bytes in `category`.
@@ -486,4 +517,78 @@ fn flat_tessellation_at_level_one_is_bit_identical_to_the_base_mesh() {
         |o: &BakeOutput| o.resolved.irradiance.iter().flat_map(|e| e.to_array().map(f32::to_bits)).collect::<Vec<_>>();
     let differing = bits(&plain).iter().zip(bits(&tessellated)).filter(|(a, b)| *a != b).count();
     assert_eq!(differing, 0, "{differing} irradiance components differ");
+}
+
+#[test]
+fn gltf_displacement_extension_and_extras_are_read() {
+    let dir = test_dir("tessellation_gltf");
+    let plane = grid_plane("plane", 0.0, 0.0, 0.0, 1.0, 2, MaterialSpec::diffuse(0.5));
+    let path = write_gltf(&dir, "displaced", &[plane]);
+    // A 16-bit height ramp: 0 at u = 0 to 1 at u = 1.
+    let ramp = image::ImageBuffer::from_fn(64, 2, |x, _| image::Luma([(x * 65535 / 63) as u16]));
+    ramp.save(dir.join("height.png")).unwrap();
+    let edit = |material: serde_json::Value| {
+        let mut document: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        document["materials"][0] = material;
+        document["images"] = serde_json::json!([{"uri": "height.png"}]);
+        document["textures"] = serde_json::json!([{"source": 0}]);
+        document["extensionsUsed"] = serde_json::json!(["KHR_materials_displacement"]);
+        std::fs::write(&path, serde_json::to_string(&document).unwrap()).unwrap();
+        Scene::load(&path, 1)
+    };
+    let scene = edit(serde_json::json!({
+        "name": "ground",
+        "extensions": {"KHR_materials_displacement": {
+            "displacementGeometryTexture": {"index": 0, "texCoord": 0},
+            "displacementGeometryFactor": 0.1,
+            "displacementGeometryOffset": -0.05,
+        }},
+        "extras": {"bundlebake": {"tessellation": {"mode": "phong", "alpha": 0.5, "edgeLength": 0.05, "maxLevel": 8}}},
+    }))
+    .unwrap();
+    let tessellation = scene.materials[0].tessellation.as_ref().expect("tessellated");
+    assert_eq!(tessellation.mode, TessellationMode::Phong { alpha: 0.5 });
+    assert_eq!((tessellation.edge_length, tessellation.max_level), (0.05, 8));
+    let displacement = tessellation.displacement.as_ref().expect("displaced");
+    assert_eq!((displacement.factor, displacement.offset), (0.1, -0.05));
+    let texture = displacement.texture.as_ref().expect("a texture");
+    assert_eq!((texture.width, texture.height), (64, 2));
+    assert!((texture.sample(Vec2::new(63.5 / 64.0, 0.5)).x - 1.0).abs() < 1e-4, "linear, not sRGB");
+    assert_eq!(displacement.range(), (-0.05, 0.05));
+
+    // Displacement alone tessellates flat with the defaults.
+    let scene = edit(serde_json::json!({
+        "name": "ground",
+        "extensions": {"KHR_materials_displacement": {"displacementGeometryFactor": 0.02}},
+    }))
+    .unwrap();
+    let tessellation = scene.materials[0].tessellation.as_ref().unwrap();
+    assert_eq!((tessellation.mode, tessellation.edge_length, tessellation.max_level), (TessellationMode::Flat, 0.1, 16));
+    assert_eq!(tessellation.displacement.as_ref().unwrap().range(), (0.02, 0.02));
+
+    // Bad values name the material and the field.
+    let error = edit(serde_json::json!({
+        "name": "ground",
+        "extras": {"bundlebake": {"tessellation": {"mode": "cubic"}}},
+    }))
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("material 'ground'") && error.contains("mode 'cubic'"), "{error}");
+    let error = edit(serde_json::json!({
+        "name": "ground",
+        "extras": {"bundlebake": {"tessellation": {"maxLevel": 65}}},
+    }))
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("maxLevel") && error.contains(&path.display().to_string()), "{error}");
+}
+
+#[test]
+fn the_cpu_backend_refuses_a_tessellated_scene() {
+    let dir = test_dir("tessellation_cpu_backend");
+    let mut scene = icosphere(&dir);
+    tessellate(&mut scene, TessellationMode::Pn, 0.1, 4, None);
+    let settings = BakeSettings { backend: bundlebake::bake::Backend::Cpu, ..test_settings() };
+    let error = bundlebake::bake::bake(&scene, &settings, &mut |_| {}).err().expect("refused").to_string();
+    assert!(error.contains("--tessellation off"), "{error}");
 }
