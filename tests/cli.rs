@@ -275,3 +275,46 @@ fn generated_uvs_give_every_mesh_a_lightmap_that_preview_maps() {
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--write-gltf"));
     assert!(!refused_out.exists(), "nothing written");
 }
+
+#[test]
+fn the_tessellated_courtyard_bakes_and_previews_tessellated_or_not() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/tessellation/courtyard.gltf");
+    let dir = test_dir("cli_courtyard");
+    for (name, extra) in [("tessellated", vec![]), ("off", vec!["--tessellation", "off"])] {
+        let out = dir.join(name);
+        let out = out.to_str().unwrap();
+        let mut args = small_bake_args(scene, out);
+        args.extend(["--texels-per-meter", "8", "--sun=-0.7,-0.32,-0.55:5,4.6,4.2"]);
+        args.extend(extra);
+        let bake = bundlebake(&args);
+        assert!(bake.status.success(), "{}", String::from_utf8_lossy(&bake.stderr));
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(Path::new(out).join("bake.json")).unwrap()).unwrap();
+        let tessellation = &report["bake"]["tessellation"];
+        if name == "off" {
+            assert!(tessellation.is_null(), "{tessellation}");
+            assert_eq!(report["tessellation_override"]["mode"]["mode"], "off");
+        } else {
+            assert_eq!(tessellation["materials"], serde_json::json!([["ground", "flat"], ["ball", "pn"]]));
+            assert!(tessellation["device_difference"].as_f64().unwrap() < 1e-5, "{tessellation}");
+            assert!(tessellation["max_displacement"].as_f64().unwrap() > 0.079);
+        }
+        let png = Path::new(out).join("preview.png");
+        let preview = bundlebake(&[
+            "preview",
+            scene,
+            "--lightmaps",
+            out,
+            "--out",
+            png.to_str().unwrap(),
+            "--size",
+            "96x64",
+            "--validate",
+        ]);
+        assert!(preview.status.success(), "{}", String::from_utf8_lossy(&preview.stderr));
+        assert!(png.is_file());
+    }
+    let bad = bundlebake(&["bake", scene, "--out", dir.join("bad").to_str().unwrap(), "--tessellation", "cubic"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("phong=ALPHA"));
+}

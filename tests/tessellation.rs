@@ -155,7 +155,13 @@ fn pn_sphere_under_uniform_sky_receives_pi_l_everywhere() {
         &write_gltf(
             &dir,
             "inner",
-            &[MeshSpec::quad("inner", Vec3::new(-0.3, -0.2, -0.3), Vec3::Z * 0.6, Vec3::X * 0.6, MaterialSpec::diffuse(0.5))],
+            &[MeshSpec::quad(
+                "inner",
+                Vec3::new(-0.3, -0.2, -0.3),
+                Vec3::Z * 0.6,
+                Vec3::X * 0.6,
+                MaterialSpec::diffuse(0.5),
+            )],
         ),
         1,
     )
@@ -563,7 +569,10 @@ fn gltf_displacement_extension_and_extras_are_read() {
     }))
     .unwrap();
     let tessellation = scene.materials[0].tessellation.as_ref().unwrap();
-    assert_eq!((tessellation.mode, tessellation.edge_length, tessellation.max_level), (TessellationMode::Flat, 0.1, 16));
+    assert_eq!(
+        (tessellation.mode, tessellation.edge_length, tessellation.max_level),
+        (TessellationMode::Flat, 0.1, 16)
+    );
     assert_eq!(tessellation.displacement.as_ref().unwrap().range(), (0.02, 0.02));
 
     // Bad values name the material and the field.

@@ -401,7 +401,9 @@ impl Tessellator {
     }
 
     /// How far below the flat pieces of its tessellation a patch's surface
-    /// reaches, times 1.5, on the grid of its coarsest level (at most 16;
+    /// reaches, times 4 (the device's ring pattern has longer pieces than
+    /// the regular grid near edges of unequal levels), on the grid of its
+    /// coarsest level (at most 16;
     /// beyond, scaled as the square of the spacing).
     fn concave_depth(&self, c: &PatchCorners, t: &TessellationParams) -> f32 {
         if !changes_surface(t) {
@@ -425,7 +427,7 @@ impl Tessellator {
             deepest = deepest.max((flat - point(centroid)).dot(normal));
         }
         let scale = (n as f32 / level as f32).powi(2);
-        1.5 * deepest * scale
+        4.0 * deepest * scale
     }
 
     fn patches(&self, instance: usize) -> &InstancePatches {

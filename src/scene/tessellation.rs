@@ -95,9 +95,9 @@ impl Tessellation {
 /// one tessellation for a whole bake.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TessellationOverride {
-    /// `Some(None)` (`off`) bakes the base meshes, displacement dropped;
-    /// `Some(Some(mode))` tessellates every material in that mode.
-    pub mode: Option<Option<TessellationModeSetting>>,
+    /// `Off` bakes the base meshes, displacement dropped; a mode
+    /// tessellates every material in that mode.
+    pub mode: Option<TessellationModeSetting>,
     pub edge_length: Option<f32>,
     pub max_level: Option<u32>,
 }
@@ -106,17 +106,20 @@ pub struct TessellationOverride {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase", tag = "mode")]
 pub enum TessellationModeSetting {
+    Off,
     Flat,
     Pn,
     Phong { alpha: f32 },
 }
 
-impl From<TessellationModeSetting> for TessellationMode {
-    fn from(setting: TessellationModeSetting) -> Self {
-        match setting {
-            TessellationModeSetting::Flat => TessellationMode::Flat,
-            TessellationModeSetting::Pn => TessellationMode::Pn,
-            TessellationModeSetting::Phong { alpha } => TessellationMode::Phong { alpha },
+impl TessellationModeSetting {
+    /// The mode, or `None` for `Off`.
+    fn mode(self) -> Option<TessellationMode> {
+        match self {
+            TessellationModeSetting::Off => None,
+            TessellationModeSetting::Flat => Some(TessellationMode::Flat),
+            TessellationModeSetting::Pn => Some(TessellationMode::Pn),
+            TessellationModeSetting::Phong { alpha } => Some(TessellationMode::Phong { alpha }),
         }
     }
 }
@@ -128,12 +131,12 @@ impl TessellationOverride {
 
     /// Parses `--tessellation`: `off`, `flat`, `pn`, `phong` or
     /// `phong=ALPHA`.
-    pub fn parse_mode(text: &str) -> Result<Option<TessellationModeSetting>, String> {
+    pub fn parse_mode(text: &str) -> Result<TessellationModeSetting, String> {
         match text {
-            "off" => Ok(None),
-            "flat" => Ok(Some(TessellationModeSetting::Flat)),
-            "pn" => Ok(Some(TessellationModeSetting::Pn)),
-            "phong" => Ok(Some(TessellationModeSetting::Phong { alpha: DEFAULT_PHONG_ALPHA })),
+            "off" => Ok(TessellationModeSetting::Off),
+            "flat" => Ok(TessellationModeSetting::Flat),
+            "pn" => Ok(TessellationModeSetting::Pn),
+            "phong" => Ok(TessellationModeSetting::Phong { alpha: DEFAULT_PHONG_ALPHA }),
             _ => {
                 let alpha = text
                     .strip_prefix("phong=")
@@ -142,7 +145,7 @@ impl TessellationOverride {
                     .ok_or_else(|| {
                         format!("'{text}' is not off, flat, pn, phong or phong=ALPHA with ALPHA in [0, 1]")
                     })?;
-                Ok(Some(TessellationModeSetting::Phong { alpha }))
+                Ok(TessellationModeSetting::Phong { alpha })
             }
         }
     }
@@ -150,12 +153,10 @@ impl TessellationOverride {
     /// Applies the override to every material.
     pub fn apply(&self, materials: &mut [Material]) {
         for material in materials {
-            match self.mode {
+            match self.mode.map(TessellationModeSetting::mode) {
                 Some(None) => material.tessellation = None,
                 Some(Some(mode)) => {
-                    let tessellation =
-                        material.tessellation.get_or_insert_with(|| Tessellation::with_defaults(mode.into()));
-                    tessellation.mode = mode.into();
+                    material.tessellation.get_or_insert_with(|| Tessellation::with_defaults(mode)).mode = mode;
                 }
                 None => {}
             }
