@@ -147,12 +147,14 @@ impl TessellationCheck {
         let (mut worst, mut worst_query) = (0.0f32, 0);
         for (k, query) in self.query_list.iter().enumerate() {
             let device_point = Vec3::new(points[k][0], points[k][1], points[k][2]);
+            // A NaN from the device counts as the worst difference.
             let difference = device_point.distance(host_point(texels, query));
-            if !(difference <= worst) {
+            let difference = if difference.is_nan() { f32::INFINITY } else { difference };
+            if difference > worst {
                 (worst, worst_query) = (difference, k);
             }
         }
-        if !(worst <= TOLERANCE_OF_RADIUS * texels.radius) {
+        if worst > TOLERANCE_OF_RADIUS * texels.radius {
             let q = &self.query_list[worst_query];
             return Err(BakeError::Gpu {
                 resource: "check tessellation".into(),
