@@ -4,7 +4,7 @@ mod common;
 
 use bundlebake::bake::texels::ReceiverKind;
 use bundlebake::bake::BakeOutput;
-use bundlebake::scene::{LightKind, PunctualLight, Scene};
+use bundlebake::scene::Scene;
 use bundlebake::sky::EnvironmentMap;
 use common::*;
 use glam::{Quat, Vec3};
@@ -18,17 +18,6 @@ fn floor(size: f32) -> MeshSpec {
         Vec3::Z * -size,
         MaterialSpec::diffuse(0.5),
     )
-}
-
-fn sun(direction: Vec3, lux: f32) -> PunctualLight {
-    PunctualLight {
-        name: "sun".into(),
-        kind: LightKind::Directional,
-        intensity: Vec3::splat(lux),
-        range: None,
-        position: Vec3::ZERO,
-        direction: direction.normalize(),
-    }
 }
 
 /// Per valid texel of lightmap `l`: (mean of its sample positions, E).

@@ -10,7 +10,7 @@ use bundlebake::bake::emitters::EmitterSelection;
 use bundlebake::bake::texels::{rasterize_texels, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 use bundlebake::bake::{BakeOutput, BakeSettings};
 use bundlebake::scene::tessellation::{Displacement, Tessellation, TessellationMode};
-use bundlebake::scene::{LightKind, PunctualLight, Scene, Texture};
+use bundlebake::scene::{Scene, Texture};
 use common::*;
 use glam::{Vec2, Vec3, Vec4};
 
@@ -218,17 +218,6 @@ fn tessellation_keeps_the_base_meshes_geometry_bytes() {
     assert!(plan_bytes(&plain, "geometry") > 0);
     let report = tessellated.stats.tessellation.as_ref().unwrap();
     assert!(report.generated_triangles > 100 * 320, "{report:?}");
-}
-
-fn sun(direction: Vec3, lux: f32) -> PunctualLight {
-    PunctualLight {
-        name: "sun".into(),
-        kind: LightKind::Directional,
-        intensity: Vec3::splat(lux),
-        range: None,
-        position: Vec3::ZERO,
-        direction: direction.normalize(),
-    }
 }
 
 /// An up-facing plane over [x0, x0 + size] × [z0, z0 + size] at height y,

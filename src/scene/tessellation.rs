@@ -182,14 +182,7 @@ pub(super) fn material_tessellation(
 ) -> Result<Option<Tessellation>, String> {
     let displacement = extension
         .map(|ext| -> Result<Displacement, String> {
-            let number = |key: &str, default: f32| match ext.get(key) {
-                None => Ok(default),
-                Some(v) => v
-                    .as_f64()
-                    .map(|x| x as f32)
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| format!("KHR_materials_displacement.{key} is not a finite number")),
-            };
+            let number = |key: &str, default: f32| finite_number(ext, "KHR_materials_displacement", key, default);
             let texture = ext
                 .get("displacementGeometryTexture")
                 .map(|info| texture(info).map_err(|p| format!("KHR_materials_displacement texture: {p}")))
@@ -212,16 +205,22 @@ pub(super) fn material_tessellation(
     Ok(tessellation)
 }
 
-fn parse_settings(settings: &Value) -> Result<Tessellation, String> {
-    let field = |key: &str| settings.get(key);
-    let number = |key: &str, default: f32| match field(key) {
+/// `object.key` as a finite number, `default` when absent; the error names
+/// `path.key`.
+fn finite_number(object: &Value, path: &str, key: &str, default: f32) -> Result<f32, String> {
+    match object.get(key) {
         None => Ok(default),
         Some(v) => v
             .as_f64()
             .map(|x| x as f32)
             .filter(|x| x.is_finite())
-            .ok_or_else(|| format!("extras.bundlebake.tessellation.{key} is not a finite number")),
-    };
+            .ok_or_else(|| format!("{path}.{key} is not a finite number")),
+    }
+}
+
+fn parse_settings(settings: &Value) -> Result<Tessellation, String> {
+    let field = |key: &str| settings.get(key);
+    let number = |key: &str, default: f32| finite_number(settings, "extras.bundlebake.tessellation", key, default);
     let alpha = number("alpha", DEFAULT_PHONG_ALPHA)?;
     let mode = match field("mode").and_then(Value::as_str) {
         Some("flat") | None => TessellationMode::Flat,

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use bundlebake::bake::texels::LayoutSettings;
 use bundlebake::bake::{bake, BakeOutput, BakeSettings};
-use bundlebake::scene::Scene;
+use bundlebake::scene::{LightKind, PunctualLight, Scene};
 use glam::Vec3;
 use serde_json::json;
 
@@ -227,6 +227,18 @@ pub fn point_lit_room(name: &str) -> Scene {
         rotation: glam::Quat::IDENTITY,
     };
     Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+}
+
+/// A directional light travelling along `direction`, of `lux` illuminance.
+pub fn sun(direction: Vec3, lux: f32) -> PunctualLight {
+    PunctualLight {
+        name: "sun".into(),
+        kind: LightKind::Directional,
+        intensity: Vec3::splat(lux),
+        range: None,
+        position: Vec3::ZERO,
+        direction: direction.normalize(),
+    }
 }
 
 /// A fresh directory under the target directory for one test's files.
