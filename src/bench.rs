@@ -8,6 +8,8 @@
 //! - `scaling`: how each method's cost grows with texels, triangles and
 //!   samples.
 //! - `pool`: bake throughput against fragment pool size and tiling.
+//! - `tessellation`: fragments per direction, geometry bytes and raster
+//!   time against the largest tessellation level.
 
 use std::path::Path;
 
@@ -408,6 +410,91 @@ pub fn scaling_table(rows: &[ScalingRow]) -> String {
         text += &format!(
             "{:<22} {:<12} {:>10}  {:>9}  {:>7}  {:>7.2}  {:>5.2}\n",
             r.method, r.grown, r.receivers, r.triangles, r.samples, r.seconds, r.ratio
+        );
+    }
+    text
+}
+
+/// One tessellation level of the tessellation series.
+#[derive(Debug, Clone, Serialize)]
+pub struct TessellationRow {
+    /// `--tessellation-max-level`, or `None` for the base meshes.
+    pub max_level: Option<u32>,
+    pub mean_level: f32,
+    /// Triangles the tessellator generates from the tessellated materials;
+    /// for the base meshes, the scene's triangles.
+    pub generated_triangles: u64,
+    pub mean_fragments_per_direction: f64,
+    pub peak_fragments_per_direction: u64,
+    /// The memory plan's geometry (vertex and index) bytes.
+    pub geometry_bytes: u64,
+    /// GPU seconds of bundle raster per bundle pass.
+    pub raster_seconds_per_pass: f64,
+    /// Raster time over the base meshes'.
+    pub raster_ratio: f64,
+}
+
+/// What tessellation costs the bundles: the scene's tessellated materials
+/// at each largest level of `levels`, against its base meshes.
+pub fn tessellation(
+    scene: &Scene,
+    base: &BakeSettings,
+    levels: &[u32],
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<TessellationRow>> {
+    use crate::scene::tessellation::{TessellationModeSetting, TessellationOverride};
+    if scene.materials.iter().all(|m| m.tessellation.is_none()) {
+        return Err(BakeError::InvalidSetting {
+            setting: "--suite tessellation",
+            problem: format!("{} has no tessellated material", scene.path.display()),
+        });
+    }
+    let mut rows: Vec<TessellationRow> = Vec::new();
+    let cases = std::iter::once(None).chain(levels.iter().map(|&l| Some(l)));
+    for max_level in cases {
+        progress(&max_level.map_or("base meshes".into(), |l| format!("max level {l}")));
+        let overrides = match max_level {
+            None => {
+                TessellationOverride { mode: Some(TessellationModeSetting::Off), ..TessellationOverride::default() }
+            }
+            Some(l) => TessellationOverride { max_level: Some(l), ..TessellationOverride::default() },
+        };
+        let mut tessellated = scene.clone();
+        overrides.apply(&mut tessellated.materials);
+        let output = run(&tessellated, base, BUNDLES)?;
+        let stats = &output.stats;
+        let report = stats.tessellation.as_ref();
+        let raster = stats.timings.gpu_bundle_raster.unwrap_or(0.0) / stats.bundles.bundle_passes.max(1) as f64;
+        let base_raster = rows.first().map_or(raster, |r| r.raster_seconds_per_pass);
+        rows.push(TessellationRow {
+            max_level,
+            mean_level: report.map_or(1.0, |t| t.mean_level),
+            generated_triangles: report.map_or(stats.triangles as u64, |t| t.generated_triangles),
+            mean_fragments_per_direction: stats.bundles.mean_fragments_per_direction,
+            peak_fragments_per_direction: stats.bundles.peak_fragments_per_direction,
+            geometry_bytes: stats.memory.entries.iter().filter(|e| e.category == "geometry").map(|e| e.bytes).sum(),
+            raster_seconds_per_pass: raster,
+            raster_ratio: raster / base_raster,
+        });
+    }
+    Ok(rows)
+}
+
+pub fn tessellation_table(rows: &[TessellationRow]) -> String {
+    let mut text = String::from(
+        "max level  mean level  generated triangles  fragments/direction (mean, peak)  geometry bytes  raster ms/pass  ratio\n",
+    );
+    for r in rows {
+        text += &format!(
+            "{:<9}  {:>10.1}  {:>19}  {:>18.0} {:>13}  {:>14}  {:>14.2}  {:>5.2}\n",
+            r.max_level.map_or("base".into(), |l| l.to_string()),
+            r.mean_level,
+            r.generated_triangles,
+            r.mean_fragments_per_direction,
+            r.peak_fragments_per_direction,
+            r.geometry_bytes,
+            r.raster_seconds_per_pass * 1000.0,
+            r.raster_ratio
         );
     }
     text

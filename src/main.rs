@@ -91,6 +91,8 @@ enum Suite {
     Scaling,
     /// Throughput against fragment pool size and tiling.
     Pool,
+    /// Fragments, geometry and raster time against tessellation level.
+    Tessellation,
 }
 
 #[derive(Args)]
@@ -127,6 +129,9 @@ struct BenchArgs {
     /// Tiles per side for the pool suite.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
     tiles: Vec<u32>,
+    /// Largest tessellation levels for the tessellation suite.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16,32", value_parser = clap::value_parser!(u32).range(1..=64))]
+    tessellation_levels: Vec<u32>,
     #[arg(long)]
     device: Option<String>,
     /// Print the results as JSON.
@@ -713,6 +718,13 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
             };
             let report = bundlebake::bench::methods(&scene, &base, &plan, &mut progress)?;
             print(serde_json::to_string_pretty(&report).unwrap_or_default(), bundlebake::bench::methods_table(&report));
+        }
+        Suite::Tessellation => {
+            let rows = bundlebake::bench::tessellation(&scene, &base, &args.tessellation_levels, &mut progress)?;
+            print(
+                serde_json::to_string_pretty(&rows).unwrap_or_default(),
+                bundlebake::bench::tessellation_table(&rows),
+            );
         }
         Suite::Scaling => {
             let rows = bundlebake::bench::scaling(&scene, &base, &mut progress)?;

@@ -590,3 +590,25 @@ fn the_cpu_backend_refuses_a_tessellated_scene() {
     let error = bundlebake::bake::bake(&scene, &settings, &mut |_| {}).err().expect("refused").to_string();
     assert!(error.contains("--tessellation off"), "{error}");
 }
+
+#[test]
+fn the_tessellation_bench_keeps_geometry_and_fragments_while_triangles_grow() {
+    let scene = Scene::load(
+        std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/tessellation/courtyard.gltf")),
+        1,
+    )
+    .unwrap();
+    let base = BakeSettings {
+        directions: 8,
+        layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 4.0, ..Default::default() },
+        ..test_settings()
+    };
+    let rows = bundlebake::bench::tessellation(&scene, &base, &[1, 4], &mut |_| {}).unwrap();
+    eprintln!("{}", bundlebake::bench::tessellation_table(&rows));
+    assert_eq!(rows.iter().map(|r| r.max_level).collect::<Vec<_>>(), [None, Some(1), Some(4)]);
+    assert!(rows.iter().all(|r| r.geometry_bytes == rows[0].geometry_bytes), "geometry bytes differ");
+    assert_eq!(rows[1].generated_triangles, 152, "level 1: one triangle per tessellated base triangle");
+    assert!(rows[2].generated_triangles >= 16 * 152, "level 4: {}", rows[2].generated_triangles);
+    let (a, b) = (rows[1].mean_fragments_per_direction, rows[2].mean_fragments_per_direction);
+    assert!((b / a - 1.0).abs() < 0.05, "fragments follow area, not level: {a} and {b}");
+}

@@ -9,10 +9,12 @@
 //! displaced) surface. The raster draws that surface as flat pieces whose
 //! pattern inside a patch is the device's to choose, so a receiver may lie
 //! a little below them where the surface is concave. Each triangle's
-//! receivers are lifted along their normal by [`Tessellator::lift`], the
-//! largest depth below the pieces that its surface reaches on a grid of its
-//! coarsest level, so that the gather never finds its own surface ahead of
-//! it.
+//! receivers are lifted along their normal by four times the largest depth
+//! below the pieces that its surface reaches on a grid of its coarsest
+//! level, so that the gather does not find its own surface ahead of it;
+//! and each receiver carries its concave curvature, by which the gathers
+//! lift bundle rays that start on its tangent plane beside it
+//! (`concave_clearance` in `glsl/projection.glsl`).
 //!
 //! Vertex and index buffers keep the base mesh's size: the base vertices
 //! carry their normal (octahedral, 4 bytes), displacement UV and material,

@@ -270,8 +270,9 @@ impl CommandRecorder<'_> {
         scissor: vk::Rect2D,
         draw: &IndexedDraw<'_>,
     ) {
-        // SAFETY: recording is in progress; the pipeline was created for
-        // the attachments `rendering` names (formats and count), everything
+        // SAFETY: recording is in progress; every range's pipeline was
+        // created for the attachments `rendering` names (formats and count)
+        // with the draw's layout, the index ranges lie in the index buffer, everything
         // bound lives until the submission completes, and the push-constant
         // range matches the layout's.
         unsafe {
