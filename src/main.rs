@@ -365,8 +365,7 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 
 fn run_preview(args: PreviewArgs) -> Result<ExitCode, BakeError> {
     let mut scene = Scene::load(&args.scene, 1)?;
-    bundlebake::preview::apply_generated_uvs(&mut scene, &args.lightmaps)?;
-    bundlebake::preview::apply_tessellation_override(&mut scene, &args.lightmaps)?;
+    bundlebake::preview::apply_bake_changes(&mut scene, &args.lightmaps)?;
     let settings = PreviewSettings {
         width: args.size.0,
         height: args.size.1,

@@ -17,13 +17,12 @@ use std::sync::Arc;
 use ash::vk;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 
-use crate::bake::tessellation::{tessellated_draws, unpack_octahedral_normal, IndexRange, Tessellator};
+use crate::bake::tessellation::{draw_ranges, unpack_octahedral_normal, SceneIndices, Tessellator};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{LightmapInfo, PreviewMaterial, PreviewPush, PreviewVertex};
 use crate::gpu::{
-    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, DrawRange,
-    GraphicsDesc, GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter,
-    TessellationStages,
+    shaders, shared, Buffer, BufferDesc, DescriptorSet, DescriptorSetLayout, Device, DeviceSelection, GraphicsDesc,
+    GraphicsPipeline, Image, ImageDesc, IndexedDraw, Instance, PipelineLayout, Submitter, TessellationStages,
 };
 use crate::output::write_atomically;
 use crate::picture::png_bytes;
@@ -97,37 +96,29 @@ fn read_bake_report(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
     Ok((report_path, report))
 }
 
-/// Gives the scene the lightmap UVs the bake in `dir` generated, if it did:
-/// the same unwraps, from the bake's cache (or made again, identically,
-/// from the settings `bake.json` records).
-pub fn apply_generated_uvs(scene: &mut Scene, dir: &Path) -> Result<()> {
+/// Gives the scene what the bake in `dir` changed in it, as `bake.json`
+/// records: the lightmap UVs it generated, if it did (the same unwraps,
+/// from the bake's cache, or made again, identically, from the recorded
+/// settings), and the tessellation it was told to use instead of the
+/// file's.
+pub fn apply_bake_changes(scene: &mut Scene, dir: &Path) -> Result<()> {
     let (report_path, report) = read_bake_report(dir)?;
-    let recorded = &report["generated_lightmap_uvs"]["settings"];
-    if recorded.is_null() {
-        return Ok(());
-    }
-    let settings: UnwrapSettings = serde_json::from_value(recorded.clone()).map_err(|e| BakeError::InvalidSetting {
+    let invalid = |what: &str, e: serde_json::Error| BakeError::InvalidSetting {
         setting: "--lightmaps",
-        problem: format!("{}: generated_lightmap_uvs: {e}", report_path.display()),
-    })?;
-    scene.generate_lightmap_uvs(&settings, Some(&dir.join(CACHE_DIR)))?;
-    Ok(())
-}
-
-/// Tessellates the scene as the bake in `dir` did when it was told to
-/// override the file's tessellation.
-pub fn apply_tessellation_override(scene: &mut Scene, dir: &Path) -> Result<()> {
-    let (report_path, report) = read_bake_report(dir)?;
-    let recorded = &report["tessellation_override"];
-    if recorded.is_null() {
-        return Ok(());
+        problem: format!("{}: {what}: {e}", report_path.display()),
+    };
+    let recorded = &report["generated_lightmap_uvs"]["settings"];
+    if !recorded.is_null() {
+        let settings: UnwrapSettings =
+            serde_json::from_value(recorded.clone()).map_err(|e| invalid("generated_lightmap_uvs", e))?;
+        scene.generate_lightmap_uvs(&settings, Some(&dir.join(CACHE_DIR)))?;
     }
-    let settings: TessellationOverride =
-        serde_json::from_value(recorded.clone()).map_err(|e| BakeError::InvalidSetting {
-            setting: "--lightmaps",
-            problem: format!("{}: tessellation_override: {e}", report_path.display()),
-        })?;
-    settings.apply(&mut scene.materials);
+    let recorded = &report["tessellation_override"];
+    if !recorded.is_null() {
+        let settings: TessellationOverride =
+            serde_json::from_value(recorded.clone()).map_err(|e| invalid("tessellation_override", e))?;
+        settings.apply(&mut scene.materials);
+    }
     Ok(())
 }
 
@@ -319,11 +310,7 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     // surface from the same include, and the same packed normals.
     let tessellator = Tessellator::new(scene);
     let mut vertices = Vec::new();
-    let mut indices = Vec::new();
-    let mut tessellated_indices = Vec::new();
-    let mut generated = Vec::new();
     for (i, instance) in scene.instances.iter().enumerate() {
-        let base = vertices.len() as u32;
         let mut material_of = vec![0u32; instance.positions.len()];
         let mut tessellation_of = vec![shared::NO_TESSELLATION; instance.positions.len()];
         for (t, tri) in instance.triangles.iter().enumerate() {
@@ -331,12 +318,6 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
             for &v in tri {
                 material_of[v as usize] = instance.triangle_materials[t];
                 tessellation_of[v as usize] = tessellation;
-            }
-            if tessellation == shared::NO_TESSELLATION {
-                indices.extend(tri.iter().map(|&v| base + v));
-            } else {
-                tessellated_indices.extend(tri.iter().map(|&v| base + v));
-                generated.push(tessellator.generated_triangles(scene, i, t));
             }
         }
         for v in 0..instance.positions.len() {
@@ -367,10 +348,8 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
             });
         }
     }
-    let tessellated_indices_start = indices.len() as u32;
-    indices.extend(tessellated_indices);
-    let tessellated_draws = tessellated_draws(tessellated_indices_start as usize, &generated);
-    let geometry = PreviewGeometry { vertices, indices, tessellated_indices_start, tessellated_draws, tessellator };
+    let indices = tessellator.scene_indices(scene);
+    let geometry = PreviewGeometry { vertices, indices, tessellator };
     let fallback = if baked.irradiance.is_empty() {
         0.0
     } else {
@@ -402,13 +381,11 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
     })
 }
 
-/// What the preview draws: untessellated triangles first, then from
-/// `tessellated_indices_start` on those the tessellation stages draw.
+/// What the preview draws: the vertices, and the bake's index buffer
+/// ([`SceneIndices`]).
 struct PreviewGeometry {
     vertices: Vec<PreviewVertex>,
-    indices: Vec<u32>,
-    tessellated_indices_start: u32,
-    tessellated_draws: Vec<IndexRange>,
+    indices: SceneIndices,
     tessellator: Tessellator,
 }
 
@@ -431,8 +408,11 @@ fn draw(
     };
     let none = vk::BufferUsageFlags::empty();
     let vertex_buffer = storage("preview vertices", bytemuck::cast_slice(&geometry.vertices), none)?;
-    let index_buffer =
-        storage("preview indices", bytemuck::cast_slice(&geometry.indices), vk::BufferUsageFlags::INDEX_BUFFER)?;
+    let index_buffer = storage(
+        "preview indices",
+        bytemuck::cast_slice(&geometry.indices.indices),
+        vk::BufferUsageFlags::INDEX_BUFFER,
+    )?;
     let tessellation_buffer =
         storage("preview tessellation params", bytemuck::cast_slice(&geometry.tessellator.params), none)?;
     let displacement_buffer =
@@ -470,8 +450,7 @@ fn draw(
         front_face: vk::FrontFace::COUNTER_CLOCKWISE,
     };
     let pipeline = GraphicsPipeline::new(device, &layout, &desc)?;
-    let index_count = geometry.indices.len() as u32;
-    let tessellated_pipeline = (geometry.tessellated_indices_start < index_count)
+    let tessellated_pipeline = (!geometry.indices.tessellated_draws.is_empty())
         .then(|| {
             let tessellated = GraphicsDesc {
                 name: "preview tessellated",
@@ -486,15 +465,9 @@ fn draw(
             GraphicsPipeline::new(device, &layout, &tessellated)
         })
         .transpose()?;
-    let start = geometry.tessellated_indices_start;
-    let mut ranges = vec![DrawRange { pipeline: &pipeline, first_index: 0, index_count: start }];
-    if let Some(tessellated_pipeline) = &tessellated_pipeline {
-        ranges.extend(geometry.tessellated_draws.iter().map(|d| DrawRange {
-            pipeline: tessellated_pipeline,
-            first_index: d.first,
-            index_count: d.count,
-        }));
-    }
+    let indices = &geometry.indices;
+    let ranges =
+        draw_ranges(indices.tessellated_start, &indices.tessellated_draws, &pipeline, tessellated_pipeline.as_ref());
     let (width, height) = (settings.width, settings.height);
     let color = Image::gpu_only(
         device,

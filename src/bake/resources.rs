@@ -17,13 +17,13 @@ use std::sync::Arc;
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
 use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
-use crate::bake::tessellation::IndexRange;
+use crate::bake::tessellation::{draw_ranges, IndexRange};
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
-    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, DrawRange, GraphicsDesc, GraphicsPipeline,
-    IndexedDraw, PipelineLayout, Submitter, TessellationStages,
+    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, GraphicsDesc, GraphicsPipeline, IndexedDraw,
+    PipelineLayout, Submitter, TessellationStages,
 };
 
 /// The bundle raster's buffers.
@@ -141,7 +141,7 @@ pub struct BundleResources {
     sky_radiance: Buffer,
     tessellation: Buffer,
     displacement: Buffer,
-    tessellated_indices_start: u32,
+    tessellated_indices_start: usize,
     tessellated_draws: Vec<IndexRange>,
 }
 
@@ -184,7 +184,7 @@ impl BundleResources {
         };
         Ok(BundleResources {
             raster: GraphicsPipeline::new(device, layout, &desc)?,
-            tessellated_raster: (texels.tessellated_indices_start < texels.indices.len())
+            tessellated_raster: (!texels.tessellated_draws.is_empty())
                 .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
                 .transpose()?,
             pool: Buffer::new(device, memory.pool.buffer_desc())?,
@@ -199,7 +199,7 @@ impl BundleResources {
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
             tessellation,
             displacement,
-            tessellated_indices_start: texels.tessellated_indices_start as u32,
+            tessellated_indices_start: texels.tessellated_indices_start,
             tessellated_draws: texels.tessellated_draws.clone(),
         })
     }
@@ -250,15 +250,12 @@ impl BundleResources {
         set: &DescriptorSet,
         push: &BundlePush,
     ) {
-        let mut ranges =
-            vec![DrawRange { pipeline: &self.raster, first_index: 0, index_count: self.tessellated_indices_start }];
-        if let Some(tessellated_raster) = &self.tessellated_raster {
-            ranges.extend(self.tessellated_draws.iter().map(|d| DrawRange {
-                pipeline: tessellated_raster,
-                first_index: d.first,
-                index_count: d.count,
-            }));
-        }
+        let ranges = draw_ranges(
+            self.tessellated_indices_start,
+            &self.tessellated_draws,
+            &self.raster,
+            self.tessellated_raster.as_ref(),
+        );
         let draw = IndexedDraw {
             layout,
             set,

@@ -25,6 +25,7 @@ use glam::{Vec2, Vec3};
 
 use crate::gpu::interface::TessellationParams;
 use crate::gpu::shared;
+use crate::gpu::{DrawRange, GraphicsPipeline};
 use crate::scene::tessellation::TessellationMode;
 use crate::scene::{MeshInstance, Scene};
 
@@ -52,10 +53,10 @@ pub struct PatchPoint {
 /// step apart. The gather lifts a ray that starts on the tangent plane s
 /// away from the receiver by ½·κ·s², so that a concave surface does not
 /// shadow itself between bundle rays.
-fn concavity(c: &PatchCorners, t: &TessellationParams, map: &DisplacementTexels, b: Vec3, normal: Vec3) -> f32 {
+fn concavity(c: &PatchCorners, t: &TessellationParams, map: &DisplacementTexels, b: Vec3, point: &PatchPoint) -> f32 {
     let (_, inner) = tessellation_levels(c, t);
     let step = 1.0 / inner.max(4.0);
-    let centre = patch_position(c, t, map, b);
+    let (centre, normal) = (point.position, point.normal);
     [Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, -1.0), Vec3::new(-1.0, 0.0, 1.0)]
         .iter()
         .map(|&e| {
@@ -276,6 +277,36 @@ pub fn tessellated_draws(start: usize, generated: &[u32]) -> Vec<IndexRange> {
     draws
 }
 
+/// A scene's triangles as one index buffer over its instances' vertices
+/// laid end to end: the untessellated ones first, then from
+/// `tessellated_start` on those of tessellated materials, in `draws`.
+#[derive(Debug, Clone)]
+pub struct SceneIndices {
+    pub indices: Vec<u32>,
+    pub tessellated_start: usize,
+    pub tessellated_draws: Vec<IndexRange>,
+}
+
+/// The draws of an index buffer laid out as [`SceneIndices`]: the
+/// untessellated triangles with `plain`, then each tessellated draw with
+/// `tessellated` (when something tessellates).
+pub fn draw_ranges<'a>(
+    tessellated_start: usize,
+    tessellated_draws: &[IndexRange],
+    plain: &'a GraphicsPipeline,
+    tessellated: Option<&'a GraphicsPipeline>,
+) -> Vec<DrawRange<'a>> {
+    let mut ranges = vec![DrawRange { pipeline: plain, first_index: 0, index_count: tessellated_start as u32 }];
+    if let Some(pipeline) = tessellated {
+        ranges.extend(tessellated_draws.iter().map(|d| DrawRange {
+            pipeline,
+            first_index: d.first,
+            index_count: d.count,
+        }));
+    }
+    ranges
+}
+
 /// The regular barycentric grid of level `n`: (n + 1)(n + 2)/2 points.
 fn grid(n: u32) -> impl Iterator<Item = Vec3> {
     (0..=n).flat_map(move |i| (0..=n - i).map(move |j| Vec3::new(i as f32, j as f32, (n - i - j) as f32) / n as f32))
@@ -447,6 +478,28 @@ impl Tessellator {
         (inner * inner + outer.iter().sum::<f32>()) as u32
     }
 
+    /// The index buffer of the bundle pass and the preview (see
+    /// [`SceneIndices`]).
+    pub fn scene_indices(&self, scene: &Scene) -> SceneIndices {
+        let (mut indices, mut tessellated, mut generated) = (Vec::new(), Vec::new(), Vec::new());
+        let mut base = 0u32;
+        for (i, instance) in scene.instances.iter().enumerate() {
+            for (t, triangle) in instance.triangles.iter().enumerate() {
+                let corners = triangle.iter().map(|&v| base + v);
+                if self.patches(i).params[t].is_some() {
+                    tessellated.extend(corners);
+                    generated.push(self.generated_triangles(scene, i, t));
+                } else {
+                    indices.extend(corners);
+                }
+            }
+            base += instance.positions.len() as u32;
+        }
+        let tessellated_start = indices.len();
+        indices.extend(tessellated);
+        SceneIndices { indices, tessellated_start, tessellated_draws: tessellated_draws(tessellated_start, &generated) }
+    }
+
     /// The params index of a triangle's material, or `NO_TESSELLATION`.
     pub fn triangle_params(&self, instance: usize, triangle: usize) -> u32 {
         self.patches(instance).params[triangle].unwrap_or(shared::NO_TESSELLATION)
@@ -487,7 +540,7 @@ impl Tessellator {
         }
         let corners = corners_of(&scene.instances[instance], patches, triangle);
         let mut point = evaluate_patch(&corners, t, &self.displacement, Vec3::from(b));
-        let concavity = concavity(&corners, t, &self.displacement, Vec3::from(b), point.normal);
+        let concavity = concavity(&corners, t, &self.displacement, Vec3::from(b), &point);
         point.position += point.normal * patches.lift[triangle];
         Some((point, concavity))
     }

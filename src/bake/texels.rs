@@ -25,7 +25,7 @@ use glam::{Vec2, Vec3, Vec4};
 
 use crate::bake::emitters::EmitterSelection;
 use crate::bake::settings::BakeSettings;
-use crate::bake::tessellation::{tessellated_draws, IndexRange, Tessellator};
+use crate::bake::tessellation::{IndexRange, Tessellator};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundleVertex, LightmapInfo, TexelSample};
 use crate::gpu::shared;
@@ -135,7 +135,9 @@ pub struct TexelData {
     /// [`crate::bake::tessellation::MAX_GENERATED_TRIANGLES_PER_DRAW`]).
     pub tessellated_draws: Vec<IndexRange>,
     pub tessellator: Tessellator,
-    /// The scene's bounding sphere, tessellated surfaces included.
+    /// The box around the scene, tessellated surfaces included, and its
+    /// bounding sphere.
+    pub bounds: (Vec3, Vec3),
     pub center: Vec3,
     pub radius: f32,
 }
@@ -378,52 +380,44 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         cache_len += width * height;
     }
 
-    let geometry = bundle_geometry(scene, &lightmaps, emitters, &tessellator, &mut receivers, &mut cache_len);
-    let (min, max) = tessellator.bounds(scene);
-    let (center, radius) = bounding_sphere(min, max);
+    let vertices = bundle_vertices(scene, &lightmaps, emitters, &tessellator, &mut receivers, &mut cache_len);
+    let indices = tessellator.scene_indices(scene);
+    let bounds = tessellator.bounds(scene);
+    let (center, radius) = bounding_sphere(bounds.0, bounds.1);
     TexelData {
         lightmaps,
         receivers,
         cache_len,
-        vertices: geometry.vertices,
-        indices: geometry.indices,
-        tessellated_indices_start: geometry.tessellated_indices_start,
-        tessellated_draws: geometry.tessellated_draws,
+        vertices,
+        indices: indices.indices,
+        tessellated_indices_start: indices.tessellated_start,
+        tessellated_draws: indices.tessellated_draws,
         tessellator,
+        bounds,
         center,
         radius,
     }
 }
 
-/// The bundle geometry: every instance's triangles in world space, each
-/// vertex tagged with where its radiance comes from. Instances without a
+/// The bundle vertices: every instance's vertices in world space, each
+/// tagged with where its radiance comes from. Instances without a
 /// lightmap get one radiance-cache entry per vertex, from `cache_len` on,
 /// and their vertices become receivers.
-fn bundle_geometry(
+fn bundle_vertices(
     scene: &Scene,
     lightmaps: &[Lightmap],
     emitters: &EmitterSelection,
     tessellator: &Tessellator,
     receivers: &mut Receivers,
     cache_len: &mut u32,
-) -> BundleGeometry {
+) -> Vec<BundleVertex> {
     let mut vertices = Vec::new();
-    let mut indices = Vec::new();
-    let mut tessellated_indices = Vec::new();
-    let mut generated = Vec::new();
     let lightmap_of = |instance: usize| lightmaps.iter().position(|l: &Lightmap| l.instance == instance);
     for (index, instance) in scene.instances.iter().enumerate() {
-        let base = vertices.len() as u32;
         let mut vertex_triangle = vec![None; instance.positions.len()];
         for (triangle, t) in instance.triangles.iter().enumerate() {
             for &v in t {
                 vertex_triangle[v as usize].get_or_insert(triangle);
-            }
-            let tessellated = tessellator.triangle_params(index, triangle) != shared::NO_TESSELLATION;
-            let list = if tessellated { &mut tessellated_indices } else { &mut indices };
-            list.extend(t.iter().map(|&v| base + v));
-            if tessellated {
-                generated.push(tessellator.generated_triangles(scene, index, triangle));
             }
         }
         let lightmap = lightmap_of(index);
@@ -475,18 +469,7 @@ fn bundle_geometry(
             });
         }
     }
-    let tessellated_indices_start = indices.len();
-    indices.extend(tessellated_indices);
-    let tessellated_draws = tessellated_draws(tessellated_indices_start, &generated);
-    BundleGeometry { vertices, indices, tessellated_indices_start, tessellated_draws }
-}
-
-/// What the bundle pass draws.
-struct BundleGeometry {
-    vertices: Vec<BundleVertex>,
-    indices: Vec<u32>,
-    tessellated_indices_start: usize,
-    tessellated_draws: Vec<IndexRange>,
+    vertices
 }
 
 /// The texel stage of a bake: the layout and receivers of
@@ -495,7 +478,7 @@ struct BundleGeometry {
 pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &EmitterSelection) -> Result<TexelData> {
     let mut texels = rasterize_texels(scene, &settings.layout, emitters);
     if let Some(grid) = &settings.volume {
-        let (lo, hi) = texels.tessellator.bounds(scene);
+        let (lo, hi) = texels.bounds;
         (texels.center, texels.radius) = bounding_sphere(lo.min(Vec3::from(grid.min)), hi.max(Vec3::from(grid.max)));
     }
     if texels.lightmaps.is_empty() && settings.volume.is_none() {
