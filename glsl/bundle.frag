@@ -5,12 +5,14 @@
 // its pixel's linked list (Yang et al. 2010), with the outgoing radiance of
 // the surface point read from the radiance cache (its lightmap, or its
 // vertices for meshes without one). No depth test, no culling, no
-// attachments. A fragment past the pool's capacity is dropped, but still
+// attachments. Fragments in the holes of alpha-tested materials are no
+// surface and are discarded (cut_outs.glsl). A fragment past the pool's capacity is dropped, but still
 // counted, so the host sees the overflow and never accepts it silently.
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "rgb9e5.glsl"
 #include "projection.glsl"
+#include "cut_outs.glsl"
 
 layout(std430, set = 0, binding = BINDING_LIGHTMAPS) readonly buffer Lightmaps {
     LightmapInfo lightmaps[];
@@ -30,6 +32,8 @@ layout(location = 1) in vec2 in_lightmap_uv;
 layout(location = 2) flat in uint in_radiance_source;
 layout(location = 3) flat in uint in_flags;
 layout(location = 4) in vec3 in_vertex_radiance;
+layout(location = 5) in vec2 in_material_uv;
+layout(location = 6) flat in uint in_cut_out;
 
 vec3 cache_texel(LightmapInfo info, int x, int y) {
     x = clamp(x, 0, int(info.width) - 1);
@@ -53,6 +57,9 @@ vec3 lightmap_radiance(uint lightmap, vec2 uv) {
 }
 
 void main() {
+    if (in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
+        discard;
+    }
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
         : lightmap_radiance(in_radiance_source, in_lightmap_uv);

@@ -4,7 +4,8 @@
 // Bundle pass, tessellation evaluation: each generated vertex is the
 // tessellated surface's point (tessellation.glsl), projected as bundle.vert
 // projects base vertices, with the same outputs for bundle.frag. The
-// lightmap UV and per-vertex radiance interpolate the corners'.
+// lightmap UV, base colour UV and per-vertex radiance interpolate the
+// corners'.
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "projection.glsl"
@@ -26,6 +27,8 @@ layout(location = 1) out vec2 out_lightmap_uv;
 layout(location = 2) flat out uint out_radiance_source;
 layout(location = 3) flat out uint out_flags;
 layout(location = 4) out vec3 out_vertex_radiance;
+layout(location = 5) out vec2 out_material_uv;
+layout(location = 6) flat out uint out_cut_out;
 
 void main() {
     vec3 b = patch_coordinates(gl_TessCoord);
@@ -34,6 +37,9 @@ void main() {
     vec3 position = patch_position(c, tessellation_params[first.tessellation], b);
     gl_Position = bundle_clip_position(position, out_depth);
     out_lightmap_uv = c.lightmap_uv[0] * b.x + c.lightmap_uv[1] * b.y + c.lightmap_uv[2] * b.z;
+    out_material_uv = vertices[in_vertex[0]].material_uv * b.x + vertices[in_vertex[1]].material_uv * b.y
+        + vertices[in_vertex[2]].material_uv * b.z;
+    out_cut_out = first.cut_out;
     out_radiance_source = first.radiance_source;
     out_flags = first.flags;
     out_vertex_radiance = vec3(0.0);

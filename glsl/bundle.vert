@@ -20,6 +20,8 @@ layout(location = 1) out vec2 out_lightmap_uv;
 layout(location = 2) flat out uint out_radiance_source;
 layout(location = 3) flat out uint out_flags;
 layout(location = 4) out vec3 out_vertex_radiance;
+layout(location = 5) out vec2 out_material_uv;
+layout(location = 6) flat out uint out_cut_out;
 
 void main() {
     BundleVertex v = vertices[gl_VertexIndex];
@@ -30,4 +32,6 @@ void main() {
     out_vertex_radiance = (v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? radiance_cache[v.radiance_source].rgb
         : vec3(0.0);
+    out_material_uv = v.material_uv;
+    out_cut_out = v.cut_out;
 }

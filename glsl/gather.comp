@@ -18,6 +18,11 @@
 // its footprint samples, whether anything lies between it and the light,
 // and adds the light's exact irradiance where nothing does.
 //
+// With MODE_FLAG_DIRECTIONAL every receiver also sums the radiance it
+// meets and that radiance times its direction (for light passes: the
+// light's irradiance vector), the L0 and L1 moments of
+// docs/directional.md, normalized by the host as the irradiance is.
+//
 // A pass covers one tile of the bundle screen: receivers that project
 // outside it wait for the pass of their own tile.
 #define GLSL_SIDE
@@ -41,6 +46,41 @@ layout(std430, set = 0, binding = BINDING_COSINE_WEIGHTS) buffer CosineWeights {
 layout(std430, set = 0, binding = BINDING_DIRECT_ACCUMULATORS) buffer DirectAccumulators {
     vec4 direct_accumulators[];
 };
+layout(std430, set = 0, binding = BINDING_DIRECTIONAL_ACCUMULATORS) buffer DirectionalAccumulators {
+    vec4 directional_accumulators[];
+};
+layout(std430, set = 0, binding = BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS) buffer DirectDirectionalAccumulators {
+    vec4 direct_directional_accumulators[];
+};
+
+bool gathers_directional() {
+    return (bundle.mode & MODE_FLAG_DIRECTIONAL) != 0u;
+}
+
+// The radiance moments of one sample: total (∫L dω) and vector (∫L ω dω).
+struct Moments {
+    vec3 total;
+    vec3 x;
+    vec3 y;
+    vec3 z;
+};
+
+Moments no_moments() {
+    return Moments(vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0));
+}
+
+// Light `rgb` from the unit direction `w` (or an irradiance vector of
+// that direction and of the length it scales `rgb` by).
+Moments moments_of(vec3 rgb, vec3 w) {
+    return Moments(rgb * length(w), rgb * w.x, rgb * w.y, rgb * w.z);
+}
+
+void add_moments(inout Moments sum, Moments m) {
+    sum.total += m.total;
+    sum.x += m.x;
+    sum.y += m.y;
+    sum.z += m.z;
+}
 
 void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
@@ -71,6 +111,13 @@ void gather_sample(uint texel) {
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
     accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
+    if (gathers_directional()) {
+        uint m = texel * 4u;
+        directional_accumulators[m] += vec4(radiance, 0.0);
+        directional_accumulators[m + 1u] += vec4(radiance * ray.x, 0.0);
+        directional_accumulators[m + 2u] += vec4(radiance * ray.y, 0.0);
+        directional_accumulators[m + 3u] += vec4(radiance * ray.z, 0.0);
+    }
     // The cosine this sample integrates over its geometric hemisphere: π
     // for matching normals, π(1 + cos α)/2 for a shading normal tilted by α.
     float cosine_integral = 3.14159265 * 0.5 * (1.0 + dot(s.shading_normal.xyz, ng));
@@ -80,7 +127,8 @@ void gather_sample(uint texel) {
 // Directional light: axis_d points toward the light. Light reaches a
 // sample if no fragment lies ahead of where the pixel's line crosses the
 // sample's tangent plane. Negative: the sample is in another tile's pass.
-vec3 directional_sample(TexelSample s) {
+vec3 directional_sample(TexelSample s, out Moments moments) {
+    moments = no_moments();
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(bundle.axis_d.xyz, ng);
     float cos_shading = dot(bundle.axis_d.xyz, s.shading_normal.xyz);
@@ -96,13 +144,18 @@ vec3 directional_sample(TexelSample s) {
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
     bool shadowed = any_between(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)), uint(NODE_DEPTH_MAX) + 1u);
-    return shadowed ? vec3(0.0) : bundle.light.rgb * cos_shading;
+    if (shadowed) {
+        return vec3(0.0);
+    }
+    moments = moments_of(bundle.light.rgb, bundle.axis_d.xyz);
+    return bundle.light.rgb * cos_shading;
 }
 
 // One cube face of a point light at center_radius.xyz: anything closer to
 // the light than where the pixel's ray crosses the sample's tangent plane
 // casts a shadow. Negative: the sample is in another face's or tile's pass.
-vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
+vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments moments) {
+    moments = no_moments();
     vec3 rel = s.position.xyz - bundle.center_radius.xyz;
     if (cube_face(rel) != face) {
         return vec3(-1.0);
@@ -130,9 +183,12 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face) {
     // plane where the ray crosses it, along the ray, at most `lateral`.
     float clearance = min(0.5 * s.geometric_normal.w * lateral * lateral / max(cos_geometric, 1e-4), lateral);
     bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
-    return shadowed ? vec3(0.0)
-                    : light.intensity_cos_inner.rgb
-                        * light_irradiance(light, s.position.xyz, s.shading_normal.xyz, rel, cos_shading);
+    if (shadowed) {
+        return vec3(0.0);
+    }
+    vec3 irradiance_vector = light_irradiance_vector(light, s.position.xyz, s.shading_normal.xyz, rel);
+    moments = moments_of(light.intensity_cos_inner.rgb, irradiance_vector);
+    return light.intensity_cos_inner.rgb * max(dot(irradiance_vector, s.shading_normal.xyz), 0.0);
 }
 
 void gather_light(uint texel) {
@@ -142,28 +198,40 @@ void gather_light(uint texel) {
     // turns would print its samples' pattern along it.
     uint light = bundle.direction_index / 6u;
     float share = lights[light].emitter_corner_weight.w;
-    bool rotated = bundle.mode == MODE_POINT_FACE && share > 0.0
+    bool rotated = bundle_mode() == MODE_POINT_FACE && share > 0.0
         && share * float(ROTATED_EMITTER_SAMPLES) <= 1.0;
     uint first = rotated ? (light + texel) % SAMPLES_PER_TEXEL : 0u;
     uint count = rotated ? 1u : SAMPLES_PER_TEXEL;
     vec3 sum = vec3(0.0);
+    Moments moments = no_moments();
     bool in_pass = false;
     for (uint k = first; k < first + count; ++k) {
         TexelSample s = samples[texel * SAMPLES_PER_TEXEL + k];
         vec3 e;
-        if (bundle.mode == MODE_DIRECTIONAL) {
-            e = directional_sample(s);
+        Moments m;
+        if (bundle_mode() == MODE_DIRECTIONAL) {
+            e = directional_sample(s, m);
         } else {
-            e = point_face_sample(s, lights[light], bundle.direction_index % 6u);
+            e = point_face_sample(s, lights[light], bundle.direction_index % 6u, m);
             e.rgb *= bundle.light.rgb;
+            m = Moments(m.total * bundle.light.rgb, m.x * bundle.light.rgb, m.y * bundle.light.rgb, m.z * bundle.light.rgb);
         }
         if (e.x >= 0.0) {
             in_pass = true;
             sum += e;
+            add_moments(moments, m);
         }
     }
     if (in_pass) {
         direct_accumulators[texel] += vec4(sum / float(count), 0.0);
+        if (gathers_directional()) {
+            uint m = texel * 4u;
+            float share = 1.0 / float(count);
+            direct_directional_accumulators[m] += vec4(moments.total * share, 0.0);
+            direct_directional_accumulators[m + 1u] += vec4(moments.x * share, 0.0);
+            direct_directional_accumulators[m + 2u] += vec4(moments.y * share, 0.0);
+            direct_directional_accumulators[m + 3u] += vec4(moments.z * share, 0.0);
+        }
     }
 }
 
@@ -172,7 +240,7 @@ void main() {
     if (texel >= bundle.texel_count || pass_overflowed()) {
         return;
     }
-    if (bundle.mode == MODE_SAMPLE) {
+    if (bundle_mode() == MODE_SAMPLE) {
         gather_sample(texel);
     } else {
         gather_light(texel);

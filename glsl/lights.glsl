@@ -32,11 +32,12 @@ float point_light_falloff(LightParams light, vec3 to_point) {
     return window * cone / distance_squared;
 }
 
-// ∫ cos θ_e cos θ_r / r² dA over a triangle seen from `x` with normal `n`:
-// Lambert's formula, ½ Σ γ_k n·ĉ_k over the edges of the triangle clipped
-// to the receiver's hemisphere, exact however near (as
-// `triangle_irradiance` in src/bake/lights.rs).
-float triangle_irradiance(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
+// The irradiance vector Φ of a unit-radiance triangle seen from `x`, its
+// part in the hemisphere of `n`: ∫ ω cos θ_e / r² dA, by Lambert's formula
+// ½ Σ γ_k ĉ_k over the edges of the triangle clipped to the hemisphere,
+// exact however near; oriented so that n·Φ, the irradiance, is positive
+// (as `triangle_irradiance_vector` in src/bake/lights.rs).
+vec3 triangle_irradiance_vector(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
     vec3 corners[3] = vec3[3](c0 - x, c1 - x, c2 - x);
     vec3 clipped[4];
     uint count = 0u;
@@ -52,34 +53,35 @@ float triangle_irradiance(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
             clipped[count++] = a + (b - a) * (da / (da - db));
         }
     }
-    float sum = 0.0;
+    vec3 sum = vec3(0.0);
     for (uint k = 0u; k < count; ++k) {
         vec3 a = normalize(clipped[k]);
         vec3 b = normalize(clipped[(k + 1u) % count]);
         vec3 c = cross(a, b);
         float len = length(c);
         if (len > 1e-7) {
-            sum += atan(len, dot(a, b)) * dot(c, n) / len;
+            sum += atan(len, dot(a, b)) * c / len;
         }
     }
-    return abs(0.5 * sum);
+    return dot(sum, n) < 0.0 ? -0.5 * sum : 0.5 * sum;
 }
 
-// The irradiance per unit intensity a light gives, unshadowed, at `x` with
-// normal `n`, `rel` = x minus the light's position, `cos_receiver` the
-// cosine toward it: the cosine times the falloff for a punctual light; for
-// an emitter sample its share of its triangle's exact irradiance, on the
-// side it emits to (as `light_irradiance` in src/bake/lights.rs).
-float light_irradiance(LightParams light, vec3 x, vec3 n, vec3 rel, float cos_receiver) {
+// The irradiance vector per unit intensity a light gives, unshadowed, at
+// `x` whose hemisphere is that of `n`, `rel` = x minus the light's
+// position: the falloff toward the light for a punctual light; for an
+// emitter sample its share of its triangle's Φ, on the side it emits to
+// (as `light_irradiance_vector` in src/bake/lights.rs). The irradiance is
+// its dot product with the normal.
+vec3 light_irradiance_vector(LightParams light, vec3 x, vec3 n, vec3 rel) {
     float weight = light.emitter_corner_weight.w;
     if (weight > 0.0) {
         // In front of the sample, which sits just off its triangle's plane:
         // a receiver on that plane (the emitter's own texels) gets nothing.
         if (dot(light.direction_cos_outer.xyz, rel) <= 0.0) {
-            return 0.0;
+            return vec3(0.0);
         }
         vec3 c0 = light.emitter_corner_weight.xyz;
-        return weight * triangle_irradiance(x, n, c0, light.emitter_corner_area.xyz, light.emitter_corner.xyz);
+        return weight * triangle_irradiance_vector(x, n, c0, light.emitter_corner_area.xyz, light.emitter_corner.xyz);
     }
-    return cos_receiver * point_light_falloff(light, rel);
+    return -normalize(rel) * point_light_falloff(light, rel);
 }

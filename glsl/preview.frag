@@ -72,6 +72,16 @@ vec3 srgb(vec3 linear) {
 
 void main() {
     PreviewMaterial m = materials[in_material];
+    // Alpha-tested materials: holes as the bake cuts them (cut_outs.glsl).
+    if (m.alpha_cutoff > 0.0) {
+        float alpha = m.base_color.a;
+        if (m.texture_offset != PREVIEW_NO_TEXTURE) {
+            alpha *= sample_texture(m.texture_offset, m.texture_width, m.texture_height, in_material_uv).a;
+        }
+        if (alpha < m.alpha_cutoff) {
+            discard;
+        }
+    }
     bool two_sided = m.emissive_two_sided.w > 0.5;
     vec3 e = in_lightmap != PREVIEW_NO_LIGHTMAP
         ? lightmap_irradiance(in_lightmap, in_lightmap_uv)

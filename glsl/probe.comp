@@ -93,9 +93,9 @@ void main() {
         return;
     }
     vec3 view = bundle_view(probe_positions[probe].xyz);
-    if (bundle.mode == MODE_DIRECTIONAL) {
+    if (bundle_mode() == MODE_DIRECTIONAL) {
         gather_directional(probe, view);
-    } else if (bundle.mode == MODE_POINT_FACE) {
+    } else if (bundle_mode() == MODE_POINT_FACE) {
         gather_point_face(probe, view);
     } else {
         gather_sample(probe, view);

@@ -56,7 +56,7 @@ float point_face_depth(float view_z) {
 // its perspective-correct interpolation is exact.
 vec4 bundle_clip_position(vec3 position, out float depth) {
     vec3 view = bundle_view(position);
-    if (bundle.mode == MODE_POINT_FACE) {
+    if (bundle_mode() == MODE_POINT_FACE) {
         float far_distance = bundle.center_radius.w;
         float near_distance = far_distance * 1e-5;
         float a = far_distance / (far_distance - near_distance);

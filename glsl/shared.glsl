@@ -21,16 +21,24 @@
 #define BINDING_DISPLACEMENT 14
 #define BINDING_PATCH_QUERIES 15
 #define BINDING_PATCH_POINTS 16
-#define BINDING_COUNT 17
+#define BINDING_CUT_OUTS 17
+#define BINDING_CUT_OUT_TEXELS 18
+#define BINDING_DIRECTIONAL_ACCUMULATORS 19
+#define BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS 20
+#define BINDING_COUNT 21
 
-#define BUNDLE_VERTEX_BYTES 48
+#define BUNDLE_VERTEX_BYTES 64
 #define TESSELLATION_PARAMS_BYTES 48
+#define CUT_OUT_PARAMS_BYTES 32
 #define PATCH_QUERY_BYTES 32
 #define LIGHTMAP_INFO_BYTES 16
 #define RADIANCE_ENTRY_BYTES 16
 #define FRAGMENT_NODE_BYTES 12
 #define TEXEL_SAMPLE_BYTES 48
 #define ACCUMULATOR_BYTES 16
+// With --directional sh1, four vec4 per receiver: the sums of L and of
+// L·ωx, L·ωy, L·ωz over its hemisphere samples, rgb each (docs/directional.md).
+#define DIRECTIONAL_ACCUMULATOR_BYTES 64
 // Per receiver, one float: the sum over a pass's samples of cos θ / C,
 // C = ∫ of the clamped shading cosine over the geometric hemisphere.
 #define COSINE_WEIGHT_BYTES 4
@@ -45,7 +53,11 @@
 // lights one footprint sample of each texel, in turn; others light all.
 #define ROTATED_EMITTER_SAMPLES 4
 
-// BundlePush.mode: what a pass computes.
+// BundlePush.mode: what a pass computes (the bits under MODE_MASK), and
+// MODE_FLAG_DIRECTIONAL when the receivers also gather the radiance's
+// moments for directional lightmaps.
+#define MODE_MASK 255
+#define MODE_FLAG_DIRECTIONAL 256
 // Sample: a global direction; receivers gather radiance from both
 // orientations of its lines (escaped rays see the sky buffer).
 #define MODE_SAMPLE 0
@@ -77,6 +89,10 @@
 #define NO_DISPLACEMENT_TEXTURE 0xffffffff
 // The bundle pass's patch lists: three control points, the base triangle.
 #define PATCH_CONTROL_POINTS 3
+// BundleVertex.cut_out of a material that is not alpha-tested, and
+// CutOutParams.texture_offset without a base colour texture.
+#define NO_CUT_OUT 0xffffffff
+#define NO_CUT_OUT_TEXTURE 0xffffffff
 
 // Fragment node key: depth in the high 30 bits, then the two-sided bit, then
 // the facing bit (1 = back-facing as seen along +d), so one unsigned compare
@@ -114,8 +130,24 @@ struct BundleVertex {
     uint flags;
     uint tessellation;    // index into the TessellationParams, or NO_TESSELLATION
     uint normal;          // unit normal, octahedral, packSnorm2x16
-    uint padding;
+    uint cut_out;         // index into the CutOutParams, or NO_CUT_OUT
     vec2 displacement_uv; // the displacement texture's UV set, its transform applied
+    vec2 material_uv;     // the base colour texture's UV set, its transform applied
+    uint padding0;
+    uint padding1;
+};
+
+// An alpha-tested (MASK) material (cut_outs.glsl): one per such material
+// of the scene.
+struct CutOutParams {
+    float alpha_factor;   // baseColorFactor.a
+    float alpha_cutoff;
+    uint texture_offset;  // first texel in the cut-out texels, or NO_CUT_OUT_TEXTURE
+    uint texture_width;
+    uint texture_height;
+    uint padding0;
+    uint padding1;
+    uint padding2;
 };
 
 // One point of one patch for tessellation_check.comp: the patch's three
@@ -199,6 +231,10 @@ layout(push_constant) uniform BundlePush {
     uint probe_count;
     uint mode;
 } bundle;
+
+uint bundle_mode() {
+    return bundle.mode & MODE_MASK;
+}
 #endif
 
 struct PreviewVertex {
@@ -225,7 +261,7 @@ struct PreviewMaterial {
     uint emissive_texture_offset; // or PREVIEW_NO_TEXTURE
     uint emissive_texture_width;
     uint emissive_texture_height;
-    uint padding;
+    float alpha_cutoff;      // MASK's alphaCutoff; 0 for a material that is not alpha-tested
 };
 
 #ifdef PREVIEW_SIDE

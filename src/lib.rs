@@ -3,6 +3,7 @@
 
 pub mod bake;
 pub mod bench;
+pub mod directional;
 pub mod directions;
 pub mod error;
 pub mod gltf_out;

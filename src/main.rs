@@ -145,6 +145,12 @@ enum Backend {
     Cpu,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Directional {
+    None,
+    Sh1,
+}
+
 #[derive(Args)]
 struct BakeArgs {
     /// The glTF 2.0 scene (.gltf or .glb).
@@ -248,6 +254,11 @@ struct BakeArgs {
     /// (sky, emitters, bounces) as extra channels of each lightmap.
     #[arg(long)]
     split_direct: bool,
+    /// `sh1`: also write the L0 and L1 spherical-harmonic coefficients of
+    /// the incident radiance as extra channels of each lightmap, so that
+    /// normal maps respond to baked light (docs/directional.md).
+    #[arg(long, value_enum, default_value_t = Directional::None)]
+    directional: Directional,
     /// Lightmap texels per metre of surface.
     #[arg(long, default_value_t = LayoutSettings::default().texels_per_meter)]
     texels_per_meter: f32,
@@ -513,6 +524,10 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         sun_samples: args.sun_samples,
         emitter_samples: args.emitter_samples,
         split_direct: args.split_direct,
+        directional: match args.directional {
+            Directional::None => bundlebake::bake::Directional::None,
+            Directional::Sh1 => bundlebake::bake::Directional::Sh1,
+        },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,
     })

@@ -230,6 +230,9 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &
             layers.push(("direct.", &direct[l]));
             layers.push(("indirect.", &rest[l]));
         }
+        if let Some(sh1) = &output.sh1_lightmaps {
+            layers.extend(crate::directional::SH1_LAYERS.into_iter().zip(&sh1[l]));
+        }
         write_channels(&file.temporary, width, height, &layers, validity_mask(output, l as u32))
             .map_err(|message| BakeError::Output { path: file.destination.clone(), message })?;
         files.push(file);

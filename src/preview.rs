@@ -302,7 +302,7 @@ pub fn render_preview(scene: &Scene, lightmap_dir: &Path, settings: &PreviewSett
                 emissive_texture_offset,
                 emissive_texture_width,
                 emissive_texture_height,
-                padding: 0,
+                alpha_cutoff: m.alpha_cutoff.unwrap_or(0.0),
             }
         })
         .collect();

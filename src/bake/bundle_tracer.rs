@@ -20,10 +20,10 @@ use glam::Vec3;
 use crate::bake::lights::{light_params, light_templates, point_lights};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
-use crate::bake::resolve::PassSums;
+use crate::bake::resolve::{DirectLight, PassSums};
 use crate::bake::resources::{BundleMemory, BundleResources};
 use crate::bake::screen::{screen_half_size, BundleScreen};
-use crate::bake::settings::BakeSettings;
+use crate::bake::settings::{BakeSettings, Directional};
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::tessellation_check::{TessellationCheck, TessellationCheckMemory};
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
@@ -94,7 +94,7 @@ impl BundleBakeMemory {
         let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
         BundleBakeMemory {
             bundles: BundleMemory::new(texels, point_lights, screen, settings),
-            texels: TexelGatherMemory::new(texels),
+            texels: TexelGatherMemory::new(texels, settings.directional == Directional::Sh1),
             probes: ProbeGatherMemory::new(probes),
             tessellation_check: TessellationCheckMemory::new(texels),
         }
@@ -297,7 +297,8 @@ impl<'a> BundleTracer<'a> {
             tile_origin: [0; 2],
             tile_extent: [0; 2],
             probe_count: 0,
-            mode: shared::MODE_SAMPLE,
+            mode: shared::MODE_SAMPLE
+                | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 },
         };
         let tessellation_difference = gpu.tessellation_check.run(
             &mut gpu.submitter,
@@ -346,10 +347,10 @@ impl<'a> BundleTracer<'a> {
 }
 
 impl Tracer for BundleTracer<'_> {
-    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>> {
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
         let receivers = self.gpu.texel_gather.receivers();
         if self.light_templates.is_empty() || receivers == 0 {
-            return Ok(vec![Vec3::ZERO; receivers as usize]);
+            return Ok(DirectLight::dark(receivers as usize, self.settings.directional));
         }
         let start = Instant::now();
         let gpu = &mut self.gpu;

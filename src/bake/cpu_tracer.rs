@@ -10,7 +10,9 @@
 //! Only the visibility differs: per receiver, `directions`
 //! cosine-weighted random rays (sample k on footprint point k mod 4) traced
 //! through the [`SceneBvh`] on all cores with rayon, instead of shared
-//! bundles.
+//! bundles. A directional bake samples the hemisphere uniformly instead,
+//! as the bundles do, so that the radiance's moments are estimated by the
+//! same weights as the irradiance.
 
 use std::time::Instant;
 
@@ -19,11 +21,11 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::lights::{light_irradiance, sun_directions};
+use crate::bake::lights::{light_irradiance_vector, sun_directions};
 use crate::bake::memory::MemoryPlan;
-use crate::bake::resolve::PassSums;
-use crate::bake::scene_bvh::{cosine_direction, Hit, SceneBvh};
-use crate::bake::settings::BakeSettings;
+use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
+use crate::bake::scene_bvh::{cosine_direction, uniform_hemisphere_direction, Hit, SceneBvh};
+use crate::bake::settings::{BakeSettings, Directional};
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::{PassRequest, Tracer};
@@ -76,11 +78,18 @@ fn sample_vectors(s: &TexelSample) -> (Vec3, Vec3, Vec3) {
     )
 }
 
-/// Direct light at one sample point from one punctual light.
-fn direct_at(tracer: &SceneBvh, s: &TexelSample, light: &PunctualLight, settings: &BakeSettings) -> Vec3 {
+/// Direct light at one sample point from one punctual light, and its
+/// moments.
+fn direct_at(
+    tracer: &SceneBvh,
+    s: &TexelSample,
+    light: &PunctualLight,
+    settings: &BakeSettings,
+) -> (Vec3, RadianceMoments) {
     let (p, ns, ng) = sample_vectors(s);
     let origin = p + ng * tracer.epsilon;
     let mut e = Vec3::ZERO;
+    let mut moments = RadianceMoments::default();
     match light.kind {
         LightKind::Directional => {
             let cone = sun_directions(light, settings);
@@ -88,6 +97,7 @@ fn direct_at(tracer: &SceneBvh, s: &TexelSample, light: &PunctualLight, settings
             for d in cone {
                 if d.dot(ng) > 0.0 && d.dot(ns) > 0.0 && tracer.visible(origin, d, f32::INFINITY) {
                     e += light.intensity * (d.dot(ns) * weight);
+                    moments = moments + RadianceMoments::of(light.intensity * weight, d);
                 }
             }
         }
@@ -103,11 +113,13 @@ fn direct_at(tracer: &SceneBvh, s: &TexelSample, light: &PunctualLight, settings
                 && (to_light.dot(ns) > 0.0 || emitter)
                 && tracer.visible(origin, to_light, distance * (1.0 - 1e-5))
             {
-                e += light.intensity * light_irradiance(light, p, ns);
+                let vector = light_irradiance_vector(light, p, ns);
+                e += light.intensity * vector.dot(ns).max(0.0);
+                moments = moments + RadianceMoments::of(light.intensity, vector);
             }
         }
     }
-    e
+    (e, moments)
 }
 
 /// The Vulkan-free backend.
@@ -129,7 +141,7 @@ impl<'a> CpuTracer<'a> {
 }
 
 impl Tracer for CpuTracer<'_> {
-    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>> {
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
         let start = Instant::now();
         // As in the ray-bundle gather: an emitter sample that carries at
         // most 1/ROTATED_EMITTER_SAMPLES of its triangle lights one
@@ -147,24 +159,31 @@ impl Tracer for CpuTracer<'_> {
                 rotated.then_some(index)
             })
             .collect();
-        let direct = (0..self.bvh.texels.receivers.len())
+        let direct: Vec<(Vec3, RadianceMoments)> = (0..self.bvh.texels.receivers.len())
             .into_par_iter()
             .map(|r| {
                 let samples = self.samples_of(r);
-                self.lights
-                    .iter()
-                    .zip(&rotation)
-                    .map(|(light, rotation)| match rotation {
+                let mut sum = (Vec3::ZERO, RadianceMoments::default());
+                for (light, rotation) in self.lights.iter().zip(&rotation) {
+                    let (e, m) = match rotation {
                         Some(index) => direct_at(&self.bvh, &samples[(index + r) % 4], light, self.settings),
-                        None => {
-                            samples.iter().map(|s| direct_at(&self.bvh, s, light, self.settings)).sum::<Vec3>() / 4.0
-                        }
-                    })
-                    .sum::<Vec3>()
+                        None => samples
+                            .iter()
+                            .map(|s| direct_at(&self.bvh, s, light, self.settings))
+                            .fold((Vec3::ZERO, RadianceMoments::default()), |(e, m), (de, dm)| {
+                                (e + de * 0.25, m + dm * 0.25)
+                            }),
+                    };
+                    sum = (sum.0 + e, sum.1 + m);
+                }
+                sum
             })
             .collect();
         timings.trace_and_gather += start.elapsed().as_secs_f64();
-        Ok(direct)
+        Ok(DirectLight {
+            irradiance: direct.iter().map(|d| d.0).collect(),
+            moments: (self.settings.directional == Directional::Sh1).then(|| direct.iter().map(|d| d.1).collect()),
+        })
     }
 
     fn trace_pass(
@@ -176,32 +195,55 @@ impl Tracer for CpuTracer<'_> {
         let start = Instant::now();
         let (n, seed, pass) = (request.directions, self.settings.seed, request.pass);
         let bvh = &self.bvh;
-        let sums: Vec<[f32; 4]> = (0..bvh.texels.receivers.len())
+        let directional = self.settings.directional == Directional::Sh1;
+        let gathered: Vec<([f32; 4], RadianceMoments)> = (0..bvh.texels.receivers.len())
             .into_par_iter()
             .map(|r| {
                 let mut rng =
                     Pcg64::seed_from_u64(seed ^ ((pass as u64) << 40) ^ (r as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                let (mut sum, mut back) = (Vec3::ZERO, 0u32);
+                let (mut sum, mut back, mut moments) = (Vec3::ZERO, 0u32, RadianceMoments::default());
                 for k in 0..n {
                     let (p, ns, ng) = sample_vectors(&self.samples_of(r)[k as usize % 4]);
-                    let d = cosine_direction(ns, &mut rng);
+                    let d = if directional {
+                        uniform_hemisphere_direction(ng, &mut rng)
+                    } else {
+                        cosine_direction(ns, &mut rng)
+                    };
                     if d.dot(ng) <= 0.0 {
                         continue;
                     }
-                    match bvh.first_hit(p + ng * bvh.epsilon, d, f32::INFINITY) {
-                        None => sum += request.sky.radiance(d, 0.0),
+                    let radiance = match bvh.first_hit(p + ng * bvh.epsilon, d, f32::INFINITY) {
+                        None => request.sky.radiance(d, 0.0),
                         Some(hit) => match bvh.hit_radiance(&hit, d, request.cache) {
-                            Some(l) => sum += l,
-                            None => back += 1,
+                            Some(l) => l,
+                            None => {
+                                back += 1;
+                                continue;
+                            }
                         },
+                    };
+                    if directional {
+                        sum += radiance * d.dot(ns).max(0.0);
+                        moments = moments + RadianceMoments::of(radiance, d);
+                    } else {
+                        sum += radiance;
                     }
                 }
-                [sum.x, sum.y, sum.z, back as f32]
+                ([sum.x, sum.y, sum.z, back as f32], moments)
             })
             .collect();
         timings.trace_and_gather += start.elapsed().as_secs_f64();
         progress(u64::from(n));
-        Ok(PassSums { sums, weight: std::f32::consts::PI / n as f32, cosine_weights: None, samples: n })
+        // Cosine-distributed samples weigh π/N each, uniform ones 2π/N
+        // times their cosine.
+        let weight = if directional { std::f32::consts::TAU } else { std::f32::consts::PI } / n as f32;
+        Ok(PassSums {
+            sums: gathered.iter().map(|g| g.0).collect(),
+            weight,
+            cosine_weights: None,
+            samples: n,
+            moments: directional.then(|| gathered.iter().map(|g| g.1).collect()),
+        })
     }
 
     fn volume(&mut self) -> Result<Option<IrradianceVolume>> {

@@ -32,22 +32,28 @@ pub fn bake_lights(scene: &Scene, settings: &BakeSettings, emitter_samples: Vec<
 }
 
 /// The irradiance per unit intensity that a point, spot or emitter-sample
-/// light gives, unshadowed, at `point` with normal `normal` (as
-/// `light_irradiance` in `glsl/lights.glsl`): the glTF inverse square,
-/// range window and spot cone times the cosine; for an emitter sample, its
-/// weight times the exact irradiance of its triangle, clipped to the
-/// receiver's hemisphere ([`triangle_irradiance`]).
+/// light gives, unshadowed, at `point` with normal `normal`: the normal's
+/// dot product with [`light_irradiance_vector`].
 pub fn light_irradiance(light: &PunctualLight, point: Vec3, normal: Vec3) -> f32 {
+    light_irradiance_vector(light, point, normal).dot(normal).max(0.0)
+}
+
+/// The irradiance vector per unit intensity of a point, spot or
+/// emitter-sample light, unshadowed, at `point` whose hemisphere is that of
+/// `normal` (as `light_irradiance_vector` in `glsl/lights.glsl`): toward
+/// the light, the glTF inverse square, range window and spot cone; for an
+/// emitter sample, its weight times its triangle's irradiance vector,
+/// clipped to the receiver's hemisphere ([`triangle_irradiance_vector`]).
+pub fn light_irradiance_vector(light: &PunctualLight, point: Vec3, normal: Vec3) -> Vec3 {
     let to_point = point - light.position;
     let distance_squared = to_point.length_squared();
-    let cos_receiver = -normal.dot(to_point) / distance_squared.sqrt();
     if let LightKind::EmitterSample { corners, weight } = light.kind {
         // In front of the sample, which sits just off its triangle's
         // plane: a receiver on that plane gets nothing.
         if light.direction.dot(to_point) <= 0.0 {
-            return 0.0;
+            return Vec3::ZERO;
         }
-        return weight * triangle_irradiance(point, normal, corners);
+        return weight * triangle_irradiance_vector(point, normal, corners);
     }
     let window = light.range.map_or(1.0, |r| (1.0 - (distance_squared / (r * r)).powi(2)).clamp(0.0, 1.0));
     let cone = match light.kind {
@@ -59,14 +65,22 @@ pub fn light_irradiance(light: &PunctualLight, point: Vec3, normal: Vec3) -> f32
         }
         _ => 1.0,
     };
-    cos_receiver.max(0.0) * window * cone / distance_squared
+    -to_point / distance_squared.sqrt() * (window * cone / distance_squared)
 }
 
 /// ∫ cos θ_e cos θ_r / r² dA over the triangle `corners`, seen from `point`
 /// with normal `normal`: the irradiance a unit-radiance triangle gives,
-/// unshadowed. Lambert's formula, ½ Σ γ_k n·ĉ_k over the edges of the
-/// triangle clipped to the receiver's hemisphere, exact however near.
+/// unshadowed, `normal` · [`triangle_irradiance_vector`].
 pub fn triangle_irradiance(point: Vec3, normal: Vec3, corners: [Vec3; 3]) -> f32 {
+    triangle_irradiance_vector(point, normal, corners).dot(normal)
+}
+
+/// The irradiance vector ∫ ω cos θ_e / r² dA of a unit-radiance triangle
+/// seen from `point`, its part in the hemisphere of `normal`: Lambert's
+/// formula, ½ Σ γ_k ĉ_k over the edges of the triangle clipped to the
+/// hemisphere, exact however near, oriented so that its irradiance
+/// `normal` · Φ is positive.
+pub fn triangle_irradiance_vector(point: Vec3, normal: Vec3, corners: [Vec3; 3]) -> Vec3 {
     let mut clipped = [Vec3::ZERO; 4];
     let mut count = 0;
     for k in 0..3 {
@@ -81,16 +95,20 @@ pub fn triangle_irradiance(point: Vec3, normal: Vec3, corners: [Vec3; 3]) -> f32
             count += 1;
         }
     }
-    let mut sum = 0.0;
+    let mut sum = Vec3::ZERO;
     for k in 0..count {
         let (a, b) = (clipped[k].normalize_or_zero(), clipped[(k + 1) % count].normalize_or_zero());
         let c = a.cross(b);
         let length = c.length();
         if length > 1e-7 {
-            sum += length.atan2(a.dot(b)) * c.dot(normal) / length;
+            sum += c * (length.atan2(a.dot(b)) / length);
         }
     }
-    (0.5 * sum).abs()
+    if sum.dot(normal) < 0.0 {
+        -0.5 * sum
+    } else {
+        0.5 * sum
+    }
 }
 
 /// Whether any direction of the cube face `axis` leaves the light on the
@@ -167,7 +185,14 @@ pub fn light_templates(
         let weight = 1.0 / cone.len() as f32;
         for d in cone {
             let light = (light.intensity * weight).extend(probe_scale).to_array();
-            templates.push(oriented(d, BundlePush { light, mode: shared::MODE_DIRECTIONAL, ..template }));
+            templates.push(oriented(
+                d,
+                BundlePush {
+                    light,
+                    mode: shared::MODE_DIRECTIONAL | template.mode & shared::MODE_FLAG_DIRECTIONAL,
+                    ..template
+                },
+            ));
         }
     }
     for (index, light) in point_lights(lights).iter().enumerate() {
@@ -179,7 +204,7 @@ pub fn light_templates(
                     center_radius: light.position.extend(far).to_array(),
                     light: [1.0, 1.0, 1.0, probe_scale],
                     direction_index: (index * 6 + face) as u32,
-                    mode: shared::MODE_POINT_FACE,
+                    mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
                     ..template
                 },
             ));

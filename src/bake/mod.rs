@@ -21,9 +21,11 @@
 //! estimated below `--bounce-tolerance`. Its light plus the direct light is
 //! the result.
 
+pub mod bilinear;
 pub mod bounces;
 pub mod bundle_tracer;
 pub mod cpu_tracer;
+pub mod cut_outs;
 pub mod emitters;
 pub mod lights;
 pub mod memory;
@@ -45,7 +47,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 
-pub use settings::{Backend, BakeSettings};
+pub use settings::{Backend, BakeSettings, Directional};
 pub use stats::{BakeEvent, BakeProgress, BakeStats, BundleStats, StageTimings};
 
 use crate::error::Result;
@@ -70,6 +72,9 @@ pub struct BakeOutput {
     pub lightmaps: Vec<LightmapImage>,
     /// With `split_direct`: (direct, everything else) per lightmap.
     pub direct_lightmaps: Option<(Vec<LightmapImage>, Vec<LightmapImage>)>,
+    /// With `--directional sh1`: per lightmap, its SH layers
+    /// ([`crate::directional::SH1_LAYERS`]).
+    pub sh1_lightmaps: Option<Vec<[LightmapImage; 4]>>,
     pub volume: Option<IrradianceVolume>,
     pub stats: BakeStats,
     /// What the validation layer said, if anything.
@@ -107,17 +112,18 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     timings.gpu_setup = setup.elapsed().as_secs_f64();
 
     let direct = tracer.direct_light(&mut timings)?;
-    let bounces = bounces::bounce_passes(tracer.as_mut(), &texels, &direct, settings, &mut timings, events)?;
+    let bounces = bounces::bounce_passes(tracer.as_mut(), &texels, &direct.irradiance, settings, &mut timings, events)?;
     let bundle_light = bounces.light;
     let volume = tracer.volume()?;
     let report = tracer.finish(&mut timings)?;
 
-    let resolved = bundle_light.with_direct(&direct);
+    let resolved = bundle_light.with_direct_light(&direct);
     let lightmaps = lightmap_images(&texels, &resolved);
     let direct_lightmaps = settings.split_direct.then(|| {
-        let direct_only = Resolved { irradiance: direct.clone(), ..resolved.clone() };
+        let direct_only = Resolved { irradiance: direct.irradiance.clone(), ..resolved.clone() };
         (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
     });
+    let sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
     timings.total = start.elapsed().as_secs_f64();
     let stats = BakeStats {
         device: report.device,
@@ -126,6 +132,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         directions: settings.directions,
         bounce: bounces.report,
         seed: settings.seed,
+        directional: settings.directional,
         bundles: report.bundles,
         lights: lights
             .iter()
@@ -151,6 +158,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         resolved,
         lightmaps,
         direct_lightmaps,
+        sh1_lightmaps,
         volume,
         stats,
         validation_messages: report.validation_messages,

@@ -11,6 +11,7 @@
 
 use glam::Vec3;
 
+use crate::bake::settings::Directional;
 use crate::bake::texels::{ReceiverKind, TexelData};
 
 /// A receiver is invalid when more than this fraction of its rays hit back
@@ -23,6 +24,77 @@ pub struct Resolved {
     pub irradiance: Vec<Vec3>,
     pub back_face_fraction: Vec<f32>,
     pub invalid: Vec<bool>,
+    /// With `--directional sh1`: the radiance's moments per receiver.
+    pub moments: Option<Vec<RadianceMoments>>,
+}
+
+/// The L0 and L1 moments of the radiance that reaches a receiver over its
+/// geometric hemisphere, per colour channel: `total` = ∫ L dω and
+/// (`x`, `y`, `z`) = ∫ L ω dω, the irradiance vector. Directional lightmaps
+/// are their SH projection (docs/directional.md); a normal n receives
+/// n · vector where all the light is above both horizons.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RadianceMoments {
+    pub total: Vec3,
+    pub x: Vec3,
+    pub y: Vec3,
+    pub z: Vec3,
+}
+
+impl RadianceMoments {
+    /// `[total, x, y, z]` as vec4 accumulators (w unused) read them.
+    pub fn from_accumulators(a: &[[f32; 4]]) -> Self {
+        let v = |k: usize| Vec3::new(a[k][0], a[k][1], a[k][2]);
+        RadianceMoments { total: v(0), x: v(1), y: v(2), z: v(3) }
+    }
+
+    /// Light `rgb` from the direction `w`: a unit direction, or an
+    /// irradiance vector whose length scales `rgb`.
+    pub fn of(rgb: Vec3, w: Vec3) -> Self {
+        RadianceMoments { total: rgb * w.length(), x: rgb * w.x, y: rgb * w.y, z: rgb * w.z }
+    }
+
+    pub fn components(&self) -> [Vec3; 4] {
+        [self.total, self.x, self.y, self.z]
+    }
+}
+
+impl std::ops::Add for RadianceMoments {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        RadianceMoments { total: self.total + o.total, x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
+    }
+}
+
+impl std::ops::Mul<f32> for RadianceMoments {
+    type Output = Self;
+    fn mul(self, k: f32) -> Self {
+        RadianceMoments { total: self.total * k, x: self.x * k, y: self.y * k, z: self.z * k }
+    }
+}
+
+impl std::iter::Sum for RadianceMoments {
+    fn sum<I: Iterator<Item = Self>>(iter: I) -> Self {
+        iter.fold(RadianceMoments::default(), |a, b| a + b)
+    }
+}
+
+/// What a tracer's direct-light stage returns: irradiance per receiver,
+/// and its moments when the bake is directional.
+#[derive(Debug, Clone)]
+pub struct DirectLight {
+    pub irradiance: Vec<Vec3>,
+    pub moments: Option<Vec<RadianceMoments>>,
+}
+
+impl DirectLight {
+    /// No direct light at any of `receivers`.
+    pub fn dark(receivers: usize, directional: Directional) -> Self {
+        DirectLight {
+            irradiance: vec![Vec3::ZERO; receivers],
+            moments: (directional == Directional::Sh1).then(|| vec![RadianceMoments::default(); receivers]),
+        }
+    }
 }
 
 impl Resolved {
@@ -32,6 +104,7 @@ impl Resolved {
             irradiance: vec![Vec3::ZERO; receivers],
             back_face_fraction: vec![0.0; receivers],
             invalid: vec![false; receivers],
+            moments: None,
         }
     }
 
@@ -40,6 +113,17 @@ impl Resolved {
         let mut total = self.clone();
         for (e, d) in total.irradiance.iter_mut().zip(direct) {
             *e += *d;
+        }
+        total
+    }
+
+    /// The finished light: this plus the direct light, moments included.
+    pub fn with_direct_light(&self, direct: &DirectLight) -> Resolved {
+        let mut total = self.with_direct(&direct.irradiance);
+        if let (Some(moments), Some(direct)) = (&mut total.moments, &direct.moments) {
+            for (m, d) in moments.iter_mut().zip(direct) {
+                *m = *m + *d;
+            }
         }
         total
     }
@@ -63,6 +147,10 @@ pub struct PassSums {
     pub cosine_weights: Option<Vec<f32>>,
     /// Samples per receiver, to turn back-face hits into a fraction.
     pub samples: u32,
+    /// With `--directional sh1`: per receiver, the sums of L and L·ω over
+    /// its samples, normalized as the irradiance is (so the samples must
+    /// be uniform over the hemisphere).
+    pub moments: Option<Vec<RadianceMoments>>,
 }
 
 impl PassSums {
@@ -70,19 +158,13 @@ impl PassSums {
     pub fn resolve(&self) -> Resolved {
         let samples = self.samples.max(1) as f32;
         let back_face_fraction: Vec<f32> = self.sums.iter().map(|a| a[3] / samples).collect();
-        let irradiance = self
-            .sums
-            .iter()
-            .enumerate()
-            .map(|(r, a)| {
-                let sum = Vec3::new(a[0], a[1], a[2]);
-                match self.cosine_weights.as_ref().map(|w| w[r]) {
-                    Some(w) if w > 0.0 => sum / w,
-                    _ => sum * self.weight,
-                }
-            })
-            .collect();
+        let scale = |r: usize| match self.cosine_weights.as_ref().map(|w| w[r]) {
+            Some(w) if w > 0.0 => 1.0 / w,
+            _ => self.weight,
+        };
+        let irradiance = self.sums.iter().enumerate().map(|(r, a)| Vec3::new(a[0], a[1], a[2]) * scale(r)).collect();
         Resolved {
+            moments: self.moments.as_ref().map(|sums| sums.iter().enumerate().map(|(r, &m)| m * scale(r)).collect()),
             irradiance,
             invalid: back_face_fraction.iter().map(|&f| f > INVALID_BACK_FACE_FRACTION).collect(),
             back_face_fraction,
@@ -242,6 +324,7 @@ mod tests {
             weight: std::f32::consts::TAU / 4.0,
             cosine_weights: Some(vec![0.0, 0.5]),
             samples: 4,
+            moments: None,
         };
         let resolved = sums.resolve();
         assert!((resolved.irradiance[0].x - std::f32::consts::TAU / 4.0).abs() < 1e-6, "no weight: 2π/N");

@@ -5,7 +5,8 @@
 //! gathers read, and the raster pipelines themselves: one for base meshes,
 //! and one with the tessellation stages (`glsl/tessellation.glsl`) for the
 //! triangles of tessellated materials, which read the tessellation params
-//! and displacement texels.
+//! and displacement texels, and the alpha tests of cut-out materials
+//! (`glsl/cut_outs.glsl`).
 //!
 //! The fragment pool is exactly the size the user chose and is reached by
 //! its device address, so it may exceed the largest storage binding. Each
@@ -40,6 +41,8 @@ pub struct BundleMemory {
     pub sky_radiance: MemoryEntry,
     pub tessellation: MemoryEntry,
     pub displacement: MemoryEntry,
+    pub cut_outs: MemoryEntry,
+    pub cut_out_texels: MemoryEntry,
     pub fragment_counts: MemoryEntry,
 }
 
@@ -89,6 +92,12 @@ impl BundleMemory {
                 "tessellation",
                 texels.tessellator.displacement.texels.len() as u64 * 4,
             ),
+            cut_outs: storage(
+                "cut-out params",
+                "cut-outs",
+                texels.cut_outs.params.len() as u64 * u64::from(shared::CUT_OUT_PARAMS_BYTES),
+            ),
+            cut_out_texels: storage("cut-out texels", "cut-outs", texels.cut_outs.texels.len() as u64 * 4),
             fragment_counts: MemoryEntry::new(
                 "fragment counts per pass",
                 "readback",
@@ -112,6 +121,8 @@ impl BundleMemory {
             &self.sky_radiance,
             &self.tessellation,
             &self.displacement,
+            &self.cut_outs,
+            &self.cut_out_texels,
         ]
         .into_iter()
         .cloned()
@@ -141,6 +152,8 @@ pub struct BundleResources {
     sky_radiance: Buffer,
     tessellation: Buffer,
     displacement: Buffer,
+    cut_outs: Buffer,
+    cut_out_texels: Buffer,
     tessellated_indices_start: usize,
     tessellated_draws: Vec<IndexRange>,
 }
@@ -172,6 +185,9 @@ impl BundleResources {
             with_data(submitter, &memory.tessellation, bytemuck::cast_slice(&texels.tessellator.params))?;
         let displacement =
             with_data(submitter, &memory.displacement, bytemuck::cast_slice(&texels.tessellator.displacement.texels))?;
+        let cut_outs = with_data(submitter, &memory.cut_outs, bytemuck::cast_slice(&texels.cut_outs.params))?;
+        let cut_out_texels =
+            with_data(submitter, &memory.cut_out_texels, bytemuck::cast_slice(&texels.cut_outs.texels))?;
         let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, shaders::BUNDLE_FRAG);
         let tessellated_desc = GraphicsDesc {
             vertex: shaders::BUNDLE_PATCH_VERT,
@@ -199,6 +215,8 @@ impl BundleResources {
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
             tessellation,
             displacement,
+            cut_outs,
+            cut_out_texels,
             tessellated_indices_start: texels.tessellated_indices_start,
             tessellated_draws: texels.tessellated_draws.clone(),
         })
@@ -216,6 +234,8 @@ impl BundleResources {
             (shared::BINDING_SKY_RADIANCE, &self.sky_radiance),
             (shared::BINDING_TESSELLATION, &self.tessellation),
             (shared::BINDING_DISPLACEMENT, &self.displacement),
+            (shared::BINDING_CUT_OUTS, &self.cut_outs),
+            (shared::BINDING_CUT_OUT_TEXELS, &self.cut_out_texels),
         ]
     }
 

@@ -57,7 +57,13 @@ impl<'a> SceneBvh<'a> {
         let mut hit = RayHit::none();
         if self.triangles.is_empty()
             || !self.bvh.ray_traverse(ray, &mut hit, |ray, id| {
-                self.triangles[self.bvh.primitive_indices[id] as usize].intersect(ray)
+                let triangle = self.bvh.primitive_indices[id] as usize;
+                let t = self.triangles[triangle].intersect(ray);
+                if t.is_finite() && self.is_cut_away(triangle, origin + direction * t) {
+                    f32::INFINITY
+                } else {
+                    t
+                }
             })
         {
             return None;
@@ -87,6 +93,18 @@ impl<'a> SceneBvh<'a> {
         [w0, w1, 1.0 - w0 - w1]
     }
 
+    /// Whether `point` of `triangle` is a hole of an alpha-tested material
+    /// (see [`crate::bake::cut_outs`]), so rays pass it.
+    fn is_cut_away(&self, triangle: usize, point: Vec3) -> bool {
+        let corners = [0, 1, 2].map(|k| &self.texels.vertices[self.texels.indices[triangle * 3 + k] as usize]);
+        if corners[0].cut_out == shared::NO_CUT_OUT {
+            return false;
+        }
+        let b = self.barycentric(triangle, point);
+        let uv = corners.iter().zip(b).map(|(v, w)| glam::Vec2::from(v.material_uv) * w).sum();
+        self.texels.cut_outs.is_cut_away(corners[0].cut_out, uv)
+    }
+
     /// Whether a ray along `direction` that meets `triangle` meets a
     /// surface: its front, or either side of a double-sided material.
     pub fn meets_surface(&self, triangle: usize, direction: Vec3) -> bool {
@@ -94,6 +112,15 @@ impl<'a> SceneBvh<'a> {
         let two_sided = self.texels.vertices[first].flags & shared::VERTEX_FLAG_TWO_SIDED != 0;
         two_sided || self.face_normal(triangle).dot(direction) <= 0.0
     }
+}
+
+/// A direction uniformly distributed over the hemisphere about `n`.
+pub fn uniform_hemisphere_direction(n: Vec3, rng: &mut Pcg64) -> Vec3 {
+    let (u1, u2): (f32, f32) = (rng.random(), rng.random());
+    let r = (1.0 - u1 * u1).max(0.0).sqrt();
+    let phi = std::f32::consts::TAU * u2;
+    let (t, b) = n.any_orthonormal_pair();
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * u1).normalize()
 }
 
 /// A cosine-distributed direction about `n`.

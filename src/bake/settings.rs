@@ -21,6 +21,18 @@ pub enum Backend {
     Cpu,
 }
 
+/// What a lightmap holds besides irradiance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Directional {
+    /// Irradiance only.
+    #[default]
+    None,
+    /// Also the L0 and L1 spherical-harmonic coefficients of the incident
+    /// radiance, for normal-mapped surfaces (docs/directional.md).
+    Sh1,
+}
+
 /// Everything a bake can be told.
 #[derive(Debug, Clone)]
 pub struct BakeSettings {
@@ -67,6 +79,8 @@ pub struct BakeSettings {
     pub emitter_samples: u32,
     /// Also keep direct (punctual-light) and bundle-gathered light apart.
     pub split_direct: bool,
+    /// Directional lightmaps (`--directional sh1`).
+    pub directional: Directional,
     pub layout: LayoutSettings,
     /// An irradiance volume to bake with the same bundles.
     pub volume: Option<VolumeGrid>,
@@ -96,6 +110,7 @@ impl Default for BakeSettings {
             sun_samples: 16,
             emitter_samples: 48,
             split_direct: false,
+            directional: Directional::None,
             layout: LayoutSettings::default(),
             volume: None,
             device: DeviceSelection::Auto,

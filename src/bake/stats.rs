@@ -100,6 +100,8 @@ pub struct BakeStats {
     #[serde(flatten)]
     pub bounce: BounceReport,
     pub seed: u64,
+    /// `sh1`: the lightmaps carry SH layers (docs/directional.md).
+    pub directional: crate::bake::Directional,
     #[serde(flatten)]
     pub bundles: BundleStats,
     /// Punctual lights baked as direct light.

@@ -23,6 +23,7 @@
 use bytemuck::Zeroable as _;
 use glam::{Vec2, Vec3};
 
+use crate::bake::bilinear::sample_scalar;
 use crate::gpu::interface::TessellationParams;
 use crate::gpu::shared;
 use crate::gpu::{DrawRange, GraphicsPipeline};
@@ -104,16 +105,13 @@ pub struct DisplacementTexels {
 impl DisplacementTexels {
     /// `tessellation_displacement_texel` of `glsl/displacement_texels.glsl`.
     fn sample(&self, t: &TessellationParams, uv: Vec2) -> f32 {
-        let (w, h) = (t.displacement_texture_width as i32, t.displacement_texture_height as i32);
-        let fract = uv - uv.floor();
-        let p = fract * Vec2::new(w as f32, h as f32) - 0.5;
-        let base = p.floor();
-        let f = p - base;
-        let (x0, y0) = ((base.x as i32 + w) % w, (base.y as i32 + h) % h);
-        let (x1, y1) = ((x0 + 1) % w, (y0 + 1) % h);
-        let at = |x: i32, y: i32| self.texels[t.displacement_texture_offset as usize + (y * w + x) as usize];
-        let mix = |a: f32, b: f32, t: f32| a * (1.0 - t) + b * t;
-        mix(mix(at(x0, y0), at(x1, y0), f.x), mix(at(x0, y1), at(x1, y1), f.x), f.y)
+        sample_scalar(
+            &self.texels,
+            t.displacement_texture_offset,
+            t.displacement_texture_width,
+            t.displacement_texture_height,
+            uv,
+        )
     }
 }
 

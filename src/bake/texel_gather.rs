@@ -4,8 +4,10 @@
 //! It owns `gather.comp`, the receivers' footprint samples and two
 //! accumulators: one for the bundle light of the current pass (cleared
 //! each pass, resolved by the driver, with the pass's cosine weights) and
-//! one for direct light from the punctual lights (gathered once). Each pass dispatches one invocation per
-//! receiver, `BundlePush::texel_count` of them.
+//! one for direct light from the punctual lights (gathered once); for
+//! directional lightmaps, two more of the radiance's moments, the same way.
+//! Each pass dispatches one invocation per receiver,
+//! `BundlePush::texel_count` of them.
 
 use std::sync::Arc;
 
@@ -13,7 +15,7 @@ use glam::Vec3;
 
 use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
-use crate::bake::resolve::PassSums;
+use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
 use crate::bake::texels::TexelData;
 use crate::error::Result;
 use crate::gpu::interface::BundlePush;
@@ -26,12 +28,21 @@ pub struct TexelGatherMemory {
     pub accumulators: MemoryEntry,
     pub direct_accumulators: MemoryEntry,
     pub cosine_weights: MemoryEntry,
+    /// Empty unless the bake is directional.
+    pub directional_accumulators: MemoryEntry,
+    pub direct_directional_accumulators: MemoryEntry,
     pub accumulator_readback: MemoryEntry,
 }
 
 impl TexelGatherMemory {
-    pub fn new(texels: &TexelData) -> Self {
+    pub fn new(texels: &TexelData, directional: bool) -> Self {
         let accumulator_bytes = texels.receivers.len() as u64 * u64::from(shared::ACCUMULATOR_BYTES);
+        let directional_bytes = if directional {
+            texels.receivers.len() as u64 * u64::from(shared::DIRECTIONAL_ACCUMULATOR_BYTES)
+        } else {
+            0
+        };
+        let accumulators = |name| MemoryEntry::new(name, "accumulators", directional_bytes, BufferUse::Storage);
         let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
         TexelGatherMemory {
             samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::Storage),
@@ -48,6 +59,8 @@ impl TexelGatherMemory {
                 texels.receivers.len() as u64 * u64::from(shared::COSINE_WEIGHT_BYTES),
                 BufferUse::Storage,
             ),
+            directional_accumulators: accumulators("directional accumulators"),
+            direct_directional_accumulators: accumulators("direct directional accumulators"),
             accumulator_readback: MemoryEntry::new(
                 "accumulator readback",
                 "readback",
@@ -64,6 +77,8 @@ impl TexelGatherMemory {
             self.accumulators.clone(),
             self.direct_accumulators.clone(),
             self.cosine_weights.clone(),
+            self.directional_accumulators.clone(),
+            self.direct_directional_accumulators.clone(),
         ]
     }
 }
@@ -74,8 +89,11 @@ pub struct TexelGather {
     accumulators: Buffer,
     direct_accumulators: Buffer,
     cosine_weights: Buffer,
+    directional_accumulators: Buffer,
+    direct_directional_accumulators: Buffer,
     samples: Buffer,
     receivers: usize,
+    directional: bool,
 }
 
 impl TexelGather {
@@ -95,8 +113,11 @@ impl TexelGather {
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
             direct_accumulators: Buffer::new(device, memory.direct_accumulators.buffer_desc())?,
             cosine_weights: Buffer::new(device, memory.cosine_weights.buffer_desc())?,
+            directional_accumulators: Buffer::new(device, memory.directional_accumulators.buffer_desc())?,
+            direct_directional_accumulators: Buffer::new(device, memory.direct_directional_accumulators.buffer_desc())?,
             samples,
             receivers: texels.receivers.len(),
+            directional: memory.directional_accumulators.bytes > 0,
         })
     }
 
@@ -108,11 +129,28 @@ impl TexelGather {
     pub fn clear(&self, recorder: &mut CommandRecorder<'_>) {
         recorder.fill(&self.accumulators, 0);
         recorder.fill(&self.cosine_weights, 0);
+        if self.directional {
+            recorder.fill(&self.directional_accumulators, 0);
+        }
     }
 
     /// Zeroes the direct-light accumulators before the light passes.
     pub fn clear_direct(&self, recorder: &mut CommandRecorder<'_>) {
         recorder.fill(&self.direct_accumulators, 0);
+        if self.directional {
+            recorder.fill(&self.direct_directional_accumulators, 0);
+        }
+    }
+
+    /// The moments of a directional accumulator buffer, or `None` when the
+    /// bake is not directional.
+    fn moments(&self, submitter: &mut Submitter, buffer: &Buffer) -> Result<Option<Vec<RadianceMoments>>> {
+        if !self.directional {
+            return Ok(None);
+        }
+        let bytes = submitter.download(buffer)?;
+        let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        Ok(Some(sums.chunks_exact(4).take(self.receivers).map(RadianceMoments::from_accumulators).collect()))
     }
 
     /// The resolve step: a pass's sums over `directions` bundles, each a
@@ -128,14 +166,18 @@ impl TexelGather {
             weight: std::f32::consts::TAU / directions.max(1) as f32,
             cosine_weights: Some(cosine_weights[..self.receivers].to_vec()),
             samples: directions,
+            moments: self.moments(submitter, &self.directional_accumulators)?,
         })
     }
 
     /// The direct light gathered by the light passes.
-    pub fn direct_light(&self, submitter: &mut Submitter) -> Result<Vec<Vec3>> {
+    pub fn direct_light(&self, submitter: &mut Submitter) -> Result<DirectLight> {
         let bytes = submitter.download(&self.direct_accumulators)?;
         let sums: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
-        Ok(sums[..self.receivers].iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect())
+        Ok(DirectLight {
+            irradiance: sums[..self.receivers].iter().map(|a| Vec3::new(a[0], a[1], a[2])).collect(),
+            moments: self.moments(submitter, &self.direct_directional_accumulators)?,
+        })
     }
 }
 
@@ -146,6 +188,8 @@ impl Gather for TexelGather {
             (shared::BINDING_ACCUMULATORS, &self.accumulators),
             (shared::BINDING_DIRECT_ACCUMULATORS, &self.direct_accumulators),
             (shared::BINDING_COSINE_WEIGHTS, &self.cosine_weights),
+            (shared::BINDING_DIRECTIONAL_ACCUMULATORS, &self.directional_accumulators),
+            (shared::BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS, &self.direct_directional_accumulators),
         ]
     }
 

@@ -23,6 +23,7 @@
 
 use glam::{Vec2, Vec3, Vec4};
 
+use crate::bake::cut_outs::CutOuts;
 use crate::bake::emitters::EmitterSelection;
 use crate::bake::settings::BakeSettings;
 use crate::bake::tessellation::{IndexRange, Tessellator};
@@ -135,6 +136,7 @@ pub struct TexelData {
     /// [`crate::bake::tessellation::MAX_GENERATED_TRIANGLES_PER_DRAW`]).
     pub tessellated_draws: Vec<IndexRange>,
     pub tessellator: Tessellator,
+    pub cut_outs: CutOuts,
     /// The box around the scene, tessellated surfaces included, and its
     /// bounding sphere.
     pub bounds: (Vec3, Vec3),
@@ -177,6 +179,8 @@ struct SurfacePoint {
     sample: TexelSample,
     albedo: Vec3,
     emission: Emission,
+    /// An alpha-tested surface's hole: no surface there.
+    cut_away: bool,
 }
 
 /// The instance being laid out and which of its emission is sampled.
@@ -186,6 +190,7 @@ struct Surface<'a> {
     index: usize,
     emitters: &'a EmitterSelection,
     tessellator: &'a Tessellator,
+    cut_outs: &'a CutOuts,
 }
 
 fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> SurfacePoint {
@@ -221,6 +226,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
         },
         albedo: material.diffuse_albedo(&texcoords, color),
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
+        cut_away: surface.cut_outs.is_triangle_point_cut_away(scene, surface.index, triangle, b),
     }
 }
 
@@ -286,7 +292,8 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                     );
                     let b = barycentric(p, double_area, q);
                     if centre.is_none() && b.iter().all(|&w| w >= 0.0) {
-                        *centre = Some(surface_point(surface, triangle, b).sample);
+                        let point = surface_point(surface, triangle, b);
+                        *centre = (!point.cut_away).then_some(point.sample);
                     }
                 }
                 for j in 0..SUBSAMPLES {
@@ -304,6 +311,9 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                             continue;
                         }
                         let point = surface_point(surface, triangle, b);
+                        if point.cut_away {
+                            continue;
+                        }
                         footprint.covered |= bit;
                         footprint.albedo_sum += point.albedo;
                         footprint.emission_sum += point.emission.all;
@@ -320,7 +330,8 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                     if offset.x <= 0.5 && offset.y <= 0.5 {
                         let b = barycentric(p, double_area, nearest).map(|w| w.clamp(0.0, 1.0));
                         let sum = b[0] + b[1] + b[2];
-                        footprint.fallback = Some(surface_point(surface, triangle, b.map(|w| w / sum)));
+                        let point = surface_point(surface, triangle, b.map(|w| w / sum));
+                        footprint.fallback = (!point.cut_away).then_some(point);
                     }
                 }
             }
@@ -334,6 +345,7 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
 /// geometry.
 pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &EmitterSelection) -> TexelData {
     let tessellator = Tessellator::new(scene);
+    let cut_outs = CutOuts::new(scene);
     let mut lightmaps = Vec::new();
     let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
@@ -347,7 +359,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         let [width, height] = instance.lightmap_size.unwrap_or([side, side]);
         let lightmap_index = lightmaps.len() as u32;
         lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area });
-        let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator };
+        let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator, cut_outs: &cut_outs };
         let grid = rasterize_lightmap(&surface, uv, width, height);
         for (cell, footprint) in grid.into_iter().enumerate() {
             let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
@@ -380,7 +392,8 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         cache_len += width * height;
     }
 
-    let vertices = bundle_vertices(scene, &lightmaps, emitters, &tessellator, &mut receivers, &mut cache_len);
+    let vertices =
+        bundle_vertices(scene, &lightmaps, emitters, &tessellator, &cut_outs, &mut receivers, &mut cache_len);
     let indices = tessellator.scene_indices(scene);
     let bounds = tessellator.bounds(scene);
     let (center, radius) = bounding_sphere(bounds.0, bounds.1);
@@ -393,6 +406,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         tessellated_indices_start: indices.tessellated_start,
         tessellated_draws: indices.tessellated_draws,
         tessellator,
+        cut_outs,
         bounds,
         center,
         radius,
@@ -408,6 +422,7 @@ fn bundle_vertices(
     lightmaps: &[Lightmap],
     emitters: &EmitterSelection,
     tessellator: &Tessellator,
+    cut_outs: &CutOuts,
     receivers: &mut Receivers,
     cache_len: &mut u32,
 ) -> Vec<BundleVertex> {
@@ -464,8 +479,11 @@ fn bundle_vertices(
                 tessellation: vertex_triangle[v]
                     .map_or(shared::NO_TESSELLATION, |t| tessellator.triangle_params(index, t)),
                 normal: tessellator.packed_normal(index, v),
-                padding: 0,
+                cut_out: material_index.map_or(shared::NO_CUT_OUT, |m| cut_outs.of_material(m)),
                 displacement_uv: tessellator.displacement_uv(index, v).to_array(),
+                material_uv: cut_outs.material_uv(index, v).to_array(),
+                padding0: 0,
+                padding1: 0,
             });
         }
     }
@@ -535,6 +553,7 @@ mod tests {
             emissive: Vec3::ZERO,
             emissive_texture: None,
             double_sided: false,
+            alpha_cutoff: None,
             tessellation: None,
         };
         Scene {

@@ -9,9 +9,7 @@
 //! ([`super::cpu_tracer`]) implement it; passes that return sums rather
 //! than finished lightmaps are also where split and partial bakes attach.
 
-use glam::Vec3;
-
-use crate::bake::resolve::PassSums;
+use crate::bake::resolve::{DirectLight, PassSums};
 use crate::bake::stats::{StageTimings, TracerReport};
 use crate::error::Result;
 use crate::sky::Sky;
@@ -37,7 +35,7 @@ pub struct PassRequest<'a> {
 /// A backend of the bake driver.
 pub trait Tracer {
     /// The direct light of every punctual light at every receiver.
-    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<Vec<Vec3>>;
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight>;
 
     /// One pass: every receiver gathers the radiance its rays meet on
     /// surfaces that emit and reflect `request.cache`. `progress` hears

@@ -23,9 +23,30 @@ pub struct BundleVertex {
     pub tessellation: u32,
     /// The unit normal, octahedral, as `packSnorm2x16` packs it.
     pub normal: u32,
-    pub padding: u32,
+    /// Index into the [`CutOutParams`], or `NO_CUT_OUT`.
+    pub cut_out: u32,
     /// The displacement texture's UV set, its texture transform applied.
     pub displacement_uv: [f32; 2],
+    /// The base colour texture's UV set, its texture transform applied
+    /// (alpha-tested materials only).
+    pub material_uv: [f32; 2],
+    pub padding0: u32,
+    pub padding1: u32,
+}
+
+/// One alpha-tested material (see `glsl/cut_outs.glsl`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct CutOutParams {
+    pub alpha_factor: f32,
+    pub alpha_cutoff: f32,
+    /// First texel in the cut-out texels, or `NO_CUT_OUT_TEXTURE`.
+    pub texture_offset: u32,
+    pub texture_width: u32,
+    pub texture_height: u32,
+    pub padding0: u32,
+    pub padding1: u32,
+    pub padding2: u32,
 }
 
 /// One point of one patch for `tessellation_check.comp`.
@@ -146,7 +167,8 @@ pub struct PreviewMaterial {
     pub emissive_texture_offset: u32,
     pub emissive_texture_width: u32,
     pub emissive_texture_height: u32,
-    pub padding: u32,
+    /// MASK's alphaCutoff; 0 for a material that is not alpha-tested.
+    pub alpha_cutoff: f32,
 }
 
 /// Push constants of the preview renderer.
@@ -195,7 +217,33 @@ mod tests {
             host_struct!(
                 BundleVertex,
                 shared::BUNDLE_VERTEX_BYTES,
-                [position, radiance_source, lightmap_uv, flags, tessellation, normal, padding, displacement_uv]
+                [
+                    position,
+                    radiance_source,
+                    lightmap_uv,
+                    flags,
+                    tessellation,
+                    normal,
+                    cut_out,
+                    displacement_uv,
+                    material_uv,
+                    padding0,
+                    padding1
+                ]
+            ),
+            host_struct!(
+                CutOutParams,
+                shared::CUT_OUT_PARAMS_BYTES,
+                [
+                    alpha_factor,
+                    alpha_cutoff,
+                    texture_offset,
+                    texture_width,
+                    texture_height,
+                    padding0,
+                    padding1,
+                    padding2
+                ]
             ),
             host_struct!(PatchQuery, shared::PATCH_QUERY_BYTES, [vertices, coordinates]),
             host_struct!(
@@ -280,7 +328,7 @@ mod tests {
                     emissive_texture_offset,
                     emissive_texture_width,
                     emissive_texture_height,
-                    padding
+                    alpha_cutoff
                 ]
             ),
             host_struct!(

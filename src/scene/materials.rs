@@ -86,6 +86,8 @@ pub(super) fn convert_material(material: &gltf::Material, images: &[gltf::image:
         emissive: Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0),
         emissive_texture: texture(material.emissive_texture(), "emissive", true)?,
         double_sided: material.double_sided(),
+        alpha_cutoff: (material.alpha_mode() == gltf::material::AlphaMode::Mask)
+            .then(|| material.alpha_cutoff().unwrap_or(0.5)),
         tessellation: None,
         name,
     })

@@ -605,6 +605,7 @@ mod tests {
             emissive: Vec3::splat(2.0),
             emissive_texture: Some(texture),
             double_sided: false,
+            alpha_cutoff: None,
             tessellation: None,
         };
         // texcoords[1] picks the texture's set; half metallic halves it.

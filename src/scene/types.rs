@@ -136,6 +136,11 @@ pub struct Material {
     pub emissive: Vec3,
     pub emissive_texture: Option<Texture>,
     pub double_sided: bool,
+    /// `alphaMode: MASK`'s `alphaCutoff` (0.5 when absent): the surface is
+    /// there only where its alpha (baseColorFactor.a × baseColorTexture.a)
+    /// is at least this. `None` for OPAQUE, and for BLEND, which a diffuse
+    /// bake treats as opaque.
+    pub alpha_cutoff: Option<f32>,
     /// How the surface is tessellated at run time, and so in the bake.
     pub tessellation: Option<Tessellation>,
 }
