@@ -9,11 +9,21 @@
 //! viewer shows the baked light. The buffers and images the input
 //! references are copied beside it, so the directory is self-contained; a
 //! `.glb`'s embedded buffer is written beside it as `<name>.bin`.
+//!
+//! An instance whose lightmap UVs were generated (`--generate-uvs`) gets a
+//! mesh of its own, since the unwrap splits vertices along chart seams and
+//! instances of one mesh may be unwrapped apart: its vertices as the bake
+//! saw them, back in the node's space, one primitive per material, with
+//! POSITION, NORMAL, every TEXCOORD the mesh had, COLOR_0 where it had one,
+//! and the generated UVs as the next TEXCOORD_n (`extras.bundlebake.uv_set`
+//! names it). They live in `lightmap-uvs.bin`. Tangents, skins and morph
+//! targets are not carried over (a runtime computes MikkTSpace tangents
+//! for a mesh without them).
 
 use std::collections::HashMap;
 use std::path::Path;
 
-use glam::Vec3;
+use glam::{Mat3, Vec2, Vec3, Vec4};
 use serde_json::{json, Value};
 
 use crate::bake::resolve::outgoing_radiance;
@@ -21,7 +31,7 @@ use crate::bake::BakeOutput;
 use crate::error::{BakeError, Result};
 use crate::output::BakeReport;
 use crate::picture::{png_bytes, tone_mapped_rgba};
-use crate::scene::Scene;
+use crate::scene::{MeshInstance, Scene};
 
 /// The exposure applied to the baked-light PNGs before the tone curve.
 pub const BAKED_PNG_EXPOSURE: f32 = 1.0;
@@ -86,11 +96,14 @@ pub fn baked_gltf(
         files.push((name, bin));
     }
 
+    let generated_uv_sets = write_generated_meshes(&mut document, scene, &mut files);
+
     let radiance = baked_radiance(output);
     let mut baked_material_of: HashMap<(usize, usize), usize> = HashMap::new();
     for (l, record) in report.lightmaps.iter().enumerate() {
         let lightmap = &output.texels.lightmaps[l];
         let instance = &scene.instances[lightmap.instance];
+        let uv_set = generated_uv_sets.get(&lightmap.instance).copied().unwrap_or(lightmap_uv_set);
         let png_name = record.file.replace(".exr", ".baked.png");
         let rgba = tone_mapped_rgba(&radiance[l], BAKED_PNG_EXPOSURE);
         files.push((png_name.clone(), png_bytes(lightmap.width, lightmap.height, &rgba)?));
@@ -105,12 +118,13 @@ pub fn baked_gltf(
         node["extras"]["bundlebake"] = json!({
             "lightmap": record.file,
             "baked_light_png": png_name,
-            "uv_set": lightmap_uv_set,
+            "uv_set": uv_set,
             "quantity": "irradiance E (linear RGB float32); a surface of albedo rho shows rho*E/pi",
             "width": record.width,
             "height": record.height,
         });
-        let mesh = instance.mesh_index;
+        let mesh =
+            document["nodes"][instance.node_index]["mesh"].as_u64().unwrap_or(instance.mesh_index as u64) as usize;
         let primitive_count = document["meshes"][mesh]["primitives"].as_array().map_or(0, Vec::len);
         for p in 0..primitive_count {
             let original = document["meshes"][mesh]["primitives"][p]["material"].as_u64().map(|m| m as usize);
@@ -125,7 +139,7 @@ pub fn baked_gltf(
                         "name": format!("{name}_baked_{}", record.node),
                         "pbrMetallicRoughness": {"baseColorFactor": [0.0, 0.0, 0.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0},
                         "emissiveFactor": [1.0, 1.0, 1.0],
-                        "emissiveTexture": {"index": texture_index, "texCoord": lightmap_uv_set},
+                        "emissiveTexture": {"index": texture_index, "texCoord": uv_set},
                     });
                     if let Some(m) = original {
                         material["doubleSided"] = document["materials"][m]["doubleSided"].clone();
@@ -167,6 +181,175 @@ pub fn baked_gltf(
         .map_err(|e| BakeError::Output { path: "scene.gltf".into(), message: e.to_string() })?;
     files.push(("scene.gltf".into(), text.into_bytes()));
     Ok(files)
+}
+
+/// The buffer of the meshes of instances with generated lightmap UVs.
+const GENERATED_BUFFER: &str = "lightmap-uvs.bin";
+
+/// Gives every instance with generated lightmap UVs its own mesh (see the
+/// module doc), its data in [`GENERATED_BUFFER`]; per instance index, the
+/// TEXCOORD set of its generated UVs.
+fn write_generated_meshes(document: &mut Value, scene: &Scene, files: &mut OutputFiles) -> HashMap<usize, u32> {
+    let mut uv_sets = HashMap::new();
+    let mut buffer = GltfBuffer { index: 0, bytes: Vec::new() };
+    for (i, instance) in scene.instances.iter().enumerate().filter(|(_, i)| i.lightmap_size.is_some()) {
+        let Some(node) = scene.nodes.iter().find(|n| n.index == instance.node_index) else {
+            continue;
+        };
+        if buffer.bytes.is_empty() {
+            buffer.index = push(document, "buffers", json!({"uri": GENERATED_BUFFER, "byteLength": 0}));
+        }
+        let uv_set = instance.texcoords.len() as u32;
+        let material_count = document["materials"].as_array().map_or(0, Vec::len);
+        let primitives = generated_primitives(document, &mut buffer, instance, node.world, uv_set, material_count);
+        let mesh = push(
+            document,
+            "meshes",
+            json!({"name": format!("{} lightmapped for {}", instance.mesh_name, instance.node_name), "primitives": primitives}),
+        );
+        document["nodes"][instance.node_index]["mesh"] = json!(mesh);
+        uv_sets.insert(i, uv_set);
+    }
+    if !buffer.bytes.is_empty() {
+        document["buffers"][buffer.index]["byteLength"] = json!(buffer.bytes.len());
+        files.push((GENERATED_BUFFER.into(), buffer.bytes));
+    }
+    uv_sets
+}
+
+/// One primitive per material of `instance`, in the space of the node
+/// whose world matrix is `world`.
+fn generated_primitives(
+    document: &mut Value,
+    buffer: &mut GltfBuffer,
+    instance: &MeshInstance,
+    world: glam::Mat4,
+    uv_set: u32,
+    material_count: usize,
+) -> Vec<Value> {
+    let to_node = world.inverse();
+    // Normals go back by the transpose of the world matrix's linear part
+    // (the inverse of the inverse transpose they came by).
+    let normal_to_node = Mat3::from_mat4(world).transpose();
+    let lightmap_uv = instance.lightmap_uv.as_deref().unwrap_or_default();
+    let has_colors = instance.colors.iter().any(|&c| c != Vec4::ONE);
+    let mut materials: Vec<u32> = instance.triangle_materials.clone();
+    materials.sort_unstable();
+    materials.dedup();
+    materials
+        .into_iter()
+        .map(|material| {
+            let mut remap: HashMap<u32, u32> = HashMap::new();
+            let mut vertices: Vec<u32> = Vec::new();
+            let mut indices: Vec<u32> = Vec::new();
+            for (t, triangle) in instance.triangles.iter().enumerate() {
+                if instance.triangle_materials[t] != material {
+                    continue;
+                }
+                for &v in triangle {
+                    let next = vertices.len() as u32;
+                    let index = *remap.entry(v).or_insert_with(|| {
+                        vertices.push(v);
+                        next
+                    });
+                    indices.push(index);
+                }
+            }
+            let pick_vec3 = |f: &dyn Fn(usize) -> Vec3| vertices.iter().map(|&v| f(v as usize).to_array()).collect();
+            let positions: Vec<[f32; 3]> = pick_vec3(&|v| to_node.transform_point3(instance.positions[v]));
+            let normals: Vec<[f32; 3]> =
+                pick_vec3(&|v| (normal_to_node * instance.normals[v]).try_normalize().unwrap_or(Vec3::Y));
+            let pick_uv = |set: &[Vec2]| vertices.iter().map(|&v| set[v as usize].to_array()).collect::<Vec<_>>();
+            let mut attributes = json!({
+                "POSITION": buffer.vec3_accessor(document, &positions, true),
+                "NORMAL": buffer.vec3_accessor(document, &normals, false),
+            });
+            for (n, set) in instance.texcoords.iter().enumerate() {
+                attributes[format!("TEXCOORD_{n}")] = json!(buffer.accessor(
+                    document,
+                    bytemuck::cast_slice(&pick_uv(set)),
+                    vertices.len(),
+                    "VEC2",
+                    5126,
+                    34962
+                ));
+            }
+            attributes[format!("TEXCOORD_{uv_set}")] = json!(buffer.accessor(
+                document,
+                bytemuck::cast_slice(&pick_uv(lightmap_uv)),
+                vertices.len(),
+                "VEC2",
+                5126,
+                34962
+            ));
+            if has_colors {
+                let colors: Vec<[f32; 4]> = vertices.iter().map(|&v| instance.colors[v as usize].to_array()).collect();
+                attributes["COLOR_0"] = json!(buffer.accessor(
+                    document,
+                    bytemuck::cast_slice(&colors),
+                    vertices.len(),
+                    "VEC4",
+                    5126,
+                    34962
+                ));
+            }
+            let indices =
+                buffer.accessor(document, bytemuck::cast_slice(&indices), indices.len(), "SCALAR", 5125, 34963);
+            let mut primitive = json!({"attributes": attributes, "indices": indices});
+            if (material as usize) < material_count {
+                primitive["material"] = json!(material);
+            }
+            primitive
+        })
+        .collect()
+}
+
+/// A buffer being written: its index in the document and its bytes.
+struct GltfBuffer {
+    index: usize,
+    bytes: Vec<u8>,
+}
+
+impl GltfBuffer {
+    /// Appends `data` as a buffer view and an accessor of it; the
+    /// accessor's index.
+    fn accessor(
+        &mut self,
+        document: &mut Value,
+        data: &[u8],
+        count: usize,
+        kind: &str,
+        component: u32,
+        target: u32,
+    ) -> usize {
+        while self.bytes.len() % 4 != 0 {
+            self.bytes.push(0);
+        }
+        let view = push(
+            document,
+            "bufferViews",
+            json!({"buffer": self.index, "byteOffset": self.bytes.len(), "byteLength": data.len(), "target": target}),
+        );
+        self.bytes.extend_from_slice(data);
+        push(
+            document,
+            "accessors",
+            json!({"bufferView": view, "componentType": component, "count": count, "type": kind}),
+        )
+    }
+
+    /// A VEC3 float accessor; with its bounds (POSITION needs them).
+    fn vec3_accessor(&mut self, document: &mut Value, values: &[[f32; 3]], bounds: bool) -> usize {
+        let accessor = self.accessor(document, bytemuck::cast_slice(values), values.len(), "VEC3", 5126, 34962);
+        if bounds {
+            let (lo, hi) = values.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), v| {
+                (lo.min(Vec3::from(*v)), hi.max(Vec3::from(*v)))
+            });
+            document["accessors"][accessor]["min"] = json!(lo.to_array());
+            document["accessors"][accessor]["max"] = json!(hi.to_array());
+        }
+        accessor
+    }
 }
 
 /// Appends `value` to the array `document[key]` (made if missing); its index.

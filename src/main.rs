@@ -604,14 +604,6 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         });
     }
     tessellation_override.apply(&mut scene.materials);
-    if args.write_gltf && args.generate_uvs {
-        return Err(BakeError::InvalidSetting {
-            setting: "--write-gltf",
-            problem: "cannot yet write generated lightmap UVs into the glTF; bake without one of \
-                      --write-gltf and --generate-uvs"
-                .into(),
-        });
-    }
     let settings = bake_settings(&args, &scene)?;
     let generated = if args.generate_uvs {
         let unwrap = UnwrapSettings {

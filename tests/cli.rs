@@ -266,14 +266,42 @@ fn generated_uvs_give_every_mesh_a_lightmap_that_preview_maps() {
         bundlebake(&["preview", scene, "--lightmaps", out, "--out", png.to_str().unwrap(), "--size", "64x48"]);
     assert!(previewed.status.success(), "{}", String::from_utf8_lossy(&previewed.stderr));
 
-    // Generated UVs cannot go into --write-gltf yet: refused before baking.
-    let refused_out = dir.join("refused");
-    let mut refused = small_bake_args(scene, refused_out.to_str().unwrap());
-    refused.extend(["--generate-uvs", "--write-gltf"]);
-    let refused = bundlebake(&refused);
-    assert!(!refused.status.success());
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("--write-gltf"));
-    assert!(!refused_out.exists(), "nothing written");
+    // --write-gltf carries the generated UVs: the bare quad's node gets a
+    // mesh of its own whose next TEXCOORD set (here 0) is the unwrap the
+    // bake used, corner for corner.
+    let gltf_out = dir.join("with-gltf");
+    let mut with_gltf = small_bake_args(scene, gltf_out.to_str().unwrap());
+    with_gltf.extend(["--generate-uvs", "--write-gltf"]);
+    let written = bundlebake(&with_gltf);
+    assert!(written.status.success(), "{}", String::from_utf8_lossy(&written.stderr));
+    let document: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(gltf_out.join("scene.gltf")).unwrap()).unwrap();
+    let bare_node = document["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "bare").unwrap();
+    assert_eq!(bare_node["extras"]["bundlebake"]["uv_set"], 0);
+    assert!(gltf_out.join("lightmap-uvs.bin").exists());
+    let mut baked_scene = bundlebake::scene::Scene::load(Path::new(scene), 1).unwrap();
+    let unwrap = bundlebake::scene::unwrap::UnwrapSettings {
+        texels_per_meter: report["generated_lightmap_uvs"]["settings"]["texels_per_meter"].as_f64().unwrap() as f32,
+        max_resolution: report["generated_lightmap_uvs"]["settings"]["max_resolution"].as_u64().unwrap() as u32,
+        fixed_resolution: report["generated_lightmap_uvs"]["settings"]["fixed_resolution"].as_u64().map(|r| r as u32),
+    };
+    baked_scene.generate_lightmap_uvs(&unwrap, Some(&gltf_out.join("lightmap-uvs"))).unwrap();
+    let reloaded = bundlebake::scene::Scene::load(&gltf_out.join("scene.gltf"), 0).unwrap();
+    let corners = |scene: &bundlebake::scene::Scene| {
+        let instance = scene.instances.iter().find(|i| i.node_name == "bare").unwrap();
+        let uv = instance.lightmap_uv.as_ref().expect("lightmap UVs");
+        instance
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&v| (instance.positions[v as usize], uv[v as usize]))
+            .collect::<Vec<_>>()
+    };
+    let (baked, reread) = (corners(&baked_scene), corners(&reloaded));
+    assert_eq!(baked.len(), reread.len());
+    for ((p, uv), (q, uv2)) in baked.iter().zip(&reread) {
+        assert!(p.distance(*q) < 1e-5 && uv.distance(*uv2) < 1e-6, "{p} {uv} against {q} {uv2}");
+    }
 }
 
 #[test]

@@ -32,6 +32,8 @@ pub struct TexelGatherMemory {
     pub directional_accumulators: MemoryEntry,
     pub direct_directional_accumulators: MemoryEntry,
     pub accumulator_readback: MemoryEntry,
+    /// Whether the bake is directional.
+    pub directional: bool,
 }
 
 impl TexelGatherMemory {
@@ -59,6 +61,7 @@ impl TexelGatherMemory {
                 texels.receivers.len() as u64 * u64::from(shared::COSINE_WEIGHT_BYTES),
                 BufferUse::Storage,
             ),
+            directional,
             directional_accumulators: accumulators("directional accumulators"),
             direct_directional_accumulators: accumulators("direct directional accumulators"),
             accumulator_readback: MemoryEntry::new(
@@ -117,7 +120,7 @@ impl TexelGather {
             direct_directional_accumulators: Buffer::new(device, memory.direct_directional_accumulators.buffer_desc())?,
             samples,
             receivers: texels.receivers.len(),
-            directional: memory.directional_accumulators.bytes > 0,
+            directional: memory.directional,
         })
     }
 
