@@ -366,8 +366,23 @@ pub struct ScalingRow {
     pub ratio: f64,
 }
 
-/// How each method's cost grows as texels, triangles and samples grow 4×.
-pub fn scaling(scene: &Scene, base: &BakeSettings, progress: &mut dyn FnMut(&str)) -> Result<Vec<ScalingRow>> {
+/// A production scene for the scaling series: baked as it is, lit by
+/// `settings`' sky and suns.
+pub struct ProductionCase<'a> {
+    pub name: &'static str,
+    pub scene: &'a Scene,
+    pub settings: BakeSettings,
+}
+
+/// How each method's cost grows as texels, triangles and samples grow 4×,
+/// and, with `production`, what a production scene costs against the
+/// base.
+pub fn scaling(
+    scene: &Scene,
+    base: &BakeSettings,
+    production: Option<&ProductionCase<'_>>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Vec<ScalingRow>> {
     let dense = BakeSettings {
         layout: crate::bake::texels::LayoutSettings {
             texels_per_meter: base.layout.texels_per_meter * 2.0,
@@ -377,15 +392,16 @@ pub fn scaling(scene: &Scene, base: &BakeSettings, progress: &mut dyn FnMut(&str
     };
     let more = BakeSettings { directions: base.directions * 4, ..base.clone() };
     let fine = crate::scene::geometry::subdivided(scene);
-    let cases: [(&'static str, &Scene, &BakeSettings); 4] = [
+    let mut cases: Vec<(&'static str, &Scene, &BakeSettings)> = vec![
         ("base", scene, base),
         ("texels ×4", scene, &dense),
         ("triangles ×4", &fine, base),
         ("samples ×4", scene, &more),
     ];
+    cases.extend(production.map(|p| (p.name, p.scene, &p.settings)));
     let mut rows: Vec<ScalingRow> = Vec::new();
     for method in [BUNDLES, TEXEL_MAJOR] {
-        for (grown, s, settings) in cases {
+        for &(grown, s, settings) in &cases {
             progress(&format!("{method}: {grown}"));
             let output = run(s, settings, method)?;
             let seconds = output.stats.timings.total - output.stats.timings.gpu_setup;

@@ -1,7 +1,7 @@
 //! The `bundlebake` command line.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
@@ -129,6 +129,10 @@ struct BenchArgs {
     /// Tiles per side for the pool suite.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
     tiles: Vec<u32>,
+    /// The scaling suite's production scene, baked with generated UVs,
+    /// a sky and a sun; skipped when the file is absent.
+    #[arg(long, default_value = "../shared/scenes/sponza/Sponza.gltf")]
+    production_scene: PathBuf,
     /// Largest tessellation levels for the tessellation suite.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16,32", value_parser = clap::value_parser!(u32).range(1..=64))]
     tessellation_levels: Vec<u32>,
@@ -690,6 +694,28 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The scaling suite's production scene with generated lightmap UVs
+/// (cached under target/bench-unwrap), or `None` when it is absent.
+fn production_scene(
+    args: &BenchArgs,
+    base: &BakeSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Option<Scene>, BakeError> {
+    if !args.production_scene.exists() {
+        progress(&format!("no {}: the scaling suite runs without a production scene", args.production_scene.display()));
+        return Ok(None);
+    }
+    progress(&format!("production scene {}", args.production_scene.display()));
+    let mut scene = Scene::load(&args.production_scene, 1)?;
+    let unwrap = UnwrapSettings {
+        texels_per_meter: base.layout.texels_per_meter,
+        max_resolution: base.layout.max_resolution,
+        fixed_resolution: None,
+    };
+    scene.generate_lightmap_uvs(&unwrap, Some(Path::new("target/bench-unwrap")))?;
+    Ok(Some(scene))
+}
+
 fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let scene = Scene::load(&args.scene, 1)?;
     let base = BakeSettings {
@@ -733,7 +759,24 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
             );
         }
         Suite::Scaling => {
-            let rows = bundlebake::bench::scaling(&scene, &base, &mut progress)?;
+            let production_scene = production_scene(&args, &base, &mut progress)?;
+            let production = production_scene.as_ref().map(|scene| bundlebake::bench::ProductionCase {
+                name: "sponza",
+                scene,
+                settings: BakeSettings {
+                    sky: Vec3::new(0.6, 0.7, 1.0),
+                    suns: vec![PunctualLight {
+                        name: "bench sun".into(),
+                        kind: LightKind::Directional,
+                        intensity: Vec3::new(8.0, 7.5, 7.0),
+                        range: None,
+                        position: Vec3::ZERO,
+                        direction: Vec3::new(0.3, -1.0, 0.25).normalize(),
+                    }],
+                    ..base.clone()
+                },
+            });
+            let rows = bundlebake::bench::scaling(&scene, &base, production.as_ref(), &mut progress)?;
             print(serde_json::to_string_pretty(&rows).unwrap_or_default(), bundlebake::bench::scaling_table(&rows));
         }
         Suite::Pool => {

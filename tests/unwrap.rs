@@ -7,45 +7,13 @@ use std::path::PathBuf;
 
 use bundlebake::bake::texels::{LayoutSettings, ReceiverKind};
 use bundlebake::bake::{Backend, BakeSettings};
-use bundlebake::scene::unwrap::UnwrapSettings;
-use bundlebake::scene::{MeshInstance, Scene};
+use bundlebake::scene::unwrap::{chart_overlap, UnwrapSettings};
+use bundlebake::scene::Scene;
 use common::*;
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 
 fn unwrap_settings(texels_per_meter: f32) -> UnwrapSettings {
     UnwrapSettings { texels_per_meter, max_resolution: 1024, fixed_resolution: None }
-}
-
-/// Points of a 4 × 4 grid per texel inside more than one triangle of the
-/// instance's lightmap, and its triangles with no UV area.
-fn overlaps(instance: &MeshInstance) -> (usize, usize) {
-    let [width, height] = instance.lightmap_size.expect("generated");
-    let uv = instance.lightmap_uv.as_ref().unwrap();
-    let size = Vec2::new(width as f32, height as f32);
-    let mut hits = vec![0u8; (width * height * 16) as usize];
-    let mut flat = 0;
-    for t in &instance.triangles {
-        let p = t.map(|i| uv[i as usize] * size * 4.0);
-        let double_area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
-        if double_area.abs() < 1e-9 {
-            flat += 1;
-            continue;
-        }
-        let (lo, hi) = (p[0].min(p[1]).min(p[2]).floor(), p[0].max(p[1]).max(p[2]).ceil());
-        for y in lo.y.max(0.0) as u32..(hi.y as u32).min(height * 4) {
-            for x in lo.x.max(0.0) as u32..(hi.x as u32).min(width * 4) {
-                let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-                let inside = (0..3).all(|k| {
-                    let (a, b) = (p[k], p[(k + 1) % 3]);
-                    (b - a).perp_dot(q - a) * double_area.signum() > 1e-4
-                });
-                if inside {
-                    hits[(y * width * 4 + x) as usize] += 1;
-                }
-            }
-        }
-    }
-    (hits.iter().filter(|&&h| h > 1).count(), flat)
 }
 
 #[test]
@@ -59,8 +27,9 @@ fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
     let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache)).unwrap();
     assert_eq!(generated.len(), 8);
     assert!(generated.iter().all(|g| !g.cached));
+    assert!(generated.iter().all(|g| g.overlapping_points == 0 && g.flat_triangles == 0), "as reported");
     for instance in scene.instances.iter().filter(|i| without.contains(&i.node_name)) {
-        let (overlapping, flat) = overlaps(instance);
+        let (overlapping, flat) = chart_overlap(instance);
         println!(
             "{}: {:?} texels, {overlapping} overlapping points, {flat} flat triangles",
             instance.node_name, instance.lightmap_size

@@ -6,8 +6,10 @@
 //! as-rigid-as-possible refinement, shape packing), chosen over the one
 //! crate that binds xatlas (`xatlas-rs`, which vendors xatlas as of 2019 and
 //! hands out slices of C memory with unchecked lifetimes) for being
-//! maintained, safe and deterministic. Its output is checked here, not
-//! trusted: `tests/unwrap.rs` rasterizes the charts and counts overlaps.
+//! maintained, safe and deterministic. Its output is checked, not trusted:
+//! every unwrap's charts are rasterized at 4 × 4 points per texel and the
+//! points inside more than one triangle counted ([`chart_overlap`]);
+//! `bake.json` reports them and a bake warns of any.
 //!
 //! **Density and padding.** Each unwrap is packed at the bake's
 //! `--texels-per-meter` in world units, with [`PADDING_TEXELS`] empty texels
@@ -80,6 +82,47 @@ pub struct GeneratedUvs {
     pub height: u32,
     /// Whether the unwrap came from the cache.
     pub cached: bool,
+    /// Points of a 4 × 4 grid per texel inside more than one triangle
+    /// (0 for charts that never overlap), and triangles without UV area.
+    pub overlapping_points: usize,
+    pub flat_triangles: usize,
+}
+
+/// Points of a 4 × 4 grid per texel of an instance's generated lightmap
+/// that lie inside more than one of its triangles, and its triangles with
+/// no UV area; (0, 0) for an instance without generated UVs.
+pub fn chart_overlap(instance: &MeshInstance) -> (usize, usize) {
+    let (Some([width, height]), Some(uv)) = (instance.lightmap_size, instance.lightmap_uv.as_ref()) else {
+        return (0, 0);
+    };
+    let size = Vec2::new(width as f32, height as f32);
+    let mut hits = vec![0u8; (width * height * 16) as usize];
+    let mut flat = 0;
+    for t in &instance.triangles {
+        let p = t.map(|i| uv[i as usize] * size * 4.0);
+        let double_area = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+        if double_area.abs() < 1e-9 {
+            flat += 1;
+            continue;
+        }
+        let (lo, hi) = (p[0].min(p[1]).min(p[2]).floor(), p[0].max(p[1]).max(p[2]).ceil());
+        for y in lo.y.max(0.0) as u32..(hi.y.max(0.0) as u32).min(height * 4) {
+            for x in lo.x.max(0.0) as u32..(hi.x.max(0.0) as u32).min(width * 4) {
+                let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                // Strictly inside, so that triangles sharing an edge do not
+                // count as overlapping on it.
+                let inside = (0..3).all(|k| {
+                    let (a, b) = (p[k], p[(k + 1) % 3]);
+                    (b - a).perp_dot(q - a) * double_area.signum() > 1e-4
+                });
+                if inside {
+                    let cell = &mut hits[(y * width * 4 + x) as usize];
+                    *cell = cell.saturating_add(1);
+                }
+            }
+        }
+    }
+    (hits.iter().filter(|&&h| h > 1).count(), flat)
 }
 
 fn pack(positions: &[[f32; 3]], indices: &[u32], density: uvunwrap::Density) -> Result<uvunwrap::Atlas, String> {
@@ -174,12 +217,22 @@ impl Scene {
             }
             let (unwrap, cached) = &shared[&key];
             apply(instance, unwrap);
+            let (overlapping_points, flat_triangles) = chart_overlap(instance);
+            if overlapping_points > 0 {
+                self.warnings.push(format!(
+                    "the generated lightmap UVs of {} (mesh {}) overlap at {overlapping_points} points of a 4×4 \
+                     grid per texel: texels there mix two surfaces",
+                    instance.node_name, instance.mesh_name
+                ));
+            }
             records.push(GeneratedUvs {
                 node: instance.node_name.clone(),
                 mesh: instance.mesh_name.clone(),
                 width: unwrap.width,
                 height: unwrap.height,
                 cached: *cached,
+                overlapping_points,
+                flat_triangles,
             });
         }
         Ok(records)
