@@ -13,6 +13,7 @@
 #include "rgb9e5.glsl"
 #include "projection.glsl"
 #include "cut_outs.glsl"
+#include "transfer_atlas.glsl"
 
 layout(std430, set = 0, binding = BINDING_LIGHTMAPS) readonly buffer Lightmaps {
     LightmapInfo lightmaps[];
@@ -35,24 +36,29 @@ layout(location = 4) in vec3 in_vertex_radiance;
 layout(location = 5) in vec2 in_material_uv;
 layout(location = 6) flat in uint in_cut_out;
 
-vec3 cache_texel(LightmapInfo info, int x, int y) {
+// A texel's outgoing radiance: the radiance cache's, plus for a glossy
+// surface what the transfer atlas holds for this direction.
+vec3 cache_texel(LightmapInfo info, int x, int y, bool glossy) {
     x = clamp(x, 0, int(info.width) - 1);
     y = clamp(y, 0, int(info.height) - 1);
-    return radiance_cache[info.cache_offset + uint(y) * info.width + uint(x)].rgb;
+    uint entry = info.cache_offset + uint(y) * info.width + uint(x);
+    vec3 radiance = radiance_cache[entry].rgb;
+    return glossy ? radiance + atlas_transfer(entry) : radiance;
 }
 
 // Bilinear, texel centres at (i + 0.5) / size, clamped at the edges: the
 // host dilates each lightmap so that texels outside the charts hold their
-// neighbours' values instead of black.
-vec3 lightmap_radiance(uint lightmap, vec2 uv) {
+// neighbours' values instead of black (the atlas is not dilated: its
+// transfer fades over the last half texel of a chart).
+vec3 lightmap_radiance(uint lightmap, vec2 uv, bool glossy) {
     LightmapInfo info = lightmaps[lightmap];
     vec2 p = uv * vec2(info.width, info.height) - 0.5;
     vec2 base = floor(p);
     vec2 f = p - base;
     int x = int(base.x);
     int y = int(base.y);
-    vec3 top = mix(cache_texel(info, x, y), cache_texel(info, x + 1, y), f.x);
-    vec3 bottom = mix(cache_texel(info, x, y + 1), cache_texel(info, x + 1, y + 1), f.x);
+    vec3 top = mix(cache_texel(info, x, y, glossy), cache_texel(info, x + 1, y, glossy), f.x);
+    vec3 bottom = mix(cache_texel(info, x, y + 1, glossy), cache_texel(info, x + 1, y + 1, glossy), f.x);
     return mix(top, bottom, f.y);
 }
 
@@ -60,9 +66,12 @@ void main() {
     if (in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
         discard;
     }
+    // Both sides of a fragment take the atlas's transfer: receivers meet
+    // the front of a surface along either orientation of a line.
+    bool glossy = pass_uses_atlas();
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
-        : lightmap_radiance(in_radiance_source, in_lightmap_uv);
+        : lightmap_radiance(in_radiance_source, in_lightmap_uv, glossy);
     uint key = (quantize_depth(in_depth) << NODE_DEPTH_SHIFT)
         | ((in_flags & VERTEX_FLAG_TWO_SIDED) != 0u ? NODE_TWO_SIDED_BIT : 0u)
         | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);

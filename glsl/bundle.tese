@@ -13,6 +13,7 @@
 #include "bundle_vertices.glsl"
 #define DISPLACEMENT_BINDING BINDING_DISPLACEMENT
 #include "displacement_texels.glsl"
+#include "transfer_atlas.glsl"
 
 layout(triangles, equal_spacing, cw) in;
 
@@ -45,7 +46,9 @@ void main() {
     out_vertex_radiance = vec3(0.0);
     if ((first.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
         for (int i = 0; i < 3; ++i) {
-            out_vertex_radiance += radiance_cache[vertices[in_vertex[i]].radiance_source].rgb * b[i];
+            uint entry = vertices[in_vertex[i]].radiance_source;
+            vec3 transfer = pass_uses_atlas() ? atlas_transfer(entry) : vec3(0.0);
+            out_vertex_radiance += (radiance_cache[entry].rgb + transfer) * b[i];
         }
     }
 }

@@ -7,6 +7,7 @@
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "projection.glsl"
+#include "transfer_atlas.glsl"
 
 layout(std430, set = 0, binding = BINDING_VERTICES) readonly buffer Vertices {
     BundleVertex vertices[];
@@ -29,9 +30,13 @@ void main() {
     out_lightmap_uv = v.lightmap_uv;
     out_radiance_source = v.radiance_source;
     out_flags = v.flags;
-    out_vertex_radiance = (v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
-        ? radiance_cache[v.radiance_source].rgb
-        : vec3(0.0);
+    out_vertex_radiance = vec3(0.0);
+    if ((v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
+        out_vertex_radiance = radiance_cache[v.radiance_source].rgb;
+        if (pass_uses_atlas()) {
+            out_vertex_radiance += atlas_transfer(v.radiance_source);
+        }
+    }
     out_material_uv = v.material_uv;
     out_cut_out = v.cut_out;
 }

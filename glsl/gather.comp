@@ -23,6 +23,14 @@
 // light's irradiance vector), the L0 and L1 moments of
 // docs/directional.md, normalized by the host as the irradiance is.
 //
+// With MODE_FLAG_GLOSSY every glossy receiver also writes the transfer
+// atlas for the next direction of the pass (transfer_atlas.glsl): the
+// radiance it met, reflected by its specular lobe toward the next
+// direction's line on its side, over the pdf 1/2π of the hemisphere
+// sample; with MODE_FLAG_GLOSSY_DIRECT also its direct light so
+// reflected, from the light passes' moments (their combined irradiance
+// from their combined direction: exact for one light).
+//
 // A pass covers one tile of the bundle screen: receivers that project
 // outside it wait for the pass of their own tile.
 #define GLSL_SIDE
@@ -31,6 +39,9 @@
 #include "projection.glsl"
 #include "lists.glsl"
 #include "lights.glsl"
+#include "brdf.glsl"
+#define TRANSFER_ATLAS_WRITE
+#include "transfer_atlas.glsl"
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
@@ -51,6 +62,19 @@ layout(std430, set = 0, binding = BINDING_DIRECTIONAL_ACCUMULATORS) buffer Direc
 };
 layout(std430, set = 0, binding = BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS) buffer DirectDirectionalAccumulators {
     vec4 direct_directional_accumulators[];
+};
+
+layout(std430, set = 0, binding = BINDING_GLOSSY_RECEIVERS) readonly buffer GlossyReceivers {
+    GlossyReceiver glossy_receivers[];
+};
+// The pass's directions in order, then one of w = 0.
+layout(std430, set = 0, binding = BINDING_PASS_DIRECTIONS) readonly buffer PassDirections {
+    vec4 pass_directions[];
+};
+// Per glossy receiver, GLOSSY_HISTORY slots: the radiance it met along
+// direction k is in slot k mod GLOSSY_HISTORY, tagged k + 1.
+layout(std430, set = 0, binding = BINDING_GLOSSY_HISTORY) buffer GlossyHistory {
+    uvec2 glossy_history[];
 };
 
 bool gathers_directional() {
@@ -82,6 +106,57 @@ void add_moments(inout Moments sum, Moments m) {
     sum.z += m.z;
 }
 
+float luminance(vec3 rgb) {
+    return dot(rgb, vec3(0.2126, 0.7152, 0.0722));
+}
+
+// The transfer of a glossy receiver toward the next direction: the
+// radiance its sample `s` met along this direction (`radiance`) and the
+// last GLOSSY_HISTORY - 1 ones, each one uniform hemisphere sample,
+// reflected by its lobe, averaged. One sample alone would leave the lobe
+// to a single random pair of directions.
+void write_transfer(uint texel, TexelSample s, vec3 radiance) {
+    GlossyReceiver g = glossy_receivers[texel];
+    uint k = bundle.direction_index;
+    vec4 next_direction = pass_directions[k + 1u];
+    if (g.model == GLOSSY_NONE) {
+        return;
+    }
+    glossy_history[g.history + k % uint(GLOSSY_HISTORY)] = uvec2(pack_rgb9e5(radiance), k + 1u);
+    if (next_direction.w == 0.0) {
+        return;
+    }
+    vec3 ng = s.geometric_normal.xyz;
+    vec3 ns = s.shading_normal.xyz;
+    vec3 wo = dot(next_direction.xyz, ng) >= 0.0 ? next_direction.xyz : -next_direction.xyz;
+    uint first = k + 1u >= uint(GLOSSY_HISTORY) ? k + 1u - uint(GLOSSY_HISTORY) : 0u;
+    vec3 reflected = vec3(0.0);
+    float samples = 0.0;
+    for (uint j = first; j <= k; ++j) {
+        uvec2 slot = glossy_history[g.history + j % uint(GLOSSY_HISTORY)];
+        if (slot.y != j + 1u) {
+            continue;
+        }
+        vec3 d = pass_directions[j].xyz;
+        vec3 wi = dot(d, ng) >= 0.0 ? d : -d;
+        reflected += glossy_brdf(g, ns, wi, wo) * unpack_rgb9e5(slot.x) * max(dot(ns, wi), 0.0);
+        samples += 1.0;
+    }
+    vec3 transfer = reflected * (2.0 * BRDF_PI / max(samples, 1.0));
+    if ((bundle.mode & MODE_FLAG_GLOSSY_DIRECT) != 0u) {
+        uint m = texel * 4u;
+        vec3 vector = vec3(luminance(direct_directional_accumulators[m + 1u].rgb),
+                           luminance(direct_directional_accumulators[m + 2u].rgb),
+                           luminance(direct_directional_accumulators[m + 3u].rgb));
+        if (dot(vector, vector) > 0.0) {
+            vec3 l = normalize(vector);
+            vec3 irradiance = direct_directional_accumulators[m].rgb * max(dot(ns, l), 0.0);
+            transfer += glossy_brdf(g, ns, l, wo) * irradiance;
+        }
+    }
+    write_atlas_transfer(g.cache_entry, k + 1u, transfer);
+}
+
 void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
         + (bundle.direction_index + texel) % SAMPLES_PER_TEXEL;
@@ -111,6 +186,9 @@ void gather_sample(uint texel) {
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
     accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
+    if (pass_uses_atlas()) {
+        write_transfer(texel, s, radiance);
+    }
     if (gathers_directional()) {
         uint m = texel * 4u;
         directional_accumulators[m] += vec4(radiance, 0.0);

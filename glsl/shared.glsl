@@ -25,7 +25,11 @@
 #define BINDING_CUT_OUT_TEXELS 18
 #define BINDING_DIRECTIONAL_ACCUMULATORS 19
 #define BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS 20
-#define BINDING_COUNT 21
+#define BINDING_GLOSSY_RECEIVERS 21
+#define BINDING_TRANSFER_ATLAS 22
+#define BINDING_PASS_DIRECTIONS 23
+#define BINDING_GLOSSY_HISTORY 24
+#define BINDING_COUNT 25
 
 #define BUNDLE_VERTEX_BYTES 64
 #define TESSELLATION_PARAMS_BYTES 48
@@ -39,6 +43,23 @@
 // With --directional sh1, four vec4 per receiver: the sums of L and of
 // L·ωx, L·ωy, L·ωz over its hemisphere samples, rgb each (docs/directional.md).
 #define DIRECTIONAL_ACCUMULATOR_BYTES 64
+// The transfer atlas (transfer_atlas.glsl): per receiver its specular
+// lobe; per radiance-cache entry, twice (read and written halves), a vec4.
+#define GLOSSY_RECEIVER_BYTES 32
+#define TRANSFER_ENTRY_BYTES 16
+#define PASS_DIRECTION_BYTES 16
+// Each glossy receiver keeps the radiance it met in its last this many
+// directions (RGB9E5, and the direction + 1 it was met in, so that a slot
+// of a direction it did not gather in is known), and reflects all of them
+// toward the next one.
+#define GLOSSY_HISTORY 64
+#define GLOSSY_HISTORY_SLOT_BYTES 8
+// GlossyReceiver.model
+#define GLOSSY_NONE 0
+#define GLOSSY_GGX 1
+// Lambert's BRDF routed through the atlas, to check the atlas against the
+// diffuse path.
+#define GLOSSY_LAMBERT 2
 // Per receiver, one float: the sum over a pass's samples of cos θ / C,
 // C = ∫ of the clamped shading cosine over the geometric hemisphere.
 #define COSINE_WEIGHT_BYTES 4
@@ -58,6 +79,11 @@
 // moments for directional lightmaps.
 #define MODE_MASK 255
 #define MODE_FLAG_DIRECTIONAL 256
+// The pass reads and writes the transfer atlas (glossy interreflection).
+#define MODE_FLAG_GLOSSY 512
+// ... and its cache is the whole outgoing light, so direct light reflected
+// by glossy surfaces belongs to it (not to passes of one more bounce).
+#define MODE_FLAG_GLOSSY_DIRECT 1024
 // Sample: a global direction; receivers gather radiance from both
 // orientations of its lines (escaped rays see the sky buffer).
 #define MODE_SAMPLE 0
@@ -172,6 +198,15 @@ struct TessellationParams {
     uint padding0;
     uint padding1;
     uint padding2;
+};
+
+// A receiver's specular lobe for the transfer atlas.
+struct GlossyReceiver {
+    vec4 f0_alpha;    // rgb: F0 (GGX) or the albedo (GLOSSY_LAMBERT); w: GGX alpha = roughness²
+    uint model;       // GLOSSY_NONE, GLOSSY_GGX or GLOSSY_LAMBERT
+    uint cache_entry; // its radiance-cache entry, where its transfer goes
+    uint history;     // its first slot in the glossy history
+    uint padding;
 };
 
 struct LightmapInfo {

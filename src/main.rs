@@ -150,6 +150,12 @@ enum Backend {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Glossy {
+    On,
+    Off,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Directional {
     None,
     Sh1,
@@ -263,6 +269,11 @@ struct BakeArgs {
     /// normal maps respond to baked light (docs/directional.md).
     #[arg(long, value_enum, default_value_t = Directional::None)]
     directional: Directional,
+    /// `on`: metallic and smooth materials reflect glTF's GGX lobe
+    /// through the transfer atlas (polished floors throw light); `off`:
+    /// every surface Lambertian.
+    #[arg(long, value_enum, default_value_t = Glossy::On)]
+    glossy: Glossy,
     /// Lightmap texels per metre of surface.
     #[arg(long, default_value_t = LayoutSettings::default().texels_per_meter)]
     texels_per_meter: f32,
@@ -531,6 +542,10 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         directional: match args.directional {
             Directional::None => bundlebake::bake::Directional::None,
             Directional::Sh1 => bundlebake::bake::Directional::Sh1,
+        },
+        glossy: match args.glossy {
+            Glossy::On => bundlebake::bake::glossy::GlossyMode::On,
+            Glossy::Off => bundlebake::bake::glossy::GlossyMode::Off,
         },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,

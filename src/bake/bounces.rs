@@ -135,7 +135,8 @@ impl Passes<'_, '_> {
             Escape::Black => &self.black,
         };
         let (index, directions) = (pass.index, pass.directions);
-        let request = PassRequest { pass: index, directions, cache, sky, probes: pass.probes };
+        let whole_light = matches!(pass.escape, Escape::Sky);
+        let request = PassRequest { pass: index, directions, cache, sky, probes: pass.probes, whole_light };
         let (events, traced) = (&mut *self.events, self.traced);
         let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
             let directions_done = traced + done;

@@ -30,9 +30,10 @@ use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
 use crate::bake::tracer::{PassRequest, Tracer};
+use crate::bake::transfer_atlas::{atlas_lobes, TransferAtlas, TransferAtlasMemory};
 use crate::directions::{bundle_directions, bundle_frames, BundleFrame};
 use crate::error::{BakeError, Result};
-use crate::gpu::interface::{BundlePush, LightParams};
+use crate::gpu::interface::{BundlePush, GlossyReceiver, LightParams};
 use crate::gpu::{
     shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device, Instance,
     PipelineLayout, Submitter, TimestampQueries,
@@ -87,14 +88,22 @@ struct BundleBakeMemory {
     texels: TexelGatherMemory,
     probes: ProbeGatherMemory,
     tessellation_check: TessellationCheckMemory,
+    atlas: TransferAtlasMemory,
 }
 
 impl BundleBakeMemory {
-    fn new(texels: &TexelData, point_lights: usize, screen: &BundleScreen, settings: &BakeSettings) -> Self {
+    fn new(
+        texels: &TexelData,
+        point_lights: usize,
+        screen: &BundleScreen,
+        settings: &BakeSettings,
+        lobes: Option<&[GlossyReceiver]>,
+    ) -> Self {
         let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
         BundleBakeMemory {
             bundles: BundleMemory::new(texels, point_lights, screen, settings),
-            texels: TexelGatherMemory::new(texels, settings.directional == Directional::Sh1),
+            texels: TexelGatherMemory::new(texels, settings.directional == Directional::Sh1, lobes.is_some()),
+            atlas: TransferAtlasMemory::new(texels, lobes, settings),
             probes: ProbeGatherMemory::new(probes),
             tessellation_check: TessellationCheckMemory::new(texels),
         }
@@ -107,6 +116,7 @@ impl BundleBakeMemory {
         entries.extend(self.texels.entries());
         entries.extend(self.probes.entries());
         entries.extend(self.tessellation_check.entries());
+        entries.extend(self.atlas.entries());
         let uploads =
             [&self.bundles.vertices, &self.bundles.indices, &self.texels.samples, &self.bundles.radiance_cache];
         let largest_upload = uploads.iter().map(|e| e.bytes).max().unwrap_or(0);
@@ -127,6 +137,7 @@ struct BundleGpu {
     texel_gather: TexelGather,
     probe_gather: ProbeGather,
     tessellation_check: TessellationCheck,
+    transfer_atlas: TransferAtlas,
     resources: BundleResources,
     descriptor_set: DescriptorSet,
     pipeline_layout: PipelineLayout,
@@ -230,7 +241,8 @@ impl<'a> BundleTracer<'a> {
         settings: &'a BakeSettings,
     ) -> Result<Self> {
         let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
-        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings);
+        let lobes = atlas_lobes(texels, settings);
+        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings, lobes.as_deref());
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
@@ -258,6 +270,7 @@ impl<'a> BundleTracer<'a> {
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =
             TessellationCheck::new(&device, &mut submitter, &pipeline_layout, &memory.tessellation_check, texels)?;
+        let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes.as_deref())?;
         let mut gpu = BundleGpu {
             timestamps: TimestampQueries::new(&device, "stage timestamps", settings.directions_per_submit * 3)?,
             gpu_seconds: (0.0, 0.0),
@@ -265,6 +278,7 @@ impl<'a> BundleTracer<'a> {
             texel_gather,
             probe_gather,
             tessellation_check,
+            transfer_atlas,
             resources,
             descriptor_set,
             pipeline_layout,
@@ -273,6 +287,7 @@ impl<'a> BundleTracer<'a> {
         let mut bindings = gpu.resources.bindings();
         bindings.extend(gpu.gathers().iter().flat_map(|g| g.bindings()));
         bindings.extend(gpu.tessellation_check.bindings());
+        bindings.extend(gpu.transfer_atlas.bindings());
         let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).collect();
         numbers.sort_unstable();
         if numbers != binding_numbers {
@@ -298,8 +313,14 @@ impl<'a> BundleTracer<'a> {
             tile_extent: [0; 2],
             probe_count: 0,
             mode: shared::MODE_SAMPLE
-                | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 },
+                | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 }
+                | if gpu.transfer_atlas.is_active() { shared::MODE_FLAG_GLOSSY } else { 0 },
         };
+        // Light passes gather their moments for SH lightmaps and for the
+        // atlas, which reflects them.
+        let light_moments = settings.directional == Directional::Sh1 || gpu.transfer_atlas.is_active();
+        let light_template =
+            BundlePush { mode: if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 }, ..template };
         let tessellation_difference = gpu.tessellation_check.run(
             &mut gpu.submitter,
             &gpu.pipeline_layout,
@@ -322,7 +343,7 @@ impl<'a> BundleTracer<'a> {
             instance,
             queue,
             template,
-            light_templates: light_templates(lights, texels, settings, template),
+            light_templates: light_templates(lights, texels, settings, light_template),
             memory: plan,
             fragments: FragmentTally::default(),
             tessellation_difference,
@@ -349,17 +370,19 @@ impl<'a> BundleTracer<'a> {
 impl Tracer for BundleTracer<'_> {
     fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
         let receivers = self.gpu.texel_gather.receivers();
-        if self.light_templates.is_empty() || receivers == 0 {
-            return Ok(DirectLight::dark(receivers as usize, self.settings.directional));
-        }
         let start = Instant::now();
         let gpu = &mut self.gpu;
         let texel_gather = &gpu.texel_gather;
+        // Cleared even without lights: the transfer atlas reads the direct
+        // moments in every pass.
         gpu.submitter.submit("clear direct accumulators", |recorder| {
             texel_gather.clear_direct(recorder);
             recorder.barrier();
             Ok(())
         })?;
+        if self.light_templates.is_empty() || receivers == 0 {
+            return Ok(DirectLight::dark(receivers as usize, self.settings.directional));
+        }
         self.trace_lights(receivers, 0)?;
         let direct = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
         timings.trace_and_gather += start.elapsed().as_secs_f64();
@@ -399,6 +422,10 @@ impl Tracer for BundleTracer<'_> {
         let gpu = &mut self.gpu;
         gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
         let directions = bundle_directions(request.directions, settings.seed, request.pass);
+        if gpu.transfer_atlas.is_active() {
+            gpu.transfer_atlas.start_pass(&mut gpu.submitter, &directions)?;
+        }
+        let glossy_direct = if request.whole_light { shared::MODE_FLAG_GLOSSY_DIRECT } else { 0 };
         let solid_angle = std::f32::consts::TAU / request.directions as f32;
         let sky_values: Vec<[f32; 4]> = directions
             .iter()
@@ -415,7 +442,8 @@ impl Tracer for BundleTracer<'_> {
             .zip(&frames)
             .enumerate()
             .map(|(k, (&d, frame))| {
-                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, ..self.template })
+                let mode = self.template.mode | glossy_direct;
+                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, mode, ..self.template })
             })
             .collect();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));

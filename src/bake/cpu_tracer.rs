@@ -21,6 +21,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
+use crate::bake::glossy::{direct_light_direction, glossy_brdf, glossy_receivers};
 use crate::bake::lights::{light_irradiance_vector, sun_directions};
 use crate::bake::memory::MemoryPlan;
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
@@ -30,7 +31,7 @@ use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::{PassRequest, Tracer};
 use crate::error::Result;
-use crate::gpu::interface::TexelSample;
+use crate::gpu::interface::{GlossyReceiver, TexelSample};
 use crate::gpu::shared;
 use crate::scene::{LightKind, PunctualLight};
 use crate::volume::IrradianceVolume;
@@ -122,17 +123,96 @@ fn direct_at(
     (e, moments)
 }
 
+/// The glossy surfaces as the CPU tracer reflects them (see
+/// [`crate::bake::glossy`]): per receiver its lobe, and per radiance-cache
+/// entry its receiver.
+struct GlossySurfaces {
+    lobes: Vec<GlossyReceiver>,
+    entry_receiver: Vec<u32>,
+    /// The light passes' moments per receiver, once direct light is known.
+    direct: Vec<RadianceMoments>,
+}
+
+/// Glossy chains longer than this are cut: each link reflects at most its
+/// directional albedo (a white metal room loses 0.9^32 ≈ 3% of its light).
+const GLOSSY_DEPTH: u32 = 32;
+
 /// The Vulkan-free backend.
 pub struct CpuTracer<'a> {
     bvh: SceneBvh<'a>,
     lights: &'a [PunctualLight],
     settings: &'a BakeSettings,
+    glossy: Option<GlossySurfaces>,
 }
 
 impl<'a> CpuTracer<'a> {
     /// Builds the BVH of the bundle geometry.
     pub fn new(texels: &'a TexelData, lights: &'a [PunctualLight], settings: &'a BakeSettings) -> Self {
-        CpuTracer { bvh: SceneBvh::new(texels), lights, settings }
+        let glossy = glossy_receivers(&texels.receivers, settings.glossy).map(|lobes| {
+            let mut entry_receiver = vec![u32::MAX; texels.cache_len as usize];
+            for (r, &entry) in texels.receivers.cache_index.iter().enumerate() {
+                entry_receiver[entry as usize] = r as u32;
+            }
+            GlossySurfaces { lobes, entry_receiver, direct: vec![RadianceMoments::default(); texels.receivers.len()] }
+        });
+        CpuTracer { bvh: SceneBvh::new(texels), lights, settings, glossy }
+    }
+
+    /// The receiver whose texel (nearest) or vertex (nearest corner) a hit
+    /// lands on.
+    fn hit_receiver(&self, glossy: &GlossySurfaces, hit: &Hit) -> Option<usize> {
+        let texels = self.bvh.texels;
+        let corners = &texels.indices[hit.triangle * 3..hit.triangle * 3 + 3];
+        let first = &texels.vertices[corners[0] as usize];
+        let b = self.bvh.barycentric(hit.triangle, hit.point);
+        let entry = if first.flags & shared::VERTEX_FLAG_PER_VERTEX_RADIANCE != 0 {
+            let nearest = (0..3).max_by(|&i, &j| b[i].total_cmp(&b[j])).unwrap_or(0);
+            texels.vertices[corners[nearest] as usize].radiance_source
+        } else {
+            let uv: Vec2 =
+                corners.iter().zip(b).map(|(&v, w)| Vec2::from(texels.vertices[v as usize].lightmap_uv) * w).sum();
+            let info = self.bvh.lightmaps[first.radiance_source as usize];
+            let x = ((uv.x * info.width as f32) as i64).clamp(0, i64::from(info.width) - 1) as u32;
+            let y = ((uv.y * info.height as f32) as i64).clamp(0, i64::from(info.height) - 1) as u32;
+            info.cache_offset + y * info.width + x
+        };
+        let r = glossy.entry_receiver[entry as usize];
+        (r != u32::MAX).then_some(r as usize)
+    }
+
+    /// The radiance a ray along `d` meets at `hit`: the radiance cache's,
+    /// plus what a glossy surface's lobe reflects back along the ray, from
+    /// one more uniform hemisphere sample (and the direct light, in passes
+    /// of the whole light); `None` for the back of a one-sided face.
+    fn radiance_at(&self, hit: &Hit, d: Vec3, request: &PassRequest<'_>, rng: &mut Pcg64, depth: u32) -> Option<Vec3> {
+        let diffuse = self.bvh.hit_radiance(hit, d, request.cache)?;
+        let Some(glossy) = &self.glossy else {
+            return Some(diffuse);
+        };
+        if depth == 0 || self.bvh.face_normal(hit.triangle).dot(d) >= 0.0 {
+            return Some(diffuse);
+        }
+        let Some(r) = self.hit_receiver(glossy, hit) else {
+            return Some(diffuse);
+        };
+        let lobe = &glossy.lobes[r];
+        if lobe.model == shared::GLOSSY_NONE {
+            return Some(diffuse);
+        }
+        let (_, ns, ng) = sample_vectors(&self.samples_of(r)[0]);
+        let wo = -d;
+        let wi = uniform_hemisphere_direction(ng, rng);
+        let incoming = match self.bvh.first_hit(hit.point + ng * self.bvh.epsilon, wi, f32::INFINITY) {
+            None => request.sky.radiance(wi, 0.0),
+            Some(next) => self.radiance_at(&next, wi, request, rng, depth - 1).unwrap_or(Vec3::ZERO),
+        };
+        let mut transfer = glossy_brdf(lobe, ns, wi, wo) * incoming * (wi.dot(ns).max(0.0) * std::f32::consts::TAU);
+        if request.whole_light {
+            if let Some((irradiance, l)) = direct_light_direction(&glossy.direct[r]) {
+                transfer += glossy_brdf(lobe, ns, l, wo) * irradiance * l.dot(ns).max(0.0);
+            }
+        }
+        Some(diffuse + transfer)
     }
 
     fn samples_of(&self, receiver: usize) -> &'a [TexelSample] {
@@ -180,6 +260,9 @@ impl Tracer for CpuTracer<'_> {
             })
             .collect();
         timings.trace_and_gather += start.elapsed().as_secs_f64();
+        if let Some(glossy) = &mut self.glossy {
+            glossy.direct = direct.iter().map(|d| d.1).collect();
+        }
         Ok(DirectLight {
             irradiance: direct.iter().map(|d| d.0).collect(),
             moments: (self.settings.directional == Directional::Sh1).then(|| direct.iter().map(|d| d.1).collect()),
@@ -214,7 +297,7 @@ impl Tracer for CpuTracer<'_> {
                     }
                     let radiance = match bvh.first_hit(p + ng * bvh.epsilon, d, f32::INFINITY) {
                         None => request.sky.radiance(d, 0.0),
-                        Some(hit) => match bvh.hit_radiance(&hit, d, request.cache) {
+                        Some(hit) => match self.radiance_at(&hit, d, request, &mut rng, GLOSSY_DEPTH) {
                             Some(l) => l,
                             None => {
                                 back += 1;

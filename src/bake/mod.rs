@@ -27,6 +27,7 @@ pub mod bundle_tracer;
 pub mod cpu_tracer;
 pub mod cut_outs;
 pub mod emitters;
+pub mod glossy;
 pub mod lights;
 pub mod memory;
 pub mod probe_gather;
@@ -42,6 +43,7 @@ pub mod texel_gather;
 pub mod texels;
 pub mod tile_queue;
 pub mod tracer;
+pub mod transfer_atlas;
 
 use std::time::Instant;
 
@@ -87,7 +89,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let start = Instant::now();
     let mut timings = StageTimings::default();
     let emitters = EmitterSelection::select(scene, settings);
-    let texels = texels::layout_receivers(scene, settings, &emitters)?;
+    let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
+    texels.diffuse_through_atlas = settings.glossy == glossy::GlossyMode::LambertThroughAtlas;
     if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
         return Err(crate::error::BakeError::InvalidSetting {
             setting: "--backend",
@@ -124,6 +127,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
     });
     let sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
+    let (glossy_materials, glossy_warnings) = glossy::glossy_materials(scene, settings.glossy);
     timings.total = start.elapsed().as_secs_f64();
     let stats = BakeStats {
         device: report.device,
@@ -133,6 +137,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         bounce: bounces.report,
         seed: settings.seed,
         directional: settings.directional,
+        glossy: settings.glossy,
+        glossy_materials,
         bundles: report.bundles,
         lights: lights
             .iter()
@@ -149,7 +155,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             device_difference: report.tessellation_difference,
             ..tessellation
         }),
-        warnings: report.warnings,
+        warnings: report.warnings.into_iter().chain(glossy_warnings).collect(),
         validation_messages: report.validation_messages.len() as u64,
         timings,
     };

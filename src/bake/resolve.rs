@@ -268,10 +268,13 @@ pub fn outgoing_radiance(texels: &TexelData, irradiance: &Resolved) -> Vec<[f32;
 
 fn outgoing_cache(texels: &TexelData, emission: Emission, irradiance: Option<&Resolved>) -> Vec<[f32; 4]> {
     let receivers = &texels.receivers;
+    // The atlas check carries diffuse reflection in the atlas instead.
+    let reflects = !texels.diffuse_through_atlas || matches!(emission, Emission::All);
     let outgoing: Vec<Vec3> = (0..receivers.len())
         .map(|r| {
-            let reflected =
-                irradiance.map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
+            let reflected = irradiance
+                .filter(|_| reflects)
+                .map_or(Vec3::ZERO, |e| receivers.albedo[r] * e.irradiance[r] / std::f32::consts::PI);
             reflected
                 + match emission {
                     Emission::Without => Vec3::ZERO,

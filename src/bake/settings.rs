@@ -81,6 +81,8 @@ pub struct BakeSettings {
     pub split_direct: bool,
     /// Directional lightmaps (`--directional sh1`).
     pub directional: Directional,
+    /// Glossy interreflection through the transfer atlas (`--glossy`).
+    pub glossy: crate::bake::glossy::GlossyMode,
     pub layout: LayoutSettings,
     /// An irradiance volume to bake with the same bundles.
     pub volume: Option<VolumeGrid>,
@@ -111,6 +113,7 @@ impl Default for BakeSettings {
             emitter_samples: 48,
             split_direct: false,
             directional: Directional::None,
+            glossy: crate::bake::glossy::GlossyMode::On,
             layout: LayoutSettings::default(),
             volume: None,
             device: DeviceSelection::Auto,

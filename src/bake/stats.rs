@@ -102,6 +102,10 @@ pub struct BakeStats {
     pub seed: u64,
     /// `sh1`: the lightmaps carry SH layers (docs/directional.md).
     pub directional: crate::bake::Directional,
+    /// `--glossy`, and the materials that reflected through the transfer
+    /// atlas.
+    pub glossy: crate::bake::glossy::GlossyMode,
+    pub glossy_materials: Vec<String>,
     #[serde(flatten)]
     pub bundles: BundleStats,
     /// Punctual lights baked as direct light.

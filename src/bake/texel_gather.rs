@@ -30,21 +30,30 @@ pub struct TexelGatherMemory {
     pub cosine_weights: MemoryEntry,
     /// Empty unless the bake is directional.
     pub directional_accumulators: MemoryEntry,
+    /// Empty unless the bake is directional or reflects direct light
+    /// through the transfer atlas.
     pub direct_directional_accumulators: MemoryEntry,
     pub accumulator_readback: MemoryEntry,
     /// Whether the bake is directional.
     pub directional: bool,
+    /// Whether the light passes gather their moments.
+    pub direct_moments: bool,
 }
 
 impl TexelGatherMemory {
-    pub fn new(texels: &TexelData, directional: bool) -> Self {
+    /// `directional`: SH lightmaps; `direct_moments`: the light passes'
+    /// moments too (the transfer atlas reflects them).
+    pub fn new(texels: &TexelData, directional: bool, direct_moments: bool) -> Self {
         let accumulator_bytes = texels.receivers.len() as u64 * u64::from(shared::ACCUMULATOR_BYTES);
-        let directional_bytes = if directional {
-            texels.receivers.len() as u64 * u64::from(shared::DIRECTIONAL_ACCUMULATOR_BYTES)
-        } else {
-            0
+        let moment_bytes = |on: bool| {
+            if on {
+                texels.receivers.len() as u64 * u64::from(shared::DIRECTIONAL_ACCUMULATOR_BYTES)
+            } else {
+                0
+            }
         };
-        let accumulators = |name| MemoryEntry::new(name, "accumulators", directional_bytes, BufferUse::Storage);
+        let accumulators =
+            |name, on: bool| MemoryEntry::new(name, "accumulators", moment_bytes(on), BufferUse::Storage);
         let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
         TexelGatherMemory {
             samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::Storage),
@@ -62,8 +71,9 @@ impl TexelGatherMemory {
                 BufferUse::Storage,
             ),
             directional,
-            directional_accumulators: accumulators("directional accumulators"),
-            direct_directional_accumulators: accumulators("direct directional accumulators"),
+            direct_moments: directional || direct_moments,
+            directional_accumulators: accumulators("moment accumulators", directional),
+            direct_directional_accumulators: accumulators("direct moments", directional || direct_moments),
             accumulator_readback: MemoryEntry::new(
                 "accumulator readback",
                 "readback",
@@ -97,6 +107,7 @@ pub struct TexelGather {
     samples: Buffer,
     receivers: usize,
     directional: bool,
+    direct_moments: bool,
 }
 
 impl TexelGather {
@@ -121,6 +132,7 @@ impl TexelGather {
             samples,
             receivers: texels.receivers.len(),
             directional: memory.directional,
+            direct_moments: memory.direct_moments,
         })
     }
 
@@ -140,7 +152,7 @@ impl TexelGather {
     /// Zeroes the direct-light accumulators before the light passes.
     pub fn clear_direct(&self, recorder: &mut CommandRecorder<'_>) {
         recorder.fill(&self.direct_accumulators, 0);
-        if self.directional {
+        if self.direct_moments {
             recorder.fill(&self.direct_directional_accumulators, 0);
         }
     }

@@ -88,6 +88,17 @@ pub struct Receivers {
     pub bundled_emission: Vec<Vec3>,
     /// Fraction of the texel's square inside its triangles (1 for vertices).
     pub coverage: Vec<f32>,
+    /// Footprint-averaged specular lobe (F0, perceptual roughness), and
+    /// whether its material is glossy ([`crate::bake::glossy`]).
+    pub specular: Vec<Specular>,
+}
+
+/// A receiver's specular lobe.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Specular {
+    pub f0: Vec3,
+    pub roughness: f32,
+    pub glossy_material: bool,
 }
 
 impl Receivers {
@@ -104,8 +115,7 @@ impl Receivers {
         kind: ReceiverKind,
         cache_index: u32,
         samples: &[TexelSample],
-        albedo: Vec3,
-        emission: Emission,
+        surface: ReceiverSurface,
         coverage: f32,
     ) {
         for k in 0..SAMPLES_PER_TEXEL {
@@ -113,9 +123,10 @@ impl Receivers {
         }
         self.kinds.push(kind);
         self.cache_index.push(cache_index);
-        self.albedo.push(albedo);
-        self.emission.push(emission.all);
-        self.bundled_emission.push(emission.bundled);
+        self.albedo.push(surface.albedo);
+        self.emission.push(surface.emission.all);
+        self.bundled_emission.push(surface.emission.bundled);
+        self.specular.push(surface.specular);
         self.coverage.push(coverage);
     }
 }
@@ -137,6 +148,9 @@ pub struct TexelData {
     pub tessellated_draws: Vec<IndexRange>,
     pub tessellator: Tessellator,
     pub cut_outs: CutOuts,
+    /// `--glossy` is the atlas check: diffuse reflection goes through the
+    /// transfer atlas, not the radiance cache.
+    pub diffuse_through_atlas: bool,
     /// The box around the scene, tessellated surfaces included, and its
     /// bounding sphere.
     pub bounds: (Vec3, Vec3),
@@ -167,6 +181,14 @@ fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
     (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
 }
 
+/// What a receiver's surface does with light, footprint-averaged.
+#[derive(Debug, Clone, Copy)]
+struct ReceiverSurface {
+    albedo: Vec3,
+    emission: Emission,
+    specular: Specular,
+}
+
 /// Emitted radiance: all of it, and the part the direction bundles carry.
 #[derive(Debug, Clone, Copy)]
 struct Emission {
@@ -181,6 +203,7 @@ struct SurfacePoint {
     emission: Emission,
     /// An alpha-tested surface's hole: no surface there.
     cut_away: bool,
+    specular: Specular,
 }
 
 /// The instance being laid out and which of its emission is sampled.
@@ -227,6 +250,10 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
         albedo: material.diffuse_albedo(&texcoords, color),
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
         cut_away: surface.cut_outs.is_triangle_point_cut_away(scene, surface.index, triangle, b),
+        specular: {
+            let (f0, roughness) = material.specular(&texcoords, color);
+            Specular { f0, roughness, glossy_material: crate::bake::glossy::material_is_glossy(material) }
+        },
     }
 }
 
@@ -267,6 +294,9 @@ struct TexelFootprint {
     albedo_sum: Vec3,
     emission_sum: Vec3,
     bundled_emission_sum: Vec3,
+    f0_sum: Vec3,
+    roughness_sum: f32,
+    glossy_material: bool,
     fallback: Option<SurfacePoint>,
 }
 
@@ -318,6 +348,9 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                         footprint.albedo_sum += point.albedo;
                         footprint.emission_sum += point.emission.all;
                         footprint.bundled_emission_sum += point.emission.bundled;
+                        footprint.f0_sum += point.specular.f0;
+                        footprint.roughness_sum += point.specular.roughness;
+                        footprint.glossy_material |= point.specular.glossy_material;
                         let quadrant = (i * 2 / SUBSAMPLES) + 2 * (j * 2 / SUBSAMPLES);
                         footprint.quadrants[quadrant].get_or_insert(point.sample);
                         hit_here = true;
@@ -377,16 +410,20 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
                     .collect();
                 let n = count as f32;
                 let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
-                receivers.push(
-                    kind,
-                    cache_index,
-                    &samples,
-                    footprint.albedo_sum / n,
-                    Emission { all: footprint.emission_sum / n, bundled: footprint.bundled_emission_sum / n },
-                    coverage,
-                );
+                let surface = ReceiverSurface {
+                    albedo: footprint.albedo_sum / n,
+                    emission: Emission { all: footprint.emission_sum / n, bundled: footprint.bundled_emission_sum / n },
+                    specular: Specular {
+                        f0: footprint.f0_sum / n,
+                        roughness: footprint.roughness_sum / n,
+                        glossy_material: footprint.glossy_material,
+                    },
+                };
+                receivers.push(kind, cache_index, &samples, surface, coverage);
             } else if let Some(point) = footprint.fallback {
-                receivers.push(kind, cache_index, &[point.sample], point.albedo, point.emission, 0.0);
+                let surface =
+                    ReceiverSurface { albedo: point.albedo, emission: point.emission, specular: point.specular };
+                receivers.push(kind, cache_index, &[point.sample], surface, 0.0);
             }
         }
         cache_len += width * height;
@@ -407,6 +444,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         tessellated_draws: indices.tessellated_draws,
         tessellator,
         cut_outs,
+        diffuse_through_atlas: false,
         bounds,
         center,
         radius,
@@ -450,6 +488,10 @@ fn bundle_vertices(
                     let (albedo, emission) = material
                         .map(|m| (m.diffuse_albedo(&texcoords, instance.colors[v]), m.emission(&texcoords)))
                         .unwrap_or((Vec3::ZERO, Vec3::ZERO));
+                    let specular = material.map_or(Specular::default(), |m| {
+                        let (f0, roughness) = m.specular(&texcoords, instance.colors[v]);
+                        Specular { f0, roughness, glossy_material: crate::bake::glossy::material_is_glossy(m) }
+                    });
                     let mut normal = instance.normals[v].try_normalize().unwrap_or(Vec3::Y);
                     let mut position = *position;
                     if let Some(triangle) = vertex_triangle[v] {
@@ -467,7 +509,8 @@ fn bundle_vertices(
                     let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
                     let sampled = material_index.is_some_and(|m| emitters.is_sampled(index, m));
                     let bundled = if sampled { Vec3::ZERO } else { emission };
-                    receivers.push(kind, entry, &[sample], albedo, Emission { all: emission, bundled }, 1.0);
+                    let surface = ReceiverSurface { albedo, emission: Emission { all: emission, bundled }, specular };
+                    receivers.push(kind, entry, &[sample], surface, 1.0);
                     (entry, [0.0, 0.0])
                 }
             };
@@ -549,6 +592,7 @@ mod tests {
             base_color_factor: Vec4::splat(0.5),
             base_color_texture: None,
             metallic_factor: 0.0,
+            roughness_factor: 1.0,
             metallic_roughness_texture: None,
             emissive: Vec3::ZERO,
             emissive_texture: None,

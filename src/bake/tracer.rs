@@ -30,6 +30,9 @@ pub struct PassRequest<'a> {
     /// Also gather the irradiance volume's probes (direct light included)
     /// in this pass.
     pub probes: bool,
+    /// The cache is the whole outgoing light (not one more bounce of it):
+    /// direct light reflected by glossy surfaces belongs to this pass.
+    pub whole_light: bool,
 }
 
 /// A backend of the bake driver.

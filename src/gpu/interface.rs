@@ -76,6 +76,20 @@ pub struct TessellationParams {
     pub padding2: u32,
 }
 
+/// A receiver's specular lobe for the transfer atlas (see
+/// `glsl/transfer_atlas.glsl`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GlossyReceiver {
+    /// F0 (or the albedo, for `GLOSSY_LAMBERT`) and GGX alpha.
+    pub f0_alpha: [f32; 4],
+    pub model: u32,
+    pub cache_entry: u32,
+    /// Its first slot in the glossy history.
+    pub history: u32,
+    pub padding: u32,
+}
+
 /// Where a lightmap sits in the radiance cache.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -265,6 +279,11 @@ mod tests {
                 ]
             ),
             host_struct!(LightmapInfo, shared::LIGHTMAP_INFO_BYTES, [cache_offset, width, height, padding]),
+            host_struct!(
+                GlossyReceiver,
+                shared::GLOSSY_RECEIVER_BYTES,
+                [f0_alpha, model, cache_entry, history, padding]
+            ),
             host_struct!(FragmentNode, shared::FRAGMENT_NODE_BYTES, [key, radiance, next]),
             host_struct!(TexelSample, shared::TEXEL_SAMPLE_BYTES, [position, shading_normal, geometric_normal]),
             host_struct!(
@@ -396,6 +415,8 @@ mod tests {
         assert_eq!(size_of::<[f32; 4]>() as u32, shared::RADIANCE_ENTRY_BYTES);
         assert_eq!(size_of::<[f32; 4]>() as u32, shared::ACCUMULATOR_BYTES);
         assert_eq!(size_of::<[f32; 4]>() as u32, shared::PROBE_POSITION_BYTES);
+        assert_eq!(size_of::<[f32; 4]>() as u32, shared::TRANSFER_ENTRY_BYTES);
+        assert_eq!(size_of::<[f32; 4]>() as u32, shared::PASS_DIRECTION_BYTES);
         assert_eq!(size_of::<[[f32; 4]; 9]>() as u32, shared::PROBE_ACCUMULATOR_BYTES);
     }
 

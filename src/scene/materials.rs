@@ -52,6 +52,19 @@ impl Material {
         (base.truncate() * (1.0 - metallic)).clamp(Vec3::ZERO, Vec3::ONE)
     }
 
+    /// The specular lobe of glTF's metallic-roughness model at a point:
+    /// F0 = mix(0.04, baseColor, metallic) and the perceptual roughness
+    /// (roughnessFactor × the metallicRoughness texture's green channel).
+    pub fn specular(&self, texcoords: &[Vec2], color: Vec4) -> (Vec3, f32) {
+        let base = (self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color)
+            .truncate()
+            .clamp(Vec3::ZERO, Vec3::ONE);
+        let metal_roughness = sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords);
+        let metallic = (self.metallic_factor * metal_roughness.z).clamp(0.0, 1.0);
+        let roughness = (self.roughness_factor * metal_roughness.y).clamp(0.0, 1.0);
+        (Vec3::splat(0.04).lerp(base, metallic), roughness)
+    }
+
     /// Emitted radiance: emissive (factor × strength) × emissiveTexture.rgb.
     pub fn emission(&self, texcoords: &[Vec2]) -> Vec3 {
         self.emissive * sample_or_one(self.emissive_texture.as_ref(), texcoords).truncate()
@@ -82,6 +95,7 @@ pub(super) fn convert_material(material: &gltf::Material, images: &[gltf::image:
         base_color_factor: Vec4::from(pbr.base_color_factor()),
         base_color_texture: texture(pbr.base_color_texture(), "baseColor", true)?,
         metallic_factor: pbr.metallic_factor(),
+        roughness_factor: pbr.roughness_factor(),
         metallic_roughness_texture: texture(pbr.metallic_roughness_texture(), "metallicRoughness", false)?,
         emissive: Vec3::from(material.emissive_factor()) * material.emissive_strength().unwrap_or(1.0),
         emissive_texture: texture(material.emissive_texture(), "emissive", true)?,

@@ -601,6 +601,7 @@ mod tests {
             base_color_factor: Vec4::new(0.5, 1.0, 1.0, 1.0),
             base_color_texture: Some(texture.clone()),
             metallic_factor: 0.5,
+            roughness_factor: 1.0,
             metallic_roughness_texture: None,
             emissive: Vec3::splat(2.0),
             emissive_texture: Some(texture),

@@ -130,7 +130,9 @@ pub struct Material {
     pub base_color_factor: Vec4,
     pub base_color_texture: Option<Texture>,
     pub metallic_factor: f32,
-    /// metallicRoughness texture; metallic is its blue channel.
+    pub roughness_factor: f32,
+    /// metallicRoughness texture; metallic is its blue channel, roughness
+    /// its green.
     pub metallic_roughness_texture: Option<Texture>,
     /// emissiveFactor × KHR_materials_emissive_strength.
     pub emissive: Vec3,
