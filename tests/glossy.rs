@@ -87,6 +87,14 @@ fn sun_on_a_glossy_floor_reaches_a_receiver_above_it(backend: Backend) {
     );
     assert!((glossy / expected - 1.0).abs() < 0.02, "{glossy} against {expected}");
     assert!(diffuse_only.abs() < 1e-3 * expected, "a metal floor reflects nothing diffusely: {diffuse_only}");
+    if backend == Backend::Vulkan {
+        // With 2 × 2 tiles every tile of a direction reads what the last
+        // direction wrote, so tiling changes nothing but the ray spacing.
+        let tiled = BakeSettings { tiles: Some(2), ..floor_settings(backend) };
+        let tiled = receiver_irradiance(&scene, &bake_checked(&scene, &tiled));
+        println!("{backend:?}: 2 × 2 tiles {tiled:.2} lx ({:+.2}%)", (tiled / glossy - 1.0) * 100.0);
+        assert!((tiled / glossy - 1.0).abs() < 0.01, "tiled {tiled} against {glossy}");
+    }
 }
 
 fn uniform_sky_over_a_glossy_floor_gives_pi_l_rho_hh(backend: Backend) {

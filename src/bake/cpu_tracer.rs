@@ -10,18 +10,20 @@
 //! Only the visibility differs: per receiver, `directions`
 //! cosine-weighted random rays (sample k on footprint point k mod 4) traced
 //! through the [`SceneBvh`] on all cores with rayon, instead of shared
-//! bundles. A directional bake samples the hemisphere uniformly instead,
+//! bundles. At a glossy surface one more ray, drawn from its lobe, follows
+//! the light it reflects. A directional bake samples the hemisphere
+//! uniformly instead,
 //! as the bundles do, so that the radiance's moments are estimated by the
 //! same weights as the irradiance.
 
 use std::time::Instant;
 
 use glam::{Vec2, Vec3};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::glossy::{direct_light_direction, glossy_brdf, glossy_receivers};
+use crate::bake::glossy::{direct_light_direction, glossy_brdf, glossy_receivers, sample_lobe};
 use crate::bake::lights::{light_irradiance_vector, sun_directions};
 use crate::bake::memory::MemoryPlan;
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
@@ -182,8 +184,8 @@ impl<'a> CpuTracer<'a> {
 
     /// The radiance a ray along `d` meets at `hit`: the radiance cache's,
     /// plus what a glossy surface's lobe reflects back along the ray, from
-    /// one more uniform hemisphere sample (and the direct light, in passes
-    /// of the whole light); `None` for the back of a one-sided face.
+    /// one more ray drawn from the lobe (and the direct light, in passes of
+    /// the whole light); `None` for the back of a one-sided face.
     fn radiance_at(&self, hit: &Hit, d: Vec3, request: &PassRequest<'_>, rng: &mut Pcg64, depth: u32) -> Option<Vec3> {
         let diffuse = self.bvh.hit_radiance(hit, d, request.cache)?;
         let Some(glossy) = &self.glossy else {
@@ -201,12 +203,14 @@ impl<'a> CpuTracer<'a> {
         }
         let (_, ns, ng) = sample_vectors(&self.samples_of(r)[0]);
         let wo = -d;
-        let wi = uniform_hemisphere_direction(ng, rng);
-        let incoming = match self.bvh.first_hit(hit.point + ng * self.bvh.epsilon, wi, f32::INFINITY) {
-            None => request.sky.radiance(wi, 0.0),
-            Some(next) => self.radiance_at(&next, wi, request, rng, depth - 1).unwrap_or(Vec3::ZERO),
-        };
-        let mut transfer = glossy_brdf(lobe, ns, wi, wo) * incoming * (wi.dot(ns).max(0.0) * std::f32::consts::TAU);
+        let mut transfer = Vec3::ZERO;
+        if let Some((wi, weight)) = sample_lobe(lobe, ns, ng, wo, (rng.random(), rng.random())) {
+            let incoming = match self.bvh.first_hit(hit.point + ng * self.bvh.epsilon, wi, f32::INFINITY) {
+                None => request.sky.radiance(wi, 0.0),
+                Some(next) => self.radiance_at(&next, wi, request, rng, depth - 1).unwrap_or(Vec3::ZERO),
+            };
+            transfer += weight * incoming;
+        }
         if request.whole_light {
             if let Some((irradiance, l)) = direct_light_direction(&glossy.direct[r]) {
                 transfer += glossy_brdf(lobe, ns, l, wo) * irradiance * l.dot(ns).max(0.0);

@@ -163,6 +163,39 @@ pub fn ggx_specular(f0: Vec3, alpha: f32, n: Vec3, wi: Vec3, wo: Vec3) -> Vec3 {
     fresnel * (distribution * visibility)
 }
 
+/// A direction to continue a path from a surface with lobe `g` seen from
+/// `wo` (shading normal `ns`, geometric `ng`), drawn in proportion to the
+/// lobe (GGX's distribution of half vectors; the cosine for Lambert), and
+/// the path weight f_r·cos/pdf; `None` where the draw leaves the
+/// hemisphere. The texel-major tracer's glossy paths use it: uniform draws
+/// of a peaked lobe are heavy-tailed.
+pub fn sample_lobe(g: &GlossyReceiver, ns: Vec3, ng: Vec3, wo: Vec3, u: (f32, f32)) -> Option<(Vec3, Vec3)> {
+    let (t, b) = ns.any_orthonormal_pair();
+    let phi = std::f32::consts::TAU * u.1;
+    let local = |cos: f32| {
+        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        (t * (sin * phi.cos()) + b * (sin * phi.sin()) + ns * cos).normalize()
+    };
+    let rgb = Vec3::new(g.f0_alpha[0], g.f0_alpha[1], g.f0_alpha[2]);
+    let (wi, weight) = if g.model == shared::GLOSSY_LAMBERT {
+        let wi = local((1.0 - u.0).max(0.0).sqrt());
+        (wi, rgb)
+    } else {
+        let a2 = g.f0_alpha[3] * g.f0_alpha[3];
+        let cos_h = (1.0 / (1.0 + a2 * u.0 / (1.0 - u.0).max(1e-7))).sqrt();
+        let h = local(cos_h);
+        let v_h = wo.dot(h);
+        if v_h <= 0.0 {
+            return None;
+        }
+        let wi = 2.0 * v_h * h - wo;
+        let q = cos_h * cos_h * (a2 - 1.0) + 1.0;
+        let pdf = a2 / (std::f32::consts::PI * q * q) * cos_h / (4.0 * v_h);
+        (wi, glossy_brdf(g, ns, wi, wo) * (ns.dot(wi).max(0.0) / pdf.max(1e-12)))
+    };
+    (wi.dot(ng) > 0.0 && wi.dot(ns) > 0.0).then_some((wi, weight))
+}
+
 /// The light passes' combined direct light at a receiver, as the atlas
 /// reflects it: its irradiance perpendicular to its direction, per channel,
 /// and the direction (luminance-weighted).

@@ -442,7 +442,7 @@ mod tests {
         let declared: Vec<u32> = host_structs()
             .iter()
             .map(|h| h.declared_bytes)
-            .chain([shared::RADIANCE_ENTRY_BYTES, shared::ACCUMULATOR_BYTES, 4])
+            .chain([shared::RADIANCE_ENTRY_BYTES, shared::ACCUMULATOR_BYTES, shared::GLOSSY_HISTORY_SLOT_BYTES, 4])
             .collect();
         for shader in shaders::REFLECTION {
             for stride in spirv_layouts(shader.bytes).array_strides {
