@@ -36,20 +36,24 @@ layout(location = 4) in vec3 in_vertex_radiance;
 layout(location = 5) in vec2 in_material_uv;
 layout(location = 6) flat in uint in_cut_out;
 
-// A texel's outgoing radiance: the radiance cache's, plus for a glossy
-// surface what the transfer atlas holds for this direction.
-vec3 cache_texel(LightmapInfo info, int x, int y, bool glossy) {
+vec3 cache_texel(LightmapInfo info, int x, int y) {
     x = clamp(x, 0, int(info.width) - 1);
     y = clamp(y, 0, int(info.height) - 1);
-    uint entry = info.cache_offset + uint(y) * info.width + uint(x);
-    vec3 radiance = radiance_cache[entry].rgb;
-    return glossy ? radiance + atlas_transfer(entry) : radiance;
+    return radiance_cache[info.cache_offset + uint(y) * info.width + uint(x)].rgb;
+}
+
+// The transfer atlas's texel (x, y), weighted: w = 1 where it holds this
+// direction's transfer, 0 outside the charts and where it is stale.
+vec4 atlas_texel(LightmapInfo info, int x, int y) {
+    x = clamp(x, 0, int(info.width) - 1);
+    y = clamp(y, 0, int(info.height) - 1);
+    return atlas_weighted_transfer(info.cache_offset + uint(y) * info.width + uint(x));
 }
 
 // Bilinear, texel centres at (i + 0.5) / size, clamped at the edges: the
 // host dilates each lightmap so that texels outside the charts hold their
-// neighbours' values instead of black (the atlas is not dilated: its
-// transfer fades over the last half texel of a chart).
+// neighbours' values instead of black. The atlas is not dilated: its taps
+// are blended over those that hold a transfer.
 vec3 lightmap_radiance(uint lightmap, vec2 uv, bool glossy) {
     LightmapInfo info = lightmaps[lightmap];
     vec2 p = uv * vec2(info.width, info.height) - 0.5;
@@ -57,9 +61,15 @@ vec3 lightmap_radiance(uint lightmap, vec2 uv, bool glossy) {
     vec2 f = p - base;
     int x = int(base.x);
     int y = int(base.y);
-    vec3 top = mix(cache_texel(info, x, y, glossy), cache_texel(info, x + 1, y, glossy), f.x);
-    vec3 bottom = mix(cache_texel(info, x, y + 1, glossy), cache_texel(info, x + 1, y + 1, glossy), f.x);
-    return mix(top, bottom, f.y);
+    vec3 top = mix(cache_texel(info, x, y), cache_texel(info, x + 1, y), f.x);
+    vec3 bottom = mix(cache_texel(info, x, y + 1), cache_texel(info, x + 1, y + 1), f.x);
+    vec3 radiance = mix(top, bottom, f.y);
+    if (glossy) {
+        vec4 t = mix(mix(atlas_texel(info, x, y), atlas_texel(info, x + 1, y), f.x),
+                     mix(atlas_texel(info, x, y + 1), atlas_texel(info, x + 1, y + 1), f.x), f.y);
+        radiance += t.w > 0.0 ? t.rgb / t.w : vec3(0.0);
+    }
+    return radiance;
 }
 
 void main() {

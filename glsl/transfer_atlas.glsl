@@ -26,10 +26,15 @@ uint atlas_half(uint direction) {
     return (direction % 2u) * (uint(transfer_atlas.length()) / 2u);
 }
 
-// The glossy radiance entry `entry` sends along this pass's direction.
-vec3 atlas_transfer(uint entry) {
+// The glossy radiance entry `entry` sends along this pass's direction,
+// with weight 1, or weight 0 where it holds none for it.
+vec4 atlas_weighted_transfer(uint entry) {
     vec4 t = transfer_atlas[atlas_half(bundle.direction_index) + entry];
-    return floatBitsToUint(t.w) == bundle.direction_index + 1u ? t.rgb : vec3(0.0);
+    return floatBitsToUint(t.w) == bundle.direction_index + 1u ? vec4(t.rgb, 1.0) : vec4(0.0);
+}
+
+vec3 atlas_transfer(uint entry) {
+    return atlas_weighted_transfer(entry).rgb;
 }
 
 #ifdef TRANSFER_ATLAS_WRITE

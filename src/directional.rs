@@ -90,18 +90,8 @@ mod tests {
     /// `sun`: the exact irradiance at a tilted normal, whose hemisphere
     /// is cut by the plane's (quadrature over the sphere).
     fn exact(sky: f32, sun_lux: f32, sun: Vec3, n: Vec3) -> f32 {
-        let steps = 400;
-        let mut e = 0.0;
-        for i in 0..steps {
-            let cos_theta = (i as f32 + 0.5) / steps as f32;
-            let sin_theta = (1.0 - cos_theta * cos_theta).sqrt();
-            for j in 0..steps {
-                let phi = std::f32::consts::TAU * (j as f32 + 0.5) / steps as f32;
-                let w = Vec3::new(sin_theta * phi.cos(), sin_theta * phi.sin(), cos_theta);
-                e += sky * n.dot(w).max(0.0);
-            }
-        }
-        e * std::f32::consts::TAU / (steps * steps) as f32 + sun_lux * n.dot(sun).max(0.0)
+        let e = crate::directions::hemisphere_quadrature(400, |w| sky * n.dot(w).max(0.0)) as f32;
+        e + sun_lux * n.dot(sun).max(0.0)
     }
 
     #[test]

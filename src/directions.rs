@@ -37,6 +37,22 @@ pub fn bundle_directions(count: u32, seed: u64, pass: u32) -> Vec<Vec3> {
     directions
 }
 
+/// ∫ f(ω) dω over the hemisphere about +z by the midpoint rule on a
+/// `steps` × `steps` grid uniform in cos θ and φ (equal solid angles): the
+/// closed forms of tests that integrate a BRDF or a sky numerically.
+pub fn hemisphere_quadrature(steps: u32, f: impl Fn(Vec3) -> f32) -> f64 {
+    let mut sum = 0.0f64;
+    for i in 0..steps {
+        let cos = (i as f32 + 0.5) / steps as f32;
+        let sin = (1.0 - cos * cos).sqrt();
+        for j in 0..steps {
+            let phi = std::f32::consts::TAU * (j as f32 + 0.5) / steps as f32;
+            sum += f64::from(f(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos)));
+        }
+    }
+    sum * std::f64::consts::TAU / f64::from(steps * steps)
+}
+
 /// Directions within a cone of half-angle `half_angle` around `axis`,
 /// uniform in solid angle (a Fibonacci spiral on the cap).
 pub fn cone_directions(axis: Vec3, half_angle: f32, count: u32) -> Vec<Vec3> {

@@ -18,9 +18,12 @@ fn cornell() -> Scene {
 
 /// The lamp's direct light alone: no bounce, so the one pass over the
 /// radiance cache carries only emission the bundles still hold.
+/// The lamp's direct light: every surface Lambertian (the lamp's light
+/// reflected by Suzanne's metal has its own tests, in tests/glossy.rs).
 fn lamp_settings(backend: Backend) -> BakeSettings {
     BakeSettings {
         backend,
+        glossy: bundlebake::bake::glossy::GlossyMode::Off,
         bundle_resolution: None,
         layout: LayoutSettings { texels_per_meter: 16.0, ..LayoutSettings::default() },
         ..test_settings()

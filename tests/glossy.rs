@@ -8,6 +8,7 @@ use std::f32::consts::PI;
 
 use bundlebake::bake::glossy::{ggx_specular, GlossyMode};
 use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
+use bundlebake::directions::hemisphere_quadrature;
 use bundlebake::scene::Scene;
 use common::*;
 use glam::Vec3;
@@ -25,19 +26,10 @@ const BASE: f32 = 0.9;
 /// ρ_dir(θ): the floor's directional albedo for light from `theta` off the
 /// normal, by quadrature over the hemisphere.
 fn directional_albedo(theta: f32) -> f32 {
-    let wi = Vec3::new(theta.sin(), theta.cos(), 0.0);
-    let steps = 600;
-    let mut sum = 0.0f64;
-    for i in 0..steps {
-        let cos = (i as f32 + 0.5) / steps as f32;
-        let sin = (1.0 - cos * cos).sqrt();
-        for j in 0..steps {
-            let phi = 2.0 * PI * (j as f32 + 0.5) / steps as f32;
-            let wo = Vec3::new(sin * phi.cos(), cos, sin * phi.sin());
-            sum += f64::from(ggx_specular(Vec3::splat(BASE), ROUGHNESS * ROUGHNESS, Vec3::Y, wi, wo).x * cos);
-        }
-    }
-    (sum * f64::from(2.0 * PI) / f64::from(steps * steps)) as f32
+    // The floor's normal is +z in the quadrature's frame.
+    let wi = Vec3::new(theta.sin(), 0.0, theta.cos());
+    hemisphere_quadrature(600, |wo| ggx_specular(Vec3::splat(BASE), ROUGHNESS * ROUGHNESS, Vec3::Z, wi, wo).x * wo.z)
+        as f32
 }
 
 /// A 20 m floor of white-ish metal (metallic 1, roughness 0.3, base colour

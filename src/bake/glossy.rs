@@ -217,18 +217,8 @@ mod tests {
         let f0 = Vec3::ONE;
         // Directional albedo of a white metal at roughness 0.3 by
         // quadrature: below one (Smith loses some energy), well above 0.8.
-        let steps = 400;
-        let mut albedo = 0.0;
-        for i in 0..steps {
-            let cos = (i as f32 + 0.5) / steps as f32;
-            let sin = (1.0 - cos * cos).sqrt();
-            for j in 0..steps {
-                let phi = std::f32::consts::TAU * (j as f32 + 0.5) / steps as f32;
-                let wi = Vec3::new(sin * phi.cos(), sin * phi.sin(), cos);
-                albedo += ggx_specular(f0, 0.09, n, wi, wo).x * cos;
-            }
-        }
-        albedo *= std::f32::consts::TAU / (steps * steps) as f32;
+        let albedo =
+            crate::directions::hemisphere_quadrature(400, |wi| ggx_specular(f0, 0.09, n, wi, wo).x * wi.z) as f32;
         assert!(albedo < 1.0 && albedo > 0.85, "directional albedo {albedo}");
         let peak = ggx_specular(f0, 0.09, n, mirror, wo).x;
         let off = ggx_specular(f0, 0.09, n, Vec3::new(0.3, 0.4, 0.866).normalize(), wo).x;
