@@ -40,8 +40,10 @@ use crate::gpu::interface::GlossyReceiver;
 use crate::gpu::shared;
 use crate::scene::{Material, Scene};
 
-/// Dielectrics at least this rough are baked Lambertian.
-pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.7;
+/// Dielectrics at least this rough are baked Lambertian: their 4% lobe is
+/// wider than about 25°, and a lightmap gains little from it (Sponza's
+/// textures would make 85% of its texels glossy at 0.7, 10% at 0.4).
+pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.4;
 /// Smoother surfaces are baked at this roughness.
 pub const MIN_ROUGHNESS: f32 = 0.25;
 
