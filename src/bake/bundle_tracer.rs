@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 
+use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::lights::{light_params, light_templates, point_lights};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
@@ -399,6 +400,44 @@ impl Tracer for BundleTracer<'_> {
         let start = Instant::now();
         let probe_count = if request.probes { self.gpu.probe_gather.probes() } else { 0 };
         let gpu = &mut self.gpu;
+        gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
+        let directions = bundle_directions(request.directions, settings.seed, request.pass);
+        // With the transfer atlas, the pass's first directions are traced
+        // once more before it, untallied, so that its glossy chains start
+        // warm (see crate::bake::glossy).
+        let warm_up = if gpu.transfer_atlas.is_active() { directions.len().min(GLOSSY_WARM_UP) } else { 0 };
+        let sequence: Vec<Vec3> = directions[..warm_up].iter().chain(&directions).copied().collect();
+        if gpu.transfer_atlas.is_active() {
+            gpu.transfer_atlas.start_pass(&mut gpu.submitter, &sequence)?;
+        }
+        let glossy_direct = if request.whole_light { shared::MODE_FLAG_GLOSSY_DIRECT } else { 0 };
+        let solid_angle = std::f32::consts::TAU / request.directions as f32;
+        let sky_values: Vec<[f32; 4]> = sequence
+            .iter()
+            .flat_map(|&d| [request.sky.radiance(d, solid_angle), request.sky.radiance(-d, solid_angle)])
+            .map(|l| l.extend(0.0).to_array())
+            .collect();
+        gpu.resources.upload_sky(&mut gpu.submitter, &sky_values)?;
+        let frames = bundle_frames(&directions, settings.seed, request.pass);
+        let frames: Vec<BundleFrame> = frames[..warm_up].iter().chain(&frames).copied().collect();
+        let templates: Vec<BundlePush> = sequence
+            .iter()
+            .zip(&frames)
+            .enumerate()
+            .map(|(k, (&d, frame))| {
+                let mode = self.template.mode | glossy_direct;
+                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, mode, ..self.template })
+            })
+            .collect();
+        let (warm_up_templates, templates) = templates.split_at(warm_up);
+        timings.cache_update += start.elapsed().as_secs_f64();
+
+        let start = Instant::now();
+        let gpu = &mut self.gpu;
+        self.queue.run(warm_up_templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, _| {})?;
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+
+        let start = Instant::now();
         let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
         gpu.submitter.submit("clear accumulators", |recorder| {
             texel_gather.clear(recorder);
@@ -419,37 +458,10 @@ impl Tracer for BundleTracer<'_> {
         }
 
         let start = Instant::now();
-        let gpu = &mut self.gpu;
-        gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
-        let directions = bundle_directions(request.directions, settings.seed, request.pass);
-        if gpu.transfer_atlas.is_active() {
-            gpu.transfer_atlas.start_pass(&mut gpu.submitter, &directions)?;
-        }
-        let glossy_direct = if request.whole_light { shared::MODE_FLAG_GLOSSY_DIRECT } else { 0 };
-        let solid_angle = std::f32::consts::TAU / request.directions as f32;
-        let sky_values: Vec<[f32; 4]> = directions
-            .iter()
-            .flat_map(|&d| [request.sky.radiance(d, solid_angle), request.sky.radiance(-d, solid_angle)])
-            .map(|l| l.extend(0.0).to_array())
-            .collect();
-        gpu.resources.upload_sky(&mut gpu.submitter, &sky_values)?;
-        timings.cache_update += start.elapsed().as_secs_f64();
-
-        let start = Instant::now();
-        let frames = bundle_frames(&directions, settings.seed, request.pass);
-        let templates: Vec<BundlePush> = directions
-            .iter()
-            .zip(&frames)
-            .enumerate()
-            .map(|(k, (&d, frame))| {
-                let mode = self.template.mode | glossy_direct;
-                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, mode, ..self.template })
-            })
-            .collect();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));
         let mut done_in_pass = 0u64;
         let gpu = &mut self.gpu;
-        self.queue.run(&templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
+        self.queue.run(templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
             fragments.peak = fragments.peak.max(count);
             fragments.sum += count;
             fragments.directions += 1;

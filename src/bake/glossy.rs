@@ -8,9 +8,11 @@
 //! F0 = mix(0.04, baseColor, metallic), α = roughness² (glTF 2.0,
 //! Appendix B). Within each pass, the receiver that met radiance L along
 //! direction ω_k writes to the atlas the radiance its lobe sends toward the
-//! next direction ω_k+1, `f_r(ω_k → ω_k+1)·L·cos θ·2π` (one uniform
-//! hemisphere sample, pdf 1/2π), and the next direction's raster adds it to
-//! the surface's fragments (`glsl/transfer_atlas.glsl`). Over a pass every
+//! next direction ω_k+1, `f_r(ω_j → ω_k+1)·L_j·cos θ_j·2π` (uniform
+//! hemisphere samples, pdf 1/2π) averaged over the radiance L_j it met in
+//! its last `GLOSSY_HISTORY` directions j (one sample alone leaves a
+//! peaked lobe to one random pair of directions), and the next direction's
+//! raster adds it to the surface's fragments (`glsl/transfer_atlas.glsl`). Over a pass every
 //! receiver so sees every glossy surface's reflection, chains of them
 //! included. Direct light (sun, point, spot and emitter samples) feeds the
 //! atlas too, exactly, as one light from its combined direction (the light
@@ -21,17 +23,18 @@
 //! **Order.** A fixed stratified order puts consecutive pairs (ω_k, ω_k+1)
 //! on a low-dimensional set and biases the transfer; every pass's
 //! directions are in an order drawn from the seed and the pass
-//! ([`crate::directions::bundle_directions`]). A pass's first
-//! direction has no transfer yet: glossy light reads (N − 1)/N of its
-//! value, 0.2% low at 512 directions.
+//! ([`crate::directions::bundle_directions`]). A pass first traces its
+//! first [`GLOSSY_WARM_UP`] directions once more, untallied, so that its
+//! first directions meet an atlas and histories already filled.
 //!
-//! **Which surfaces.** A material is glossy when it is metallic at all or
-//! its roughness factor is below [`GLOSSY_ROUGHNESS_LIMIT`]; rougher
-//! dielectrics stay Lambertian (their 4% lobe is dropped). Roughness under
+//! **Which surfaces.** A texel is glossy where its material is metallic
+//! (F0 above a dielectric's) or its roughness is below
+//! [`GLOSSY_ROUGHNESS_LIMIT`]; rougher dielectrics stay Lambertian (their
+//! 4% lobe is dropped). Roughness under
 //! [`MIN_ROUGHNESS`] is baked as that, with a warning: a narrow lobe is
 //! hit by too few of the shared random directions, and a mirror (a delta
 //! lobe) by none. The texel-major CPU backend traces the same model with
-//! one extra ray per glossy hit.
+//! one extra ray per glossy hit, drawn from the lobe ([`sample_lobe`]).
 
 use glam::Vec3;
 
@@ -44,6 +47,11 @@ use crate::scene::{Material, Scene};
 /// wider than about 25°, and a lightmap gains little from it (Sponza's
 /// textures would make 85% of its texels glossy at 0.7, 10% at 0.4).
 pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.4;
+/// Directions a pass that uses the atlas traces before it, untallied, so
+/// that its glossy chains start warm: each link of a chain lags about half
+/// the history behind the last, and a pass that started cold would average
+/// in its early, short chains.
+pub const GLOSSY_WARM_UP: usize = 256;
 /// Smoother surfaces are baked at this roughness.
 pub const MIN_ROUGHNESS: f32 = 0.25;
 

@@ -15,6 +15,7 @@
 
 use std::sync::Arc;
 
+use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
 use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
@@ -81,7 +82,13 @@ impl BundleMemory {
                 u64::from(texels.cache_len) * u64::from(shared::RADIANCE_ENTRY_BYTES),
             ),
             lights: storage("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
-            sky_radiance: storage("sky radiance per direction", "lights", u64::from(settings.directions) * 2 * 16),
+            // A pass with the transfer atlas traces its warm-up directions
+            // too.
+            sky_radiance: storage(
+                "sky radiance per direction",
+                "lights",
+                (u64::from(settings.directions) + GLOSSY_WARM_UP as u64) * 2 * 16,
+            ),
             tessellation: storage(
                 "tessellation params",
                 "tessellation",

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
-use crate::bake::glossy::{glossy_receivers, history_slots};
+use crate::bake::glossy::{glossy_receivers, history_slots, GLOSSY_WARM_UP};
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
@@ -31,7 +31,11 @@ impl TransferAtlasMemory {
         let entry = |name, bytes| MemoryEntry::new(name, "transfer atlas", bytes, BufferUse::Storage);
         let active = lobes.is_some();
         let (receivers, cache, directions) = if active {
-            (texels.receivers.len() as u64, u64::from(texels.cache_len), u64::from(settings.directions) + 1)
+            (
+                texels.receivers.len() as u64,
+                u64::from(texels.cache_len),
+                u64::from(settings.directions) + GLOSSY_WARM_UP as u64 + 1,
+            )
         } else {
             (0, 0, 0)
         };
