@@ -78,7 +78,7 @@ void main() {
     }
     // Both sides of a fragment take the atlas's transfer: receivers meet
     // the front of a surface along either orientation of a line.
-    bool glossy = pass_uses_atlas();
+    bool glossy = pass_uses_atlas() && (in_flags & VERTEX_FLAG_GLOSSY) != 0u;
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
         : lightmap_radiance(in_radiance_source, in_lightmap_uv, glossy);

@@ -47,7 +47,8 @@ void main() {
     if ((first.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
         for (int i = 0; i < 3; ++i) {
             uint entry = vertices[in_vertex[i]].radiance_source;
-            vec3 transfer = pass_uses_atlas() ? atlas_transfer(entry) : vec3(0.0);
+            bool glossy = pass_uses_atlas() && (first.flags & VERTEX_FLAG_GLOSSY) != 0u;
+            vec3 transfer = glossy ? atlas_transfer(entry) : vec3(0.0);
             out_vertex_radiance += (radiance_cache[entry].rgb + transfer) * b[i];
         }
     }

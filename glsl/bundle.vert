@@ -33,7 +33,7 @@ void main() {
     out_vertex_radiance = vec3(0.0);
     if ((v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
         out_vertex_radiance = radiance_cache[v.radiance_source].rgb;
-        if (pass_uses_atlas()) {
+        if (pass_uses_atlas() && (v.flags & VERTEX_FLAG_GLOSSY) != 0u) {
             out_vertex_radiance += atlas_transfer(v.radiance_source);
         }
     }

@@ -104,6 +104,8 @@
 // BundleVertex.flags
 #define VERTEX_FLAG_PER_VERTEX_RADIANCE 1
 #define VERTEX_FLAG_TWO_SIDED 2
+// Its material may reflect through the transfer atlas: its fragments read it.
+#define VERTEX_FLAG_GLOSSY 4
 
 // TessellationParams.mode (see tessellation.glsl)
 #define TESSELLATION_FLAT 0

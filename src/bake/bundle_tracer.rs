@@ -402,10 +402,12 @@ impl Tracer for BundleTracer<'_> {
         let gpu = &mut self.gpu;
         gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
         let directions = bundle_directions(request.directions, settings.seed, request.pass);
-        // With the transfer atlas, the pass's first directions are traced
-        // once more before it, untallied, so that its glossy chains start
-        // warm (see crate::bake::glossy).
-        let warm_up = if gpu.transfer_atlas.is_active() { directions.len().min(GLOSSY_WARM_UP) } else { 0 };
+        // With the transfer atlas, a long pass's first directions are
+        // traced once more before it, untallied, so that its histories and
+        // glossy chains start warm (see crate::bake::glossy); short passes
+        // (fainter bounces) start cold.
+        let long_pass = directions.len() >= 4 * GLOSSY_WARM_UP;
+        let warm_up = if gpu.transfer_atlas.is_active() && long_pass { GLOSSY_WARM_UP } else { 0 };
         let sequence: Vec<Vec3> = directions[..warm_up].iter().chain(&directions).copied().collect();
         if gpu.transfer_atlas.is_active() {
             gpu.transfer_atlas.start_pass(&mut gpu.submitter, &sequence)?;

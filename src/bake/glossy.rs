@@ -47,11 +47,14 @@ use crate::scene::{Material, Scene};
 /// wider than about 25°, and a lightmap gains little from it (Sponza's
 /// textures would make 85% of its texels glossy at 0.7, 10% at 0.4).
 pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.4;
-/// Directions a pass that uses the atlas traces before it, untallied, so
-/// that its glossy chains start warm: each link of a chain lags about half
-/// the history behind the last, and a pass that started cold would average
-/// in its early, short chains.
-pub const GLOSSY_WARM_UP: usize = 256;
+/// Directions a pass that uses the atlas (and has at least four times as
+/// many) traces before it, untallied, so that its histories start full and
+/// its glossy chains warm: each link of a chain lags about half the history
+/// behind the last, and a pass that started cold would average in its
+/// early, short chains. More would warm long chains further (a white metal
+/// room: 19.8 cold, 22.5 with 256, against 26.2) at the price of as many
+/// more bundle passes.
+pub const GLOSSY_WARM_UP: usize = 64;
 /// Smoother surfaces are baked at this roughness.
 pub const MIN_ROUGHNESS: f32 = 0.25;
 

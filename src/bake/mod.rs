@@ -91,6 +91,9 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let emitters = EmitterSelection::select(scene, settings);
     let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
     texels.diffuse_through_atlas = settings.glossy == glossy::GlossyMode::LambertThroughAtlas;
+    if texels.diffuse_through_atlas {
+        texels.vertices.iter_mut().for_each(|v| v.flags |= crate::gpu::shared::VERTEX_FLAG_GLOSSY);
+    }
     if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
         return Err(crate::error::BakeError::InvalidSetting {
             setting: "--backend",

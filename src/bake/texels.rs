@@ -478,6 +478,9 @@ fn bundle_vertices(
             let material_index = vertex_triangle[v].map(|t| instance.triangle_materials[t]);
             let material = material_index.map(|m| &scene.materials[m as usize]);
             let mut flags = if material.is_some_and(|m| m.double_sided) { shared::VERTEX_FLAG_TWO_SIDED } else { 0 };
+            if material.is_some_and(crate::bake::glossy::material_is_glossy) {
+                flags |= shared::VERTEX_FLAG_GLOSSY;
+            }
             let (radiance_source, lightmap_uv) = match (lightmap, &instance.lightmap_uv) {
                 (Some(l), Some(uv)) => (l as u32, uv[v].to_array()),
                 _ => {
