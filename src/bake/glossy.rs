@@ -44,9 +44,10 @@ use crate::gpu::shared;
 use crate::scene::{Material, Scene};
 
 /// Dielectrics at least this rough are baked Lambertian: their 4% lobe is
-/// wider than about 25°, and a lightmap gains little from it (Sponza's
-/// textures would make 85% of its texels glossy at 0.7, 10% at 0.4).
-pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.4;
+/// wider than about 20°, and a lightmap gains little from it for what the
+/// atlas costs (Sponza's textures make 85% of its texels glossy at 0.7,
+/// 10% at 0.4 for +0.3% of its light and +52% of its bake time, 2% at 0.3).
+pub const GLOSSY_ROUGHNESS_LIMIT: f32 = 0.3;
 /// Directions a pass that uses the atlas (and has at least four times as
 /// many) traces before it, untallied, so that its histories start full and
 /// its glossy chains warm: each link of a chain lags about half the history

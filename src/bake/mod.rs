@@ -142,6 +142,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         directional: settings.directional,
         glossy: settings.glossy,
         glossy_materials,
+        glossy_receivers: glossy::glossy_receivers(&texels.receivers, settings.glossy)
+            .map_or(0, |lobes| lobes.iter().filter(|g| g.model != crate::gpu::shared::GLOSSY_NONE).count()),
         bundles: report.bundles,
         lights: lights
             .iter()

@@ -102,10 +102,12 @@ pub struct BakeStats {
     pub seed: u64,
     /// `sh1`: the lightmaps carry SH layers (docs/directional.md).
     pub directional: crate::bake::Directional,
-    /// `--glossy`, and the materials that reflected through the transfer
-    /// atlas.
+    /// `--glossy`, the materials that may reflect through the transfer
+    /// atlas (metallic, or smooth, by their factors; their textures decide
+    /// per texel), and the receivers that do.
     pub glossy: crate::bake::glossy::GlossyMode,
     pub glossy_materials: Vec<String>,
+    pub glossy_receivers: usize,
     #[serde(flatten)]
     pub bundles: BundleStats,
     /// Punctual lights baked as direct light.
