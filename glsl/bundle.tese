@@ -45,9 +45,9 @@ void main() {
     out_flags = first.flags;
     out_vertex_radiance = vec3(0.0);
     if ((first.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
+        bool glossy = pass_uses_atlas() && (first.flags & VERTEX_FLAG_GLOSSY) != 0u;
         for (int i = 0; i < 3; ++i) {
             uint entry = vertices[in_vertex[i]].radiance_source;
-            bool glossy = pass_uses_atlas() && (first.flags & VERTEX_FLAG_GLOSSY) != 0u;
             vec3 transfer = glossy ? atlas_transfer(entry) : vec3(0.0);
             out_vertex_radiance += (radiance_cache[entry].rgb + transfer) * b[i];
         }

@@ -117,12 +117,12 @@ float luminance(vec3 rgb) {
 // to a single random pair of directions.
 void write_transfer(uint texel, TexelSample s, vec3 radiance) {
     GlossyReceiver g = glossy_receivers[texel];
-    uint k = bundle.direction_index;
-    vec4 next_direction = pass_directions[k + 1u];
     if (g.model == GLOSSY_NONE) {
         return;
     }
+    uint k = bundle.direction_index;
     glossy_history[g.history + k % uint(GLOSSY_HISTORY)] = uvec2(pack_rgb9e5(radiance), k + 1u);
+    vec4 next_direction = pass_directions[k + 1u];
     if (next_direction.w == 0.0) {
         return;
     }

@@ -31,7 +31,7 @@ use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
 use crate::bake::tracer::{PassRequest, Tracer};
-use crate::bake::transfer_atlas::{atlas_lobes, TransferAtlas, TransferAtlasMemory};
+use crate::bake::transfer_atlas::{TransferAtlas, TransferAtlasMemory};
 use crate::directions::{bundle_directions, bundle_frames, BundleFrame};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, GlossyReceiver, LightParams};
@@ -242,8 +242,8 @@ impl<'a> BundleTracer<'a> {
         settings: &'a BakeSettings,
     ) -> Result<Self> {
         let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
-        let lobes = atlas_lobes(texels, settings);
-        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings, lobes.as_deref());
+        let lobes = texels.glossy_lobes.as_deref();
+        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings, lobes);
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
@@ -271,7 +271,7 @@ impl<'a> BundleTracer<'a> {
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =
             TessellationCheck::new(&device, &mut submitter, &pipeline_layout, &memory.tessellation_check, texels)?;
-        let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes.as_deref())?;
+        let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes)?;
         let mut gpu = BundleGpu {
             timestamps: TimestampQueries::new(&device, "stage timestamps", settings.directions_per_submit * 3)?,
             gpu_seconds: (0.0, 0.0),

@@ -23,7 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
-use crate::bake::glossy::{direct_light_direction, glossy_brdf, glossy_receivers, sample_lobe};
+use crate::bake::glossy::{direct_light_direction, glossy_brdf, sample_lobe};
 use crate::bake::lights::{light_irradiance_vector, sun_directions};
 use crate::bake::memory::MemoryPlan;
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
@@ -128,8 +128,8 @@ fn direct_at(
 /// The glossy surfaces as the CPU tracer reflects them (see
 /// [`crate::bake::glossy`]): per receiver its lobe, and per radiance-cache
 /// entry its receiver.
-struct GlossySurfaces {
-    lobes: Vec<GlossyReceiver>,
+struct GlossySurfaces<'a> {
+    lobes: &'a [GlossyReceiver],
     entry_receiver: Vec<u32>,
     /// The light passes' moments per receiver, once direct light is known.
     direct: Vec<RadianceMoments>,
@@ -144,13 +144,13 @@ pub struct CpuTracer<'a> {
     bvh: SceneBvh<'a>,
     lights: &'a [PunctualLight],
     settings: &'a BakeSettings,
-    glossy: Option<GlossySurfaces>,
+    glossy: Option<GlossySurfaces<'a>>,
 }
 
 impl<'a> CpuTracer<'a> {
     /// Builds the BVH of the bundle geometry.
     pub fn new(texels: &'a TexelData, lights: &'a [PunctualLight], settings: &'a BakeSettings) -> Self {
-        let glossy = glossy_receivers(&texels.receivers, settings.glossy).map(|lobes| {
+        let glossy = texels.glossy_lobes.as_deref().map(|lobes| {
             let mut entry_receiver = vec![u32::MAX; texels.cache_len as usize];
             for (r, &entry) in texels.receivers.cache_index.iter().enumerate() {
                 entry_receiver[entry as usize] = r as u32;
@@ -162,7 +162,7 @@ impl<'a> CpuTracer<'a> {
 
     /// The receiver whose texel (nearest) or vertex (nearest corner) a hit
     /// lands on.
-    fn hit_receiver(&self, glossy: &GlossySurfaces, hit: &Hit) -> Option<usize> {
+    fn hit_receiver(&self, glossy: &GlossySurfaces<'_>, hit: &Hit) -> Option<usize> {
         let texels = self.bvh.texels;
         let corners = &texels.indices[hit.triangle * 3..hit.triangle * 3 + 3];
         let first = &texels.vertices[corners[0] as usize];

@@ -38,7 +38,7 @@
 
 use glam::Vec3;
 
-use crate::bake::texels::{Receivers, Specular};
+use crate::bake::texels::{Receivers, Specular, TexelData};
 use crate::gpu::interface::GlossyReceiver;
 use crate::gpu::shared;
 use crate::scene::{Material, Scene};
@@ -102,7 +102,7 @@ pub fn glossy_materials(scene: &Scene, mode: GlossyMode) -> (Vec<String>, Vec<St
 /// The atlas's view of every receiver; `None` when nothing goes through
 /// the atlas.
 /// Each glossy one gets its own `GLOSSY_HISTORY` slots, in order.
-pub fn glossy_receivers(receivers: &Receivers, mode: GlossyMode) -> Option<Vec<GlossyReceiver>> {
+fn glossy_receivers(receivers: &Receivers, mode: GlossyMode) -> Option<Vec<GlossyReceiver>> {
     let mut slots = 0u32;
     let mut lobe = |r: usize| -> GlossyReceiver {
         let Specular { f0, roughness, glossy_material } = receivers.specular[r];
@@ -139,9 +139,26 @@ fn receiver_is_glossy(f0: Vec3, roughness: f32) -> bool {
     f0.max_element() > 0.045 || roughness < GLOSSY_ROUGHNESS_LIMIT
 }
 
+/// How many of the lobes reflect through the atlas.
+pub fn glossy_count(lobes: &[GlossyReceiver]) -> usize {
+    lobes.iter().filter(|g| g.model != shared::GLOSSY_NONE).count()
+}
+
 /// Slots of the glossy history the lobes use.
 pub fn history_slots(lobes: &[GlossyReceiver]) -> u32 {
-    lobes.iter().filter(|g| g.model != shared::GLOSSY_NONE).count() as u32 * shared::GLOSSY_HISTORY
+    glossy_count(lobes) as u32 * shared::GLOSSY_HISTORY
+}
+
+/// The bake stage that decides, once for both backends, what reflects
+/// through the atlas under `mode`: every receiver's lobe, and for the
+/// atlas check every surface's diffuse reflection (whose fragments then
+/// all read the atlas).
+pub fn route_through_atlas(texels: &mut TexelData, mode: GlossyMode) {
+    texels.glossy_lobes = glossy_receivers(&texels.receivers, mode);
+    texels.diffuse_through_atlas = mode == GlossyMode::LambertThroughAtlas;
+    if texels.diffuse_through_atlas {
+        texels.vertices.iter_mut().for_each(|v| v.flags |= shared::VERTEX_FLAG_GLOSSY);
+    }
 }
 
 /// `glossy_brdf` of `glsl/brdf.glsl`: f_r for light from `wi` leaving

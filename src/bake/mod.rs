@@ -90,10 +90,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
     let mut timings = StageTimings::default();
     let emitters = EmitterSelection::select(scene, settings);
     let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
-    texels.diffuse_through_atlas = settings.glossy == glossy::GlossyMode::LambertThroughAtlas;
-    if texels.diffuse_through_atlas {
-        texels.vertices.iter_mut().for_each(|v| v.flags |= crate::gpu::shared::VERTEX_FLAG_GLOSSY);
-    }
+    glossy::route_through_atlas(&mut texels, settings.glossy);
     if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
         return Err(crate::error::BakeError::InvalidSetting {
             setting: "--backend",
@@ -142,8 +139,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
         directional: settings.directional,
         glossy: settings.glossy,
         glossy_materials,
-        glossy_receivers: glossy::glossy_receivers(&texels.receivers, settings.glossy)
-            .map_or(0, |lobes| lobes.iter().filter(|g| g.model != crate::gpu::shared::GLOSSY_NONE).count()),
+        glossy_receivers: texels.glossy_lobes.as_deref().map_or(0, glossy::glossy_count),
         bundles: report.bundles,
         lights: lights
             .iter()

@@ -28,9 +28,9 @@ use crate::bake::emitters::EmitterSelection;
 use crate::bake::settings::BakeSettings;
 use crate::bake::tessellation::{IndexRange, Tessellator};
 use crate::error::{BakeError, Result};
-use crate::gpu::interface::{BundleVertex, LightmapInfo, TexelSample};
+use crate::gpu::interface::{BundleVertex, GlossyReceiver, LightmapInfo, TexelSample};
 use crate::gpu::shared;
-use crate::scene::{MeshInstance, Scene};
+use crate::scene::{Material, MeshInstance, Reflectance, Scene};
 
 pub const SAMPLES_PER_TEXEL: usize = shared::SAMPLES_PER_TEXEL as usize;
 const SUBSAMPLES: usize = 4;
@@ -101,6 +101,16 @@ pub struct Specular {
     pub glossy_material: bool,
 }
 
+impl Specular {
+    fn of(material: &Material, reflectance: Reflectance) -> Self {
+        Specular {
+            f0: reflectance.f0,
+            roughness: reflectance.roughness,
+            glossy_material: crate::bake::glossy::material_is_glossy(material),
+        }
+    }
+}
+
 impl Receivers {
     pub fn len(&self) -> usize {
         self.kinds.len()
@@ -148,8 +158,10 @@ pub struct TexelData {
     pub tessellated_draws: Vec<IndexRange>,
     pub tessellator: Tessellator,
     pub cut_outs: CutOuts,
-    /// `--glossy` is the atlas check: diffuse reflection goes through the
-    /// transfer atlas, not the radiance cache.
+    /// Every receiver's lobe for the transfer atlas, when anything
+    /// reflects through it, and whether diffuse reflection does too (the
+    /// atlas check): set by [`crate::bake::glossy::route_through_atlas`].
+    pub glossy_lobes: Option<Vec<GlossyReceiver>>,
     pub diffuse_through_atlas: bool,
     /// The box around the scene, tessellated surfaces included, and its
     /// bounding sphere.
@@ -241,19 +253,17 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     let material = &scene.materials[material_index as usize];
     let emission = material.emission(&texcoords);
     let sampled = surface.emitters.is_sampled(surface.index, material_index);
+    let reflectance = material.reflectance(&texcoords, color);
     SurfacePoint {
         sample: TexelSample {
             position: position.extend(1.0).to_array(),
             shading_normal: shading.extend(0.0).to_array(),
             geometric_normal: geometric.extend(concavity).to_array(),
         },
-        albedo: material.diffuse_albedo(&texcoords, color),
+        albedo: reflectance.albedo,
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
         cut_away: surface.cut_outs.is_triangle_point_cut_away(scene, surface.index, triangle, b),
-        specular: {
-            let (f0, roughness) = material.specular(&texcoords, color);
-            Specular { f0, roughness, glossy_material: crate::bake::glossy::material_is_glossy(material) }
-        },
+        specular: Specular::of(material, reflectance),
     }
 }
 
@@ -444,6 +454,7 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         tessellated_draws: indices.tessellated_draws,
         tessellator,
         cut_outs,
+        glossy_lobes: None,
         diffuse_through_atlas: false,
         bounds,
         center,
@@ -488,13 +499,11 @@ fn bundle_vertices(
                     let entry = *cache_len;
                     *cache_len += 1;
                     let texcoords: Vec<Vec2> = instance.texcoords.iter().map(|set| set[v]).collect();
-                    let (albedo, emission) = material
-                        .map(|m| (m.diffuse_albedo(&texcoords, instance.colors[v]), m.emission(&texcoords)))
-                        .unwrap_or((Vec3::ZERO, Vec3::ZERO));
-                    let specular = material.map_or(Specular::default(), |m| {
-                        let (f0, roughness) = m.specular(&texcoords, instance.colors[v]);
-                        Specular { f0, roughness, glossy_material: crate::bake::glossy::material_is_glossy(m) }
-                    });
+                    let (albedo, emission, specular) =
+                        material.map_or((Vec3::ZERO, Vec3::ZERO, Specular::default()), |m| {
+                            let reflectance = m.reflectance(&texcoords, instance.colors[v]);
+                            (reflectance.albedo, m.emission(&texcoords), Specular::of(m, reflectance))
+                        });
                     let mut normal = instance.normals[v].try_normalize().unwrap_or(Vec3::Y);
                     let mut position = *position;
                     if let Some(triangle) = vertex_triangle[v] {

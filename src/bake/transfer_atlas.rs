@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
-use crate::bake::glossy::{glossy_receivers, history_slots, GLOSSY_WARM_UP};
+use crate::bake::glossy::{history_slots, GLOSSY_WARM_UP};
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
@@ -110,9 +110,4 @@ impl TransferAtlas {
             (shared::BINDING_GLOSSY_HISTORY, &self.history),
         ]
     }
-}
-
-/// The lobes the atlas serves, from the texels and `--glossy`.
-pub fn atlas_lobes(texels: &TexelData, settings: &BakeSettings) -> Option<Vec<GlossyReceiver>> {
-    glossy_receivers(&texels.receivers, settings.glossy)
 }

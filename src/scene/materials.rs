@@ -46,29 +46,38 @@ impl Material {
     /// point's TEXCOORD_n values by n; a texture whose set is missing is
     /// sampled at (0, 0).
     pub fn diffuse_albedo(&self, texcoords: &[Vec2], color: Vec4) -> Vec3 {
-        let base = self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color;
-        let metallic = (self.metallic_factor * sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords).z)
-            .clamp(0.0, 1.0);
-        (base.truncate() * (1.0 - metallic)).clamp(Vec3::ZERO, Vec3::ONE)
+        self.reflectance(texcoords, color).albedo
     }
 
-    /// The specular lobe of glTF's metallic-roughness model at a point:
-    /// F0 = mix(0.04, baseColor, metallic) and the perceptual roughness
-    /// (roughnessFactor × the metallicRoughness texture's green channel).
-    pub fn specular(&self, texcoords: &[Vec2], color: Vec4) -> (Vec3, f32) {
-        let base = (self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color)
-            .truncate()
-            .clamp(Vec3::ZERO, Vec3::ONE);
-        let metal_roughness = sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords);
-        let metallic = (self.metallic_factor * metal_roughness.z).clamp(0.0, 1.0);
-        let roughness = (self.roughness_factor * metal_roughness.y).clamp(0.0, 1.0);
-        (Vec3::splat(0.04).lerp(base, metallic), roughness)
+    /// What glTF's metallic-roughness model reflects at a point, from one
+    /// lookup of each texture: the diffuse albedo of [`Self::diffuse_albedo`],
+    /// and the specular lobe's F0 = mix(0.04, baseColor, metallic) and
+    /// perceptual roughness (roughnessFactor × the metallicRoughness
+    /// texture's green channel).
+    pub fn reflectance(&self, texcoords: &[Vec2], color: Vec4) -> Reflectance {
+        let base = self.base_color_factor * sample_or_one(self.base_color_texture.as_ref(), texcoords) * color;
+        let texture = sample_or_one(self.metallic_roughness_texture.as_ref(), texcoords);
+        let metallic = (self.metallic_factor * texture.z).clamp(0.0, 1.0);
+        let base = base.truncate();
+        Reflectance {
+            albedo: (base * (1.0 - metallic)).clamp(Vec3::ZERO, Vec3::ONE),
+            f0: Vec3::splat(0.04).lerp(base.clamp(Vec3::ZERO, Vec3::ONE), metallic),
+            roughness: (self.roughness_factor * texture.y).clamp(0.0, 1.0),
+        }
     }
 
     /// Emitted radiance: emissive (factor × strength) × emissiveTexture.rgb.
     pub fn emission(&self, texcoords: &[Vec2]) -> Vec3 {
         self.emissive * sample_or_one(self.emissive_texture.as_ref(), texcoords).truncate()
     }
+}
+
+/// A material's reflection at a point (see [`Material::reflectance`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reflectance {
+    pub albedo: Vec3,
+    pub f0: Vec3,
+    pub roughness: f32,
 }
 
 /// A missing texture multiplies by one, as glTF specifies.

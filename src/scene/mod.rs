@@ -32,6 +32,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
+pub use materials::Reflectance;
 pub use types::{LightKind, Material, MeshInstance, PunctualLight, Scene, SceneCamera, SceneNode, Texture};
 
 use crate::error::BakeError;
