@@ -156,6 +156,12 @@ enum Glossy {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Switch {
+    On,
+    Off,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Directional {
     None,
     Sh1,
@@ -191,6 +197,12 @@ struct BakeArgs {
     /// Size of the fragment pool in MiB (12 bytes per fragment).
     #[arg(long, default_value_t = bake_defaults().fragment_pool_mib)]
     fragment_pool_mib: u64,
+    /// `on`: predict each direction's fragments from the projected
+    /// triangle areas and split its tiles before rendering, so that passes
+    /// are not wasted on pool overflows; `off`: split only after an
+    /// overflow.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    fragment_prediction: Switch,
     /// Bundle passes (a direction, or a tile of one) per GPU submission.
     #[arg(long, default_value_t = bake_defaults().directions_per_submit)]
     directions_per_submit: u32,
@@ -504,6 +516,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         seed: args.seed,
         bundle_resolution: args.bundle_resolution.0,
         fragment_pool_mib: args.fragment_pool_mib,
+        predict_fragments: args.fragment_prediction == Switch::On,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
         tiles: args.tiles,

@@ -38,8 +38,17 @@ impl TwoSided for MeshSpec {
     }
 }
 
+fn max_relative_difference(a: &bundlebake::bake::BakeOutput, b: &bundlebake::bake::BakeOutput) -> f32 {
+    let mut worst = 0f32;
+    for (a, b) in a.lightmaps.iter().flatten().zip(b.lightmaps.iter().flatten()) {
+        let scale = a.max_element().max(1e-6);
+        worst = worst.max((*a - *b).abs().max_element() / scale);
+    }
+    worst
+}
+
 #[test]
-fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
+fn tiny_pool_with_retries_or_predicted_tiles_matches_a_pool_beyond_one_binding() {
     let scene = stacked_layers(&test_dir("tiny_pool"));
     let mut settings = test_settings();
     settings.directions = 32;
@@ -51,22 +60,23 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
     settings.fragment_pool_mib = 256;
     let big = bake_checked(&scene, &settings);
     settings.fragment_pool_mib = 1;
+    settings.predict_fragments = false;
     let tiny = bake_checked(&scene, &settings);
+    settings.predict_fragments = true;
+    let predicted = bake_checked(&scene, &settings);
 
-    println!(
-        "256 MiB pool: {} passes, {} overflowed, peak {} fragments/direction ({:.1}% of pool)",
-        big.stats.bundles.bundle_passes,
-        big.stats.bundles.overflowed_passes,
-        big.stats.bundles.peak_fragments_per_direction,
-        big.stats.bundles.peak_pool_occupancy * 100.0
-    );
-    println!(
-        "1 MiB pool: {} passes, {} overflowed, {} retried, peak pass {:.1}% of pool",
-        tiny.stats.bundles.bundle_passes,
-        tiny.stats.bundles.overflowed_passes,
-        tiny.stats.bundles.retried_passes,
-        tiny.stats.bundles.peak_pool_occupancy * 100.0
-    );
+    for (name, bake) in [("256 MiB pool", &big), ("1 MiB, retry only", &tiny), ("1 MiB, predicted", &predicted)] {
+        let b = &bake.stats.bundles;
+        println!(
+            "{name}: {} passes, {} overflowed, {} retried, peak {} fragments/direction, peak pass {:.1}% of pool, prediction {:?}",
+            b.bundle_passes,
+            b.overflowed_passes,
+            b.retried_passes,
+            b.peak_fragments_per_direction,
+            b.peak_pool_occupancy * 100.0,
+            b.prediction
+        );
+    }
     assert_eq!(big.stats.bundles.overflowed_passes, 0);
     assert!(tiny.stats.bundles.overflowed_passes > 0 && tiny.stats.bundles.retried_passes > 0);
     assert!(
@@ -78,14 +88,23 @@ fn tiny_pool_with_retries_matches_a_pool_beyond_one_binding() {
         (big.stats.bundles.peak_fragments_per_direction as f64, tiny.stats.bundles.peak_fragments_per_direction as f64);
     assert!((a - b).abs() / a < 1e-3, "fragments per direction: {a} untiled vs {b} tiled");
 
-    let mut worst = 0f32;
-    for (a, b) in big.lightmaps.iter().flatten().zip(tiny.lightmaps.iter().flatten()) {
-        let scale = a.max_element().max(1e-6);
-        worst = worst.max((*a - *b).abs().max_element() / scale);
-    }
-    println!("max relative difference {worst:e}");
+    let worst = max_relative_difference(&big, &tiny);
+    println!("retry only: max relative difference {worst:e}");
     assert!(worst <= 1e-5, "lightmaps differ by {worst}");
     assert!(big.lightmaps[0].iter().all(|v| v.x > 0.0));
+
+    // Predicted tiling: (almost) no pass wasted, the same light.
+    let b = &predicted.stats.bundles;
+    let prediction = b.prediction.expect("the prediction is on");
+    let wasted = b.overflowed_passes as f64 / b.bundle_passes as f64;
+    println!("predicted: {:.2}% of passes wasted", wasted * 100.0);
+    assert!(wasted < 0.02, "{} of {} passes overflowed", b.overflowed_passes, b.bundle_passes);
+    assert!(prediction.presplit_tiles > 0);
+    let ratio = prediction.actual_fragments as f64 / prediction.predicted_fragments;
+    assert!((0.8..=1.05).contains(&ratio), "actual / predicted fragments {ratio}");
+    let worst = max_relative_difference(&big, &predicted);
+    println!("predicted: max relative difference {worst:e}");
+    assert!(worst <= 1e-6, "lightmaps differ by {worst}");
 }
 
 /// A closed room with walls 1 cm thick standing on open ground under a

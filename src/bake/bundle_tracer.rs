@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 
+use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::lights::{light_params, light_templates, point_lights};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
@@ -337,6 +338,7 @@ impl<'a> BundleTracer<'a> {
             capacity: memory.bundles.node_capacity(),
             pool_mib: settings.fragment_pool_mib,
             counts: PassCounts::default(),
+            predictor: settings.predict_fragments.then(|| FragmentPredictor::new(&texels.vertices, &texels.indices)),
         };
         Ok(BundleTracer {
             gpu,
@@ -525,6 +527,7 @@ impl Tracer for BundleTracer<'_> {
                 bundle_passes: queue.counts.bundle_passes,
                 overflowed_passes: queue.counts.overflowed_passes,
                 retried_passes: queue.counts.retried_passes,
+                prediction: settings.predict_fragments.then_some(queue.counts.prediction),
                 light_passes: light_templates.len() as u32,
             },
             memory,

@@ -27,6 +27,7 @@ pub mod bundle_tracer;
 pub mod cpu_tracer;
 pub mod cut_outs;
 pub mod emitters;
+pub mod fragment_prediction;
 pub mod glossy;
 pub mod lights;
 pub mod memory;

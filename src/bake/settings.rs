@@ -52,6 +52,9 @@ pub struct BakeSettings {
     pub bundle_resolution: Option<u32>,
     /// Size of the fragment (linked-list node) pool.
     pub fragment_pool_mib: u64,
+    /// Split tiles before rendering where their predicted fragments would
+    /// overflow the pool ([`crate::bake::fragment_prediction`]).
+    pub predict_fragments: bool,
     /// Bundle passes (a direction, or one tile of it) per submission.
     pub directions_per_submit: u32,
     /// Refuse to start if the device memory the bake plans exceeds this.
@@ -100,6 +103,7 @@ impl Default for BakeSettings {
             seed: 1,
             bundle_resolution: None,
             fragment_pool_mib: 64,
+            predict_fragments: true,
             directions_per_submit: 16,
             vram_budget_mib: None,
             tiles: None,

@@ -68,6 +68,9 @@ pub struct BundleStats {
     pub bundle_passes: u64,
     pub overflowed_passes: u64,
     pub retried_passes: u64,
+    /// Predicted against actual fragments, and the tiles split ahead of
+    /// time (`None` with the prediction off or on the CPU backend).
+    pub prediction: Option<crate::bake::tile_queue::PredictionCounts>,
     /// Bundles traced for punctual lights.
     pub light_passes: u32,
 }

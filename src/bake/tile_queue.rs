@@ -9,9 +9,17 @@
 //! exactly the rays the untiled pass would: the result does not depend on
 //! the pool size or the tiling. Only a single ray that overflows the pool
 //! is an error.
+//!
+//! With a [`FragmentPredictor`], tiles are split before they are rendered
+//! where their predicted fragments exceed
+//! [`fragment_prediction::TARGET_OCCUPANCY`] of the pool, so that the retry
+//! is a fallback that almost never runs.
 
 use std::collections::VecDeque;
 
+use serde::Serialize;
+
+use crate::bake::fragment_prediction::{self, FragmentPredictor, PredictionGrid};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::BundlePush;
 
@@ -48,6 +56,31 @@ pub struct PassCounts {
     pub overflowed_passes: u64,
     pub retried_passes: u64,
     pub peak_pass_fragments: u64,
+    pub prediction: PredictionCounts,
+}
+
+/// How the fragment prediction fared over the predicted pass templates.
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+pub struct PredictionCounts {
+    /// Pass templates (directions, sun samples) that were predicted.
+    pub predicted_templates: u64,
+    pub predicted_fragments: f64,
+    pub actual_fragments: u64,
+    /// The largest ratio of actual to predicted fragments of one template.
+    pub worst_actual_over_predicted: f64,
+    /// Tile passes that exist because a prediction split their tile.
+    pub presplit_tiles: u64,
+}
+
+impl PredictionCounts {
+    fn record(&mut self, predicted: f64, actual: u64) {
+        self.predicted_templates += 1;
+        self.predicted_fragments += predicted;
+        self.actual_fragments += actual;
+        if predicted > 0.0 {
+            self.worst_actual_over_predicted = self.worst_actual_over_predicted.max(actual as f64 / predicted);
+        }
+    }
 }
 
 /// How templates become tile passes.
@@ -62,6 +95,8 @@ pub struct TileQueue {
     pub capacity: u64,
     pub pool_mib: u64,
     pub counts: PassCounts,
+    /// Splits tiles ahead of time; `None` leaves it all to the retry.
+    pub predictor: Option<FragmentPredictor>,
 }
 
 impl TileQueue {
@@ -77,16 +112,26 @@ impl TileQueue {
         done: &mut dyn FnMut(usize, u64),
     ) -> Result<()> {
         let (tiles, side) = (self.tiles, self.side);
-        let mut queue: VecDeque<TilePass> = (0..templates.len())
-            .flat_map(|template| {
-                (0..tiles * tiles).map(move |t| TilePass {
-                    template,
-                    origin: [(t % tiles) * side, (t / tiles) * side],
-                    extent: [side; 2],
-                })
-            })
+        let predictions: Vec<Option<PredictionGrid>> = templates
+            .iter()
+            .map(|t| self.predictor.as_ref().and_then(|predictor| predictor.predict(t, side)))
             .collect();
-        let mut pending = vec![tiles * tiles; templates.len()];
+        let limit = fragment_prediction::TARGET_OCCUPANCY * self.capacity as f64;
+        let mut queue = VecDeque::new();
+        let mut pending = vec![0u32; templates.len()];
+        for (template, prediction) in predictions.iter().enumerate() {
+            for t in 0..tiles * tiles {
+                let tile = TilePass { template, origin: [(t % tiles) * side, (t / tiles) * side], extent: [side; 2] };
+                let before = queue.len();
+                match prediction {
+                    Some(grid) => presplit(tile, grid, limit, &mut queue),
+                    None => queue.push_back(tile),
+                }
+                let added = (queue.len() - before) as u32;
+                self.counts.prediction.presplit_tiles += u64::from(added - 1);
+                pending[template] += added;
+            }
+        }
         let mut fragments = vec![0u64; templates.len()];
         while !queue.is_empty() {
             let take = queue.len().min(self.passes_per_submit as usize);
@@ -127,10 +172,25 @@ impl TileQueue {
                 fragments[tile.template] += count;
                 pending[tile.template] -= 1;
                 if pending[tile.template] == 0 {
+                    if let Some(grid) = &predictions[tile.template] {
+                        self.counts.prediction.record(grid.total(), fragments[tile.template]);
+                    }
                     done(tile.template, fragments[tile.template]);
                 }
             }
         }
         Ok(())
+    }
+}
+
+/// Queues `tile`, split into quarters (recursively) while its predicted
+/// fragments exceed `limit`.
+fn presplit(tile: TilePass, grid: &PredictionGrid, limit: f64, queue: &mut VecDeque<TilePass>) {
+    if tile.extent == [1, 1] || grid.tile(tile.origin, tile.extent) <= limit {
+        queue.push_back(tile);
+        return;
+    }
+    for child in tile.split(2) {
+        presplit(child, grid, limit, queue);
     }
 }
