@@ -59,7 +59,7 @@ pub type OutputFiles = Vec<(String, Vec<u8>)>;
 pub fn baked_gltf(
     scene: &Scene,
     report: &BakeReport,
-    output: &BakeOutput,
+    outputs: &[BakeOutput],
     lightmap_uv_set: u32,
 ) -> Result<OutputFiles> {
     let source = &scene.path;
@@ -98,14 +98,15 @@ pub fn baked_gltf(
 
     let generated_uv_sets = write_generated_meshes(&mut document, scene, &mut files);
 
-    let radiance = baked_radiance(output);
+    let radiance: Vec<Vec<Vec<Vec3>>> = outputs.iter().map(baked_radiance).collect();
     let mut baked_material_of: HashMap<(usize, usize), usize> = HashMap::new();
-    for (l, record) in report.lightmaps.iter().enumerate() {
+    for record in report.lightmaps.iter().filter(|r| !r.frozen) {
+        let (output, l) = (&outputs[record.source.output], record.source.lightmap);
         let lightmap = &output.texels.lightmaps[l];
         let instance = &scene.instances[lightmap.instance];
         let uv_set = generated_uv_sets.get(&lightmap.instance).copied().unwrap_or(lightmap_uv_set);
         let png_name = record.file.replace(".exr", ".baked.png");
-        let rgba = tone_mapped_rgba(&radiance[l], BAKED_PNG_EXPOSURE);
+        let rgba = tone_mapped_rgba(&radiance[record.source.output][l], BAKED_PNG_EXPOSURE);
         files.push((png_name.clone(), png_bytes(lightmap.width, lightmap.height, &rgba)?));
         let image_index =
             push(&mut document, "images", json!({"uri": png_name, "name": format!("{} baked light", record.node)}));

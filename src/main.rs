@@ -3,15 +3,17 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use bundlebake::bake::regions::{FrozenCache, RegionSpec};
 use bundlebake::bake::texels::LayoutSettings;
-use bundlebake::bake::{bake, BakeEvent, BakeSettings};
+use bundlebake::bake::{bake_split, BakeEvent, BakeSettings};
 use bundlebake::gpu::{device, DeviceSelection, Instance};
-use bundlebake::output::{report, write_atomically, write_bake};
+use bundlebake::output::{keep_frozen_records, report_split, write_atomically, write_split};
 use bundlebake::picture::png_bytes;
 use bundlebake::preview::{render_preview, write_png, CameraSpec, PreviewMode, PreviewSettings};
 use bundlebake::scene::tessellation::TessellationOverride;
@@ -298,6 +300,25 @@ struct BakeArgs {
     /// Every lightmap this many texels on a side (overrides the density).
     #[arg(long)]
     resolution: Option<u32>,
+    /// Bake only the lightmaps of the instances whose bounds intersect the
+    /// box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z at full resolution (and write
+    /// only those); the rest are baked along as proxies at --proxy-scale.
+    #[arg(long, value_parser = parse_box, conflicts_with = "only")]
+    region: Option<(Vec3, Vec3)>,
+    /// Bake only these nodes (names, or #N for the N-th mesh instance as
+    /// bake.json numbers them), like --region.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// With --only or --region: the bake in DIR (its bake.json and
+    /// lightmaps) is the frozen light of every other node; only the
+    /// region's lightmaps are re-baked. With --out DIR the same, the other
+    /// files stay as they are.
+    #[arg(long)]
+    previous: Option<PathBuf>,
+    /// Side scale of the lightmaps outside the region (proxies, and the
+    /// frozen lightmaps as the bake reads them).
+    #[arg(long, default_value_t = bake_defaults().proxy_scale)]
+    proxy_scale: f32,
     /// Bake an irradiance volume over the box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z.
     #[arg(long, value_parser = parse_box, conflicts_with = "volume_node")]
     volume: Option<(Vec3, Vec3)>,
@@ -480,7 +501,7 @@ fn write_report(
     scene: &Scene,
     dir: &std::path::Path,
     report: &bundlebake::output::BakeReport,
-    output: &bundlebake::bake::BakeOutput,
+    outputs: &[bundlebake::bake::BakeOutput],
     settings: &BakeSettings,
 ) -> Result<(), BakeError> {
     let mean: f32 = report.lightmaps.iter().map(|l| l.mean_irradiance.iter().sum::<f32>() / 3.0).sum::<f32>()
@@ -494,7 +515,7 @@ fn write_report(
         ..PreviewSettings::default()
     };
     let preview = render_preview(scene, dir, &preview_settings).and_then(|p| png_bytes(p.width, p.height, &p.rgba));
-    let html = bundlebake::report_html::report_html(report, output, preview.as_deref().map_err(|e| e.to_string()))?;
+    let html = bundlebake::report_html::report_html(report, outputs, preview.as_deref().map_err(|e| e.to_string()))?;
     write_atomically(&dir.join("report.html"), html.as_bytes())
 }
 
@@ -530,6 +551,13 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             fixed_resolution: args.resolution,
         },
         volume,
+        region: match (&args.region, args.only.is_empty()) {
+            (Some((min, max)), _) => Some(RegionSpec::Box { min: *min, max: *max }),
+            (None, false) => Some(RegionSpec::Nodes(args.only.clone())),
+            (None, true) => None,
+        },
+        proxy_scale: args.proxy_scale,
+        frozen: args.previous.as_deref().map(|dir| FrozenCache::load(scene, dir).map(Arc::new)).transpose()?,
         sky_map: args
             .sky_map
             .as_deref()
@@ -679,9 +707,18 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let output = bake(&scene, &settings, &mut |event| match event {
+    let outputs = bake_split(&scene, &settings, &mut |event| match event {
         BakeEvent::Plan(plan) if !quiet => bar.suspend(|| eprintln!("{}", plan.table())),
         BakeEvent::Plan(_) => {}
+        BakeEvent::Regions(plan) if !quiet => bar.suspend(|| {
+            eprintln!(
+                "the scene's memory plan exceeds --vram-budget-mib: baking it as {} regions, one after another; \
+                 the largest region's {}",
+                plan.regions.len(),
+                plan.largest.table()
+            )
+        }),
+        BakeEvent::Regions(_) => {}
         BakeEvent::Progress(p) => {
             bar.set_message(match p.passes {
                 Some(passes) => format!("pass {}/{passes}", p.pass + 1),
@@ -693,33 +730,46 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
     })?;
     bar.finish_and_clear();
     if !quiet {
-        for warning in &output.stats.warnings {
+        let mut shown = std::collections::HashSet::new();
+        for warning in outputs.iter().flat_map(|o| &o.stats.warnings).filter(|w| shown.insert(*w)) {
             eprintln!("warning: {warning}");
         }
     }
-    let mut report = report(&scene, &output);
+    let mut report = report_split(&scene, &outputs);
     report.generated_lightmap_uvs = generated;
     report.tessellation_override = (!tessellation_override.is_empty()).then_some(tessellation_override);
+    if let Some(previous) = args.previous.as_deref().filter(|p| same_directory(p, &args.out)) {
+        keep_frozen_records(&mut report, previous)?;
+    }
     let mut extra = Vec::new();
     if args.write_gltf {
-        extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &output, args.uv_set)?);
+        extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &outputs, args.uv_set)?);
     }
-    write_bake(&args.out, &report, &output, &extra)?;
+    write_split(&args.out, &report, &outputs, &extra)?;
     if args.report {
-        write_report(&scene, &args.out, &report, &output, &settings)?;
+        write_report(&scene, &args.out, &report, &outputs, &settings)?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
     } else if !quiet {
         print_summary(&args.out, &report);
     }
-    if settings.validate && output.stats.validation_messages > 0 {
+    let messages: u64 = outputs.iter().map(|o| o.stats.validation_messages).sum();
+    if settings.validate && messages > 0 {
         return Err(BakeError::Validation {
-            count: output.stats.validation_messages,
-            first: output.validation_messages.first().cloned().unwrap_or_default(),
+            count: messages,
+            first: outputs.iter().flat_map(|o| o.validation_messages.first()).next().cloned().unwrap_or_default(),
         });
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Whether two paths name one directory (the second may not exist yet).
+fn same_directory(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
 }
 
 /// The scaling suite's production scene with generated lightmap UVs

@@ -22,10 +22,21 @@ use crate::scene::unwrap::GeneratedUvsReport;
 use crate::scene::Scene;
 use crate::volume::{write_exr, VolumeReport};
 
+/// Which output of a bake, and which of its lightmaps, a record is (a
+/// split bake has one output per region).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LightmapSource {
+    pub output: usize,
+    pub lightmap: usize,
+}
+
 /// One lightmap's entry in `bake.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct LightmapRecord {
     pub node: String,
+    /// The node's mesh instance, numbered in scene order (`--only #N`).
+    #[serde(default)]
+    pub instance: usize,
     pub mesh: String,
     pub file: String,
     pub width: u32,
@@ -38,6 +49,12 @@ pub struct LightmapRecord {
     /// values were filled from valid neighbours.
     pub invalid_texels: usize,
     pub mean_irradiance: [f32; 3],
+    /// Kept from the previous bake by a partial re-bake in place: this bake
+    /// did not write it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub frozen: bool,
+    #[serde(skip)]
+    pub source: LightmapSource,
 }
 
 /// The whole `bake.json`.
@@ -56,6 +73,9 @@ pub struct BakeReport {
     pub invalid_back_face_fraction: f32,
     /// The irradiance volume, when one was baked (also in `volume.json`).
     pub volume: Option<VolumeReport>,
+    /// A split bake's regions (`bake` is then the first region's, with the
+    /// memory plan of the largest).
+    pub regions: Vec<crate::bake::regions::RegionReport>,
     pub bake: BakeStats,
 }
 
@@ -104,20 +124,27 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
         .lightmaps
         .iter()
         .enumerate()
-        .map(|(l, lightmap)| {
+        // Every lightmap takes its name, so that the names do not depend on
+        // which of them a split bake bakes.
+        .map(|(l, lightmap)| (l, lightmap, file_safe_name(&scene.instances[lightmap.instance].node_name, &mut taken)))
+        .filter(|(_, lightmap, _)| lightmap.role == crate::bake::regions::LightmapRole::Baked)
+        .map(|(l, lightmap, name)| {
             let instance = &scene.instances[lightmap.instance];
             let image = &output.lightmaps[l];
             let mean = image.iter().copied().sum::<glam::Vec3>() / image.len().max(1) as f32;
             LightmapRecord {
                 node: instance.node_name.clone(),
+                instance: lightmap.instance,
                 mesh: instance.mesh_name.clone(),
-                file: format!("{}.exr", file_safe_name(&instance.node_name, &mut taken)),
+                file: format!("{name}.exr"),
                 width: lightmap.width,
                 height: lightmap.height,
                 texel_count: texel_counts[l],
                 coverage: if covered_area[l] > 0.0 { valid_area[l] / covered_area[l] } else { 0.0 },
                 invalid_texels: invalid[l],
                 mean_irradiance: mean.to_array(),
+                frozen: false,
+                source: LightmapSource { output: 0, lightmap: l },
             }
         })
         .collect();
@@ -135,8 +162,36 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
         warnings: scene.warnings.iter().chain(&output.stats.warnings).cloned().collect(),
         invalid_back_face_fraction: INVALID_BACK_FACE_FRACTION,
         volume: output.volume.as_ref().map(VolumeReport::new),
+        regions: output.stats.region.iter().cloned().collect(),
         bake: output.stats.clone(),
     }
+}
+
+/// The report of a bake in regions: every region's lightmaps, warnings
+/// and region records; the first region's stats, with the memory plan of
+/// the largest region and the time of all. `outputs` is not empty.
+pub fn report_split(scene: &Scene, outputs: &[BakeOutput]) -> BakeReport {
+    let mut reports = outputs.iter().map(|o| report(scene, o));
+    let mut merged = reports.next().expect("a bake has at least one output");
+    for (k, region) in reports.enumerate() {
+        for mut record in region.lightmaps {
+            record.source.output = k + 1;
+            merged.lightmaps.push(record);
+        }
+        for warning in region.warnings {
+            if !merged.warnings.contains(&warning) {
+                merged.warnings.push(warning);
+            }
+        }
+        merged.regions.extend(region.regions);
+        merged.volume = merged.volume.or(region.volume);
+        merged.bake.timings.total += region.bake.timings.total;
+        if region.bake.memory.device_local_bytes > merged.bake.memory.device_local_bytes {
+            merged.bake.memory = region.bake.memory;
+        }
+    }
+    merged.lightmaps.sort_by_key(|r| r.instance);
+    merged
 }
 
 struct PendingFile {
@@ -165,6 +220,88 @@ fn pending(dir: &Path, file: &str) -> PendingFile {
     let name = destination.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let temporary = destination.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     PendingFile { temporary, destination }
+}
+
+/// A partial re-bake written over the previous bake in `previous`: its
+/// records of the lightmaps this bake did not make stay listed, marked
+/// frozen (their files stay as they are).
+pub fn keep_frozen_records(report: &mut BakeReport, previous: &Path) -> Result<()> {
+    let (path, previous) = read_bake_report(previous, "--previous")?;
+    let records: Vec<LightmapRecord> = serde_json::from_value(previous["lightmaps"].clone()).map_err(|e| {
+        BakeError::InvalidSetting { setting: "--previous", problem: format!("{}: {e}", path.display()) }
+    })?;
+    for mut record in records {
+        if !report.lightmaps.iter().any(|r| r.file == record.file) {
+            record.frozen = true;
+            report.lightmaps.push(record);
+        }
+    }
+    report.lightmaps.sort_by_key(|r| r.instance);
+    Ok(())
+}
+
+/// One lightmap of a written bake, read back.
+pub struct ReadLightmap {
+    pub instance: usize,
+    pub width: u32,
+    pub height: u32,
+    /// RGBA per texel, row-major, row 0 at v = 0.
+    pub rgba: Vec<[f32; 4]>,
+}
+
+/// `DIR/bake.json` of the bake in `dir`, parsed, and its path; `setting`
+/// names the option that pointed at it in errors.
+pub fn read_bake_report(dir: &Path, setting: &'static str) -> Result<(PathBuf, serde_json::Value)> {
+    let report_path = dir.join("bake.json");
+    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
+    let report = serde_json::from_str(&text)
+        .map_err(|e| BakeError::InvalidSetting { setting, problem: format!("{}: {e}", report_path.display()) })?;
+    Ok((report_path, report))
+}
+
+/// Every lightmap `bake.json` in `dir` lists, matched to `scene`'s
+/// instances by number where the record has one (and its node name
+/// agrees), by node name otherwise.
+pub fn read_lightmaps(scene: &Scene, dir: &Path, setting: &'static str) -> Result<Vec<ReadLightmap>> {
+    let (report_path, report) = read_bake_report(dir, setting)?;
+    let invalid = |problem: String| BakeError::InvalidSetting { setting, problem };
+    let mut lightmaps = Vec::new();
+    for entry in report["lightmaps"].as_array().cloned().unwrap_or_default() {
+        let (Some(node), Some(file)) = (entry["node"].as_str(), entry["file"].as_str()) else {
+            continue;
+        };
+        let numbered = entry["instance"].as_u64().map(|k| k as usize);
+        let instance = match numbered {
+            Some(k) if scene.instances.get(k).is_some_and(|i| i.node_name == node) => k,
+            Some(k) => {
+                return Err(invalid(format!(
+                    "{} lists instance {k} as node '{node}', but the scene's instance {k} is {}; was it baked from another scene?",
+                    report_path.display(),
+                    scene.instances.get(k).map_or("missing".to_owned(), |i| format!("'{}'", i.node_name))
+                )))
+            }
+            None => scene.instances.iter().position(|i| i.node_name == node).ok_or_else(|| {
+                invalid(format!("{} names node '{node}', which the scene does not have", report_path.display()))
+            })?,
+        };
+        let path = dir.join(file);
+        let image = exr::prelude::read_first_rgba_layer_from_file(
+            &path,
+            |resolution, _| (resolution.width(), vec![[0f32; 4]; resolution.width() * resolution.height()]),
+            |(width, texels), position, (r, g, b, a): (f32, f32, f32, f32)| {
+                texels[position.y() * *width + position.x()] = [r, g, b, a]
+            },
+        )
+        .map_err(|e| invalid(format!("{}: {e}", path.display())))?;
+        let size = image.layer_data.size;
+        lightmaps.push(ReadLightmap {
+            instance,
+            width: size.width() as u32,
+            height: size.height() as u32,
+            rgba: image.layer_data.channel_data.pixels.1,
+        });
+    }
+    Ok(lightmaps)
 }
 
 /// Per texel of lightmap `l`: 1 where it baked validly, 0 where its value
@@ -212,6 +349,14 @@ fn write_channels(
 /// Writes every lightmap, `bake.json` and the `extra` files (name in `dir`,
 /// contents) into `dir`, atomically.
 pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &[(String, Vec<u8>)]) -> Result<()> {
+    write_split(dir, report, std::slice::from_ref(output), extra)
+}
+
+/// [`write_bake`] for the outputs of a bake in regions, as
+/// [`report_split`] reports them. Records of lightmaps this bake did not
+/// make (a partial re-bake in place keeps the frozen ones) have no output
+/// and are listed only.
+pub fn write_split(dir: &Path, report: &BakeReport, outputs: &[BakeOutput], extra: &[(String, Vec<u8>)]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
     let mut files = Vec::new();
     for (name, bytes) in extra {
@@ -222,10 +367,12 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &
         std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
         files.push(file);
     }
-    for (l, (record, image)) in report.lightmaps.iter().zip(&output.lightmaps).enumerate() {
+    for record in report.lightmaps.iter().filter(|r| !r.frozen) {
+        let LightmapSource { output, lightmap: l } = record.source;
+        let output = &outputs[output];
         let file = pending(dir, &record.file);
         let (width, height) = (record.width as usize, record.height as usize);
-        let mut layers = vec![("", image)];
+        let mut layers = vec![("", &output.lightmaps[l])];
         if let Some((direct, rest)) = &output.direct_lightmaps {
             layers.push(("direct.", &direct[l]));
             layers.push(("indirect.", &rest[l]));
@@ -237,7 +384,8 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &
             .map_err(|message| BakeError::Output { path: file.destination.clone(), message })?;
         files.push(file);
     }
-    if let (Some(volume), Some(volume_report)) = (&output.volume, &report.volume) {
+    let volume = outputs.iter().find_map(|o| o.volume.as_ref());
+    if let (Some(volume), Some(volume_report)) = (volume, &report.volume) {
         let exr_file = pending(dir, &volume_report.file);
         write_exr(&exr_file.temporary, volume)
             .map_err(|message| BakeError::Output { path: exr_file.destination.clone(), message })?;

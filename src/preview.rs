@@ -11,7 +11,7 @@
 //! Lightmaps are read as `bake` wrote them: `DIR/bake.json` names each
 //! lightmap's node and file.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 use ash::vk;
@@ -85,24 +85,13 @@ pub struct Preview {
     pub validation_messages: u64,
 }
 
-/// `DIR/bake.json` of the bake in `dir`, parsed, and its path.
-fn read_bake_report(dir: &Path) -> Result<(PathBuf, serde_json::Value)> {
-    let report_path = dir.join("bake.json");
-    let text = std::fs::read_to_string(&report_path).map_err(|e| BakeError::io(&report_path, e))?;
-    let report = serde_json::from_str(&text).map_err(|e| BakeError::InvalidSetting {
-        setting: "--lightmaps",
-        problem: format!("{}: {e}", report_path.display()),
-    })?;
-    Ok((report_path, report))
-}
-
 /// Gives the scene what the bake in `dir` changed in it, as `bake.json`
 /// records: the lightmap UVs it generated, if it did (the same unwraps,
 /// from the bake's cache, or made again, identically, from the recorded
 /// settings), and the tessellation it was told to use instead of the
 /// file's.
 pub fn apply_bake_changes(scene: &mut Scene, dir: &Path) -> Result<()> {
-    let (report_path, report) = read_bake_report(dir)?;
+    let (report_path, report) = crate::output::read_bake_report(dir, "--lightmaps")?;
     let invalid = |what: &str, e: serde_json::Error| BakeError::InvalidSetting {
         setting: "--lightmaps",
         problem: format!("{}: {what}: {e}", report_path.display()),
@@ -131,41 +120,17 @@ struct BakedLightmaps {
 }
 
 fn load_lightmaps(scene: &Scene, dir: &Path) -> Result<BakedLightmaps> {
-    let (report_path, report) = read_bake_report(dir)?;
-    let entries = report["lightmaps"].as_array().cloned().unwrap_or_default();
     let mut baked =
         BakedLightmaps { of_instance: vec![None; scene.instances.len()], infos: Vec::new(), irradiance: Vec::new() };
-    for entry in entries {
-        let (Some(node), Some(file)) = (entry["node"].as_str(), entry["file"].as_str()) else {
-            continue;
-        };
-        let Some(instance) = scene.instances.iter().position(|i| i.node_name == node) else {
-            return Err(BakeError::InvalidSetting {
-                setting: "--lightmaps",
-                problem: format!("{} names node '{node}', which the scene does not have", report_path.display()),
-            });
-        };
-        let path = dir.join(file);
-        let image = exr::prelude::read_first_rgba_layer_from_file(
-            &path,
-            |resolution, _| (resolution.width(), vec![[0f32; 4]; resolution.width() * resolution.height()]),
-            |(width, texels), position, (r, g, b, a): (f32, f32, f32, f32)| {
-                texels[position.y() * *width + position.x()] = [r, g, b, a]
-            },
-        )
-        .map_err(|e| BakeError::InvalidSetting {
-            setting: "--lightmaps",
-            problem: format!("{}: {e}", path.display()),
-        })?;
-        let size = image.layer_data.size;
-        baked.of_instance[instance] = Some(baked.infos.len() as u32);
+    for lightmap in crate::output::read_lightmaps(scene, dir, "--lightmaps")? {
+        baked.of_instance[lightmap.instance] = Some(baked.infos.len() as u32);
         baked.infos.push(LightmapInfo {
             cache_offset: baked.irradiance.len() as u32,
-            width: size.width() as u32,
-            height: size.height() as u32,
+            width: lightmap.width,
+            height: lightmap.height,
             padding: 0,
         });
-        baked.irradiance.extend(image.layer_data.channel_data.pixels.1);
+        baked.irradiance.extend(lightmap.rgba);
     }
     Ok(baked)
 }

@@ -38,7 +38,7 @@ fn auto_exposure(values: &[Vec3]) -> f32 {
 /// The report page. `preview` is a PNG of the scene, or why there is none.
 pub fn report_html(
     report: &BakeReport,
-    output: &BakeOutput,
+    outputs: &[BakeOutput],
     preview: std::result::Result<&[u8], String>,
 ) -> Result<String> {
     let stats = &report.bake;
@@ -77,8 +77,8 @@ pub fn report_html(
     }
 
     html += "<h2>Lightmaps</h2><table><tr><th>irradiance</th><th>node</th><th>file</th><th>size</th><th>texels</th><th>coverage</th><th>invalid</th><th>mean E</th></tr>";
-    for (l, record) in report.lightmaps.iter().enumerate() {
-        let image = &output.lightmaps[l];
+    for record in report.lightmaps.iter().filter(|r| !r.frozen) {
+        let image = &outputs[record.source.output].lightmaps[record.source.lightmap];
         let rgba = tone_mapped_rgba(image, auto_exposure(image));
         let uri = png_data_uri(record.width, record.height, &rgba)?;
         let mean = record.mean_irradiance;

@@ -89,7 +89,7 @@ fn glb_with_an_embedded_texture_bakes_its_albedo_and_previews_it() {
     // which loads with the same texture and a lightmap variant.
     let out = dir.join("out");
     let report = bundlebake::output::report(&scene, &output);
-    let files = bundlebake::gltf_out::baked_gltf(&scene, &report, &output, 1).unwrap();
+    let files = bundlebake::gltf_out::baked_gltf(&scene, &report, std::slice::from_ref(&output), 1).unwrap();
     assert!(files.iter().any(|(name, _)| name == "floor.bin"));
     bundlebake::output::write_bake(&out, &report, &output, &files).unwrap();
     let written = Scene::load(&out.join("scene.gltf"), 1).unwrap();

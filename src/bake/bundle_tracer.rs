@@ -233,6 +233,17 @@ pub struct BundleTracer<'a> {
     settings: &'a BakeSettings,
 }
 
+/// The memory plan of a bundle bake of `texels`, without touching a device.
+pub fn memory_plan(
+    texels: &TexelData,
+    lights: &[PunctualLight],
+    screen: &BundleScreen,
+    settings: &BakeSettings,
+) -> MemoryPlan {
+    let point_light_count = point_lights(lights).len();
+    BundleBakeMemory::new(texels, point_light_count, screen, settings, texels.glossy_lobes.as_deref()).plan()
+}
+
 impl<'a> BundleTracer<'a> {
     /// Checks the memory plan (before touching the GPU, then against the
     /// device), and builds every buffer and pipeline of the bake.

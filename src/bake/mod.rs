@@ -32,6 +32,7 @@ pub mod glossy;
 pub mod lights;
 pub mod memory;
 pub mod probe_gather;
+pub mod regions;
 pub mod resolve;
 pub mod resources;
 pub mod scene_bvh;
@@ -84,34 +85,132 @@ pub struct BakeOutput {
     pub validation_messages: Vec<String>,
 }
 
-/// Runs a whole bake of `scene` on the backend `settings` names.
-pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
-    settings.check()?;
-    let start = Instant::now();
-    let mut timings = StageTimings::default();
-    let emitters = EmitterSelection::select(scene, settings);
-    let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
-    glossy::route_through_atlas(&mut texels, settings.glossy);
-    if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
-        return Err(crate::error::BakeError::InvalidSetting {
-            setting: "--backend",
-            problem: "the cpu backend traces base meshes only, and this scene tessellates; bake it with \
-                      --backend vulkan, or with --tessellation off"
-                .into(),
-        });
+/// A bake's inputs laid out, before any device work.
+struct Prepared<'s> {
+    emitters: EmitterSelection,
+    texels: TexelData,
+    lights: Vec<crate::scene::PunctualLight>,
+    /// The bundle screen, for the Vulkan backend.
+    screen: Option<screen::BundleScreen>,
+    settings: &'s BakeSettings,
+}
+
+impl<'s> Prepared<'s> {
+    /// Stages "sample emitters" and "lay out receivers", and the screen.
+    fn new(scene: &Scene, settings: &'s BakeSettings) -> Result<Self> {
+        settings.check()?;
+        let emitters = EmitterSelection::select(scene, settings);
+        let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
+        glossy::route_through_atlas(&mut texels, settings.glossy);
+        if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
+            return Err(crate::error::BakeError::InvalidSetting {
+                setting: "--backend",
+                problem: "the cpu backend traces base meshes only, and this scene tessellates; bake it with \
+                          --backend vulkan, or with --tessellation off"
+                    .into(),
+            });
+        }
+        let lights = lights::bake_lights(scene, settings, emitters.lights(&texels, settings));
+        let screen = match settings.backend {
+            Backend::Vulkan => Some(screen::bundle_screen(scene, &texels, settings)?),
+            Backend::Cpu => None,
+        };
+        Ok(Prepared { emitters, texels, lights, screen, settings })
     }
+
+    /// The device memory the bake will allocate (none on the CPU).
+    fn memory_plan(&self) -> memory::MemoryPlan {
+        self.screen.as_ref().map_or_else(memory::MemoryPlan::empty, |screen| {
+            bundle_tracer::memory_plan(&self.texels, &self.lights, screen, self.settings)
+        })
+    }
+}
+
+/// Runs a whole bake of `scene` on the backend `settings` names (with
+/// `settings.region`, the region's part of a split bake).
+pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeEvent<'_>)) -> Result<BakeOutput> {
+    let start = Instant::now();
+    let prepared = Prepared::new(scene, settings)?;
+    run(scene, prepared, start, events)
+}
+
+/// Bakes `scene` whole, or, when its memory plan exceeds
+/// `--vram-budget-mib`, as regions one after another, each of which fits
+/// ([`regions`]); one output per region, each holding its region's
+/// lightmaps as [`LightmapRole::Baked`](regions::LightmapRole::Baked).
+pub fn bake_split(
+    scene: &Scene,
+    settings: &BakeSettings,
+    events: &mut dyn FnMut(BakeEvent<'_>),
+) -> Result<Vec<BakeOutput>> {
+    let start = Instant::now();
+    let prepared = Prepared::new(scene, settings)?;
+    let Some(budget) = settings.vram_budget_mib.filter(|_| settings.region.is_none() && prepared.screen.is_some())
+    else {
+        return Ok(vec![run(scene, prepared, start, events)?]);
+    };
+    if prepared.memory_plan().check(Some(budget), None).is_ok() {
+        return Ok(vec![run(scene, prepared, start, events)?]);
+    }
+    let whole = prepared.memory_plan();
+    drop(prepared);
+    let plan = plan_regions(scene, settings, None).map_err(|e| match e {
+        crate::error::BakeError::InvalidSetting { setting: "--vram-budget-mib", problem } => {
+            crate::error::BakeError::InvalidSetting {
+                setting: "--vram-budget-mib",
+                problem: format!(
+                    "the whole scene needs {:.1} MiB and no split into regions fits: {problem}",
+                    whole.device_local_bytes as f64 / memory::MIB as f64
+                ),
+            }
+        }
+        other => other,
+    })?;
+    events(BakeEvent::Regions(&plan));
+    plan.regions
+        .iter()
+        .enumerate()
+        .map(|(k, region)| {
+            let region_settings = region.settings(settings, k);
+            bake(scene, &region_settings, events)
+        })
+        .collect()
+}
+
+/// The device memory a bake of `scene` under `settings` plans, without
+/// touching a device (empty on the CPU backend).
+pub fn memory_plan(scene: &Scene, settings: &BakeSettings) -> Result<memory::MemoryPlan> {
+    Ok(Prepared::new(scene, settings)?.memory_plan())
+}
+
+/// The regions of a split bake of `scene`: `count` of them, or, without
+/// a count, the fewest whose memory plans each fit `--vram-budget-mib`
+/// ([`regions::plan_regions`]).
+pub fn plan_regions(scene: &Scene, settings: &BakeSettings, count: Option<usize>) -> Result<regions::RegionPlan> {
+    let sizes = texels::lightmap_sizes(scene, &settings.layout);
+    let weights: Vec<f64> = sizes.iter().map(|s| s.map_or(0.0, |[w, h]| f64::from(w * h))).collect();
+    regions::plan_regions(scene, settings, &weights, count, |region| memory_plan(scene, region))
+}
+
+/// Stages "direct light" to "assemble" of a prepared bake.
+fn run(
+    scene: &Scene,
+    prepared: Prepared<'_>,
+    start: Instant,
+    events: &mut dyn FnMut(BakeEvent<'_>),
+) -> Result<BakeOutput> {
+    let mut timings = StageTimings::default();
+    let Prepared { emitters, texels, lights, screen, settings } = prepared;
     timings.rasterize_texels = start.elapsed().as_secs_f64();
 
     let setup = Instant::now();
-    let lights = lights::bake_lights(scene, settings, emitters.lights(&texels, settings));
-    let mut tracer: Box<dyn Tracer + '_> = match settings.backend {
-        Backend::Vulkan => {
-            let screen = screen::bundle_screen(scene, &texels, settings)?;
+    let mut tracer: Box<dyn Tracer + '_> = match screen {
+        Some(screen) => {
             let tracer = BundleTracer::new(&texels, &lights, screen, settings)?;
             events(BakeEvent::Plan(tracer.memory_plan()));
             Box::new(tracer)
         }
-        Backend::Cpu => Box::new(CpuTracer::new(&texels, &lights, settings)),
+        None => Box::new(CpuTracer::new(&texels, &lights, settings)),
     };
     timings.gpu_setup = setup.elapsed().as_secs_f64();
 
@@ -158,6 +257,7 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
             ..tessellation
         }),
         warnings: report.warnings.into_iter().chain(glossy_warnings).collect(),
+        region: settings.region.as_ref().map(|_| regions::region_report(scene, &texels, settings)),
         validation_messages: report.validation_messages.len() as u64,
         timings,
     };

@@ -79,9 +79,15 @@ fn texel_size(lightmap: &Lightmap) -> Option<f32> {
         .then(|| (lightmap.world_area / lightmap.uv_area).sqrt() / lightmap.width as f32)
 }
 
+/// The lightmaps a bake writes: a split bake's proxies do not choose the
+/// ray spacing.
+fn baked(texels: &TexelData) -> impl Iterator<Item = &Lightmap> {
+    texels.lightmaps.iter().filter(|l| l.role == crate::bake::regions::LightmapRole::Baked)
+}
+
 /// The size of one texel of each lightmap, metres, with its texel count.
 fn texel_sizes(texels: &TexelData) -> Vec<(f32, f32)> {
-    texels.lightmaps.iter().filter_map(|l| Some((texel_size(l)?, l.uv_area * (l.width * l.height) as f32))).collect()
+    baked(texels).filter_map(|l| Some((texel_size(l)?, l.uv_area * (l.width * l.height) as f32))).collect()
 }
 
 /// The size below which `fraction` of all texels lie.
@@ -134,9 +140,7 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
         });
     }
     let ray_spacing = 2.0 * screen_half_size(texels.radius, tiles * resolution) / (tiles * resolution) as f32;
-    let warnings = texels
-        .lightmaps
-        .iter()
+    let warnings = baked(texels)
         .filter_map(|l| {
             let size = texel_size(l)?;
             (auto && size * OUTLIER_FACTOR < ray_spacing * RAYS_PER_TYPICAL_TEXEL).then(|| {

@@ -1,8 +1,11 @@
 //! What a bake can be told, with the defaults the command line shows, and
 //! the checks that refuse a setting before any work starts.
 
+use std::sync::Arc;
+
 use glam::Vec3;
 
+use crate::bake::regions::{FrozenCache, RegionSpec};
 use crate::bake::texels::LayoutSettings;
 use crate::error::{BakeError, Result};
 use crate::gpu::DeviceSelection;
@@ -87,6 +90,13 @@ pub struct BakeSettings {
     /// Glossy interreflection through the transfer atlas (`--glossy`).
     pub glossy: crate::bake::glossy::GlossyMode,
     pub layout: LayoutSettings,
+    /// Bake this part of the scene at full resolution, the rest as
+    /// proxies or frozen ([`crate::bake::regions`]); `None` bakes it all.
+    pub region: Option<RegionSpec>,
+    /// Side scale of proxy and frozen lightmaps.
+    pub proxy_scale: f32,
+    /// The previous bake whose lightmaps outside the region stay fixed.
+    pub frozen: Option<Arc<FrozenCache>>,
     /// An irradiance volume to bake with the same bundles.
     pub volume: Option<VolumeGrid>,
     pub device: DeviceSelection,
@@ -119,6 +129,9 @@ impl Default for BakeSettings {
             directional: Directional::None,
             glossy: crate::bake::glossy::GlossyMode::On,
             layout: LayoutSettings::default(),
+            region: None,
+            proxy_scale: crate::bake::regions::DEFAULT_PROXY_SCALE,
+            frozen: None,
             volume: None,
             device: DeviceSelection::Auto,
             validate: false,
@@ -179,6 +192,12 @@ impl BakeSettings {
                 "--backend cpu",
                 "the CPU backend does not bake irradiance volumes; use the Vulkan backend",
             );
+        }
+        if !(self.proxy_scale.is_finite() && self.proxy_scale > 0.0 && self.proxy_scale <= 1.0) {
+            return invalid("--proxy-scale", "must be a fraction in (0, 1]");
+        }
+        if self.frozen.is_some() && self.region.is_none() {
+            return invalid("--previous", "freezes the lightmaps outside --only or --region; give one of them");
         }
         let layout = &self.layout;
         if layout.fixed_resolution == Some(0)

@@ -12,6 +12,8 @@ use crate::bake::memory::MemoryPlan;
 pub enum BakeEvent<'a> {
     /// The memory plan, once checked, before the first pass.
     Plan(&'a MemoryPlan),
+    /// The scene is baked as these regions, one after another.
+    Regions(&'a crate::bake::regions::RegionPlan),
     Progress(BakeProgress),
 }
 
@@ -125,6 +127,8 @@ pub struct BakeStats {
     /// The tessellated materials and their levels, when any tessellates.
     pub tessellation: Option<crate::bake::tessellation::TessellationReport>,
     pub warnings: Vec<String>,
+    /// A split bake's region: what was baked, a proxy or frozen.
+    pub region: Option<crate::bake::regions::RegionReport>,
     pub validation_messages: u64,
     pub timings: StageTimings,
 }

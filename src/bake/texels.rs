@@ -25,6 +25,7 @@ use glam::{Vec2, Vec3, Vec4};
 
 use crate::bake::cut_outs::CutOuts;
 use crate::bake::emitters::EmitterSelection;
+use crate::bake::regions::{FrozenCache, LightmapRole, MIN_PROXY_RESOLUTION};
 use crate::bake::settings::BakeSettings;
 use crate::bake::tessellation::{IndexRange, Tessellator};
 use crate::error::{BakeError, Result};
@@ -63,6 +64,22 @@ pub struct Lightmap {
     /// Area of its triangles in UV space (fraction of the unit square).
     pub uv_area: f32,
     pub world_area: f32,
+    /// Baked and written, a proxy, or frozen ([`crate::bake::regions`]).
+    pub role: LightmapRole,
+}
+
+/// How a split bake lays out the instances ([`crate::bake::regions`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LayoutSplit<'a> {
+    /// Per scene instance.
+    pub roles: &'a [LightmapRole],
+    pub proxy_scale: f32,
+    pub frozen: Option<&'a FrozenCache>,
+}
+
+/// A proxy's side for a lightmap side of `side`.
+fn proxy_side(side: u32, scale: f32) -> u32 {
+    ((side as f32 * scale).ceil() as u32).max(MIN_PROXY_RESOLUTION).min(side)
 }
 
 /// What a receiver is: a lightmap texel or a vertex of a mesh without one.
@@ -191,6 +208,21 @@ fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
     }
     let side = if uv_area > 0.0 { (world_area / uv_area).sqrt() * settings.texels_per_meter } else { 0.0 };
     (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
+}
+
+/// Each instance's lightmap size at full resolution, without laying it out
+/// (`None` for instances without the lightmap UV set).
+pub fn lightmap_sizes(scene: &Scene, settings: &LayoutSettings) -> Vec<Option<[u32; 2]>> {
+    scene
+        .instances
+        .iter()
+        .map(|instance| {
+            let uv = instance.lightmap_uv.as_ref()?;
+            let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
+            let side = resolution(settings, instance.world_area(), uv_area);
+            Some(instance.lightmap_size.unwrap_or([side, side]))
+        })
+        .collect()
 }
 
 /// What a receiver's surface does with light, footprint-averaged.
@@ -387,21 +419,40 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
 /// receiver with its footprint samples and material, and builds the bundle
 /// geometry.
 pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &EmitterSelection) -> TexelData {
+    let roles = vec![LightmapRole::Baked; scene.instances.len()];
+    rasterize_split(scene, settings, emitters, LayoutSplit { roles: &roles, proxy_scale: 1.0, frozen: None })
+}
+
+/// [`rasterize_texels`] for a split bake: proxies and frozen lightmaps at
+/// `split.proxy_scale` per side, and frozen receivers emitting their
+/// previous light (`ρ/π·E`) with nothing more to reflect.
+pub fn rasterize_split(
+    scene: &Scene,
+    settings: &LayoutSettings,
+    emitters: &EmitterSelection,
+    split: LayoutSplit<'_>,
+) -> TexelData {
     let tessellator = Tessellator::new(scene);
     let cut_outs = CutOuts::new(scene);
     let mut lightmaps = Vec::new();
     let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
+    let sizes = lightmap_sizes(scene, settings);
     for (index, instance) in scene.instances.iter().enumerate() {
         let Some(uv) = &instance.lightmap_uv else {
             continue;
         };
         let world_area = instance.world_area();
         let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
-        let side = resolution(settings, world_area, uv_area);
-        let [width, height] = instance.lightmap_size.unwrap_or([side, side]);
+        let Some([mut width, mut height]) = sizes[index] else {
+            continue;
+        };
+        let role = split.roles[index];
+        if matches!(role, LightmapRole::Proxy | LightmapRole::Frozen) {
+            (width, height) = (proxy_side(width, split.proxy_scale), proxy_side(height, split.proxy_scale));
+        }
         let lightmap_index = lightmaps.len() as u32;
-        lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area });
+        lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area, role });
         let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator, cut_outs: &cut_outs };
         let grid = rasterize_lightmap(&surface, uv, width, height);
         for (cell, footprint) in grid.into_iter().enumerate() {
@@ -439,6 +490,9 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         cache_len += width * height;
     }
 
+    if let Some(frozen) = split.frozen {
+        freeze(&mut receivers, &lightmaps, frozen);
+    }
     let vertices =
         bundle_vertices(scene, &lightmaps, emitters, &tessellator, &cut_outs, &mut receivers, &mut cache_len);
     let indices = tessellator.scene_indices(scene);
@@ -459,6 +513,25 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
         bounds,
         center,
         radius,
+    }
+}
+
+/// Frozen receivers emit what they reflected in the previous bake, whose
+/// irradiance holds every bounce, and reflect nothing more.
+fn freeze(receivers: &mut Receivers, lightmaps: &[Lightmap], frozen: &FrozenCache) {
+    for r in 0..receivers.len() {
+        let ReceiverKind::Texel { lightmap, x, y } = receivers.kinds[r] else {
+            continue;
+        };
+        let lightmap = &lightmaps[lightmap as usize];
+        let Some(previous) = frozen.lightmaps.get(&lightmap.instance).filter(|_| lightmap.role == LightmapRole::Frozen)
+        else {
+            continue;
+        };
+        let irradiance = previous.box_filtered(x, y, lightmap.width, lightmap.height);
+        receivers.bundled_emission[r] += receivers.albedo[r] * irradiance / std::f32::consts::PI;
+        receivers.albedo[r] = Vec3::ZERO;
+        receivers.specular[r] = Specular::default();
     }
 }
 
@@ -549,7 +622,10 @@ fn bundle_vertices(
 /// [`rasterize_texels`], with the bounding sphere grown to hold the
 /// irradiance volume's probes; refuses a scene with nothing to bake.
 pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &EmitterSelection) -> Result<TexelData> {
-    let mut texels = rasterize_texels(scene, &settings.layout, emitters);
+    let frozen = settings.frozen.as_deref();
+    let roles = crate::bake::regions::roles(scene, settings.region.as_ref(), frozen)?;
+    let split = LayoutSplit { roles: &roles, proxy_scale: settings.proxy_scale, frozen };
+    let mut texels = rasterize_split(scene, &settings.layout, emitters, split);
     if let Some(grid) = &settings.volume {
         let (lo, hi) = texels.bounds;
         (texels.center, texels.radius) = bounding_sphere(lo.min(Vec3::from(grid.min)), hi.max(Vec3::from(grid.max)));
