@@ -8,6 +8,7 @@ pub mod directions;
 pub mod error;
 pub mod gltf_out;
 pub mod gpu;
+pub mod jobs;
 pub mod output;
 pub mod picture;
 pub mod preview;

@@ -40,10 +40,37 @@ enum Command {
     },
     /// Bake lightmaps for a glTF scene.
     Bake(Box<BakeArgs>),
+    /// Split a bake into regions and write a job list (one `bundlebake
+    /// bake` command line per region, in DIR/jobs.txt) for any batch
+    /// runner; `merge` assembles the results.
+    Plan(Box<PlanArgs>),
+    /// Check the jobs of a plan and assemble their bakes into one.
+    Merge {
+        /// The plan's directory (with plan.json).
+        plan: PathBuf,
+        /// Where the merged bake goes.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print what was merged as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure bake throughput against fragment pool size and tiling.
     Bench(BenchArgs),
     /// Render the scene lit by a bake's lightmaps to a PNG.
     Preview(PreviewArgs),
+}
+
+#[derive(Args)]
+struct PlanArgs {
+    /// The bake's options, as `bake` takes them; --out is the plan's
+    /// directory, and the jobs write into DIR/region-NNN.
+    #[command(flatten)]
+    bake: BakeArgs,
+    /// Split into this many regions (default: the fewest that each fit
+    /// --vram-budget-mib).
+    #[arg(long)]
+    regions: Option<usize>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -644,8 +671,17 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
     }
 }
 
-fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
-    let quiet = args.quiet || args.json;
+/// A scene loaded and changed as the bake options say, with its settings.
+struct BakeInput {
+    scene: Scene,
+    settings: BakeSettings,
+    generated: Option<GeneratedUvsReport>,
+    tessellation_override: TessellationOverride,
+}
+
+/// Loads the scene, applies the tessellation override and generates UVs,
+/// and builds the settings; `quiet` keeps notes off the terminal.
+fn bake_input(args: &BakeArgs, quiet: bool) -> Result<BakeInput, BakeError> {
     let mut scene = Scene::load(&args.scene, args.uv_set)?;
     let tessellation_override = TessellationOverride {
         mode: args
@@ -664,7 +700,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         });
     }
     tessellation_override.apply(&mut scene.materials);
-    let settings = bake_settings(&args, &scene)?;
+    let settings = bake_settings(args, &scene)?;
     let generated = if args.generate_uvs {
         let unwrap = UnwrapSettings {
             texels_per_meter: settings.layout.texels_per_meter,
@@ -697,6 +733,12 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             );
         }
     }
+    Ok(BakeInput { scene, settings, generated, tessellation_override })
+}
+
+fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
+    let quiet = args.quiet || args.json;
+    let BakeInput { scene, settings, generated, tessellation_override } = bake_input(&args, quiet)?;
     let passes = settings.bounces.map_or(2, |b| b + 1);
     let bar = ProgressBar::new(u64::from(settings.directions) * u64::from(passes));
     if quiet || !std::io::stderr().is_terminal() {
@@ -760,6 +802,76 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
             count: messages,
             first: outputs.iter().flat_map(|o| o.validation_messages.first()).next().cloned().unwrap_or_default(),
         });
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The options of `bake` that only the first job of a plan keeps: the
+/// irradiance volume's (flag, whether it takes a value).
+const VOLUME_OPTIONS: [(&str, bool); 4] =
+    [("--volume", true), ("--volume-node", true), ("--probe-spacing", true), ("--probe-counts", true)];
+
+/// The plan's own options, which its jobs' command lines leave out.
+const PLAN_OPTIONS: [(&str, bool); 3] = [("--out", true), ("--regions", true), ("--json", false)];
+
+fn run_plan(args: PlanArgs) -> Result<ExitCode, BakeError> {
+    let bake = &args.bake;
+    if bake.region.is_some() || !bake.only.is_empty() || bake.previous.is_some() {
+        return Err(BakeError::InvalidSetting {
+            setting: "plan",
+            problem: "a plan makes its own regions: leave out --region, --only and --previous".into(),
+        });
+    }
+    if bake.write_gltf || bake.report {
+        return Err(BakeError::InvalidSetting {
+            setting: "plan",
+            problem: "--write-gltf and --report need the whole bake: run them on a merged bake's scene instead".into(),
+        });
+    }
+    if args.regions.is_none() && bake.vram_budget_mib.is_none() {
+        return Err(BakeError::InvalidSetting {
+            setting: "plan",
+            problem: "give --regions N, or --vram-budget-mib for the fewest regions that fit".into(),
+        });
+    }
+    let BakeInput { scene, settings, .. } = bake_input(bake, true)?;
+    let regions = bundlebake::bake::plan_regions(&scene, &settings, args.regions)?;
+    // The job lines repeat this command's bake options.
+    let mut raw: Vec<String> = std::env::args().collect();
+    let program = raw.remove(0);
+    let plan_at = raw.iter().position(|a| a == "plan").unwrap_or(0);
+    let mut command = vec![program, "bake".to_owned()];
+    command.extend(bundlebake::jobs::without_options(&raw[plan_at + 1..], &PLAN_OPTIONS));
+    let plan = bundlebake::jobs::job_plan(&scene, &regions, &command, &VOLUME_OPTIONS, &bake.out);
+    bundlebake::jobs::write_plan(&bake.out, &plan)?;
+    if bake.json {
+        println!("{}", serde_json::to_string_pretty(&plan).unwrap_or_default());
+    } else if !bake.quiet {
+        eprintln!(
+            "{} job(s) in {}; run them with any batch runner, e.g. `parallel < {}`, then `bundlebake merge {} --out DIR`",
+            plan.jobs.len(),
+            bake.out.join(bundlebake::jobs::JOBS_FILE).display(),
+            bake.out.join(bundlebake::jobs::JOBS_FILE).display(),
+            bake.out.display()
+        );
+        for (job, region) in plan.jobs.iter().zip(&regions.regions) {
+            eprintln!(
+                "  {}: {} node(s), {:.1} MiB of device memory",
+                job.out,
+                region.instances.len(),
+                region.device_local_bytes as f64 / (1u64 << 20) as f64
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_merge(plan: &Path, out: &Path, json: bool) -> Result<ExitCode, BakeError> {
+    let merged = bundlebake::jobs::merge(plan, out)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&merged).unwrap_or_default());
+    } else {
+        eprintln!("merged {} lightmap(s) from {} job(s) into {}", merged.lightmaps, merged.jobs, out.display());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -878,6 +990,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Devices { json } => list_devices(json).map(|_| ExitCode::SUCCESS),
         Command::Bake(args) => run_bake(*args),
+        Command::Plan(args) => run_plan(*args),
+        Command::Merge { plan, out, json } => run_merge(&plan, &out, json),
         Command::Bench(args) => run_bench(args),
         Command::Preview(args) => run_preview(args),
     };

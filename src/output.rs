@@ -304,6 +304,24 @@ pub fn read_lightmaps(scene: &Scene, dir: &Path, setting: &'static str) -> Resul
     Ok(lightmaps)
 }
 
+/// Writes `files` (name in `dir`, contents) and then `last` into `dir`,
+/// all or nothing: each goes to a temporary name first, and all are
+/// renamed into place once every one was written (`last` after the rest,
+/// so that a reader that finds it finds the others).
+pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)], last: (&str, Vec<u8>)) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
+    let mut written = Vec::new();
+    for (name, bytes) in files.iter().map(|(n, b)| (n.as_str(), b)).chain([(last.0, &last.1)]) {
+        let file = pending(dir, name);
+        std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
+        written.push(file);
+    }
+    for file in &written {
+        std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))?;
+    }
+    Ok(())
+}
+
 /// Per texel of lightmap `l`: 1 where it baked validly, 0 where its value
 /// was filled from neighbours (outside every chart, or inside geometry).
 pub fn validity_mask(output: &BakeOutput, l: u32) -> Vec<f32> {

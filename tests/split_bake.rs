@@ -302,3 +302,65 @@ fn a_moved_object_re_baked_alone_changes_like_a_full_re_bake() {
         / mean_texel_irradiance(&old, lightmap_of(&before, &old, top)).x;
     assert!(gain > 1.5, "the box's top gained only {gain}");
 }
+
+fn bundlebake(args: &[&str]) -> std::process::Output {
+    let output =
+        std::process::Command::new(env!("CARGO_BIN_EXE_bundlebake")).args(args).output().expect("run bundlebake");
+    assert!(output.status.success(), "bundlebake {args:?}: {}", String::from_utf8_lossy(&output.stderr));
+    output
+}
+
+#[test]
+fn plan_two_parallel_jobs_and_merge_give_the_sequential_region_bake() {
+    let scene = lit_room("plan_merge", None);
+    let dir = test_dir("plan_merge_out");
+    let options =
+        ["--directions", "64", "--resolution", "48", "--fragment-pool-mib", "1", "--bundle-resolution", "192"];
+    let settings = BakeSettings {
+        directions: 64,
+        fragment_pool_mib: 1,
+        bundle_resolution: Some(192),
+        layout: fixed_layout(48),
+        ..BakeSettings::default()
+    };
+    // A budget that two regions fit and the whole scene does not.
+    let whole = memory_plan(&scene, &settings).unwrap().device_local_bytes;
+    let budget = ((whole * 3 / 4) >> 20).to_string();
+    let scene_path = scene.path.display().to_string();
+    let (sequential, planned, merged) = (dir.join("sequential"), dir.join("plan"), dir.join("merged"));
+    let with = |extra: &[&str]| -> Vec<String> {
+        [&[scene_path.as_str()][..], &options, &["--vram-budget-mib", &budget, "--quiet"], extra]
+            .concat()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let args = |cmd: &str, extra: &[&str]| -> Vec<String> { [vec![cmd.to_string()], with(extra)].concat() };
+    let run = |a: Vec<String>| bundlebake(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    run(args("bake", &["--out", &sequential.display().to_string()]));
+    run(args("plan", &["--out", &planned.display().to_string()]));
+    let jobs = std::fs::read_to_string(planned.join("jobs.txt")).unwrap();
+    let lines: Vec<&str> = jobs.lines().collect();
+    assert_eq!(lines.len(), 2, "{jobs}");
+    // Both jobs at once, as a batch runner would start them.
+    let children: Vec<std::process::Child> =
+        lines.iter().map(|line| std::process::Command::new("sh").arg("-c").arg(line).spawn().unwrap()).collect();
+    for mut child in children {
+        assert!(child.wait().unwrap().success());
+    }
+    bundlebake(&["merge", &planned.display().to_string(), "--out", &merged.display().to_string()]);
+
+    let read = |d: &std::path::Path| bundlebake::output::read_lightmaps(&scene, d, "test").unwrap();
+    let (a, b) = (read(&sequential), read(&merged));
+    assert_eq!(a.len(), 24);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.instance, x.width, x.height), (y.instance, y.width, y.height));
+        assert!(x.rgba == y.rgba, "instance {}: the merged lightmap differs", x.instance);
+    }
+    for d in [&sequential, &merged] {
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("bake.json")).unwrap()).unwrap();
+        assert_eq!(report["regions"].as_array().unwrap().len(), 2, "{}: two regions", d.display());
+    }
+}
