@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use bundlebake::bake::checkpoint::{CheckpointSettings, CHECKPOINT_DIR};
 use bundlebake::bake::regions::{FrozenCache, RegionSpec};
 use bundlebake::bake::texels::LayoutSettings;
 use bundlebake::bake::{bake_split, BakeEvent, BakeSettings};
@@ -371,6 +372,15 @@ struct BakeArgs {
     /// Enable the Vulkan validation layer; any message fails the bake.
     #[arg(long)]
     validate: bool,
+    /// Save the bake's state under DIR/.bundlebake-checkpoint/ after every
+    /// this many directions (and every pass), so that --resume can continue
+    /// it; 0: no checkpoints.
+    #[arg(long, default_value_t = 256)]
+    checkpoint_every: u32,
+    /// Continue the bake whose checkpoint is in --out (after a crash or a
+    /// kill) with the same options: the result is the same, bit for bit.
+    #[arg(long)]
+    resume: bool,
     /// No progress bar or log.
     #[arg(long)]
     quiet: bool,
@@ -584,6 +594,11 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             (None, true) => None,
         },
         proxy_scale: args.proxy_scale,
+        checkpoint: (args.checkpoint_every > 0 || args.resume).then(|| CheckpointSettings {
+            dir: args.out.join(CHECKPOINT_DIR),
+            every: if args.checkpoint_every > 0 { args.checkpoint_every } else { u32::MAX },
+            resume: args.resume,
+        }),
         frozen: args.previous.as_deref().map(|dir| FrozenCache::load(scene, dir).map(Arc::new)).transpose()?,
         sky_map: args
             .sky_map
@@ -788,6 +803,7 @@ fn run_bake(args: BakeArgs) -> Result<ExitCode, BakeError> {
         extra.extend(bundlebake::gltf_out::baked_gltf(&scene, &report, &outputs, args.uv_set)?);
     }
     write_split(&args.out, &report, &outputs, &extra)?;
+    bundlebake::bake::checkpoint::remove(&args.out.join(CHECKPOINT_DIR))?;
     if args.report {
         write_report(&scene, &args.out, &report, &outputs, &settings)?;
     }
@@ -812,7 +828,7 @@ const VOLUME_OPTIONS: [(&str, bool); 4] =
     [("--volume", true), ("--volume-node", true), ("--probe-spacing", true), ("--probe-counts", true)];
 
 /// The plan's own options, which its jobs' command lines leave out.
-const PLAN_OPTIONS: [(&str, bool); 3] = [("--out", true), ("--regions", true), ("--json", false)];
+const PLAN_OPTIONS: [(&str, bool); 4] = [("--out", true), ("--regions", true), ("--json", false), ("--resume", false)];
 
 fn run_plan(args: PlanArgs) -> Result<ExitCode, BakeError> {
     let bake = &args.bake;

@@ -358,7 +358,9 @@ fn write_channels(
     let layer = Layer::new(
         (width, height),
         LayerAttributes::named("lightmap"),
-        Encoding::FAST_LOSSLESS,
+        // Increasing line order: chunks compressed in parallel are still
+        // written in one order, so the same bake writes the same bytes.
+        Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS },
         AnyChannels::sort(channels),
     );
     Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())

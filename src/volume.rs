@@ -303,7 +303,9 @@ pub fn write_exr(path: &std::path::Path, volume: &IrradianceVolume) -> std::resu
     let layer = Layer::new(
         (width, height),
         LayerAttributes::named("irradiance volume"),
-        Encoding::FAST_LOSSLESS,
+        // Increasing line order: chunks compressed in parallel are still
+        // written in one order, so the same bake writes the same bytes.
+        Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS },
         AnyChannels::sort(channels),
     );
     Image::from_layer(layer).write().to_file(path).map_err(|e| e.to_string())

@@ -28,11 +28,12 @@
 use glam::Vec3;
 use serde::Serialize;
 
+use crate::bake::checkpoint::Checkpoint;
 use crate::bake::resolve::{radiance_cache, reflected_cache, Resolved};
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BakeEvent, BakeProgress, StageTimings};
 use crate::bake::texels::TexelData;
-use crate::bake::tracer::{PassRequest, Tracer};
+use crate::bake::tracer::{NoCheckpoints, PassCheckpoints, PassRequest, Tracer};
 use crate::error::Result;
 use crate::sky::Sky;
 
@@ -102,6 +103,7 @@ struct Passes<'a, 'e> {
     black: Sky,
     timings: &'a mut StageTimings,
     events: &'a mut dyn FnMut(BakeEvent<'e>),
+    checkpoint: Option<&'a mut Checkpoint>,
     traced: u64,
     passes: u32,
 }
@@ -138,7 +140,16 @@ impl Passes<'_, '_> {
         let whole_light = matches!(pass.escape, Escape::Sky);
         let request = PassRequest { pass: index, directions, cache, sky, probes: pass.probes, whole_light };
         let (events, traced) = (&mut *self.events, self.traced);
-        let sums = self.tracer.trace_pass(&request, self.timings, &mut |done| {
+        let mut none = NoCheckpoints;
+        let mut checkpointer;
+        let checkpoints: &mut dyn PassCheckpoints = match self.checkpoint.as_deref_mut() {
+            Some(checkpoint) => {
+                checkpointer = checkpoint.pass(self.passes as usize, directions, traced);
+                &mut checkpointer
+            }
+            None => &mut none,
+        };
+        let sums = self.tracer.trace_pass(&request, self.timings, checkpoints, &mut |done| {
             let directions_done = traced + done;
             let progress = BakeProgress {
                 pass: index,
@@ -169,10 +180,11 @@ pub fn bounce_passes<'e>(
     settings: &BakeSettings,
     timings: &mut StageTimings,
     events: &mut dyn FnMut(BakeEvent<'e>),
+    checkpoint: Option<&mut Checkpoint>,
 ) -> Result<BounceResult> {
     let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
-    let mut passes =
-        Passes { tracer, texels, sky, black: Sky::Uniform(Vec3::ZERO), timings, events, traced: 0, passes: 0 };
+    let black = Sky::Uniform(Vec3::ZERO);
+    let mut passes = Passes { tracer, texels, sky, black, timings, events, checkpoint, traced: 0, passes: 0 };
     match settings.bounces {
         Some(bounces) => jacobi(&mut passes, direct, settings, bounces),
         None => converged(&mut passes, direct, settings),

@@ -31,7 +31,7 @@ use crate::bake::tessellation_check::{TessellationCheck, TessellationCheckMemory
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
-use crate::bake::tracer::{PassRequest, Tracer};
+use crate::bake::tracer::{PassCheckpoints, PassRequest, PassState, Tracer, CHECKPOINT_GRANULE};
 use crate::bake::transfer_atlas::{TransferAtlas, TransferAtlasMemory};
 use crate::directions::{bundle_directions, bundle_frames, BundleFrame};
 use crate::error::{BakeError, Result};
@@ -407,10 +407,12 @@ impl Tracer for BundleTracer<'_> {
         &mut self,
         request: &PassRequest<'_>,
         timings: &mut StageTimings,
+        checkpoints: &mut dyn PassCheckpoints,
         progress: &mut dyn FnMut(u64),
     ) -> Result<PassSums> {
         let settings = self.settings;
         let start = Instant::now();
+        let resumed = checkpoints.resume()?;
         let probe_count = if request.probes { self.gpu.probe_gather.probes() } else { 0 };
         let gpu = &mut self.gpu;
         gpu.resources.upload_cache(&mut gpu.submitter, request.cache)?;
@@ -447,44 +449,73 @@ impl Tracer for BundleTracer<'_> {
         let (warm_up_templates, templates) = templates.split_at(warm_up);
         timings.cache_update += start.elapsed().as_secs_f64();
 
+        // A resumed pass restores what its first directions (and the
+        // warm-up before them) left on the device instead of tracing them.
         let start = Instant::now();
         let gpu = &mut self.gpu;
-        self.queue.run(warm_up_templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, _| {})?;
+        let done = match &resumed {
+            Some(state) => {
+                gpu.texel_gather.restore(&mut gpu.submitter, state)?;
+                if probe_count > 0 {
+                    gpu.probe_gather.restore(&mut gpu.submitter, state)?;
+                }
+                if gpu.transfer_atlas.is_active() {
+                    gpu.transfer_atlas.restore(&mut gpu.submitter, state)?;
+                }
+                state.directions_done.min(request.directions)
+            }
+            None => {
+                self.queue.run(warm_up_templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, _| {})?;
+                let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
+                gpu.submitter.submit("clear accumulators", |recorder| {
+                    texel_gather.clear(recorder);
+                    if probe_count > 0 {
+                        probe_gather.clear(recorder);
+                    }
+                    recorder.barrier();
+                    Ok(())
+                })?;
+                // Probes take their direct light in the pass they gather
+                // in, after their accumulators were cleared.
+                if probe_count > 0 && !self.light_templates.is_empty() {
+                    self.trace_lights(0, probe_count)?;
+                }
+                0
+            }
+        };
         timings.trace_and_gather += start.elapsed().as_secs_f64();
 
         let start = Instant::now();
-        let (texel_gather, probe_gather) = (&gpu.texel_gather, &gpu.probe_gather);
-        gpu.submitter.submit("clear accumulators", |recorder| {
-            texel_gather.clear(recorder);
-            if probe_count > 0 {
-                probe_gather.clear(recorder);
-            }
-            recorder.barrier();
-            Ok(())
-        })?;
-        timings.cache_update += start.elapsed().as_secs_f64();
-
-        // Probes take their direct light in the pass they gather in, after
-        // their accumulators were cleared.
-        if probe_count > 0 && !self.light_templates.is_empty() {
-            let start = Instant::now();
-            self.trace_lights(0, probe_count)?;
-            timings.trace_and_gather += start.elapsed().as_secs_f64();
-        }
-
-        let start = Instant::now();
         let (fragments, per_submit) = (&mut self.fragments, u64::from(settings.directions_per_submit));
-        let mut done_in_pass = 0u64;
+        let mut done_in_pass = u64::from(done);
+        progress(done_in_pass);
         let gpu = &mut self.gpu;
-        self.queue.run(templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
-            fragments.peak = fragments.peak.max(count);
-            fragments.sum += count;
-            fragments.directions += 1;
-            done_in_pass += 1;
-            if done_in_pass % per_submit == 0 || done_in_pass == templates.len() as u64 {
-                progress(done_in_pass);
+        let total = templates.len() as u64;
+        let mut first = done as usize;
+        while first < templates.len() {
+            let last = (first + CHECKPOINT_GRANULE as usize).min(templates.len());
+            self.queue.run(&templates[first..last], &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
+                fragments.peak = fragments.peak.max(count);
+                fragments.sum += count;
+                fragments.directions += 1;
+                done_in_pass += 1;
+                if done_in_pass % per_submit == 0 || done_in_pass == total {
+                    progress(done_in_pass);
+                }
+            })?;
+            first = last;
+            if checkpoints.wants(last as u32) {
+                let mut state = PassState { directions_done: last as u32, buffers: Vec::new() };
+                gpu.texel_gather.save(&mut gpu.submitter, &mut state)?;
+                if probe_count > 0 {
+                    gpu.probe_gather.save(&mut gpu.submitter, &mut state)?;
+                }
+                if gpu.transfer_atlas.is_active() {
+                    gpu.transfer_atlas.save(&mut gpu.submitter, &mut state)?;
+                }
+                checkpoints.save(state)?;
             }
-        })?;
+        }
         timings.trace_and_gather += start.elapsed().as_secs_f64();
 
         let start = Instant::now();

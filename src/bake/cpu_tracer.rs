@@ -31,7 +31,7 @@ use crate::bake::scene_bvh::{cosine_direction, uniform_hemisphere_direction, Hit
 use crate::bake::settings::{BakeSettings, Directional};
 use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::texels::TexelData;
-use crate::bake::tracer::{PassRequest, Tracer};
+use crate::bake::tracer::{PassCheckpoints, PassRequest, PassState, Tracer};
 use crate::error::Result;
 use crate::gpu::interface::{GlossyReceiver, TexelSample};
 use crate::gpu::shared;
@@ -146,6 +146,9 @@ pub struct CpuTracer<'a> {
     settings: &'a BakeSettings,
     glossy: Option<GlossySurfaces<'a>>,
 }
+
+/// The checkpoint buffer of a texel-major pass: its sums.
+const SUMS: &str = "pass sums";
 
 impl<'a> CpuTracer<'a> {
     /// Builds the BVH of the bundle geometry.
@@ -277,10 +280,17 @@ impl Tracer for CpuTracer<'_> {
         &mut self,
         request: &PassRequest<'_>,
         timings: &mut StageTimings,
+        checkpoints: &mut dyn PassCheckpoints,
         progress: &mut dyn FnMut(u64),
     ) -> Result<PassSums> {
         let start = Instant::now();
         let (n, seed, pass) = (request.directions, self.settings.seed, request.pass);
+        // The texel-major pass is saved whole: a pass cut short is traced
+        // again from its start.
+        if let Some(state) = checkpoints.resume()?.filter(|s| s.directions_done >= n) {
+            progress(u64::from(n));
+            return state.decode(SUMS);
+        }
         let bvh = &self.bvh;
         let directional = self.settings.directional == Directional::Sh1;
         let gathered: Vec<([f32; 4], RadianceMoments)> = (0..bvh.texels.receivers.len())
@@ -324,13 +334,19 @@ impl Tracer for CpuTracer<'_> {
         // Cosine-distributed samples weigh π/N each, uniform ones 2π/N
         // times their cosine.
         let weight = if directional { std::f32::consts::TAU } else { std::f32::consts::PI } / n as f32;
-        Ok(PassSums {
+        let sums = PassSums {
             sums: gathered.iter().map(|g| g.0).collect(),
             weight,
             cosine_weights: None,
             samples: n,
             moments: directional.then(|| gathered.iter().map(|g| g.1).collect()),
-        })
+        };
+        if checkpoints.wants(n) {
+            let mut state = PassState { directions_done: n, buffers: Vec::new() };
+            state.encode(SUMS, &sums)?;
+            checkpoints.save(state)?;
+        }
+        Ok(sums)
     }
 
     fn volume(&mut self) -> Result<Option<IrradianceVolume>> {

@@ -24,6 +24,7 @@
 pub mod bilinear;
 pub mod bounces;
 pub mod bundle_tracer;
+pub mod checkpoint;
 pub mod cpu_tracer;
 pub mod cut_outs;
 pub mod emitters;
@@ -214,8 +215,21 @@ fn run(
     };
     timings.gpu_setup = setup.elapsed().as_secs_f64();
 
+    let mut checkpoint = settings
+        .checkpoint
+        .as_ref()
+        .map(|c| checkpoint::Checkpoint::open(c, checkpoint::fingerprint(scene, settings)))
+        .transpose()?;
     let direct = tracer.direct_light(&mut timings)?;
-    let bounces = bounces::bounce_passes(tracer.as_mut(), &texels, &direct.irradiance, settings, &mut timings, events)?;
+    let bounces = bounces::bounce_passes(
+        tracer.as_mut(),
+        &texels,
+        &direct.irradiance,
+        settings,
+        &mut timings,
+        events,
+        checkpoint.as_mut(),
+    )?;
     let bundle_light = bounces.light;
     let volume = tracer.volume()?;
     let report = tracer.finish(&mut timings)?;

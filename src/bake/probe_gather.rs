@@ -13,6 +13,7 @@ use glam::Vec3;
 
 use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
+use crate::bake::tracer::PassState;
 use crate::error::Result;
 use crate::gpu::interface::BundlePush;
 use crate::gpu::{shaders, shared, Buffer, CommandRecorder, ComputePipeline, Device, PipelineLayout, Submitter};
@@ -50,6 +51,9 @@ impl ProbeGatherMemory {
 }
 
 /// `probe.comp` and its buffers.
+/// The probes' buffer in a checkpoint.
+const PROBE_ACCUMULATORS: &str = "probe accumulators";
+
 pub struct ProbeGather {
     pipeline: ComputePipeline,
     accumulators: Buffer,
@@ -93,6 +97,17 @@ impl ProbeGather {
     }
 
     /// The resolve step: the volume from sums over `directions` bundles.
+    /// The probes' accumulators so far, into `state`.
+    pub fn save(&self, submitter: &mut Submitter, state: &mut PassState) -> Result<()> {
+        state.buffers.push((PROBE_ACCUMULATORS.into(), submitter.download(&self.accumulators)?));
+        Ok(())
+    }
+
+    /// The accumulators `state` saved, back on the device.
+    pub fn restore(&self, submitter: &mut Submitter, state: &PassState) -> Result<()> {
+        submitter.upload(&self.accumulators, state.buffer(PROBE_ACCUMULATORS)?)
+    }
+
     pub fn volume(&self, submitter: &mut Submitter, directions: u32) -> Result<Option<IrradianceVolume>> {
         let Some(grid) = &self.grid else {
             return Ok(None);

@@ -184,11 +184,15 @@ impl Region {
 
     /// `base` restricted to this region, the `index`-th: the irradiance
     /// volume, which every region's bundles could gather, is gathered by
-    /// the first only.
+    /// the first only, and each region keeps its checkpoint apart.
     pub fn settings(&self, base: &BakeSettings, index: usize) -> BakeSettings {
         BakeSettings {
             region: Some(RegionSpec::Nodes(self.only())),
             volume: if index == 0 { base.volume.clone() } else { None },
+            checkpoint: base.checkpoint.as_ref().map(|c| crate::bake::checkpoint::CheckpointSettings {
+                dir: c.dir.join(format!("region-{index:03}")),
+                ..c.clone()
+            }),
             ..base.clone()
         }
     }

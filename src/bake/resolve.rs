@@ -33,7 +33,7 @@ pub struct Resolved {
 /// (`x`, `y`, `z`) = ∫ L ω dω, the irradiance vector. Directional lightmaps
 /// are their SH projection (docs/directional.md); a normal n receives
 /// n · vector where all the light is above both horizons.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RadianceMoments {
     pub total: Vec3,
     pub x: Vec3,
@@ -132,7 +132,7 @@ impl Resolved {
 /// What one pass of a tracer returns: per receiver, the sum over its
 /// samples of the radiance each met (cosine-weighted where the sampling
 /// is not) in xyz, and the back-face hits in w.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PassSums {
     pub sums: Vec<[f32; 4]>,
     /// Turns a radiance sum into irradiance: 2π/N for N uniform hemisphere

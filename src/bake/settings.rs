@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
+use crate::bake::checkpoint::CheckpointSettings;
 use crate::bake::regions::{FrozenCache, RegionSpec};
 use crate::bake::texels::LayoutSettings;
 use crate::error::{BakeError, Result};
@@ -97,6 +98,9 @@ pub struct BakeSettings {
     pub proxy_scale: f32,
     /// The previous bake whose lightmaps outside the region stay fixed.
     pub frozen: Option<Arc<FrozenCache>>,
+    /// Save the bake's state as it goes, and resume from it
+    /// ([`crate::bake::checkpoint`]).
+    pub checkpoint: Option<CheckpointSettings>,
     /// An irradiance volume to bake with the same bundles.
     pub volume: Option<VolumeGrid>,
     pub device: DeviceSelection,
@@ -132,6 +136,7 @@ impl Default for BakeSettings {
             region: None,
             proxy_scale: crate::bake::regions::DEFAULT_PROXY_SCALE,
             frozen: None,
+            checkpoint: None,
             volume: None,
             device: DeviceSelection::Auto,
             validate: false,

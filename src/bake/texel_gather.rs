@@ -17,6 +17,7 @@ use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
 use crate::bake::texels::TexelData;
+use crate::bake::tracer::PassState;
 use crate::error::Result;
 use crate::gpu::interface::BundlePush;
 use crate::gpu::{shaders, shared, Buffer, CommandRecorder, ComputePipeline, Device, PipelineLayout, Submitter};
@@ -147,6 +148,31 @@ impl TexelGather {
         if self.directional {
             recorder.fill(&self.directional_accumulators, 0);
         }
+    }
+
+    /// The bundle-light accumulators of a pass so far, into `state`.
+    pub fn save(&self, submitter: &mut Submitter, state: &mut PassState) -> Result<()> {
+        for (name, buffer) in self.pass_buffers() {
+            state.buffers.push((name.into(), submitter.download(buffer)?));
+        }
+        Ok(())
+    }
+
+    /// The accumulators `state` saved, back on the device.
+    pub fn restore(&self, submitter: &mut Submitter, state: &PassState) -> Result<()> {
+        for (name, buffer) in self.pass_buffers() {
+            submitter.upload(buffer, state.buffer(name)?)?;
+        }
+        Ok(())
+    }
+
+    /// The buffers a pass accumulates into, by checkpoint name.
+    fn pass_buffers(&self) -> Vec<(&'static str, &Buffer)> {
+        let mut buffers = vec![("accumulators", &self.accumulators), ("cosine weights", &self.cosine_weights)];
+        if self.directional {
+            buffers.push(("directional accumulators", &self.directional_accumulators));
+        }
+        buffers
     }
 
     /// Zeroes the direct-light accumulators before the light passes.

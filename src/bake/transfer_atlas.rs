@@ -13,6 +13,7 @@ use crate::bake::glossy::{history_slots, GLOSSY_WARM_UP};
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
+use crate::bake::tracer::PassState;
 use crate::error::Result;
 use crate::gpu::interface::GlossyReceiver;
 use crate::gpu::{shared, Buffer, CommandRecorder, Device, Submitter};
@@ -54,6 +55,10 @@ impl TransferAtlasMemory {
 }
 
 /// The atlas's buffers on the device.
+/// The atlas's buffers in a checkpoint.
+const ATLAS: &str = "transfer atlas";
+const HISTORY: &str = "glossy history";
+
 pub struct TransferAtlas {
     receivers: Buffer,
     atlas: Buffer,
@@ -100,6 +105,19 @@ impl TransferAtlas {
             recorder.barrier();
             Ok(())
         })
+    }
+
+    /// The atlas and the histories so far, into `state`.
+    pub fn save(&self, submitter: &mut Submitter, state: &mut PassState) -> Result<()> {
+        state.buffers.push((ATLAS.into(), submitter.download(&self.atlas)?));
+        state.buffers.push((HISTORY.into(), submitter.download(&self.history)?));
+        Ok(())
+    }
+
+    /// The atlas and histories `state` saved, back on the device.
+    pub fn restore(&self, submitter: &mut Submitter, state: &PassState) -> Result<()> {
+        submitter.upload(&self.atlas, state.buffer(ATLAS)?)?;
+        submitter.upload(&self.history, state.buffer(HISTORY)?)
     }
 
     pub fn bindings(&self) -> Vec<(u32, &Buffer)> {
