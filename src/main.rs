@@ -653,7 +653,7 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
     };
     eprintln!(
         "baked {} lightmap(s) on {} in {:.1} s: {} bounce(s) ({}, estimated truncation {:.2}%), {} directions in {} pass(es){bundles}",
-        report.lightmaps.len(),
+        report.lightmaps.iter().filter(|l| !l.frozen).count(),
         stats.device,
         stats.timings.total,
         stats.bounce.bounces,
@@ -672,7 +672,7 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
             v.invalid_probes
         );
     }
-    for l in &report.lightmaps {
+    for l in report.lightmaps.iter().filter(|l| !l.frozen) {
         eprintln!(
             "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",
             out.display(),

@@ -191,15 +191,27 @@ fn two_regions_of_a_closed_room_match_the_whole_bake() {
 
 #[test]
 fn a_scene_three_times_the_budget_bakes_through_automatic_regions() {
-    let scene = lit_room("split_budget", None);
-    let mut settings = BakeSettings { fragment_pool_mib: 1, layout: fixed_layout(32), ..split_settings() };
+    // The furnace: its closed form checks every region's light, noise-free.
+    let (le, rho) = (0.5f32, 0.5f32);
+    let dir = test_dir("split_budget");
+    let meshes =
+        tiled_room("", Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0), 2, MaterialSpec::emitter(rho, le));
+    let scene = Scene::load(&write_gltf(&dir, "furnace", &meshes), 1).unwrap();
+    let mut settings =
+        BakeSettings { directions: 128, fragment_pool_mib: 1, layout: fixed_layout(48), ..split_settings() };
     let whole = memory_plan(&scene, &settings).unwrap().device_local_bytes;
     let budget = whole / (3 << 20);
     settings.vram_budget_mib = Some(budget);
-    println!("whole scene {:.1} MiB, budget {budget} MiB", whole as f64 / (1 << 20) as f64);
     assert!(whole >= 3 * (budget << 20));
 
     let outputs = bake_split(&scene, &settings, &mut |_| {}).unwrap();
+    let largest = outputs.iter().map(|o| o.stats.memory.device_local_bytes).max().unwrap_or(0);
+    println!(
+        "whole scene {:.1} MiB, budget {budget} MiB: {} regions, the largest {:.2} MiB",
+        whole as f64 / (1 << 20) as f64,
+        outputs.len(),
+        largest as f64 / (1 << 20) as f64
+    );
     assert!(outputs.len() >= 3, "{} regions", outputs.len());
     for output in &outputs {
         assert_eq!(output.stats.validation_messages, 0);
@@ -210,14 +222,10 @@ fn a_scene_three_times_the_budget_bakes_through_automatic_regions() {
     let lightmaps = baked(&scene, &outputs);
     assert_eq!(lightmaps.len(), 24, "every tile is baked once");
     assert_eq!(lightmaps.iter().map(|l| &l.0).collect::<std::collections::HashSet<_>>().len(), 24);
-    // The same light as a bake without a budget, within the bounces' noise.
-    let reference = bake_checked(&scene, &BakeSettings { vram_budget_mib: None, ..settings.clone() });
+    let expected = std::f32::consts::PI * le / (1.0 - rho);
     for (name, o, l) in &lightmaps {
-        let (a, b) = (
-            mean_texel_irradiance(&outputs[*o], *l),
-            mean_texel_irradiance(&reference, lightmap_of(&scene, &reference, name)),
-        );
-        assert!(((a - b) / b).abs().max_element() < 0.02, "{name}: regions {a} vs whole {b}");
+        let e = mean_texel_irradiance(&outputs[*o], *l);
+        assert!(((e - Vec3::splat(expected)) / expected).abs().max_element() < 0.01, "{name}: {e} against {expected}");
     }
 }
 
@@ -249,6 +257,11 @@ fn only_on_an_unchanged_scene_matches_the_full_bake() {
     assert_eq!(record.frozen.len() + record.neighbours.len(), 22);
     assert!(!record.frozen.is_empty() && !record.neighbours.is_empty());
     assert!(record.proxies.is_empty());
+    assert!(
+        partial.stats.warnings.iter().any(|w| w.starts_with("partial re-bake: 22 node(s)")),
+        "{:?}",
+        partial.stats.warnings
+    );
     for name in nodes {
         let (l, f) = (lightmap_of(&scene, &partial, name), lightmap_of(&scene, &full, name));
         let (a, b) = (mean_texel_irradiance(&partial, l), mean_texel_irradiance(&full, f));

@@ -136,7 +136,8 @@ pub fn bake(scene: &Scene, settings: &BakeSettings, events: &mut dyn FnMut(BakeE
 }
 
 /// Bakes `scene` whole, or, when its memory plan exceeds
-/// `--vram-budget-mib`, as regions one after another, each of which fits
+/// `--vram-budget-mib` (or, without one, the device's memory), as regions
+/// one after another, each of which fits
 /// ([`regions`]); one output per region, each holding its region's
 /// lightmaps as [`LightmapRole::Baked`](regions::LightmapRole::Baked).
 pub fn bake_split(
@@ -146,15 +147,22 @@ pub fn bake_split(
 ) -> Result<Vec<BakeOutput>> {
     let start = Instant::now();
     let prepared = Prepared::new(scene, settings)?;
-    let Some(budget) = settings.vram_budget_mib.filter(|_| settings.region.is_none() && prepared.screen.is_some())
-    else {
-        return Ok(vec![run(scene, prepared, start, events)?]);
-    };
-    if prepared.memory_plan().check(Some(budget), None).is_ok() {
+    if settings.region.is_some() || prepared.screen.is_none() {
         return Ok(vec![run(scene, prepared, start, events)?]);
     }
     let whole = prepared.memory_plan();
+    let budget = match settings.vram_budget_mib {
+        Some(budget) => budget,
+        None => match device_memory_mib(settings)? {
+            Some(device) if whole.device_local_bytes > device * memory::MIB => device,
+            _ => return Ok(vec![run(scene, prepared, start, events)?]),
+        },
+    };
+    if whole.check(Some(budget), None).is_ok() {
+        return Ok(vec![run(scene, prepared, start, events)?]);
+    }
     drop(prepared);
+    let settings = &BakeSettings { vram_budget_mib: Some(budget), ..settings.clone() };
     let plan = plan_regions(scene, settings, None).map_err(|e| match e {
         crate::error::BakeError::InvalidSetting { setting: "--vram-budget-mib", problem } => {
             crate::error::BakeError::InvalidSetting {
@@ -176,6 +184,15 @@ pub fn bake_split(
             bake(scene, &region_settings, events)
         })
         .collect()
+}
+
+/// The device-local memory of the device the bake will run on, MiB
+/// (`None` where the driver reports none).
+fn device_memory_mib(settings: &BakeSettings) -> Result<Option<u64>> {
+    let instance = crate::gpu::Instance::new(false)?;
+    let infos = crate::gpu::device::enumerate(&instance)?;
+    let info = crate::gpu::device::select(&infos, &settings.device)?;
+    Ok((info.device_local_bytes > 0).then_some(info.device_local_bytes / memory::MIB))
 }
 
 /// The device memory a bake of `scene` under `settings` plans, without
@@ -270,7 +287,12 @@ fn run(
             device_difference: report.tessellation_difference,
             ..tessellation
         }),
-        warnings: report.warnings.into_iter().chain(glossy_warnings).collect(),
+        warnings: report
+            .warnings
+            .into_iter()
+            .chain(glossy_warnings)
+            .chain(regions::partial_warning(scene, &texels))
+            .collect(),
         region: settings.region.as_ref().map(|_| regions::region_report(scene, &texels, settings)),
         validation_messages: report.validation_messages.len() as u64,
         timings,

@@ -28,7 +28,8 @@
 //!
 //! [`partition`] cuts a scene into regions that each fit a memory budget:
 //! instances split by the median of their centres along the longest side of
-//! their box, weighed by their texels, until every region's memory plan
+//! their box, weighed by their texels, into 2, 3, 4, 6, 8, … regions until
+//! every region's memory plan
 //! (its own lightmaps at full resolution, the rest as proxies) fits.
 
 use std::collections::HashMap;
@@ -164,6 +165,26 @@ pub fn region_report(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
     }
 }
 
+/// What a partial re-bake cannot update, when it froze anything.
+pub fn partial_warning(scene: &Scene, texels: &TexelData) -> Option<String> {
+    let frozen: Vec<&str> = texels
+        .lightmaps
+        .iter()
+        .filter(|l| matches!(l.role, LightmapRole::Frozen | LightmapRole::Neighbour))
+        .map(|l| scene.instances[l.instance].node_name.as_str())
+        .collect();
+    (!frozen.is_empty()).then(|| {
+        format!(
+            "partial re-bake: {} node(s) keep their previous lightmaps ({}{}); the shadows and light that the \
+             re-baked nodes now cast or reflect onto them, and glossy reflections off them, are not updated: \
+             re-bake those nodes too where that matters",
+            frozen.len(),
+            frozen.iter().take(4).copied().collect::<Vec<_>>().join(", "),
+            if frozen.len() > 4 { ", …" } else { "" }
+        )
+    })
+}
+
 /// One region of an automatic split: the instances it bakes.
 #[derive(Debug, Clone, Serialize)]
 pub struct Region {
@@ -206,7 +227,7 @@ pub struct RegionPlan {
     pub largest: MemoryPlan,
 }
 
-/// Splits `scene` into the fewest regions (doubling: 2, 4, 8, …) whose
+/// Splits `scene` into the fewest regions (2, 3, 4, 6, 8, 12, …) whose
 /// memory plans, as `plan_of` computes them for a region's settings, each
 /// fit `settings.vram_budget_mib` (or, without one, come to `count`
 /// regions when `count` is given); `weights` is each instance's texels.
@@ -219,9 +240,12 @@ pub fn plan_regions(
 ) -> Result<RegionPlan> {
     let lightmapped = scene.instances.iter().filter(|i| i.lightmap_uv.is_some()).count();
     let mut last_problem = String::new();
+    // 2, 3, 4, 6, 8, 12, 16, …: at most 1.5 times the fewest that fit.
     let mut counts: Vec<usize> = match count {
         Some(n) => vec![n.clamp(1, lightmapped.max(1))],
-        None => std::iter::successors(Some(2usize), |n| Some(n * 2)).take_while(|&n| n <= MAX_AUTO_REGIONS).collect(),
+        None => std::iter::successors(Some(2usize), |&n| Some(if n.is_power_of_two() { n + n / 2 } else { n / 3 * 4 }))
+            .take_while(|&n| n <= MAX_AUTO_REGIONS)
+            .collect(),
     };
     counts.dedup();
     for count in counts {

@@ -210,28 +210,33 @@ pub struct Device {
     pub instance: Arc<Instance>,
 }
 
+/// The device that `selection` names among `infos`, or the best suitable
+/// one.
+pub fn select<'i>(infos: &'i [DeviceInfo], selection: &DeviceSelection) -> Result<&'i DeviceInfo> {
+    match selection {
+        DeviceSelection::Auto => infos
+            .iter()
+            .filter(|info| info.is_suitable())
+            .max_by_key(|info| (info.preference(), std::cmp::Reverse(info.index)))
+            .ok_or_else(|| BakeError::NoSuitableDevice { report: describe(infos) }),
+        DeviceSelection::Index(index) => infos
+            .get(*index)
+            .ok_or_else(|| BakeError::DeviceNotFound { requested: index.to_string(), available: describe(infos) }),
+        DeviceSelection::Name(name) => {
+            let wanted = name.to_lowercase();
+            infos
+                .iter()
+                .find(|info| info.name.to_lowercase().contains(&wanted))
+                .ok_or_else(|| BakeError::DeviceNotFound { requested: name.clone(), available: describe(infos) })
+        }
+    }
+}
+
 impl Device {
     /// Opens the device that `selection` names, or the best suitable one.
     pub fn new(instance: Arc<Instance>, selection: &DeviceSelection) -> Result<Arc<Self>> {
         let infos = enumerate(&instance)?;
-        let chosen = match selection {
-            DeviceSelection::Auto => infos
-                .iter()
-                .filter(|info| info.is_suitable())
-                .max_by_key(|info| (info.preference(), std::cmp::Reverse(info.index)))
-                .ok_or_else(|| BakeError::NoSuitableDevice { report: describe(&infos) })?,
-            DeviceSelection::Index(index) => infos.get(*index).ok_or_else(|| BakeError::DeviceNotFound {
-                requested: index.to_string(),
-                available: describe(&infos),
-            })?,
-            DeviceSelection::Name(name) => {
-                let wanted = name.to_lowercase();
-                infos
-                    .iter()
-                    .find(|info| info.name.to_lowercase().contains(&wanted))
-                    .ok_or_else(|| BakeError::DeviceNotFound { requested: name.clone(), available: describe(&infos) })?
-            }
-        };
+        let chosen = select(&infos, selection)?;
         if !chosen.is_suitable() {
             return Err(BakeError::NoSuitableDevice { report: describe(std::slice::from_ref(chosen)) });
         }
