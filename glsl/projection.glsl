@@ -94,6 +94,19 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
+// Orthographic: how far from the view-frame point `view` the ray of
+// `virtual_pixel` crosses its tangent plane (normal `ng`, cos_geometric =
+// dot(axis_d, ng)), in world units, with the crossing clamped as
+// tangent_plane_depth clamps it.
+float crossing_distance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+    vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
+    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float along = -dot(offset, ng) / (abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4);
+    along = clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
+    return length(offset + along * bundle.axis_d.xyz);
+}
+
 // A curved surface (tessellated, with concavity κ > 0: TexelSample's
 // geometric_normal.w) rises above its tangent plane by ½·κ·s² at s from
 // the point, so a ray that starts on the plane s away may start under it

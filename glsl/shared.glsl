@@ -244,7 +244,7 @@ struct LightParams {
 
 struct TexelSample {
     vec4 position;          // xyz world position
-    vec4 shading_normal;    // xyz
+    vec4 shading_normal;    // xyz; w: edge clearance (m, 0: none; src/bake/edge_clearance.rs)
     vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
 };
 

@@ -68,3 +68,89 @@ fn default_screen_keeps_sky_light_out_of_the_junctions_of_a_sealed_room() {
         assert!((mean - 1.0).abs() < if ring == 0 { 0.03 } else { 0.02 }, "ring {ring}: mean {mean}");
     }
 }
+
+/// Per texel of the room's walls: (ring, irradiance), for the valid texels.
+fn wall_texels(scene: &Scene, output: &BakeOutput) -> Vec<(usize, u32, f32)> {
+    let receivers = &output.texels.receivers;
+    let mut list = Vec::new();
+    for (r, kind) in receivers.kinds.iter().enumerate() {
+        if let ReceiverKind::Texel { lightmap, x, y } = *kind {
+            let l = &output.texels.lightmaps[lightmap as usize];
+            if scene.instances[l.instance].node_name.starts_with("box_") || output.resolved.invalid[r] {
+                continue;
+            }
+            let ring = x.min(y).min(l.width - 1 - x).min(l.height - 1 - y);
+            list.push((r, ring, output.resolved.irradiance[r].x));
+        }
+    }
+    list
+}
+
+/// At one and at four bundle rays per texel, the room's border and second
+/// ring match the texel-major baker in the mean within 2%, and few border
+/// texels are brighter than it by more than 4σ, σ the noise of one
+/// texel's difference pooled over its ring (from a second seed of each
+/// backend; a seed pair's difference has twice the variance of one
+/// estimate). Interior texels (ring 4) show the tail of that noise: 1 to 3
+/// of about 1 000 beyond 4σ. Returns, per ring 0, 1, 2, 4, the ratio of
+/// the means and the share of texels beyond 4σ.
+fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32)> {
+    let scene = point_lit_room(&format!("junctions_{rays_per_texel}"));
+    let texel = 1.0 / 16.0;
+    let settings = BakeSettings {
+        directions: 256,
+        bounces: Some(1),
+        sky: Vec3::splat(100.0),
+        bundle_resolution: None,
+        ray_spacing: Some(texel / rays_per_texel),
+        layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
+        ..test_settings()
+    };
+    let cpu = BakeSettings { backend: Backend::Cpu, directions: 1024, ..settings.clone() };
+    let bake =
+        |s: &BakeSettings, seed: u64| wall_texels(&scene, &bake_checked(&scene, &BakeSettings { seed, ..s.clone() }));
+    let (b, b2, c, c2) = (bake(&settings, 1), bake(&settings, 2), bake(&cpu, 1), bake(&cpu, 2));
+    let at = |list: &[(usize, u32, f32)], r: usize| list.iter().find(|t| t.0 == r).map(|t| t.2);
+    let mut rings = Vec::new();
+    for ring in [0, 1, 2, 4] {
+        // (bundles, its second seed, texel-major, its second seed) per texel.
+        let quads: Vec<[f32; 4]> = b
+            .iter()
+            .filter(|t| t.1 == ring)
+            .filter_map(|&(r, _, e)| Some([e, at(&b2, r)?, at(&c, r)?, at(&c2, r)?]))
+            .collect();
+        let n = quads.len() as f32;
+        let ratio = quads.iter().map(|q| q[0]).sum::<f32>() / quads.iter().map(|q| q[2]).sum::<f32>();
+        let sigma =
+            (quads.iter().map(|q| ((q[0] - q[1]).powi(2) + (q[2] - q[3]).powi(2)) / 2.0).sum::<f32>() / n).sqrt();
+        let z: Vec<f32> = quads.iter().map(|q| (q[0] - q[2]) / sigma).collect();
+        let beyond = z.iter().filter(|&&z| z > 4.0).count() as f32 / n;
+        let worst = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        println!(
+            "{rays_per_texel} ray(s)/texel, ring {ring}: bundles/texel-major {ratio:.4} over {n} texels, σ {sigma:.2}, \
+             {:.2}% beyond 4σ, brightest {worst:.1}σ",
+            beyond * 100.0
+        );
+        rings.push((ring, ratio, beyond));
+    }
+    for &(ring, ratio, _) in &rings[..2] {
+        assert!((ratio - 1.0).abs() < 0.02, "{rays_per_texel} rays/texel, ring {ring}: {ratio}");
+    }
+    rings
+}
+
+#[test]
+fn junctions_at_one_ray_per_texel() {
+    // Measured: 12 of 1 184 border texels beyond 4σ (the worst 8.2σ): the
+    // rays of a crease texel that start within half its clearance still
+    // see a little past it at this density.
+    let rings = junctions_at(1.0);
+    assert!(rings[0].2 < 0.015 && rings[1].2 < 0.01, "{rings:?}");
+}
+
+#[test]
+fn junctions_at_four_rays_per_texel() {
+    let rings = junctions_at(4.0);
+    let interior = rings[3].2;
+    assert!(rings[0].2 <= interior.max(0.002) && rings[1].2 <= interior.max(0.002), "{rings:?}");
+}

@@ -134,7 +134,7 @@ fn thin_walled_room(dir: &std::path::Path) -> Scene {
 }
 
 #[test]
-fn density_tiling_removes_the_thin_wall_leak() {
+fn neither_coarse_nor_tiled_bundles_leak_through_a_thin_wall() {
     let scene = thin_walled_room(&test_dir("thin_wall"));
     let mut settings = test_settings();
     settings.directions = 64;
@@ -159,7 +159,10 @@ fn density_tiling_removes_the_thin_wall_leak() {
         roof(&fine)
     );
     assert!(coarse.stats.bundles.ray_spacing > 0.1 && fine.stats.bundles.ray_spacing < 0.125 / 4.0 + 1e-4);
-    assert!(inside(&coarse) > 0.01 * pi, "the coarse bundle should leak through a 1 cm wall");
+    // Rays 23 times the wall's thickness apart once leaked more than 1% of
+    // the sky's E through it; the edge clearance of each texel sample
+    // (src/bake/edge_clearance.rs) now keeps their origins inside.
+    assert!(inside(&coarse) < 5e-3 * pi, "the coarse bundle leaks through a 1 cm wall: {}", inside(&coarse));
     // 0.2% of the open sky's E: the rest of the leak is rays that pass the
     // wall's corners, whose count depends on how each direction's turned
     // grid falls on them.

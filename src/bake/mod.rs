@@ -27,6 +27,7 @@ pub mod bundle_tracer;
 pub mod checkpoint;
 pub mod cpu_tracer;
 pub mod cut_outs;
+pub mod edge_clearance;
 pub mod emitters;
 pub mod fragment_prediction;
 pub mod glossy;
@@ -102,6 +103,9 @@ impl<'s> Prepared<'s> {
         settings.check()?;
         let emitters = EmitterSelection::select(scene, settings);
         let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
+        if settings.backend == Backend::Vulkan {
+            edge_clearance::measure_edge_clearance(&mut texels);
+        }
         glossy::route_through_atlas(&mut texels, settings.glossy);
         if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
             return Err(crate::error::BakeError::InvalidSetting {

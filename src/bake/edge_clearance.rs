@@ -1,0 +1,98 @@
+//! Stage "measure edge clearance": how far each texel sample's tangent
+//! plane runs clear of other surfaces, so that no bundle ray starts beyond
+//! a junction.
+//!
+//! A bundle ray starts where its pixel's line crosses the sample's tangent
+//! plane (`tangent_plane_depth` in `glsl/projection.glsl`), up to about
+//! half a ray spacing beside the sample, more at grazing angles. Near a
+//! crease (a floor meeting a wall) that crossing can lie beyond the other
+//! surface: the ray then starts outside the room and sees the sky. The
+//! leak is what made a room's border texels read 2.3× bright at one ray
+//! per texel. This stage casts rays from each sample along its tangent
+//! plane, lifted off it by the BVH's epsilon, in [`DIRECTIONS`] directions,
+//! and keeps the distance to the nearest surface they meet (up to
+//! [`REACH`] texels); the gather skips a direction whose crossing lies
+//! farther from the sample than half that (with the whole clearance, the
+//! border texels of `tests/junctions.rs` still read 10% bright at one ray
+//! per texel: a ray that starts right at the crease sees past it). Skipped
+//! directions leave the receiver's cosine weights too, so its estimate
+//! stays normalized. At one ray per texel the room's border texels went
+//! from 2.27× the texel-major baker to 1.009×, the second ring from 1.14×
+//! to 1.007×; at four rays per texel from 1.059× to 1.001×.
+//!
+//! The clearance is at least [`MIN_CLEARANCE`] of a texel, the distance
+//! of the quadrant-centre samples from their chart's edge, so that a
+//! sample on a crease (a thin chart's fallback point) is not starved of
+//! directions; vertex receivers, which sit on their mesh's corners, keep
+//! no limit. It travels in `TexelSample.shading_normal.w` (0: no limit).
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::bake::scene_bvh::SceneBvh;
+use crate::bake::texels::{ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
+
+/// Directions along the tangent plane, evenly spread.
+pub const DIRECTIONS: usize = 8;
+
+/// Surfaces farther than this many texels do not limit the rays.
+pub const REACH: f32 = 4.0;
+
+/// The least clearance a sample gets, in texels.
+pub const MIN_CLEARANCE: f32 = 0.2;
+
+/// A texel's side in metres for each lightmap.
+fn texel_sizes(texels: &TexelData) -> Vec<f32> {
+    texels
+        .lightmaps
+        .iter()
+        .map(|l| {
+            if l.uv_area > 0.0 && l.world_area > 0.0 {
+                (l.world_area / l.uv_area).sqrt() / l.width.max(l.height) as f32
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// Measures every texel sample's clearance and stores it in the sample.
+pub fn measure_edge_clearance(texels: &mut TexelData) {
+    let sizes = texel_sizes(texels);
+    let clearances: Vec<f32> = {
+        let bvh = SceneBvh::new(texels);
+        let receivers = &texels.receivers;
+        (0..receivers.len() * SAMPLES_PER_TEXEL)
+            .into_par_iter()
+            .map(|k| {
+                let ReceiverKind::Texel { lightmap, .. } = receivers.kinds[k / SAMPLES_PER_TEXEL] else {
+                    return 0.0;
+                };
+                let texel = sizes[lightmap as usize];
+                if texel <= 0.0 {
+                    return 0.0;
+                }
+                let sample = &receivers.samples[k];
+                let p = Vec3::from_slice(&sample.position[..3]);
+                let n = Vec3::from_slice(&sample.geometric_normal[..3]);
+                let (u, v) = n.any_orthonormal_pair();
+                let origin = p + n * bvh.epsilon;
+                let reach = REACH * texel;
+                let nearest = (0..DIRECTIONS)
+                    .filter_map(|i| {
+                        let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
+                        bvh.first_hit(origin, u * cos + v * sin, reach).map(|hit| (hit.point - origin).length())
+                    })
+                    .fold(f32::INFINITY, f32::min);
+                if nearest.is_finite() {
+                    nearest.max(MIN_CLEARANCE * texel)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    };
+    for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
+        sample.shading_normal[3] = clearance;
+    }
+}
