@@ -174,12 +174,12 @@ void gather_sample(uint texel) {
     if (!tile_pixel(virtual_pixel, head)) {
         return;
     }
-    // A crossing farther from the sample than half the distance its tangent
-    // plane runs clear of other surfaces may lie beyond, or at, a junction:
-    // this direction is skipped for it, cosine weight and all
+    // A crossing farther from the sample than 3/4 of the distance its
+    // tangent plane runs clear of other surfaces may lie beyond, or at, a
+    // junction: this direction is skipped for it, cosine weight and all
     // (src/bake/edge_clearance.rs).
     float edge_clearance = s.shading_normal.w;
-    if (edge_clearance > 0.0 && crossing_distance(view, virtual_pixel, ng, cos_geometric) > 0.5 * edge_clearance) {
+    if (edge_clearance > 0.0 && crossing_distance(view, virtual_pixel, ng, cos_geometric) > 0.75 * edge_clearance) {
         return;
     }
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);

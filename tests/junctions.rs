@@ -141,9 +141,9 @@ fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32)> {
 
 #[test]
 fn junctions_at_one_ray_per_texel() {
-    // Measured: 12 of 1 184 border texels beyond 4σ (the worst 8.2σ): the
-    // rays of a crease texel that start within half its clearance still
-    // see a little past it at this density.
+    // Measured: 0.84% of the border texels beyond 4σ (the worst 4.9σ,
+    // against 4.4σ in the interior): a few rays of crease texels still see
+    // a little past the crease at this density.
     let rings = junctions_at(1.0);
     assert!(rings[0].2 < 0.015 && rings[1].2 < 0.01, "{rings:?}");
 }

@@ -11,14 +11,18 @@
 //! per texel. This stage casts rays from each sample along its tangent
 //! plane, lifted off it by the BVH's epsilon, in [`DIRECTIONS`] directions,
 //! and keeps the distance to the nearest surface they meet (up to
-//! [`REACH`] texels); the gather skips a direction whose crossing lies
-//! farther from the sample than half that (with the whole clearance, the
+//! [`REACH`] texels, and not counting facets of its own smooth surface,
+//! [`SMOOTH_BEND_COS`]); the gather skips a direction whose crossing lies
+//! farther from the sample than 3/4 of that (with the whole clearance, the
 //! border texels of `tests/junctions.rs` still read 10% bright at one ray
-//! per texel: a ray that starts right at the crease sees past it). Skipped
-//! directions leave the receiver's cosine weights too, so its estimate
-//! stays normalized. At one ray per texel the room's border texels went
-//! from 2.27× the texel-major baker to 1.009×, the second ring from 1.14×
-//! to 1.007×; at four rays per texel from 1.059× to 1.001×.
+//! per texel: a ray that starts right at the crease sees past it; with
+//! half, 1% darker at four, and Suzanne on the Cornell box's floor 7%
+//! darker than the texel-major baker, since skipping favours directions
+//! near the normal). Skipped directions leave the receiver's cosine
+//! weights too, so its estimate stays normalized. At one ray per texel the
+//! room's border texels went from 2.27× the texel-major baker to 1.014×,
+//! the second ring from 1.14× to 1.005×; at four rays per texel from
+//! 1.059× to 1.000×.
 //!
 //! The clearance is at least [`MIN_CLEARANCE`] of a texel, the distance
 //! of the quadrant-centre samples from their chart's edge, so that a
@@ -37,6 +41,11 @@ pub const DIRECTIONS: usize = 8;
 
 /// Surfaces farther than this many texels do not limit the rays.
 pub const REACH: f32 = 4.0;
+
+/// Surfaces whose normal lies within 45° of the sample's (facets of a
+/// curved mesh) do not limit it: measured on the Cornell box's Suzanne,
+/// counting them darkened it by 9% against the texel-major baker.
+pub const SMOOTH_BEND_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
 /// The least clearance a sample gets, in texels.
 pub const MIN_CLEARANCE: f32 = 0.2;
@@ -81,7 +90,11 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
                 let nearest = (0..DIRECTIONS)
                     .filter_map(|i| {
                         let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
-                        bvh.first_hit(origin, u * cos + v * sin, reach).map(|hit| (hit.point - origin).length())
+                        let hit = bvh.first_hit(origin, u * cos + v * sin, reach)?;
+                        // A facet of the same smooth surface bending up is
+                        // not a junction.
+                        let bend = bvh.face_normal(hit.triangle).dot(n).abs();
+                        (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
                     })
                     .fold(f32::INFINITY, f32::min);
                 if nearest.is_finite() {
