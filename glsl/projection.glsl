@@ -78,32 +78,35 @@ vec2 pixel_centre_ndc(uvec2 virtual_pixel) {
     return ((vec2(virtual_pixel) + 0.5) / float(bundle.virtual_resolution)) * 2.0 - 1.0;
 }
 
-// Orthographic: the depth at which the ray of `virtual_pixel` crosses the
-// tangent plane through view-frame point `view` with geometric normal `ng`
-// (cos_geometric = dot(axis_d, ng)). The pixel's ray runs through the pixel
-// centre, up to 0.71 ray spacings beside the point; starting it on the
-// point's own plane puts the surface itself at the origin's depth, so any
-// layer behind it (the far side of a thin wall) stays behind. At grazing
-// angles the crossing is clamped to 64 ray spacings.
-float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+// Orthographic: where the ray of `virtual_pixel` crosses the tangent plane
+// through view-frame point `view` with geometric normal `ng`
+// (cos_geometric = dot(axis_d, ng)): `offset` is the ray's lateral offset
+// from the point (world), and the result how far along axis_d from the
+// point's depth it crosses, clamped to 64 ray spacings at grazing angles.
+float crossing_along(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, out vec3 offset) {
     vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
-    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
     float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
     float along = -dot(offset, ng) / (abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4);
-    along = clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
+    return clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
+}
+
+// Orthographic: the depth at which the ray of `virtual_pixel` crosses the
+// tangent plane through `view`. The pixel's ray runs through the pixel
+// centre, up to 0.71 ray spacings beside the point; starting it on the
+// point's own plane puts the surface itself at the origin's depth, so any
+// layer behind it (the far side of a thin wall) stays behind.
+float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+    vec3 offset;
+    float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
-// Orthographic: how far from the view-frame point `view` the ray of
-// `virtual_pixel` crosses its tangent plane (normal `ng`, cos_geometric =
-// dot(axis_d, ng)), in world units, with the crossing clamped as
-// tangent_plane_depth clamps it.
+// Orthographic: how far from `view` (world units) the ray of
+// `virtual_pixel` crosses its tangent plane.
 float crossing_distance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
-    vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
-    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
-    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
-    float along = -dot(offset, ng) / (abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4);
-    along = clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
+    vec3 offset;
+    float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
     return length(offset + along * bundle.axis_d.xyz);
 }
 
