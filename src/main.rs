@@ -179,12 +179,7 @@ enum Backend {
     Cpu,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum Glossy {
-    On,
-    Off,
-}
-
+/// An option that is on or off.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Switch {
     On,
@@ -314,8 +309,8 @@ struct BakeArgs {
     /// `on`: metallic and smooth materials reflect glTF's GGX lobe
     /// through the transfer atlas (polished floors throw light); `off`:
     /// every surface Lambertian.
-    #[arg(long, value_enum, default_value_t = Glossy::On)]
-    glossy: Glossy,
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    glossy: Switch,
     /// Lightmap texels per metre of surface.
     #[arg(long, default_value_t = LayoutSettings::default().texels_per_meter)]
     texels_per_meter: f32,
@@ -627,8 +622,8 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             Directional::Sh1 => bundlebake::bake::Directional::Sh1,
         },
         glossy: match args.glossy {
-            Glossy::On => bundlebake::bake::glossy::GlossyMode::On,
-            Glossy::Off => bundlebake::bake::glossy::GlossyMode::Off,
+            Switch::On => bundlebake::bake::glossy::GlossyMode::On,
+            Switch::Off => bundlebake::bake::glossy::GlossyMode::Off,
         },
         device: args.device.as_deref().map_or(DeviceSelection::Auto, DeviceSelection::parse),
         validate: args.validate,

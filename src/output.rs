@@ -210,9 +210,8 @@ impl Drop for PendingFile {
 /// `path` either keeps what it held or holds all of `bytes`.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
-    let file = pending(dir, &path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
-    std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
-    std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    commit(&[pending_bytes(dir, &name, bytes)?])
 }
 
 fn pending(dir: &Path, file: &str) -> PendingFile {
@@ -310,13 +309,28 @@ pub fn read_lightmaps(scene: &Scene, dir: &Path, setting: &'static str) -> Resul
 /// so that a reader that finds it finds the others).
 pub fn write_files(dir: &Path, files: &[(String, Vec<u8>)], last: (&str, Vec<u8>)) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
-    let mut written = Vec::new();
-    for (name, bytes) in files.iter().map(|(n, b)| (n.as_str(), b)).chain([(last.0, &last.1)]) {
-        let file = pending(dir, name);
-        std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
-        written.push(file);
+    let pending: Vec<PendingFile> = files
+        .iter()
+        .map(|(name, bytes)| pending_bytes(dir, name, bytes))
+        .chain([pending_bytes(dir, last.0, &last.1)])
+        .collect::<Result<_>>()?;
+    commit(&pending)
+}
+
+/// `bytes` written under a temporary name for `name` in `dir` (its folders
+/// made), to be renamed into place by [`commit`].
+fn pending_bytes(dir: &Path, name: &str, bytes: &[u8]) -> Result<PendingFile> {
+    let file = pending(dir, name);
+    if let Some(parent) = file.destination.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| BakeError::io(parent, e))?;
     }
-    for file in &written {
+    std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
+    Ok(file)
+}
+
+/// Renames every written file into place.
+fn commit(files: &[PendingFile]) -> Result<()> {
+    for file in files {
         std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))?;
     }
     Ok(())
@@ -378,15 +392,8 @@ pub fn write_bake(dir: &Path, report: &BakeReport, output: &BakeOutput, extra: &
 /// and are listed only.
 pub fn write_split(dir: &Path, report: &BakeReport, outputs: &[BakeOutput], extra: &[(String, Vec<u8>)]) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| BakeError::io(dir, e))?;
-    let mut files = Vec::new();
-    for (name, bytes) in extra {
-        let file = pending(dir, name);
-        if let Some(parent) = file.destination.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| BakeError::io(parent, e))?;
-        }
-        std::fs::write(&file.temporary, bytes).map_err(|e| BakeError::io(&file.temporary, e))?;
-        files.push(file);
-    }
+    let mut files: Vec<PendingFile> =
+        extra.iter().map(|(name, bytes)| pending_bytes(dir, name, bytes)).collect::<Result<_>>()?;
     for record in report.lightmaps.iter().filter(|r| !r.frozen) {
         let LightmapSource { output, lightmap: l } = record.source;
         let output = &outputs[output];
@@ -410,21 +417,14 @@ pub fn write_split(dir: &Path, report: &BakeReport, outputs: &[BakeOutput], extr
         write_exr(&exr_file.temporary, volume)
             .map_err(|message| BakeError::Output { path: exr_file.destination.clone(), message })?;
         files.push(exr_file);
-        let json_file = pending(dir, "volume.json");
         let text = serde_json::to_string_pretty(volume_report)
-            .map_err(|e| BakeError::Output { path: json_file.destination.clone(), message: e.to_string() })?;
-        std::fs::write(&json_file.temporary, text + "\n").map_err(|e| BakeError::io(&json_file.temporary, e))?;
-        files.push(json_file);
+            .map_err(|e| BakeError::Output { path: dir.join("volume.json"), message: e.to_string() })?;
+        files.push(pending_bytes(dir, "volume.json", (text + "\n").as_bytes())?);
     }
-    let json = pending(dir, "bake.json");
     let text = serde_json::to_string_pretty(report)
-        .map_err(|e| BakeError::Output { path: json.destination.clone(), message: e.to_string() })?;
-    std::fs::write(&json.temporary, text + "\n").map_err(|e| BakeError::io(&json.temporary, e))?;
-    files.push(json);
-    for file in &files {
-        std::fs::rename(&file.temporary, &file.destination).map_err(|e| BakeError::io(&file.destination, e))?;
-    }
-    Ok(())
+        .map_err(|e| BakeError::Output { path: dir.join("bake.json"), message: e.to_string() })?;
+    files.push(pending_bytes(dir, "bake.json", (text + "\n").as_bytes())?);
+    commit(&files)
 }
 
 #[cfg(test)]

@@ -147,6 +147,33 @@ struct BundleGpu {
 }
 
 impl BundleGpu {
+    /// What a pass has accumulated after `directions_done` directions: the
+    /// texel gather's buffers, the probes' when it gathers `probes`, and the
+    /// transfer atlas's when it is active.
+    fn save_pass(&mut self, directions_done: u32, probes: bool) -> Result<PassState> {
+        let mut state = PassState { directions_done, buffers: Vec::new() };
+        self.texel_gather.save(&mut self.submitter, &mut state)?;
+        if probes {
+            self.probe_gather.save(&mut self.submitter, &mut state)?;
+        }
+        if self.transfer_atlas.is_active() {
+            self.transfer_atlas.save(&mut self.submitter, &mut state)?;
+        }
+        Ok(state)
+    }
+
+    /// The buffers [`BundleGpu::save_pass`] saved, back on the device.
+    fn restore_pass(&mut self, state: &PassState, probes: bool) -> Result<()> {
+        self.texel_gather.restore(&mut self.submitter, state)?;
+        if probes {
+            self.probe_gather.restore(&mut self.submitter, state)?;
+        }
+        if self.transfer_atlas.is_active() {
+            self.transfer_atlas.restore(&mut self.submitter, state)?;
+        }
+        Ok(())
+    }
+
     fn gathers(&self) -> [&dyn Gather; 2] {
         [&self.texel_gather, &self.probe_gather]
     }
@@ -455,13 +482,7 @@ impl Tracer for BundleTracer<'_> {
         let gpu = &mut self.gpu;
         let done = match &resumed {
             Some(state) => {
-                gpu.texel_gather.restore(&mut gpu.submitter, state)?;
-                if probe_count > 0 {
-                    gpu.probe_gather.restore(&mut gpu.submitter, state)?;
-                }
-                if gpu.transfer_atlas.is_active() {
-                    gpu.transfer_atlas.restore(&mut gpu.submitter, state)?;
-                }
+                gpu.restore_pass(state, probe_count > 0)?;
                 state.directions_done.min(request.directions)
             }
             None => {
@@ -505,15 +526,7 @@ impl Tracer for BundleTracer<'_> {
             })?;
             first = last;
             if checkpoints.wants(last as u32) {
-                let mut state = PassState { directions_done: last as u32, buffers: Vec::new() };
-                gpu.texel_gather.save(&mut gpu.submitter, &mut state)?;
-                if probe_count > 0 {
-                    gpu.probe_gather.save(&mut gpu.submitter, &mut state)?;
-                }
-                if gpu.transfer_atlas.is_active() {
-                    gpu.transfer_atlas.save(&mut gpu.submitter, &mut state)?;
-                }
-                checkpoints.save(state)?;
+                checkpoints.save(gpu.save_pass(last as u32, probe_count > 0)?)?;
             }
         }
         timings.trace_and_gather += start.elapsed().as_secs_f64();

@@ -90,11 +90,7 @@ impl FragmentPredictor {
     /// `indices`, three per triangle).
     pub fn new(vertices: &[BundleVertex], indices: &[u32]) -> Self {
         let position = |i: u32| Vec3::from(vertices[i as usize].position);
-        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-        for &i in indices {
-            lo = lo.min(position(i));
-            hi = hi.max(position(i));
-        }
+        let (lo, hi) = crate::scene::bounds_of(indices.iter().map(|&i| position(i)));
         if indices.is_empty() {
             return FragmentPredictor::default();
         }

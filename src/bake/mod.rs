@@ -4,6 +4,9 @@
 //!    bundle geometry, on the CPU, leaving out of the bundles' emission the
 //!    small emitters that **sample emitters** ([`emitters`]) turns into
 //!    lights.
+//!    With a region ([`regions`]) the rest of the scene is laid out as
+//!    proxies or frozen; for the bundles, **measure edge clearance**
+//!    ([`edge_clearance`]) gives each sample its distance to junctions.
 //! 2. **build the tracer** ([`tracer::Tracer`]): the ray-bundle tracer on
 //!    a Vulkan device ([`bundle_tracer`]), with its screen chosen from the
 //!    texels ([`screen`]) and its memory plan checked first, or the
@@ -103,9 +106,6 @@ impl<'s> Prepared<'s> {
         settings.check()?;
         let emitters = EmitterSelection::select(scene, settings);
         let mut texels = texels::layout_receivers(scene, settings, &emitters)?;
-        if settings.backend == Backend::Vulkan {
-            edge_clearance::measure_edge_clearance(&mut texels);
-        }
         glossy::route_through_atlas(&mut texels, settings.glossy);
         if settings.backend == Backend::Cpu && !texels.tessellator.is_empty() {
             return Err(crate::error::BakeError::InvalidSetting {
@@ -222,7 +222,12 @@ fn run(
     events: &mut dyn FnMut(BakeEvent<'_>),
 ) -> Result<BakeOutput> {
     let mut timings = StageTimings::default();
-    let Prepared { emitters, texels, lights, screen, settings } = prepared;
+    let Prepared { emitters, mut texels, lights, screen, settings } = prepared;
+    // Only the bundles start rays off the sample, and a memory plan does
+    // not need the clearance: measured here, not in `Prepared::new`.
+    if screen.is_some() {
+        edge_clearance::measure_edge_clearance(&mut texels);
+    }
     timings.rasterize_texels = start.elapsed().as_secs_f64();
 
     let setup = Instant::now();
@@ -263,6 +268,7 @@ fn run(
     });
     let sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
     let (glossy_materials, glossy_warnings) = glossy::glossy_materials(scene, settings.glossy);
+    let region = settings.region.as_ref().map(|_| regions::region_report(scene, &texels, settings));
     timings.total = start.elapsed().as_secs_f64();
     let stats = BakeStats {
         device: report.device,
@@ -295,9 +301,9 @@ fn run(
             .warnings
             .into_iter()
             .chain(glossy_warnings)
-            .chain(regions::partial_warning(scene, &texels))
+            .chain(region.as_ref().and_then(regions::RegionReport::partial_warning))
             .collect(),
-        region: settings.region.as_ref().map(|_| regions::region_report(scene, &texels, settings)),
+        region,
         validation_messages: report.validation_messages.len() as u64,
         timings,
     };

@@ -42,7 +42,7 @@ use crate::bake::memory::{MemoryPlan, MIB};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
-use crate::scene::Scene;
+use crate::scene::{bounds_of, Scene};
 
 /// Automatic regions stop doubling here.
 const MAX_AUTO_REGIONS: usize = 256;
@@ -145,7 +145,24 @@ pub struct RegionReport {
     pub previous: Option<String>,
 }
 
-/// What `region_settings` records of a split bake.
+impl RegionReport {
+    /// What a partial re-bake cannot update, when it froze anything.
+    pub fn partial_warning(&self) -> Option<String> {
+        let kept: Vec<&str> = self.frozen.iter().chain(&self.neighbours).map(String::as_str).collect();
+        (!kept.is_empty()).then(|| {
+            format!(
+                "partial re-bake: {} node(s) keep their previous lightmaps ({}{}); the shadows and light that the \
+                 re-baked nodes now cast or reflect onto them, and glossy reflections off them, are not updated: \
+                 re-bake those nodes too where that matters",
+                kept.len(),
+                kept.iter().take(4).copied().collect::<Vec<_>>().join(", "),
+                if kept.len() > 4 { ", …" } else { "" }
+            )
+        })
+    }
+}
+
+/// What `bake.json` records of a split bake.
 pub fn region_report(scene: &Scene, texels: &TexelData, settings: &BakeSettings) -> RegionReport {
     let names = |role: LightmapRole| {
         texels
@@ -163,26 +180,6 @@ pub fn region_report(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
         proxy_scale: settings.proxy_scale,
         previous: settings.frozen.as_ref().map(|f| f.dir.display().to_string()),
     }
-}
-
-/// What a partial re-bake cannot update, when it froze anything.
-pub fn partial_warning(scene: &Scene, texels: &TexelData) -> Option<String> {
-    let frozen: Vec<&str> = texels
-        .lightmaps
-        .iter()
-        .filter(|l| matches!(l.role, LightmapRole::Frozen | LightmapRole::Neighbour))
-        .map(|l| scene.instances[l.instance].node_name.as_str())
-        .collect();
-    (!frozen.is_empty()).then(|| {
-        format!(
-            "partial re-bake: {} node(s) keep their previous lightmaps ({}{}); the shadows and light that the \
-             re-baked nodes now cast or reflect onto them, and glossy reflections off them, are not updated: \
-             re-bake those nodes too where that matters",
-            frozen.len(),
-            frozen.iter().take(4).copied().collect::<Vec<_>>().join(", "),
-            if frozen.len() > 4 { ", …" } else { "" }
-        )
-    })
 }
 
 /// One region of an automatic split: the instances it bakes.
@@ -254,11 +251,7 @@ pub fn plan_regions(
         let mut largest: Option<MemoryPlan> = None;
         let mut fits = true;
         for instances in parts {
-            let (min, max) =
-                instances.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &k| {
-                    let (a, b) = instance_bounds(scene, k);
-                    (lo.min(a), hi.max(b))
-                });
+            let (min, max) = bounds_of(instances.iter().flat_map(|&k| <[Vec3; 2]>::from(instance_bounds(scene, k))));
             let mut region = Region { instances, min: min.to_array(), max: max.to_array(), device_local_bytes: 0 };
             let plan = plan_of(&region.settings(settings, regions.len()))?;
             region.device_local_bytes = plan.device_local_bytes;
@@ -316,10 +309,7 @@ fn named_instance(scene: &Scene, name: &str) -> Result<usize> {
 
 /// World bounds of one instance.
 pub fn instance_bounds(scene: &Scene, instance: usize) -> (Vec3, Vec3) {
-    scene.instances[instance]
-        .positions
-        .iter()
-        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+    bounds_of(scene.instances[instance].positions.iter().copied())
 }
 
 /// Every instance's role under `region` (all baked without one), frozen
@@ -396,9 +386,7 @@ fn split(mut items: Vec<(usize, Vec3)>, weight: &dyn Fn(usize) -> f64, count: us
         out.push(items.into_iter().map(|(k, _)| k).collect());
         return;
     }
-    let (lo, hi) = items
-        .iter()
-        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), i| (lo.min(i.1), hi.max(i.1)));
+    let (lo, hi) = bounds_of(items.iter().map(|i| i.1));
     let axis = (hi - lo).max_position();
     items.sort_by(|a, b| a.1[axis].total_cmp(&b.1[axis]).then(a.0.cmp(&b.0)));
     let left_count = count / 2;

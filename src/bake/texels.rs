@@ -210,19 +210,28 @@ fn resolution(settings: &LayoutSettings, world_area: f32, uv_area: f32) -> u32 {
     (side.ceil() as u32).clamp(settings.min_resolution, settings.max_resolution)
 }
 
+/// An instance's lightmap at full resolution, before it is laid out.
+#[derive(Debug, Clone, Copy)]
+struct LightmapExtent {
+    size: [u32; 2],
+    uv_area: f32,
+    world_area: f32,
+}
+
+/// The lightmap of `instance` at full resolution, or `None` without the
+/// lightmap UV set.
+fn lightmap_extent(instance: &MeshInstance, settings: &LayoutSettings) -> Option<LightmapExtent> {
+    let uv = instance.lightmap_uv.as_ref()?;
+    let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
+    let world_area = instance.world_area();
+    let side = resolution(settings, world_area, uv_area);
+    Some(LightmapExtent { size: instance.lightmap_size.unwrap_or([side, side]), uv_area, world_area })
+}
+
 /// Each instance's lightmap size at full resolution, without laying it out
 /// (`None` for instances without the lightmap UV set).
 pub fn lightmap_sizes(scene: &Scene, settings: &LayoutSettings) -> Vec<Option<[u32; 2]>> {
-    scene
-        .instances
-        .iter()
-        .map(|instance| {
-            let uv = instance.lightmap_uv.as_ref()?;
-            let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
-            let side = resolution(settings, instance.world_area(), uv_area);
-            Some(instance.lightmap_size.unwrap_or([side, side]))
-        })
-        .collect()
+    scene.instances.iter().map(|instance| Some(lightmap_extent(instance, settings)?.size)).collect()
 }
 
 /// What a receiver's surface does with light, footprint-averaged.
@@ -437,16 +446,11 @@ pub fn rasterize_split(
     let mut lightmaps = Vec::new();
     let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
-    let sizes = lightmap_sizes(scene, settings);
     for (index, instance) in scene.instances.iter().enumerate() {
-        let Some(uv) = &instance.lightmap_uv else {
+        let (Some(uv), Some(extent)) = (&instance.lightmap_uv, lightmap_extent(instance, settings)) else {
             continue;
         };
-        let world_area = instance.world_area();
-        let uv_area: f32 = instance.triangles.iter().map(|&t| triangle_uv_area(uv, t)).sum();
-        let Some([mut width, mut height]) = sizes[index] else {
-            continue;
-        };
+        let LightmapExtent { size: [mut width, mut height], uv_area, world_area } = extent;
         let role = split.roles[index];
         if matches!(role, LightmapRole::Proxy | LightmapRole::Frozen) {
             (width, height) = (proxy_side(width, split.proxy_scale), proxy_side(height, split.proxy_scale));

@@ -116,14 +116,16 @@ impl Scene {
     }
 }
 
+/// The box around `points` (empty, min > max, when there are none).
+pub fn bounds_of(points: impl IntoIterator<Item = Vec3>) -> (Vec3, Vec3) {
+    points.into_iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)))
+}
+
 impl Scene {
     /// The box around every vertex of the scene (empty, min > max, when
     /// there are none).
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        self.instances
-            .iter()
-            .flat_map(|i| i.positions.iter())
-            .fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+        bounds_of(self.instances.iter().flat_map(|i| i.positions.iter().copied()))
     }
 }
 
