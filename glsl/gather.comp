@@ -32,7 +32,9 @@
 // from their combined direction: exact for one light).
 //
 // A pass covers one tile of the bundle screen: receivers that project
-// outside it wait for the pass of their own tile.
+// outside it wait for the pass of their own tile. In a split bake's fine
+// and coarse passes (MODE_FLAG_FINE_RAYS, MODE_FLAG_COARSE_RAYS) only the
+// receivers of that ray class gather.
 #define GLSL_SIDE
 #include "shared.glsl"
 #include "rgb9e5.glsl"
@@ -321,9 +323,22 @@ void gather_light(uint texel) {
     }
 }
 
+// Whether the receiver gathers from this pass: every receiver does but in
+// a split bake's passes, which serve one ray class each.
+bool serves(uint texel) {
+    bool coarse = samples[texel * SAMPLES_PER_TEXEL].position.w == float(RAY_CLASS_COARSE);
+    if ((bundle.mode & MODE_FLAG_FINE_RAYS) != 0u) {
+        return !coarse;
+    }
+    if ((bundle.mode & MODE_FLAG_COARSE_RAYS) != 0u) {
+        return coarse;
+    }
+    return true;
+}
+
 void main() {
     uint texel = gl_GlobalInvocationID.x;
-    if (texel >= bundle.texel_count || pass_overflowed()) {
+    if (texel >= bundle.texel_count || pass_overflowed() || !serves(texel)) {
         return;
     }
     if (bundle_mode() == MODE_SAMPLE) {

@@ -84,6 +84,12 @@
 // ... and its cache is the whole outgoing light, so direct light reflected
 // by glossy surfaces belongs to it (not to passes of one more bounce).
 #define MODE_FLAG_GLOSSY_DIRECT 1024
+// A split bake traces each direction twice (src/bake/far_rays.rs): at the
+// region's ray spacing over the window its receivers project into, where
+// only receivers of RAY_CLASS_FINE gather, and coarser over the whole
+// screen, where only those of RAY_CLASS_COARSE do.
+#define MODE_FLAG_FINE_RAYS 2048
+#define MODE_FLAG_COARSE_RAYS 4096
 // Sample: a global direction; receivers gather radiance from both
 // orientations of its lines (escaped rays see the sky buffer).
 #define MODE_SAMPLE 0
@@ -93,6 +99,11 @@
 // Point light, one cube face: a perspective bundle from the light at
 // center_radius.xyz along axis_d; direction_index = light * 6 + face.
 #define MODE_POINT_FACE 2
+
+// TexelSample.position.w: which of a split bake's passes a receiver
+// gathers from.
+#define RAY_CLASS_FINE 0
+#define RAY_CLASS_COARSE 1
 
 // Each texel carries this many sample points spread over its footprint;
 // direction k uses sample (k + texel) mod SAMPLES_PER_TEXEL, so the texel
@@ -243,7 +254,7 @@ struct LightParams {
 };
 
 struct TexelSample {
-    vec4 position;          // xyz world position
+    vec4 position;          // xyz world position; w: RAY_CLASS_FINE or RAY_CLASS_COARSE
     vec4 shading_normal;    // xyz; w: edge clearance (m, 0: none; src/bake/edge_clearance.rs)
     vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
 };

@@ -342,6 +342,12 @@ struct BakeArgs {
     /// frozen lightmaps as the bake reads them).
     #[arg(long, default_value_t = bake_defaults().proxy_scale)]
     proxy_scale: f32,
+    /// `on`: outside the region, rays are traced at the ray spacing over
+    /// the proxy scale (each direction: the region's window at its
+    /// spacing, then the whole screen coarse for the proxies); `off`: every
+    /// ray at the region's spacing.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    coarse_far_rays: Switch,
     /// Bake an irradiance volume over the box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z.
     #[arg(long, value_parser = parse_box, conflicts_with = "volume_node")]
     volume: Option<(Vec3, Vec3)>,
@@ -589,6 +595,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             (None, true) => None,
         },
         proxy_scale: args.proxy_scale,
+        coarse_far_rays: args.coarse_far_rays == Switch::On,
         checkpoint: (args.checkpoint_every > 0 || args.resume).then(|| CheckpointSettings {
             dir: args.out.join(CHECKPOINT_DIR),
             every: if args.checkpoint_every > 0 { args.checkpoint_every } else { u32::MAX },

@@ -190,6 +190,47 @@ fn two_regions_of_a_closed_room_match_the_whole_bake() {
 }
 
 #[test]
+fn rays_far_from_the_region_are_coarser_and_the_region_reads_the_same() {
+    let scene = lit_room("split_far_rays", None);
+    let settings = split_settings();
+    let plan = plan_regions(&scene, &settings, Some(8)).unwrap();
+    let region = plan.regions[0].settings(&settings, 0);
+    let coarse = bake_checked(&scene, &region);
+    let fine = bake_checked(&scene, &BakeSettings { coarse_far_rays: false, ..region.clone() });
+    let other_seed = bake_checked(&scene, &BakeSettings { coarse_far_rays: false, seed: 2, ..region.clone() });
+
+    let far = coarse.stats.bundles.far_rays.expect("a split bake traces the far rays coarser");
+    assert!(fine.stats.bundles.far_rays.is_none());
+    assert_eq!(far.fine_virtual_resolution, 192);
+    assert_eq!(far.coarse_virtual_resolution, 64, "192 x 1/4, at least 64");
+    let fragments = |o: &BakeOutput| o.stats.bundles.mean_fragments_per_direction;
+    let saved = fragments(&fine) / fragments(&coarse);
+    println!(
+        "one of 8 regions: its window covers {:.1}% of the screen; {:.0} fragments per direction against {:.0} at one spacing ({saved:.2}x fewer)",
+        100.0 * far.mean_fine_window_fraction,
+        fragments(&coarse),
+        fragments(&fine)
+    );
+    assert!(far.mean_fine_window_fraction < 0.5, "window {}", far.mean_fine_window_fraction);
+    assert!(saved > 1.5, "only {saved}x fewer fragments");
+
+    // The region's lightmaps see the scene through the same rays.
+    let mut worst = 0f32;
+    for (name, o, l) in baked(&scene, std::slice::from_ref(&coarse)) {
+        assert_eq!(o, 0);
+        let l_fine = lightmap_of(&scene, &fine, &name);
+        let (a, b) = (mean_texel_irradiance(&coarse, l), mean_texel_irradiance(&fine, l_fine));
+        let noise = (b - mean_texel_irradiance(&other_seed, l_fine)).abs().max_element();
+        worst = worst.max(((a - b) / b).abs().max_element());
+        assert!(
+            (a - b).abs().max_element() <= 3.0 * noise + 0.005 * b.max_element(),
+            "{name}: coarse far rays {a} vs one spacing {b} (seed difference {noise})"
+        );
+    }
+    println!("region lightmaps: worst mean difference {:.2}%", 100.0 * worst);
+}
+
+#[test]
 fn a_scene_three_times_the_budget_bakes_through_automatic_regions() {
     // The furnace: its closed form checks every region's light, noise-free.
     let (le, rho) = (0.5f32, 0.5f32);
@@ -284,12 +325,7 @@ fn a_moved_object_re_baked_alone_changes_like_a_full_re_bake() {
         after.instances.iter().filter(|i| i.node_name.starts_with("box_")).map(|i| i.node_name.clone()).collect();
     let partial = bake_checked(
         &after,
-        &BakeSettings {
-            region: Some(RegionSpec::Nodes(box_nodes.clone())),
-            frozen: Some(frozen),
-            proxy_scale: std::env::var("PS").map_or(0.25, |v| v.parse().unwrap()),
-            ..settings
-        },
+        &BakeSettings { region: Some(RegionSpec::Nodes(box_nodes.clone())), frozen: Some(frozen), ..settings },
     );
     for name in &box_nodes {
         let (p, f, o) =

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 
+use crate::bake::far_rays::FarRays;
 use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::lights::{light_params, light_templates, point_lights};
@@ -206,7 +207,7 @@ impl BundleGpu {
             }
             for (slot, push) in pushes.iter().enumerate() {
                 recorder.begin_label("trace bundle");
-                resources.record_clear_lists(recorder);
+                resources.record_clear_lists(recorder, push);
                 stamp(recorder, slot * 3);
                 resources.record_raster(recorder, layout, set, push);
                 recorder.end_label();
@@ -252,6 +253,8 @@ pub struct BundleTracer<'a> {
     /// What every direction pass starts from.
     template: BundlePush,
     light_templates: Vec<BundlePush>,
+    /// A split bake's fine and coarse passes per direction.
+    far_rays: Option<FarRays>,
     memory: MemoryPlan,
     fragments: FragmentTally,
     /// What "check tessellation" measured, when something tessellates.
@@ -350,7 +353,7 @@ impl<'a> BundleTracer<'a> {
             texel_count: gpu.texel_gather.receivers(),
             pool_address: gpu.resources.pool_address(),
             tile_origin: [0; 2],
-            tile_extent: [0; 2],
+            tile_extent: [virtual_resolution; 2],
             probe_count: 0,
             mode: shared::MODE_SAMPLE
                 | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 }
@@ -369,8 +372,20 @@ impl<'a> BundleTracer<'a> {
             texels,
             &device.info.name,
         )?;
+        let mut far_rays = texels.fine_bounds.filter(|_| settings.coarse_far_rays).map(|(lo, hi)| {
+            // Probes gather from the fine passes.
+            let bounds = match &settings.volume {
+                Some(volume) => (lo.min(Vec3::from(volume.min)), hi.max(Vec3::from(volume.max))),
+                None => (lo, hi),
+            };
+            FarRays::new(bounds, virtual_resolution, settings.proxy_scale)
+        });
+        let light_templates = light_templates(lights, texels, settings, light_template);
+        let light_templates = match &mut far_rays {
+            Some(far) => light_templates.into_iter().flat_map(|t| far.split(t, |p| p)).collect(),
+            None => light_templates,
+        };
         let queue = TileQueue {
-            tiles: screen.tiles,
             side: screen.resolution,
             passes_per_submit: settings.directions_per_submit,
             capacity: memory.bundles.node_capacity(),
@@ -384,7 +399,8 @@ impl<'a> BundleTracer<'a> {
             instance,
             queue,
             template,
-            light_templates: light_templates(lights, texels, settings, light_template),
+            light_templates,
+            far_rays,
             memory: plan,
             fragments: FragmentTally::default(),
             tessellation_difference,
@@ -401,8 +417,14 @@ impl<'a> BundleTracer<'a> {
     /// The light passes, gathered by `texel_count` receivers and
     /// `probe_count` probes.
     fn trace_lights(&mut self, texel_count: u32, probe_count: u32) -> Result<()> {
-        let templates: Vec<BundlePush> =
-            self.light_templates.iter().map(|t| BundlePush { texel_count, probe_count, ..*t }).collect();
+        // Coarse passes serve texels only.
+        let coarse = |t: &BundlePush| t.mode & shared::MODE_FLAG_COARSE_RAYS != 0;
+        let templates: Vec<BundlePush> = self
+            .light_templates
+            .iter()
+            .filter(|t| texel_count > 0 || !coarse(t))
+            .map(|t| BundlePush { texel_count, probe_count: if coarse(t) { 0 } else { probe_count }, ..*t })
+            .collect();
         let gpu = &mut self.gpu;
         self.queue.run(&templates, &mut |pushes| gpu.trace_batch(pushes), &mut |_, _| {})
     }
@@ -464,16 +486,18 @@ impl Tracer for BundleTracer<'_> {
         gpu.resources.upload_sky(&mut gpu.submitter, &sky_values)?;
         let frames = bundle_frames(&directions, settings.seed, request.pass);
         let frames: Vec<BundleFrame> = frames[..warm_up].iter().chain(&frames).copied().collect();
-        let templates: Vec<BundlePush> = sequence
-            .iter()
-            .zip(&frames)
-            .enumerate()
-            .map(|(k, (&d, frame))| {
-                let mode = self.template.mode | glossy_direct;
-                framed(d, frame, BundlePush { direction_index: k as u32, probe_count, mode, ..self.template })
-            })
-            .collect();
-        let (warm_up_templates, templates) = templates.split_at(warm_up);
+        // One template per direction, or a split bake's fine and coarse.
+        let per_direction = if self.far_rays.is_some() { 2 } else { 1 };
+        let mut templates = Vec::with_capacity(sequence.len() * per_direction);
+        for (k, (&d, frame)) in sequence.iter().zip(&frames).enumerate() {
+            let mode = self.template.mode | glossy_direct;
+            let push = BundlePush { direction_index: k as u32, probe_count, mode, ..self.template };
+            match &mut self.far_rays {
+                Some(far) => templates.extend(far.split(push, |p| framed(d, frame, p))),
+                None => templates.push(framed(d, frame, push)),
+            }
+        }
+        let (warm_up_templates, templates) = templates.split_at(warm_up * per_direction);
         timings.cache_update += start.elapsed().as_secs_f64();
 
         // A resumed pass restores what its first directions (and the
@@ -511,11 +535,22 @@ impl Tracer for BundleTracer<'_> {
         let mut done_in_pass = u64::from(done);
         progress(done_in_pass);
         let gpu = &mut self.gpu;
-        let total = templates.len() as u64;
+        let total = u64::from(request.directions);
         let mut first = done as usize;
-        while first < templates.len() {
-            let last = (first + CHECKPOINT_GRANULE as usize).min(templates.len());
-            self.queue.run(&templates[first..last], &mut |pushes| gpu.trace_batch(pushes), &mut |_, count| {
+        while first < request.directions as usize {
+            let last = (first + CHECKPOINT_GRANULE as usize).min(request.directions as usize);
+            // A direction is done when all of its templates are.
+            let mut direction_fragments = vec![0u64; last - first];
+            let mut pending = vec![per_direction; last - first];
+            let slice = &templates[first * per_direction..last * per_direction];
+            self.queue.run(slice, &mut |pushes| gpu.trace_batch(pushes), &mut |template, count| {
+                let direction = template / per_direction;
+                direction_fragments[direction] += count;
+                pending[direction] -= 1;
+                if pending[direction] > 0 {
+                    return;
+                }
+                let count = direction_fragments[direction];
                 fragments.peak = fragments.peak.max(count);
                 fragments.sum += count;
                 fragments.directions += 1;
@@ -548,6 +583,7 @@ impl Tracer for BundleTracer<'_> {
             instance,
             queue,
             light_templates,
+            far_rays,
             memory,
             fragments,
             screen,
@@ -577,13 +613,14 @@ impl Tracer for BundleTracer<'_> {
                 peak_fragments_per_direction: fragments.peak,
                 mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
                 peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,
-                tiles_per_direction: queue.tiles * queue.tiles,
+                tiles_per_direction: screen.tiles * screen.tiles,
                 ray_spacing: screen.ray_spacing,
                 bundle_passes: queue.counts.bundle_passes,
                 overflowed_passes: queue.counts.overflowed_passes,
                 retried_passes: queue.counts.retried_passes,
                 prediction: settings.predict_fragments.then_some(queue.counts.prediction),
                 light_passes: light_templates.len() as u32,
+                far_rays: far_rays.map(|far| far.stats()),
             },
             memory,
             warnings: screen.warnings,

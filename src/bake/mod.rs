@@ -32,6 +32,7 @@ pub mod cpu_tracer;
 pub mod cut_outs;
 pub mod edge_clearance;
 pub mod emitters;
+pub mod far_rays;
 pub mod fragment_prediction;
 pub mod glossy;
 pub mod lights;

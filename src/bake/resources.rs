@@ -261,9 +261,11 @@ impl BundleResources {
         submitter.upload(&self.sky_radiance, bytemuck::cast_slice(sky))
     }
 
-    /// Records the emptying of the lists before a tile pass.
-    pub fn record_clear_lists(&self, recorder: &mut CommandRecorder<'_>) {
-        recorder.fill(&self.heads, shared::LIST_END);
+    /// Records clearing the lists of the tile `push` names (only its own
+    /// heads: a small tile clears little).
+    pub fn record_clear_lists(&self, recorder: &mut CommandRecorder<'_>, push: &BundlePush) {
+        let heads = u64::from(push.tile_extent[0]) * u64::from(push.tile_extent[1]);
+        recorder.fill_words(&self.heads, heads, shared::LIST_END);
         recorder.fill(&self.fragment_counter, 0);
         recorder.barrier();
     }

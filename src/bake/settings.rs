@@ -96,6 +96,9 @@ pub struct BakeSettings {
     pub region: Option<RegionSpec>,
     /// Side scale of proxy and frozen lightmaps.
     pub proxy_scale: f32,
+    /// Trace the rays far from the region coarser, at the ray spacing over
+    /// `proxy_scale` ([`crate::bake::far_rays`]).
+    pub coarse_far_rays: bool,
     /// The previous bake whose lightmaps outside the region stay fixed.
     pub frozen: Option<Arc<FrozenCache>>,
     /// Save the bake's state as it goes, and resume from it
@@ -135,6 +138,7 @@ impl Default for BakeSettings {
             layout: LayoutSettings::default(),
             region: None,
             proxy_scale: crate::bake::regions::DEFAULT_PROXY_SCALE,
+            coarse_far_rays: true,
             frozen: None,
             checkpoint: None,
             volume: None,

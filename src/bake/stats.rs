@@ -75,6 +75,8 @@ pub struct BundleStats {
     pub prediction: Option<crate::bake::tile_queue::PredictionCounts>,
     /// Bundles traced for punctual lights.
     pub light_passes: u32,
+    /// A split bake's coarser rays outside its region (`None` without).
+    pub far_rays: Option<crate::bake::far_rays::FarRayStats>,
 }
 
 /// The tracer a bake ran on, and what it did.

@@ -185,6 +185,9 @@ pub struct TexelData {
     pub bounds: (Vec3, Vec3),
     pub center: Vec3,
     pub radius: f32,
+    /// A split layout's box around its fine receivers (the region's
+    /// texels and those near it; see [`crate::bake::far_rays`]).
+    pub fine_bounds: Option<(Vec3, Vec3)>,
 }
 
 impl TexelData {
@@ -297,7 +300,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     let reflectance = material.reflectance(&texcoords, color);
     SurfacePoint {
         sample: TexelSample {
-            position: position.extend(1.0).to_array(),
+            position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
             shading_normal: shading.extend(0.0).to_array(),
             geometric_normal: geometric.extend(concavity).to_array(),
         },
@@ -499,6 +502,7 @@ pub fn rasterize_split(
     }
     let vertices =
         bundle_vertices(scene, &lightmaps, emitters, &tessellator, &cut_outs, &mut receivers, &mut cache_len);
+    let fine_bounds = crate::bake::far_rays::classify(&mut receivers, &lightmaps);
     let indices = tessellator.scene_indices(scene);
     let bounds = tessellator.bounds(scene);
     let (center, radius) = bounding_sphere(bounds.0, bounds.1);
@@ -517,6 +521,7 @@ pub fn rasterize_split(
         bounds,
         center,
         radius,
+        fine_bounds,
     }
 }
 
@@ -591,7 +596,7 @@ fn bundle_vertices(
                         }
                     }
                     let sample = TexelSample {
-                        position: position.extend(1.0).to_array(),
+                        position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
                         shading_normal: normal.extend(0.0).to_array(),
                         geometric_normal: normal.extend(0.0).to_array(),
                     };

@@ -1,6 +1,9 @@
 //! The tile-pass queue: every pass template (a direction, a light sample
-//! or a light's cube face) as T × T tiles of its virtual screen, recorded in
-//! batches, with the pool's promise kept.
+//! or a light's cube face) as the tiles of its window (its `tile_origin`
+//! and `tile_extent`: the whole virtual screen, or the part a split bake's
+//! region projects into, see [`crate::bake::far_rays`]) cut along the
+//! screen's grid of `side` × `side` tiles, recorded in batches, with the
+//! pool's promise kept.
 //!
 //! Each tile pass's fragment count is read back. A pass that needed more
 //! nodes than the pool holds gathered nothing (the shaders check), so it is
@@ -32,6 +35,29 @@ struct TilePass {
 }
 
 impl TilePass {
+    /// The tiles of `push`'s window, cut along the `side` × `side` grid of
+    /// its virtual screen.
+    fn covering(template: usize, push: &BundlePush, side: u32) -> Vec<TilePass> {
+        let cuts = |origin: u32, extent: u32| {
+            let end = origin + extent;
+            let mut cuts = Vec::new();
+            let mut start = origin;
+            while start < end {
+                let stop = ((start / side + 1) * side).min(end);
+                cuts.push((start, stop - start));
+                start = stop;
+            }
+            cuts
+        };
+        let mut tiles = Vec::new();
+        for (y, h) in cuts(push.tile_origin[1], push.tile_extent[1]) {
+            for (x, w) in cuts(push.tile_origin[0], push.tile_extent[0]) {
+                tiles.push(TilePass { template, origin: [x, y], extent: [w, h] });
+            }
+        }
+        tiles
+    }
+
     /// The tile split into `k` × `k` tiles (fewer along a side shorter
     /// than `k` rays).
     fn split(&self, k: u32) -> Vec<TilePass> {
@@ -86,8 +112,6 @@ impl PredictionCounts {
 /// How templates become tile passes.
 #[derive(Debug)]
 pub struct TileQueue {
-    /// Tiles per side for ray density.
-    pub tiles: u32,
     /// Rays on a side of a tile (the bundle resolution).
     pub side: u32,
     pub passes_per_submit: u32,
@@ -100,7 +124,7 @@ pub struct TileQueue {
 }
 
 impl TileQueue {
-    /// Runs every template as `tiles` × `tiles` tile passes, `trace`
+    /// Runs every template as the tile passes of its window, `trace`
     /// recording and submitting a batch and returning each pass's fragment
     /// count, and redoes overflowed tiles split smaller;
     /// `done(template, fragments)` hears when all of a template's tiles
@@ -111,7 +135,7 @@ impl TileQueue {
         trace: &mut dyn FnMut(&[BundlePush]) -> Result<Vec<u64>>,
         done: &mut dyn FnMut(usize, u64),
     ) -> Result<()> {
-        let (tiles, side) = (self.tiles, self.side);
+        let side = self.side;
         let predictions: Vec<Option<PredictionGrid>> = templates
             .iter()
             .map(|t| self.predictor.as_ref().and_then(|predictor| predictor.predict(t, side)))
@@ -120,8 +144,7 @@ impl TileQueue {
         let mut queue = VecDeque::new();
         let mut pending = vec![0u32; templates.len()];
         for (template, prediction) in predictions.iter().enumerate() {
-            for t in 0..tiles * tiles {
-                let tile = TilePass { template, origin: [(t % tiles) * side, (t / tiles) * side], extent: [side; 2] };
+            for tile in TilePass::covering(template, &templates[template], side) {
                 let before = queue.len();
                 match prediction {
                     Some(grid) => presplit(tile, grid, limit, &mut queue),
@@ -173,7 +196,9 @@ impl TileQueue {
                 pending[tile.template] -= 1;
                 if pending[tile.template] == 0 {
                     if let Some(grid) = &predictions[tile.template] {
-                        self.counts.prediction.record(grid.total(), fragments[tile.template]);
+                        let window = &templates[tile.template];
+                        let predicted = grid.tile(window.tile_origin, window.tile_extent);
+                        self.counts.prediction.record(predicted, fragments[tile.template]);
                     }
                     done(tile.template, fragments[tile.template]);
                 }

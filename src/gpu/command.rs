@@ -185,6 +185,17 @@ impl CommandRecorder<'_> {
         unsafe { self.device.raw.cmd_fill_buffer(self.raw, buffer.raw, 0, vk::WHOLE_SIZE, value) };
     }
 
+    /// Fills the first `words` 32-bit words of `buffer` (all of it where
+    /// it holds fewer).
+    pub fn fill_words(&mut self, buffer: &Buffer, words: u64, value: u32) {
+        let size = (words * 4).min(buffer.desc.size & !3);
+        if size == 0 {
+            return;
+        }
+        // SAFETY: as `fill`; the size is a multiple of 4 within the buffer.
+        unsafe { self.device.raw.cmd_fill_buffer(self.raw, buffer.raw, 0, size, value) };
+    }
+
     pub fn copy(
         &mut self,
         source: &Buffer,
