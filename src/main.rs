@@ -348,6 +348,16 @@ struct BakeArgs {
     /// ray at the region's spacing.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     coarse_far_rays: Switch,
+    /// `on`: texel samples inside other geometry (a floor running under a
+    /// wall) move just past its nearest back face within a texel; `off`:
+    /// they stay, and their texels are filled from their neighbours.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    lift_buried_samples: Switch,
+    /// `on`: texels on both sides of a UV seam of a smooth surface are
+    /// solved, by least squares, to agree along it; `off`: each side keeps
+    /// its own values.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    stitch_seams: Switch,
     /// Bake an irradiance volume over the box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z.
     #[arg(long, value_parser = parse_box, conflicts_with = "volume_node")]
     volume: Option<(Vec3, Vec3)>,
@@ -596,6 +606,8 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         },
         proxy_scale: args.proxy_scale,
         coarse_far_rays: args.coarse_far_rays == Switch::On,
+        lift_buried_samples: args.lift_buried_samples == Switch::On,
+        stitch_seams: args.stitch_seams == Switch::On,
         checkpoint: (args.checkpoint_every > 0 || args.resume).then(|| CheckpointSettings {
             dir: args.out.join(CHECKPOINT_DIR),
             every: if args.checkpoint_every > 0 { args.checkpoint_every } else { u32::MAX },
@@ -676,14 +688,16 @@ fn print_summary(out: &std::path::Path, report: &bundlebake::output::BakeReport)
     }
     for l in report.lightmaps.iter().filter(|l| !l.frozen) {
         eprintln!(
-            "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid",
+            "  {}/{} {}x{}, {} texels, coverage {:.1}%, {} invalid, {} inside other geometry (coverage of the rest {:.1}%)",
             out.display(),
             l.file,
             l.width,
             l.height,
             l.texel_count,
             l.coverage * 100.0,
-            l.invalid_texels
+            l.invalid_texels,
+            l.buried_texels,
+            l.visible_coverage * 100.0
         );
     }
 }

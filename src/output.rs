@@ -48,6 +48,12 @@ pub struct LightmapRecord {
     /// Texels whose rays mostly met back faces (inside geometry); their
     /// values were filled from valid neighbours.
     pub invalid_texels: usize,
+    /// Texels whose every sample lies more than a texel inside other
+    /// geometry (never seen), and the coverage over the other texels.
+    #[serde(default)]
+    pub buried_texels: usize,
+    #[serde(default)]
+    pub visible_coverage: f64,
     pub mean_irradiance: [f32; 3],
     /// Kept from the previous bake by a partial re-bake in place: this bake
     /// did not write it.
@@ -107,16 +113,26 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
     let mut invalid = vec![0usize; texels.lightmaps.len()];
     let mut covered_area = vec![0f64; texels.lightmaps.len()];
     let mut valid_area = vec![0f64; texels.lightmaps.len()];
+    let mut buried = vec![0usize; texels.lightmaps.len()];
+    let mut buried_area = vec![0f64; texels.lightmaps.len()];
+    let mut valid_visible_area = vec![0f64; texels.lightmaps.len()];
     for (r, kind) in texels.receivers.kinds.iter().enumerate() {
         if let ReceiverKind::Texel { lightmap, .. } = kind {
             let l = *lightmap as usize;
             texel_counts[l] += 1;
             let area = f64::from(texels.receivers.coverage[r]);
             covered_area[l] += area;
+            if texels.receivers.buried[r] {
+                buried[l] += 1;
+                buried_area[l] += area;
+            }
             if output.resolved.invalid[r] {
                 invalid[l] += 1;
             } else {
                 valid_area[l] += area;
+                if !texels.receivers.buried[r] {
+                    valid_visible_area[l] += area;
+                }
             }
         }
     }
@@ -142,6 +158,15 @@ pub fn report(scene: &Scene, output: &BakeOutput) -> BakeReport {
                 texel_count: texel_counts[l],
                 coverage: if covered_area[l] > 0.0 { valid_area[l] / covered_area[l] } else { 0.0 },
                 invalid_texels: invalid[l],
+                buried_texels: buried[l],
+                visible_coverage: {
+                    let visible = covered_area[l] - buried_area[l];
+                    if visible > 0.0 {
+                        valid_visible_area[l] / visible
+                    } else {
+                        0.0
+                    }
+                },
                 mean_irradiance: mean.to_array(),
                 frozen: false,
                 source: LightmapSource { output: 0, lightmap: l },

@@ -322,8 +322,6 @@ fn displaced_plane_under_a_high_sun_receives_e_cos_of_the_analytic_normal() {
     let texels = wave_texels(&output, elevation, 1000.0);
     assert!(texels.len() > 10_000, "{} full texels", texels.len());
     let worst = texels.iter().map(|&(_, analytic, e)| (e / analytic - 1.0).abs()).fold(0.0, f32::max);
-    let bad: Vec<_> = texels.iter().filter(|t| (t.2 / t.1 - 1.0).abs() > 0.01).collect();
-    eprintln!("DEBUG {} bad: {:?}", bad.len(), &bad[..bad.len().min(40)]);
     let (lo, hi) = texels.iter().fold((f32::MAX, 0.0f32), |(lo, hi), t| (lo.min(t.2), hi.max(t.2)));
     eprintln!("sun at 30° over the wave: E from {lo:.0} to {hi:.0} lx, worst error against E⊥(n·l) {worst:.2e}");
     assert!(worst < 0.01, "worst relative error {worst}");
@@ -497,10 +495,14 @@ fn flat_tessellation_at_level_one_is_bit_identical_to_the_base_mesh() {
     let base = Scene::load(&write_gltf(&dir, "room", &meshes), 1).unwrap();
     let mut level_one = base.clone();
     tessellate(&mut level_one, TessellationMode::Flat, 1e6, 64, None);
+    // The buried-sample lift skips tessellated meshes (the host BVH holds
+    // their base triangles), so it is off for both: this test compares
+    // the raster paths.
     let settings = BakeSettings {
         sky: Vec3::splat(0.8),
         suns: vec![sun(Vec3::new(0.3, -1.0, 0.2), 500.0)],
         bounces: Some(2),
+        lift_buried_samples: false,
         ..test_settings()
     };
     let plain = bake_checked(&base, &settings);

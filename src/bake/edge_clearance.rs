@@ -34,7 +34,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::bake::scene_bvh::SceneBvh;
-use crate::bake::texels::{ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
+use crate::bake::texels::{texel_sizes, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 
 /// Directions along the tangent plane, evenly spread.
 pub const DIRECTIONS: usize = 8;
@@ -49,21 +49,6 @@ pub const SMOOTH_BEND_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
 /// The least clearance a sample gets, in texels.
 pub const MIN_CLEARANCE: f32 = 0.2;
-
-/// A texel's side in metres for each lightmap.
-fn texel_sizes(texels: &TexelData) -> Vec<f32> {
-    texels
-        .lightmaps
-        .iter()
-        .map(|l| {
-            if l.uv_area > 0.0 && l.world_area > 0.0 {
-                (l.world_area / l.uv_area).sqrt() / l.width.max(l.height) as f32
-            } else {
-                0.0
-            }
-        })
-        .collect()
-}
 
 /// Measures every texel sample's clearance and stores it in the sample.
 pub fn measure_edge_clearance(texels: &mut TexelData) {

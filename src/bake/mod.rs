@@ -27,6 +27,7 @@
 pub mod bilinear;
 pub mod bounces;
 pub mod bundle_tracer;
+pub mod buried_samples;
 pub mod checkpoint;
 pub mod cpu_tracer;
 pub mod cut_outs;
@@ -43,6 +44,7 @@ pub mod resolve;
 pub mod resources;
 pub mod scene_bvh;
 pub mod screen;
+pub mod seams;
 pub mod settings;
 pub mod stats;
 pub mod tessellation;
@@ -224,6 +226,7 @@ fn run(
 ) -> Result<BakeOutput> {
     let mut timings = StageTimings::default();
     let Prepared { emitters, mut texels, lights, screen, settings } = prepared;
+    let buried_samples = settings.lift_buried_samples.then(|| buried_samples::lift_buried_samples(&mut texels));
     // Only the bundles start rays off the sample, and a memory plan does
     // not need the clearance: measured here, not in `Prepared::new`.
     if screen.is_some() {
@@ -262,12 +265,30 @@ fn run(
     let report = tracer.finish(&mut timings)?;
 
     let resolved = bundle_light.with_direct_light(&direct);
-    let lightmaps = lightmap_images(&texels, &resolved);
-    let direct_lightmaps = settings.split_direct.then(|| {
+    let mut lightmaps = lightmap_images(&texels, &resolved);
+    let mut direct_lightmaps = settings.split_direct.then(|| {
         let direct_only = Resolved { irradiance: direct.irradiance.clone(), ..resolved.clone() };
         (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
     });
-    let sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
+    let mut sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
+    let seam_report = settings.stitch_seams.then(|| {
+        let found = seams::find_seams(scene, &texels);
+        let baked = seams::baked_texels(&texels, &resolved);
+        if let Some((direct, indirect)) = &mut direct_lightmaps {
+            seams::stitch_irradiance(&found, direct, &baked);
+            seams::stitch_irradiance(&found, indirect, &baked);
+        }
+        if let Some(layers) = &mut sh1_lightmaps {
+            for k in 0..4 {
+                let mut layer: Vec<LightmapImage> = layers.iter_mut().map(|l| std::mem::take(&mut l[k])).collect();
+                seams::stitch_layer(&found, &mut layer, &baked);
+                for (l, image) in layers.iter_mut().zip(layer) {
+                    l[k] = image;
+                }
+            }
+        }
+        seams::stitch_irradiance(&found, &mut lightmaps, &baked)
+    });
     let (glossy_materials, glossy_warnings) = glossy::glossy_materials(scene, settings.glossy);
     let region = settings.region.as_ref().map(|_| regions::region_report(scene, &texels, settings));
     timings.total = start.elapsed().as_secs_f64();
@@ -291,6 +312,8 @@ fn run(
         emitters: emitters.records(),
         memory: report.memory,
         receivers: texels.receivers.len(),
+        buried_samples,
+        seams: seam_report,
         vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),
         probes: settings.volume.as_ref().map_or(0, |g| g.probe_count()),
         triangles: texels.indices.len() / 3,

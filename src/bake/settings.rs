@@ -99,6 +99,12 @@ pub struct BakeSettings {
     /// Trace the rays far from the region coarser, at the ray spacing over
     /// `proxy_scale` ([`crate::bake::far_rays`]).
     pub coarse_far_rays: bool,
+    /// Move texel samples buried in other geometry out of it, where it is
+    /// near ([`crate::bake::buried_samples`]).
+    pub lift_buried_samples: bool,
+    /// Make the texels on both sides of smooth UV seams agree
+    /// ([`crate::bake::seams`]).
+    pub stitch_seams: bool,
     /// The previous bake whose lightmaps outside the region stay fixed.
     pub frozen: Option<Arc<FrozenCache>>,
     /// Save the bake's state as it goes, and resume from it
@@ -139,6 +145,8 @@ impl Default for BakeSettings {
             region: None,
             proxy_scale: crate::bake::regions::DEFAULT_PROXY_SCALE,
             coarse_far_rays: true,
+            lift_buried_samples: true,
+            stitch_seams: true,
             frozen: None,
             checkpoint: None,
             volume: None,

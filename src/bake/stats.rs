@@ -123,6 +123,12 @@ pub struct BakeStats {
     pub emitters: Vec<EmitterRecord>,
     pub memory: MemoryPlan,
     pub receivers: usize,
+    /// Texel samples found inside other geometry, and those moved out
+    /// ([`crate::bake::buried_samples`]; `None` with the stage off).
+    pub buried_samples: Option<crate::bake::buried_samples::BuriedSampleCounts>,
+    /// The UV seams stitched ([`crate::bake::seams`]; `None` with the
+    /// stage off).
+    pub seams: Option<crate::bake::seams::SeamReport>,
     pub vertex_receivers: usize,
     pub probes: usize,
     pub triangles: usize,

@@ -503,6 +503,11 @@ impl Tessellator {
         self.patches(instance).params[triangle].unwrap_or(shared::NO_TESSELLATION)
     }
 
+    /// Whether any triangle of `instance` is tessellated.
+    pub fn tessellates(&self, instance: usize) -> bool {
+        self.patches(instance).params.iter().any(Option::is_some)
+    }
+
     pub fn packed_normal(&self, instance: usize, vertex: usize) -> u32 {
         self.patches(instance).normals[vertex]
     }

@@ -105,6 +105,9 @@ pub struct Receivers {
     pub bundled_emission: Vec<Vec3>,
     /// Fraction of the texel's square inside its triangles (1 for vertices).
     pub coverage: Vec<f32>,
+    /// Every footprint sample lies inside other geometry, too deep to move
+    /// out ([`crate::bake::buried_samples`]): the texel is never seen.
+    pub buried: Vec<bool>,
     /// Footprint-averaged specular lobe (F0, perceptual roughness), and
     /// whether its material is glossy ([`crate::bake::glossy`]).
     pub specular: Vec<Specular>,
@@ -155,6 +158,7 @@ impl Receivers {
         self.bundled_emission.push(surface.emission.bundled);
         self.specular.push(surface.specular);
         self.coverage.push(coverage);
+        self.buried.push(false);
     }
 }
 
@@ -197,6 +201,21 @@ impl TexelData {
             .map(|l| LightmapInfo { cache_offset: l.cache_offset, width: l.width, height: l.height, padding: 0 })
             .collect()
     }
+}
+
+/// A texel's side in metres for each lightmap (0 for one without area).
+pub fn texel_sizes(texels: &TexelData) -> Vec<f32> {
+    texels
+        .lightmaps
+        .iter()
+        .map(|l| {
+            if l.uv_area > 0.0 && l.world_area > 0.0 {
+                (l.world_area / l.uv_area).sqrt() / l.width.max(l.height) as f32
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 fn triangle_uv_area(uv: &[Vec2], t: [u32; 3]) -> f32 {
