@@ -358,6 +358,11 @@ struct BakeArgs {
     /// its own values.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     stitch_seams: Switch,
+    /// Filter the lightmaps with an edge-stopping à-trous filter guided by
+    /// texel position and normal: never across charts, creases or invalid
+    /// texels.
+    #[arg(long)]
+    denoise: bool,
     /// Bake an irradiance volume over the box MIN_X,MIN_Y,MIN_Z:MAX_X,MAX_Y,MAX_Z.
     #[arg(long, value_parser = parse_box, conflicts_with = "volume_node")]
     volume: Option<(Vec3, Vec3)>,
@@ -608,6 +613,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         coarse_far_rays: args.coarse_far_rays == Switch::On,
         lift_buried_samples: args.lift_buried_samples == Switch::On,
         stitch_seams: args.stitch_seams == Switch::On,
+        denoise: args.denoise,
         checkpoint: (args.checkpoint_every > 0 || args.resume).then(|| CheckpointSettings {
             dir: args.out.join(CHECKPOINT_DIR),
             every: if args.checkpoint_every > 0 { args.checkpoint_every } else { u32::MAX },

@@ -31,6 +31,7 @@ pub mod buried_samples;
 pub mod checkpoint;
 pub mod cpu_tracer;
 pub mod cut_outs;
+pub mod denoise;
 pub mod edge_clearance;
 pub mod emitters;
 pub mod far_rays;
@@ -260,16 +261,19 @@ fn run(
         events,
         checkpoint.as_mut(),
     )?;
-    let bundle_light = bounces.light;
+    // The filter takes the light the bundles gathered; the punctual and
+    // sampled-emitter light is exact per texel and stays as it is.
+    let mut bundle_light = bounces.light;
+    let denoised = settings.denoise.then(|| denoise::denoise(&texels, &mut bundle_light));
     let volume = tracer.volume()?;
     let report = tracer.finish(&mut timings)?;
 
     let resolved = bundle_light.with_direct_light(&direct);
-    let mut lightmaps = lightmap_images(&texels, &resolved);
     let mut direct_lightmaps = settings.split_direct.then(|| {
         let direct_only = Resolved { irradiance: direct.irradiance.clone(), ..resolved.clone() };
         (lightmap_images(&texels, &direct_only), lightmap_images(&texels, &bundle_light))
     });
+    let mut lightmaps = lightmap_images(&texels, &resolved);
     let mut sh1_lightmaps = crate::directional::sh1_lightmaps(&texels, &resolved);
     let seam_report = settings.stitch_seams.then(|| {
         let found = seams::find_seams(scene, &texels);
@@ -314,6 +318,7 @@ fn run(
         receivers: texels.receivers.len(),
         buried_samples,
         seams: seam_report,
+        denoise: denoised,
         vertex_receivers: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Vertex { .. })).count(),
         probes: settings.volume.as_ref().map_or(0, |g| g.probe_count()),
         triangles: texels.indices.len() / 3,

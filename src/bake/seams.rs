@@ -105,6 +105,9 @@ fn bilinear(image: &[Vec3], taps: &[(usize, f32); 4]) -> Vec3 {
     taps.iter().map(|&(i, w)| image[i] * w).sum()
 }
 
+/// An edge by the keys of its end positions, the lower first.
+type EdgeKey = ([i64; 3], [i64; 3]);
+
 /// A position's key: equal for points within a millionth of the mesh's
 /// size.
 fn position_key(p: Vec3, scale: f32) -> [i64; 3] {
@@ -118,7 +121,7 @@ fn instance_seams(instance: &MeshInstance, uv: &[Vec2], lightmap: &Lightmap, ind
     let key = |v: u32| position_key(instance.positions[v as usize], scale);
     // Each edge by its end positions (lower key first): the vertices of
     // the sides that share it.
-    let mut edges: HashMap<([i64; 3], [i64; 3]), Vec<[u32; 2]>> = HashMap::new();
+    let mut edges: HashMap<EdgeKey, Vec<[u32; 2]>> = HashMap::new();
     for t in &instance.triangles {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);

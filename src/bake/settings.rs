@@ -105,6 +105,9 @@ pub struct BakeSettings {
     /// Make the texels on both sides of smooth UV seams agree
     /// ([`crate::bake::seams`]).
     pub stitch_seams: bool,
+    /// Filter the lightmaps with the edge-stopping à-trous filter
+    /// ([`crate::bake::denoise`]).
+    pub denoise: bool,
     /// The previous bake whose lightmaps outside the region stay fixed.
     pub frozen: Option<Arc<FrozenCache>>,
     /// Save the bake's state as it goes, and resume from it
@@ -147,6 +150,7 @@ impl Default for BakeSettings {
             coarse_far_rays: true,
             lift_buried_samples: true,
             stitch_seams: true,
+            denoise: false,
             frozen: None,
             checkpoint: None,
             volume: None,

@@ -129,6 +129,8 @@ pub struct BakeStats {
     /// The UV seams stitched ([`crate::bake::seams`]; `None` with the
     /// stage off).
     pub seams: Option<crate::bake::seams::SeamReport>,
+    /// `--denoise` ([`crate::bake::denoise`]).
+    pub denoise: Option<crate::bake::denoise::DenoiseReport>,
     pub vertex_receivers: usize,
     pub probes: usize,
     pub triangles: usize,
