@@ -27,12 +27,11 @@
 //! base triangles, not the displaced surface their samples lie on.
 
 use glam::Vec3;
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::bake::resolve::INVALID_BACK_FACE_FRACTION;
-use crate::bake::scene_bvh::SceneBvh;
-use crate::bake::texels::{texel_sizes, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
+use crate::bake::scene_bvh::{per_texel_sample, SceneBvh};
+use crate::bake::texels::{ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::TexelSample;
 
 /// Rays over the hemisphere that decide whether a sample is buried.
@@ -124,33 +123,12 @@ fn way_out(bvh: &SceneBvh<'_>, p: Vec3, n: Vec3, texel: f32) -> Option<Option<Ve
 
 /// Moves every buried texel sample of `texels` out where it can.
 pub fn lift_buried_samples(texels: &mut TexelData) -> BuriedSampleCounts {
-    let sizes = texel_sizes(texels);
     let tessellated: Vec<bool> = texels.lightmaps.iter().map(|l| texels.tessellator.tessellates(l.instance)).collect();
-    let moves: Vec<Option<Option<Vec3>>> = {
-        let bvh = SceneBvh::new(texels);
-        let receivers = &texels.receivers;
-        (0..receivers.len() * SAMPLES_PER_TEXEL)
-            .into_par_iter()
-            .map(|k| {
-                let ReceiverKind::Texel { lightmap, .. } = receivers.kinds[k / SAMPLES_PER_TEXEL] else {
-                    return None;
-                };
-                // The BVH holds a tessellated mesh's base triangles, not
-                // the displaced surface its samples lie on.
-                if tessellated[lightmap as usize] {
-                    return None;
-                }
-                let texel = sizes[lightmap as usize];
-                let sample = &receivers.samples[k];
-                let p = Vec3::from_slice(&sample.position[..3]);
-                let n = Vec3::from_slice(&sample.geometric_normal[..3]);
-                if texel <= 0.0 || n == Vec3::ZERO {
-                    return None;
-                }
-                way_out(&bvh, p, n, texel)
-            })
-            .collect()
-    };
+    // The BVH holds a tessellated mesh's base triangles, not the displaced
+    // surface its samples lie on.
+    let moves: Vec<Option<Option<Vec3>>> = per_texel_sample(texels, |bvh, sample| {
+        (!tessellated[sample.lightmap]).then(|| way_out(bvh, sample.position, sample.geometric_normal, sample.texel))?
+    });
     let mut counts = BuriedSampleCounts {
         samples: texels.receivers.kinds.iter().filter(|k| matches!(k, ReceiverKind::Texel { .. })).count()
             * SAMPLES_PER_TEXEL,

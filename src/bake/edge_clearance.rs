@@ -30,11 +30,8 @@
 //! directions; vertex receivers, which sit on their mesh's corners, keep
 //! no limit. It travels in `TexelSample.shading_normal.w` (0: no limit).
 
-use glam::Vec3;
-use rayon::prelude::*;
-
-use crate::bake::scene_bvh::SceneBvh;
-use crate::bake::texels::{texel_sizes, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
+use crate::bake::scene_bvh::per_texel_sample;
+use crate::bake::texels::TexelData;
 
 /// Directions along the tangent plane, evenly spread.
 pub const DIRECTIONS: usize = 8;
@@ -52,45 +49,24 @@ pub const MIN_CLEARANCE: f32 = 0.2;
 
 /// Measures every texel sample's clearance and stores it in the sample.
 pub fn measure_edge_clearance(texels: &mut TexelData) {
-    let sizes = texel_sizes(texels);
-    let clearances: Vec<f32> = {
-        let bvh = SceneBvh::new(texels);
-        let receivers = &texels.receivers;
-        (0..receivers.len() * SAMPLES_PER_TEXEL)
-            .into_par_iter()
-            .map(|k| {
-                let ReceiverKind::Texel { lightmap, .. } = receivers.kinds[k / SAMPLES_PER_TEXEL] else {
-                    return 0.0;
-                };
-                let texel = sizes[lightmap as usize];
-                if texel <= 0.0 {
-                    return 0.0;
-                }
-                let sample = &receivers.samples[k];
-                let p = Vec3::from_slice(&sample.position[..3]);
-                let n = Vec3::from_slice(&sample.geometric_normal[..3]);
-                let (u, v) = n.any_orthonormal_pair();
-                let origin = p + n * bvh.epsilon;
-                let reach = REACH * texel;
-                let nearest = (0..DIRECTIONS)
-                    .filter_map(|i| {
-                        let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
-                        let hit = bvh.first_hit(origin, u * cos + v * sin, reach)?;
-                        // A facet of the same smooth surface bending up is
-                        // not a junction.
-                        let bend = bvh.face_normal(hit.triangle).dot(n).abs();
-                        (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
-                    })
-                    .fold(f32::INFINITY, f32::min);
-                if nearest.is_finite() {
-                    nearest.max(MIN_CLEARANCE * texel)
-                } else {
-                    0.0
-                }
+    let clearances = per_texel_sample(texels, |bvh, sample| {
+        let (p, n, texel) = (sample.position, sample.geometric_normal, sample.texel);
+        let (u, v) = n.any_orthonormal_pair();
+        let origin = p + n * bvh.epsilon;
+        let reach = REACH * texel;
+        let nearest = (0..DIRECTIONS)
+            .filter_map(|i| {
+                let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
+                let hit = bvh.first_hit(origin, u * cos + v * sin, reach)?;
+                // A facet of the same smooth surface bending up is not a
+                // junction.
+                let bend = bvh.face_normal(hit.triangle).dot(n).abs();
+                (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
             })
-            .collect()
-    };
+            .fold(f32::INFINITY, f32::min);
+        nearest.is_finite().then(|| nearest.max(MIN_CLEARANCE * texel))
+    });
     for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
-        sample.shading_normal[3] = clearance;
+        sample.shading_normal[3] = clearance.unwrap_or(0.0);
     }
 }

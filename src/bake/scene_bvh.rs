@@ -17,7 +17,7 @@ use obvhs::BvhBuildParams;
 use rand::Rng;
 use rand_pcg::Pcg64;
 
-use crate::bake::texels::TexelData;
+use crate::bake::texels::{texel_sizes, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::LightmapInfo;
 use crate::gpu::shared;
 
@@ -112,6 +112,50 @@ impl<'a> SceneBvh<'a> {
         let two_sided = self.texels.vertices[first].flags & shared::VERTEX_FLAG_TWO_SIDED != 0;
         two_sided || self.face_normal(triangle).dot(direction) <= 0.0
     }
+}
+
+/// One lightmap texel's footprint sample, as the layout stages that cast
+/// rays from it see it.
+pub struct TexelSampleAt {
+    /// The lightmap's index and the side of its texels, metres.
+    pub lightmap: usize,
+    pub texel: f32,
+    pub position: Vec3,
+    pub geometric_normal: Vec3,
+}
+
+/// `f` of every footprint sample of `texels` (in sample order), run in
+/// parallel over the bundle geometry's BVH; `None` for vertex receivers'
+/// samples and for lightmaps without area.
+pub fn per_texel_sample<T: Send>(
+    texels: &TexelData,
+    f: impl Fn(&SceneBvh<'_>, &TexelSampleAt) -> Option<T> + Sync,
+) -> Vec<Option<T>> {
+    use rayon::prelude::*;
+    let sizes = texel_sizes(texels);
+    let bvh = SceneBvh::new(texels);
+    let receivers = &texels.receivers;
+    (0..receivers.len() * SAMPLES_PER_TEXEL)
+        .into_par_iter()
+        .map(|k| {
+            let ReceiverKind::Texel { lightmap, .. } = receivers.kinds[k / SAMPLES_PER_TEXEL] else {
+                return None;
+            };
+            let texel = sizes[lightmap as usize];
+            let sample = &receivers.samples[k];
+            let geometric_normal = Vec3::from_slice(&sample.geometric_normal[..3]);
+            if texel <= 0.0 || geometric_normal == Vec3::ZERO {
+                return None;
+            }
+            let at = TexelSampleAt {
+                lightmap: lightmap as usize,
+                texel,
+                position: Vec3::from_slice(&sample.position[..3]),
+                geometric_normal,
+            };
+            f(&bvh, &at)
+        })
+        .collect()
 }
 
 /// A direction uniformly distributed over the hemisphere about `n`.
