@@ -53,6 +53,10 @@ impl<'a> SceneBvh<'a> {
     }
 
     pub fn first_hit(&self, origin: Vec3, direction: Vec3, max: f32) -> Option<Hit> {
+        // A component of −0 (a sun in an axis plane, negated) turns the
+        // traversal's slab test to NaN and the ray passes through
+        // everything: zeros are made +0.
+        let direction = Vec3::select(direction.cmpeq(Vec3::ZERO), Vec3::ZERO, direction);
         let ray = Ray::new(origin.into(), direction.into(), 0.0, max);
         let mut hit = RayHit::none();
         if self.triangles.is_empty()
