@@ -94,7 +94,7 @@ fn wall_texels(scene: &Scene, output: &BakeOutput) -> Vec<(usize, u32, f32)> {
 /// estimate). Interior texels (ring 4) show the tail of that noise: 1 to 3
 /// of about 1 000 beyond 4σ. Returns, per ring 0, 1, 2, 4, the ratio of
 /// the means and the share of texels beyond 4σ.
-fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32)> {
+fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32, f32)> {
     let scene = point_lit_room(&format!("junctions_{rays_per_texel}"));
     let texel = 1.0 / 16.0;
     let settings = BakeSettings {
@@ -131,9 +131,9 @@ fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32)> {
              {:.2}% beyond 4σ, brightest {worst:.1}σ",
             beyond * 100.0
         );
-        rings.push((ring, ratio, beyond));
+        rings.push((ring, ratio, beyond, n));
     }
-    for &(ring, ratio, _) in &rings[..2] {
+    for &(ring, ratio, _, _) in &rings[..2] {
         assert!((ratio - 1.0).abs() < 0.02, "{rays_per_texel} rays/texel, ring {ring}: {ratio}");
     }
     rings
@@ -150,7 +150,13 @@ fn junctions_at_one_ray_per_texel() {
 
 #[test]
 fn junctions_at_four_rays_per_texel() {
+    // Texels beyond 4σ are a handful per ring (0.25% of 1184 is 3): a
+    // border ring may hold no more of them than the interior's rate
+    // predicts, within three Poisson standard deviations (and one texel).
     let rings = junctions_at(4.0);
-    let interior = rings[3].2;
-    assert!(rings[0].2 <= interior.max(0.002) && rings[1].2 <= interior.max(0.002), "{rings:?}");
+    let interior = rings[3].2.max(0.002);
+    for &(ring, _, beyond, n) in &rings[..2] {
+        let expected = interior * n;
+        assert!(beyond * n <= expected + 3.0 * expected.sqrt() + 1.0, "ring {ring}: {rings:?}");
+    }
 }
