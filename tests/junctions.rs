@@ -141,7 +141,7 @@ fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32, f32)> {
 
 #[test]
 fn junctions_at_one_ray_per_texel() {
-    // Measured: 0.84% of the border texels beyond 4σ (the worst 4.9σ,
+    // Measured: 0.84% of the border texels beyond 4σ (the worst 7.8σ,
     // against 4.4σ in the interior): a few rays of crease texels still see
     // a little past the crease at this density.
     let rings = junctions_at(1.0);

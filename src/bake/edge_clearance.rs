@@ -20,9 +20,10 @@
 //! darker than the texel-major baker, since skipping favours directions
 //! near the normal). Skipped directions leave the receiver's cosine
 //! weights too, so its estimate stays normalized. At one ray per texel the
-//! room's border texels went from 2.27× the texel-major baker to 1.014×,
-//! the second ring from 1.14× to 1.005×; at four rays per texel from
-//! 1.059× to 1.000×.
+//! room's border texels went from 2.27× the texel-major baker to 1.0075×
+//! (1.014× before the fix of rays with a −0 component, which let some of
+//! these tangent rays through axis-aligned walls), the second ring from
+//! 1.14× to 1.005×; at four rays per texel from 1.059× to 1.000×.
 //!
 //! The clearance is at least [`MIN_CLEARANCE`] of a texel, the distance
 //! of the quadrant-centre samples from their chart's edge, so that a
