@@ -17,6 +17,17 @@ pub fn bilinear_repeat_taps(width: u32, height: u32, uv: Vec2) -> ([usize; 4], V
     ([at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)], p - base)
 }
 
+/// The same taps with clamp-to-edge instead of repeat, as lightmaps are
+/// sampled (`lightmap_irradiance` in `glsl/preview.frag`).
+pub fn bilinear_clamp_taps(width: u32, height: u32, uv: Vec2) -> ([usize; 4], Vec2) {
+    let (w, h) = (width as i32, height as i32);
+    let p = uv * Vec2::new(w as f32, h as f32) - 0.5;
+    let base = p.floor();
+    let (x, y) = (base.x as i32, base.y as i32);
+    let at = |x: i32, y: i32| (y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize;
+    ([at(x, y), at(x + 1, y), at(x, y + 1), at(x + 1, y + 1)], p - base)
+}
+
 /// Bilinear lookup in the single-channel texture at `offset` of `texels`.
 pub fn sample_scalar(texels: &[f32], offset: u32, width: u32, height: u32, uv: Vec2) -> f32 {
     let (taps, f) = bilinear_repeat_taps(width, height, uv);

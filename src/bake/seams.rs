@@ -32,6 +32,7 @@ use std::collections::HashMap;
 use glam::{Vec2, Vec3};
 use serde::Serialize;
 
+use crate::bake::bilinear::bilinear_clamp_taps;
 use crate::bake::resolve::Resolved;
 use crate::bake::texels::{Lightmap, ReceiverKind, TexelData};
 use crate::scene::{MeshInstance, Scene};
@@ -82,23 +83,13 @@ pub struct SeamReport {
     pub mismatch_after: f32,
 }
 
-/// The four bilinear taps at `uv` of a `width` × `height` lightmap (texel
-/// (x, y) covers uv·size in [x, x+1) × [y, y+1), as the layout rasterizes
-/// it; clamped at the edges as a runtime's sampler is).
+/// The four bilinear taps at `uv` of a `width` × `height` lightmap, with
+/// their weights ([`bilinear_clamp_taps`]: texel (x, y) covers uv·size in
+/// [x, x+1) × [y, y+1), as the layout rasterizes it).
 fn taps(uv: Vec2, width: u32, height: u32) -> [(usize, f32); 4] {
-    let c = uv * Vec2::new(width as f32, height as f32) - 0.5;
-    let (x0, y0) = (c.x.floor(), c.y.floor());
-    let (fx, fy) = (c.x - x0, c.y - y0);
-    let index = |x: f32, y: f32| {
-        let (x, y) = ((x as i64).clamp(0, width as i64 - 1), (y as i64).clamp(0, height as i64 - 1));
-        (y * width as i64 + x) as usize
-    };
-    [
-        (index(x0, y0), (1.0 - fx) * (1.0 - fy)),
-        (index(x0 + 1.0, y0), fx * (1.0 - fy)),
-        (index(x0, y0 + 1.0), (1.0 - fx) * fy),
-        (index(x0 + 1.0, y0 + 1.0), fx * fy),
-    ]
+    let (index, f) = bilinear_clamp_taps(width, height, uv);
+    let weights = [(1.0 - f.x) * (1.0 - f.y), f.x * (1.0 - f.y), (1.0 - f.x) * f.y, f.x * f.y];
+    std::array::from_fn(|k| (index[k], weights[k]))
 }
 
 fn bilinear(image: &[Vec3], taps: &[(usize, f32); 4]) -> Vec3 {
