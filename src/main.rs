@@ -228,6 +228,12 @@ struct BakeArgs {
     /// overflow.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     fragment_prediction: Switch,
+    /// `on`: bundle fragments reserve pool nodes with one atomic per
+    /// subgroup, where the device offers subgroup ballot and shuffle in
+    /// fragment shaders (reported in bake.json as `fragment_append`);
+    /// `off`: one atomic per fragment. The lightmaps are the same.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    subgroup_append: Switch,
     /// Bundle passes (a direction, or a tile of one) per GPU submission.
     #[arg(long, default_value_t = bake_defaults().directions_per_submit)]
     directions_per_submit: u32,
@@ -524,6 +530,7 @@ fn list_devices(json: bool) -> Result<(), BakeError> {
                     "suitable": i.is_suitable(), "missing": i.missing,
                     "max_storage_buffer_range": i.max_storage_buffer_range,
                     "device_local_bytes": i.device_local_bytes,
+                    "fragment_subgroup_ballot": i.fragment_subgroup_ballot,
                 })
             })
             .collect();
@@ -591,6 +598,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         bundle_resolution: args.bundle_resolution.0,
         fragment_pool_mib: args.fragment_pool_mib,
         predict_fragments: args.fragment_prediction == Switch::On,
+        subgroup_append: args.subgroup_append == Switch::On,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
         tiles: args.tiles,

@@ -107,6 +107,61 @@ fn tiny_pool_with_retries_or_predicted_tiles_matches_a_pool_beyond_one_binding()
     assert!(worst <= 1e-6, "lightmaps differ by {worst}");
 }
 
+/// Reserving nodes one atomic per subgroup changes only which pool slots
+/// fragments take: the same fragments, the same overflows in a pool too
+/// small (where a subgroup's run straddles the pool's end), the same
+/// lightmaps to the bit.
+#[test]
+fn one_atomic_per_subgroup_appends_what_one_per_fragment_does() {
+    let scene = stacked_layers(&test_dir("subgroup_append"));
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bounces = Some(1);
+    settings.bundle_resolution = Some(256);
+    settings.sky = Vec3::new(1.0, 0.8, 0.6);
+    settings.layout.fixed_resolution = Some(8);
+    settings.fragment_pool_mib = 1;
+    settings.predict_fragments = false;
+
+    settings.subgroup_append = true;
+    let per_subgroup = bake_checked(&scene, &settings);
+    settings.subgroup_append = false;
+    let per_fragment = bake_checked(&scene, &settings);
+
+    let instance = bundlebake::gpu::Instance::new(false).unwrap();
+    let device_can = bundlebake::gpu::device::enumerate(&instance)
+        .unwrap()
+        .into_iter()
+        .find(|info| info.name == per_subgroup.stats.device)
+        .expect("the bake's device is listed")
+        .fragment_subgroup_ballot;
+    use bundlebake::bake::stats::FragmentAppend;
+    let expected = if device_can { FragmentAppend::PerSubgroup } else { FragmentAppend::PerFragment };
+    assert_eq!(per_subgroup.stats.bundles.fragment_append, Some(expected));
+    assert_eq!(per_fragment.stats.bundles.fragment_append, Some(FragmentAppend::PerFragment));
+
+    let (a, b) = (&per_subgroup.stats.bundles, &per_fragment.stats.bundles);
+    println!(
+        "{:?}: {} passes, {} overflowed, peak {} fragments; per fragment: {} passes, {} overflowed, peak {}",
+        a.fragment_append,
+        a.bundle_passes,
+        a.overflowed_passes,
+        a.peak_fragments_per_direction,
+        b.bundle_passes,
+        b.overflowed_passes,
+        b.peak_fragments_per_direction
+    );
+    assert!(b.overflowed_passes > 0, "the pool must be small enough to overflow");
+    assert_eq!(
+        (a.bundle_passes, a.overflowed_passes, a.retried_passes),
+        (b.bundle_passes, b.overflowed_passes, b.retried_passes)
+    );
+    assert_eq!(a.peak_fragments_per_direction, b.peak_fragments_per_direction);
+    assert_eq!(a.mean_fragments_per_direction, b.mean_fragments_per_direction);
+    let worst = max_relative_difference(&per_subgroup, &per_fragment);
+    assert_eq!(worst, 0.0, "lightmaps differ by {worst}");
+}
+
 /// A closed room with walls 1 cm thick standing on open ground under a
 /// uniform sky: inside, the physics says darkness.
 fn thin_walled_room(dir: &std::path::Path) -> Scene {

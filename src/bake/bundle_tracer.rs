@@ -307,6 +307,7 @@ impl<'a> BundleTracer<'a> {
             texels,
             &light_params,
             virtual_resolution,
+            settings.subgroup_append,
         )?;
         let texel_gather = TexelGather::new(&device, &mut submitter, &pipeline_layout, &memory.texels, texels)?;
         let probe_gather =
@@ -595,6 +596,7 @@ impl Tracer for BundleTracer<'_> {
         if gpu.timestamps.is_some() {
             (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
         }
+        let fragment_append = gpu.resources.fragment_append();
         drop(gpu);
         let info = device.info.clone();
         drop(device);
@@ -610,6 +612,7 @@ impl Tracer for BundleTracer<'_> {
                 typical_texel: screen.typical_texel,
                 fragment_pool_mib: settings.fragment_pool_mib,
                 fragment_pool_capacity: capacity,
+                fragment_append: Some(fragment_append),
                 peak_fragments_per_direction: fragments.peak,
                 mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
                 peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,

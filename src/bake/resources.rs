@@ -19,6 +19,7 @@ use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
 use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
+use crate::bake::stats::FragmentAppend;
 use crate::bake::tessellation::{draw_ranges, IndexRange};
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
@@ -144,6 +145,7 @@ impl BundleMemory {
 
 /// The bundle raster: its pipeline and buffers.
 pub struct BundleResources {
+    fragment_append: FragmentAppend,
     raster: GraphicsPipeline,
     /// Only when some material tessellates.
     tessellated_raster: Option<GraphicsPipeline>,
@@ -167,7 +169,10 @@ pub struct BundleResources {
 
 impl BundleResources {
     /// Refuses what the device cannot rasterize, allocates the buffers of
-    /// `memory`, uploads the geometry and lights, and builds the raster.
+    /// `memory`, uploads the geometry and lights, and builds the raster,
+    /// appending one atomic per subgroup if `subgroup_append` asks and the
+    /// device can.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
@@ -176,6 +181,7 @@ impl BundleResources {
         texels: &TexelData,
         lights: &[LightParams],
         virtual_resolution: u32,
+        subgroup_append: bool,
     ) -> Result<Self> {
         check_limits(device, memory, virtual_resolution)?;
         let with_data = |submitter: &mut Submitter, entry: &MemoryEntry, bytes: &[u8]| -> Result<Buffer> {
@@ -195,7 +201,12 @@ impl BundleResources {
         let cut_outs = with_data(submitter, &memory.cut_outs, bytemuck::cast_slice(&texels.cut_outs.params))?;
         let cut_out_texels =
             with_data(submitter, &memory.cut_out_texels, bytemuck::cast_slice(&texels.cut_outs.texels))?;
-        let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, shaders::BUNDLE_FRAG);
+        let (fragment_append, fragment_stage) = if subgroup_append && device.info.fragment_subgroup_ballot {
+            (FragmentAppend::PerSubgroup, shaders::BUNDLE_SUBGROUP_APPEND_FRAG)
+        } else {
+            (FragmentAppend::PerFragment, shaders::BUNDLE_FRAG)
+        };
+        let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, fragment_stage);
         let tessellated_desc = GraphicsDesc {
             vertex: shaders::BUNDLE_PATCH_VERT,
             tessellation: Some(TessellationStages {
@@ -203,9 +214,10 @@ impl BundleResources {
                 evaluation: shaders::BUNDLE_TESE,
                 patch_control_points: shared::PATCH_CONTROL_POINTS,
             }),
-            ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, shaders::BUNDLE_FRAG)
+            ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, fragment_stage)
         };
         Ok(BundleResources {
+            fragment_append,
             raster: GraphicsPipeline::new(device, layout, &desc)?,
             tessellated_raster: (!texels.tessellated_draws.is_empty())
                 .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
@@ -244,6 +256,10 @@ impl BundleResources {
             (shared::BINDING_CUT_OUTS, &self.cut_outs),
             (shared::BINDING_CUT_OUT_TEXELS, &self.cut_out_texels),
         ]
+    }
+
+    pub fn fragment_append(&self) -> FragmentAppend {
+        self.fragment_append
     }
 
     pub fn pool_address(&self) -> [u32; 2] {

@@ -59,6 +59,9 @@ pub struct BakeSettings {
     /// Split tiles before rendering where their predicted fragments would
     /// overflow the pool ([`crate::bake::fragment_prediction`]).
     pub predict_fragments: bool,
+    /// Reserve pool nodes with one atomic per subgroup where the device
+    /// can (`glsl/bundle_fragment.glsl`); off: one per fragment.
+    pub subgroup_append: bool,
     /// Bundle passes (a direction, or one tile of it) per submission.
     pub directions_per_submit: u32,
     /// Refuse to start if the device memory the bake plans exceeds this.
@@ -130,6 +133,7 @@ impl Default for BakeSettings {
             bundle_resolution: None,
             fragment_pool_mib: 64,
             predict_fragments: true,
+            subgroup_append: true,
             directions_per_submit: 16,
             vram_budget_mib: None,
             tiles: None,

@@ -47,6 +47,16 @@ pub struct StageTimings {
     pub total: f64,
 }
 
+/// How the bundle raster's fragments reserve nodes of the pool.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FragmentAppend {
+    /// One atomic on the pool's counter per fragment.
+    PerFragment,
+    /// One atomic per subgroup, for all its fragments.
+    PerSubgroup,
+}
+
 /// What the ray-bundle tracer did; zero for the CPU backend.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct BundleStats {
@@ -57,6 +67,9 @@ pub struct BundleStats {
     pub typical_texel: f32,
     pub fragment_pool_mib: u64,
     pub fragment_pool_capacity: u64,
+    /// How fragments reserve their pool nodes: one atomic per fragment, or
+    /// one per subgroup (`glsl/bundle_fragment.glsl`).
+    pub fragment_append: Option<FragmentAppend>,
     pub peak_fragments_per_direction: u64,
     pub mean_fragments_per_direction: f64,
     /// Most fragments one pass put in the pool, as a fraction of it.

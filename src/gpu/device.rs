@@ -59,6 +59,9 @@ pub struct DeviceInfo {
     pub timestamps: bool,
     pub timestamp_period_ns: f32,
     pub device_local_bytes: u64,
+    /// Whether fragment shaders may ballot and shuffle within a subgroup,
+    /// so that bundle fragments reserve pool nodes one atomic per subgroup.
+    pub fragment_subgroup_ballot: bool,
     queue_family: Option<u32>,
     physical: vk::PhysicalDevice,
 }
@@ -176,6 +179,10 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
                 && properties.limits.timestamp_period > 0.0,
             timestamp_period_ns: properties.limits.timestamp_period,
             device_local_bytes,
+            fragment_subgroup_ballot: properties11.subgroup_supported_stages.contains(vk::ShaderStageFlags::FRAGMENT)
+                && properties11
+                    .subgroup_supported_operations
+                    .contains(vk::SubgroupFeatureFlags::BALLOT | vk::SubgroupFeatureFlags::SHUFFLE),
             queue_family,
             physical,
         });
