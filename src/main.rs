@@ -283,6 +283,11 @@ struct BakeArgs {
     /// DIR/lightmap-uvs/), so that they get lightmaps too.
     #[arg(long)]
     generate_uvs: bool,
+    /// With --generate-uvs: the density of the charts of triangles that lie
+    /// inside other geometry (never seen), as a fraction of the others' per
+    /// side (1: the same density).
+    #[arg(long, default_value_t = unwrap::DEFAULT_BURIED_SCALE, value_parser = parse_buried_scale)]
+    buried_chart_scale: f32,
     /// Tessellate every material so (off, flat, pn, phong or phong=ALPHA),
     /// over what the glTF file says (KHR_materials_displacement and
     /// extras.bundlebake.tessellation; see the README); off bakes the base
@@ -431,6 +436,15 @@ fn parse_rgb(text: &str) -> Result<Vec3, String> {
 /// `--bundle-resolution`: `auto` (none) or a number of rays.
 #[derive(Clone, Copy)]
 struct ResolutionArg(Option<u32>);
+
+fn parse_buried_scale(text: &str) -> Result<f32, String> {
+    let scale: f32 = text.trim().parse().map_err(|e| format!("'{text}': {e}"))?;
+    if scale.is_finite() && scale > 0.0 && scale <= 1.0 {
+        Ok(scale)
+    } else {
+        Err(format!("'{text}': a fraction in (0, 1]"))
+    }
+}
 
 fn parse_resolution(text: &str) -> Result<ResolutionArg, String> {
     if text == "auto" {
@@ -751,9 +765,11 @@ fn bake_input(args: &BakeArgs, quiet: bool) -> Result<BakeInput, BakeError> {
             texels_per_meter: settings.layout.texels_per_meter,
             max_resolution: settings.layout.max_resolution,
             fixed_resolution: settings.layout.fixed_resolution,
+            buried_scale: args.buried_chart_scale,
         };
         let start = std::time::Instant::now();
-        let instances = scene.generate_lightmap_uvs(&unwrap, Some(&args.out.join(unwrap::CACHE_DIR)))?;
+        let instances =
+            bundlebake::bake::generate_lightmap_uvs(&mut scene, &unwrap, Some(&args.out.join(unwrap::CACHE_DIR)))?;
         if !quiet && !instances.is_empty() {
             let cached = instances.iter().filter(|i| i.cached).count();
             eprintln!(
@@ -947,8 +963,9 @@ fn production_scene(
         texels_per_meter: base.layout.texels_per_meter,
         max_resolution: base.layout.max_resolution,
         fixed_resolution: None,
+        buried_scale: unwrap::DEFAULT_BURIED_SCALE,
     };
-    scene.generate_lightmap_uvs(&unwrap, Some(Path::new("target/bench-unwrap")))?;
+    bundlebake::bake::generate_lightmap_uvs(&mut scene, &unwrap, Some(Path::new("target/bench-unwrap")))?;
     Ok(Some(scene))
 }
 

@@ -100,7 +100,7 @@ pub fn apply_bake_changes(scene: &mut Scene, dir: &Path) -> Result<()> {
     if !recorded.is_null() {
         let settings: UnwrapSettings =
             serde_json::from_value(recorded.clone()).map_err(|e| invalid("generated_lightmap_uvs", e))?;
-        scene.generate_lightmap_uvs(&settings, Some(&dir.join(CACHE_DIR)))?;
+        crate::bake::generate_lightmap_uvs(scene, &settings, Some(&dir.join(CACHE_DIR)))?;
     }
     let recorded = &report["tessellation_override"];
     if !recorded.is_null() {

@@ -284,8 +284,9 @@ fn generated_uvs_give_every_mesh_a_lightmap_that_preview_maps() {
         texels_per_meter: report["generated_lightmap_uvs"]["settings"]["texels_per_meter"].as_f64().unwrap() as f32,
         max_resolution: report["generated_lightmap_uvs"]["settings"]["max_resolution"].as_u64().unwrap() as u32,
         fixed_resolution: report["generated_lightmap_uvs"]["settings"]["fixed_resolution"].as_u64().map(|r| r as u32),
+        buried_scale: report["generated_lightmap_uvs"]["settings"]["buried_scale"].as_f64().unwrap() as f32,
     };
-    baked_scene.generate_lightmap_uvs(&unwrap, Some(&gltf_out.join("lightmap-uvs"))).unwrap();
+    bundlebake::bake::generate_lightmap_uvs(&mut baked_scene, &unwrap, Some(&gltf_out.join("lightmap-uvs"))).unwrap();
     let reloaded = bundlebake::scene::Scene::load(&gltf_out.join("scene.gltf"), 0).unwrap();
     let corners = |scene: &bundlebake::scene::Scene| {
         let instance = scene.instances.iter().find(|i| i.node_name == "bare").unwrap();

@@ -13,7 +13,7 @@ use common::*;
 use glam::Vec3;
 
 fn unwrap_settings(texels_per_meter: f32) -> UnwrapSettings {
-    UnwrapSettings { texels_per_meter, max_resolution: 1024, fixed_resolution: None }
+    UnwrapSettings { texels_per_meter, max_resolution: 1024, fixed_resolution: None, buried_scale: 1.0 }
 }
 
 #[test]
@@ -24,7 +24,7 @@ fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
         scene.instances.iter().filter(|i| i.lightmap_uv.is_none()).map(|i| i.node_name.clone()).collect();
     assert_eq!(without.len(), 8, "the lamp and seven logo parts lack TEXCOORD_1");
     let cache = test_dir("unwrap_cache");
-    let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache)).unwrap();
+    let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), &[]).unwrap();
     assert_eq!(generated.len(), 8);
     assert!(generated.iter().all(|g| !g.cached));
     assert!(generated.iter().all(|g| g.overlapping_points == 0 && g.flat_triangles == 0), "as reported");
@@ -76,7 +76,7 @@ fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
 
     // A second run reads every unwrap from the cache.
     let mut again = Scene::load(&path, 1).unwrap();
-    let cached = again.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache)).unwrap();
+    let cached = again.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), &[]).unwrap();
     assert!(cached.iter().all(|g| g.cached));
     for (a, b) in again.instances.iter().zip(&scene.instances) {
         assert_eq!(a.lightmap_uv, b.lightmap_uv);
@@ -102,7 +102,7 @@ fn generated_furnace(backend: Backend) {
         merged.indices.extend(wall.indices.iter().map(|i| base + i));
     }
     let mut scene = Scene::load(&write_gltf(&dir, "furnace", &[merged]), 1).unwrap();
-    scene.generate_lightmap_uvs(&unwrap_settings(8.0), None).unwrap();
+    scene.generate_lightmap_uvs(&unwrap_settings(8.0), None, &[]).unwrap();
     let settings = BakeSettings {
         backend,
         bounces: None,
@@ -132,4 +132,102 @@ fn furnace_with_generated_uvs_gives_pi_le_over_one_minus_rho_on_vulkan() {
 #[test]
 fn furnace_with_generated_uvs_gives_pi_le_over_one_minus_rho_on_cpu() {
     generated_furnace(Backend::Cpu);
+}
+
+/// A floor of 8 × 8 cells (two triangles each) without lightmap UVs,
+/// running on under a solid box that covers its middle 4 × 4 cells and a
+/// little more: those 32 triangles are never seen.
+fn floor_cells_under_a_box() -> Scene {
+    let (cells, side) = (8u32, 0.5f32);
+    let mut floor = MeshSpec {
+        name: "floor".into(),
+        positions: Vec::new(),
+        normals: None,
+        lightmap_uv: None,
+        indices: Vec::new(),
+        material: MaterialSpec::diffuse(0.5),
+    };
+    for j in 0..=cells {
+        for i in 0..=cells {
+            floor.positions.push([-2.0 + i as f32 * side, 0.0, -2.0 + j as f32 * side]);
+        }
+    }
+    for j in 0..cells {
+        for i in 0..cells {
+            let k = j * (cells + 1) + i;
+            floor.indices.extend([k, k + cells + 1, k + cells + 2, k, k + cells + 2, k + 1]);
+        }
+    }
+    let mut meshes = vec![floor];
+    meshes.extend(solid_box(
+        "box_",
+        Vec3::new(-1.1, -0.05, -1.1),
+        Vec3::new(1.1, 1.0, 1.1),
+        MaterialSpec::diffuse(0.5),
+    ));
+    Scene::load(&write_gltf(&test_dir("buried_cells"), "floor_cells", &meshes), 1).unwrap()
+}
+
+/// UV area per world area over the floor's triangles inside (true) or
+/// outside the box's footprint [-1, 1]².
+fn density_squared(instance: &bundlebake::scene::MeshInstance, inside: bool) -> f32 {
+    let uv = instance.lightmap_uv.as_ref().unwrap();
+    let (mut uv_area, mut world_area) = (0.0, 0.0);
+    for t in &instance.triangles {
+        let p = t.map(|i| instance.positions[i as usize]);
+        let under = p.iter().all(|p| p.x.abs() <= 1.0 + 1e-4 && p.z.abs() <= 1.0 + 1e-4);
+        if under != inside {
+            continue;
+        }
+        let q = t.map(|i| uv[i as usize]);
+        uv_area += 0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs();
+        world_area += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+    }
+    uv_area / world_area
+}
+
+#[test]
+fn triangles_buried_in_other_geometry_get_a_sixteenth_of_the_texels() {
+    let settings = UnwrapSettings { buried_scale: 0.25, ..unwrap_settings(16.0) };
+    let mut scene = floor_cells_under_a_box();
+    let generated = bundlebake::bake::generate_lightmap_uvs(&mut scene, &settings, None).unwrap();
+    let floor = generated.iter().find(|g| g.node == "floor").expect("the floor is unwrapped");
+    println!("{floor:?}");
+    assert_eq!(floor.buried_triangles, 32, "the middle 4 × 4 cells");
+    let instance = scene.instances.iter().find(|i| i.node_name == "floor").unwrap();
+    assert_eq!(chart_overlap(instance), (0, 0), "no overlap, every triangle with UV area");
+    let [width, height] = instance.lightmap_size.unwrap();
+    let texel_density = |inside| (density_squared(instance, inside) * (width * height) as f32).sqrt();
+    let (seen, buried) = (texel_density(false), texel_density(true));
+    println!("texels per metre: {seen:.2} seen, {buried:.2} buried");
+    assert!((seen / 16.0 - 1.0).abs() < 0.05, "the seen floor at the density: {seen}");
+    assert!((buried / seen / 0.25 - 1.0).abs() < 0.05, "buried at a quarter of it: {buried} vs {seen}");
+
+    // At scale 1 the same unwrap as before: one density for all.
+    let mut unscaled = floor_cells_under_a_box();
+    let generated = bundlebake::bake::generate_lightmap_uvs(&mut unscaled, &unwrap_settings(16.0), None).unwrap();
+    assert!(generated.iter().all(|g| g.buried_triangles == 0));
+    let instance = unscaled.instances.iter().find(|i| i.node_name == "floor").unwrap();
+    let ratio = density_squared(instance, true) / density_squared(instance, false);
+    assert!((ratio - 1.0).abs() < 0.05, "{ratio}");
+    // Chart texels: 16 m² of floor at 16² texels per m², against 12 m²
+    // seen and 4 m² buried at 4² per m².
+    let chart_texels = |instance: &bundlebake::scene::MeshInstance| {
+        let uv = instance.lightmap_uv.as_ref().unwrap();
+        let [w, h] = instance.lightmap_size.unwrap();
+        let area: f32 = instance
+            .triangles
+            .iter()
+            .map(|t| {
+                let q = t.map(|i| uv[i as usize]);
+                0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs()
+            })
+            .sum();
+        area * (w * h) as f32
+    };
+    let scaled = chart_texels(scene.instances.iter().find(|i| i.node_name == "floor").unwrap());
+    let full = chart_texels(instance);
+    println!("chart texels: {full:.0} at one density, {scaled:.0} with buried triangles at 1/4");
+    assert!((full / 4096.0 - 1.0).abs() < 0.02, "{full}");
+    assert!((scaled / (12.0 * 256.0 + 4.0 * 16.0) - 1.0).abs() < 0.02, "{scaled}");
 }

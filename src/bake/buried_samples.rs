@@ -25,14 +25,20 @@
 //! own surface, from just in front of the surface that buried it.
 //! Tessellated meshes are left as they are: the host's BVH holds their
 //! base triangles, not the displaced surface their samples lie on.
+//!
+//! Before any of that, [`buried_triangles`] finds, by the same test at
+//! [`TRIANGLE_POINTS`] points of each, the triangles that are buried whole,
+//! so that generated UVs give them few texels ([`crate::scene::unwrap`]).
 
 use glam::Vec3;
 use serde::Serialize;
 
+use crate::bake::emitters::EmitterSelection;
 use crate::bake::resolve::INVALID_BACK_FACE_FRACTION;
 use crate::bake::scene_bvh::{per_texel_sample, SceneBvh};
-use crate::bake::texels::{ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
+use crate::bake::texels::{rasterize_texels, LayoutSettings, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::TexelSample;
+use crate::scene::Scene;
 
 /// Rays over the hemisphere that decide whether a sample is buried.
 pub const TEST_RAYS: usize = 16;
@@ -49,6 +55,19 @@ const LANDING: f32 = 0.25;
 
 /// Ways out tried per buried sample, nearest first.
 const TRIES: usize = 3;
+
+/// Where a triangle is tested for [`buried_triangles`], barycentric: its
+/// centre, and toward each corner and each edge's middle, inset so that
+/// a point is not on an edge another surface meets.
+pub const TRIANGLE_POINTS: [[f32; 3]; 7] = [
+    [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
+    [0.8, 0.1, 0.1],
+    [0.1, 0.8, 0.1],
+    [0.1, 0.1, 0.8],
+    [0.45, 0.45, 0.1],
+    [0.1, 0.45, 0.45],
+    [0.45, 0.1, 0.45],
+];
 
 /// What the stage did.
 #[derive(Debug, Default, Clone, Copy, Serialize)]
@@ -119,6 +138,46 @@ fn way_out(bvh: &SceneBvh<'_>, p: Vec3, n: Vec3, texel: f32) -> Option<Option<Ve
         let clear = back_faces(bvh, q + n * bvh.epsilon, &hemisphere, reach);
         !is_buried(clear.len())
     }))
+}
+
+/// For every instance of `scene` without lightmap UVs, which of its
+/// triangles are buried at every one of [`TRIANGLE_POINTS`]; empty for the
+/// others, and for tessellated ones (the BVH holds their base triangles).
+pub fn buried_triangles(scene: &Scene) -> Vec<Vec<bool>> {
+    use rayon::prelude::*;
+    // The geometry only: instances without UVs become vertex receivers,
+    // those with them get the smallest lightmaps.
+    let layout =
+        LayoutSettings { texels_per_meter: 1.0, min_resolution: 1, max_resolution: 1, fixed_resolution: Some(1) };
+    let texels = rasterize_texels(scene, &layout, &EmitterSelection::default());
+    let bvh = SceneBvh::new(&texels);
+    let reach = 2.0 * texels.radius;
+    scene
+        .instances
+        .iter()
+        .enumerate()
+        .map(|(index, instance)| {
+            if instance.lightmap_uv.is_some() || texels.tessellator.tessellates(index) {
+                return Vec::new();
+            }
+            instance
+                .triangles
+                .par_iter()
+                .map(|t| {
+                    let p = t.map(|i| instance.positions[i as usize]);
+                    let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                    if n == Vec3::ZERO {
+                        return false;
+                    }
+                    let hemisphere = hemisphere_directions(n);
+                    TRIANGLE_POINTS.iter().all(|b| {
+                        let q = p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + n * bvh.epsilon;
+                        is_buried(back_faces(&bvh, q, &hemisphere, reach).len())
+                    })
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Moves every buried texel sample of `texels` out where it can.

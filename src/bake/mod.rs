@@ -209,6 +209,22 @@ pub fn memory_plan(scene: &Scene, settings: &BakeSettings) -> Result<memory::Mem
     Ok(Prepared::new(scene, settings)?.memory_plan())
 }
 
+/// Generates lightmap UVs for every instance of `scene` without them
+/// ([`crate::scene::unwrap`]), the triangles buried in other geometry
+/// packed at `settings.buried_scale` ([`buried_samples::buried_triangles`];
+/// not looked for at scale 1). Bake and preview both unwrap through here,
+/// so they find the same cached unwraps.
+pub fn generate_lightmap_uvs(
+    scene: &mut Scene,
+    settings: &crate::scene::unwrap::UnwrapSettings,
+    cache: Option<&std::path::Path>,
+) -> Result<Vec<crate::scene::unwrap::GeneratedUvs>> {
+    let needs_uvs = scene.instances.iter().any(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty());
+    let buried =
+        if settings.buried_scale < 1.0 && needs_uvs { buried_samples::buried_triangles(scene) } else { Vec::new() };
+    scene.generate_lightmap_uvs(settings, cache, &buried)
+}
+
 /// The regions of a split bake of `scene`: `count` of them, or, without
 /// a count, the fewest whose memory plans each fit `--vram-budget-mib`
 /// ([`regions::plan_regions`]).

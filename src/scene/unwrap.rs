@@ -19,13 +19,23 @@
 //! `--max-resolution` (or any page with `--resolution N`) is packed instead
 //! at the density that fills one page of that side.
 //!
+//! **Buried triangles.** Real assets hide surface inside other geometry:
+//! Sponza's floors run on under its columns, walls through walls. Such a
+//! triangle is never seen, and its texels would only be filled from their
+//! neighbours. The caller finds them (`crate::bake::generate_lightmap_uvs`
+//! casts rays from points of every triangle) and they are packed as a mesh
+//! of their own at [`UnwrapSettings::buried_scale`] of the density per
+//! side: they still get texels, a sixteenth as many at the default 1/4.
+//! A triangle of a shared unwrap is packed so only if it is buried in every
+//! instance that shares it.
+//!
 //! **Sharing.** Instances of one mesh with the same world area share one
 //! unwrap (their vertex order is the mesh's); every instance still gets its
 //! own lightmap.
 //!
 //! **Cache.** An unwrap is stored under `DIR/lightmap-uvs/<hash>.bin`,
-//! the hash covering the world positions, the triangles and the packing
-//! options, so a re-bake into the same directory reuses it and `preview`
+//! the hash covering the world positions, the triangles, the buried ones and
+//! the packing options, so a re-bake into the same directory reuses it and `preview`
 //! maps the lightmaps with the same UVs.
 
 use std::collections::hash_map::Entry;
@@ -41,6 +51,9 @@ use crate::scene::{MeshInstance, Scene};
 /// Empty texels around every chart (charts are twice this apart).
 pub const PADDING_TEXELS: u32 = 2;
 
+/// The default [`UnwrapSettings::buried_scale`].
+pub const DEFAULT_BURIED_SCALE: f32 = 0.25;
+
 /// The directory of cached unwraps inside a bake's output directory.
 pub const CACHE_DIR: &str = "lightmap-uvs";
 
@@ -52,6 +65,14 @@ pub struct UnwrapSettings {
     pub max_resolution: u32,
     /// Every generated lightmap packed into one page this many texels wide.
     pub fixed_resolution: Option<u32>,
+    /// The density of buried triangles' charts per side, as a fraction of
+    /// the others' (1: no different).
+    #[serde(default = "unscaled")]
+    pub buried_scale: f32,
+}
+
+fn unscaled() -> f32 {
+    1.0
 }
 
 /// One unwrap: the new vertices (each the input vertex `xref`), the same
@@ -86,6 +107,8 @@ pub struct GeneratedUvs {
     /// (0 for charts that never overlap), and triangles without UV area.
     pub overlapping_points: usize,
     pub flat_triangles: usize,
+    /// Triangles found inside other geometry, packed at the buried scale.
+    pub buried_triangles: usize,
 }
 
 /// Points of a 4 × 4 grid per texel of an instance's generated lightmap
@@ -125,44 +148,81 @@ pub fn chart_overlap(instance: &MeshInstance) -> (usize, usize) {
     (hits.iter().filter(|&&h| h > 1).count(), flat)
 }
 
-fn pack(positions: &[[f32; 3]], indices: &[u32], density: uvunwrap::Density) -> Result<uvunwrap::Atlas, String> {
-    let mesh = uvunwrap::MeshInput::new(positions, indices);
-    let options = uvunwrap::Options { density, padding: PADDING_TEXELS, ..uvunwrap::Options::default() };
-    uvunwrap::generate(&[mesh], &options).map_err(|e| e.to_string())
+/// The triangles of one unwrap split into the parts packed at their own
+/// scale: each part's indices and scale, and for every triangle its part
+/// and place within it.
+struct Parts {
+    parts: Vec<(Vec<u32>, f32)>,
+    place: Vec<(usize, usize)>,
 }
 
-fn unwrap(instance: &MeshInstance, settings: &UnwrapSettings) -> Result<Unwrap, String> {
+fn split_buried(instance: &MeshInstance, buried: &[bool], buried_scale: f32) -> Parts {
+    let mut parts: Vec<(Vec<u32>, f32)> = Vec::new();
+    let mut part_of_scale = [None, None];
+    let mut place = Vec::with_capacity(instance.triangles.len());
+    for (t, triangle) in instance.triangles.iter().enumerate() {
+        let hidden = buried.get(t).copied().unwrap_or(false) && buried_scale < 1.0;
+        let part = *part_of_scale[usize::from(hidden)].get_or_insert_with(|| {
+            parts.push((Vec::new(), if hidden { buried_scale } else { 1.0 }));
+            parts.len() - 1
+        });
+        place.push((part, parts[part].0.len() / 3));
+        parts[part].0.extend_from_slice(triangle);
+    }
+    Parts { parts, place }
+}
+
+fn pack(positions: &[[f32; 3]], parts: &Parts, density: uvunwrap::Density) -> Result<uvunwrap::Atlas, String> {
+    let meshes: Vec<uvunwrap::MeshInput<'_>> = parts
+        .parts
+        .iter()
+        .map(|(indices, scale)| uvunwrap::MeshInput { scale: *scale, ..uvunwrap::MeshInput::new(positions, indices) })
+        .collect();
+    let options = uvunwrap::Options { density, padding: PADDING_TEXELS, ..uvunwrap::Options::default() };
+    uvunwrap::generate(&meshes, &options).map_err(|e| e.to_string())
+}
+
+fn unwrap(instance: &MeshInstance, settings: &UnwrapSettings, buried: &[bool]) -> Result<Unwrap, String> {
     let positions: Vec<[f32; 3]> = instance.positions.iter().map(|p| p.to_array()).collect();
-    let indices: Vec<u32> = instance.triangles.iter().flatten().copied().collect();
+    let parts = split_buried(instance, buried, settings.buried_scale);
     let fit_page = |side: u32| uvunwrap::Density::Auto { page_size: side };
     let mut atlas = match settings.fixed_resolution {
-        Some(side) => pack(&positions, &indices, fit_page(side))?,
+        Some(side) => pack(&positions, &parts, fit_page(side))?,
         None => pack(
             &positions,
-            &indices,
+            &parts,
             uvunwrap::Density::Fixed { texels_per_unit: settings.texels_per_meter, page_size: None },
         )?,
     };
     if atlas.width.max(atlas.height) > settings.max_resolution {
-        atlas = pack(&positions, &indices, fit_page(settings.max_resolution))?;
+        atlas = pack(&positions, &parts, fit_page(settings.max_resolution))?;
     }
     if atlas.page_count != 1 {
         return Err(format!("its charts do not fit one {}-texel lightmap", atlas.width));
     }
-    let mesh = atlas.meshes.into_iter().next().ok_or("the unwrapper returned no mesh")?;
-    Ok(Unwrap {
-        xref: mesh.vertices.iter().map(|v| v.xref).collect(),
-        uv: mesh.vertices.iter().map(|v| v.uv).collect(),
-        indices: mesh.indices,
-        width: atlas.width,
-        height: atlas.height,
-    })
+    if atlas.meshes.len() != parts.parts.len() {
+        return Err("the unwrapper returned a different number of meshes".into());
+    }
+    // One vertex list for the parts, the triangles back in their order.
+    let mut first_vertex = Vec::with_capacity(atlas.meshes.len());
+    let (mut xref, mut uv) = (Vec::new(), Vec::new());
+    for mesh in &atlas.meshes {
+        first_vertex.push(xref.len() as u32);
+        xref.extend(mesh.vertices.iter().map(|v| v.xref));
+        uv.extend(mesh.vertices.iter().map(|v| v.uv));
+    }
+    let mut indices = Vec::with_capacity(instance.triangles.len() * 3);
+    for &(part, k) in &parts.place {
+        let corners = atlas.meshes[part].indices.get(k * 3..k * 3 + 3).ok_or("the unwrapper dropped a triangle")?;
+        indices.extend(corners.iter().map(|&c| c + first_vertex[part]));
+    }
+    Ok(Unwrap { xref, uv, indices, width: atlas.width, height: atlas.height })
 }
 
 /// The cache key of one unwrap: its input and options.
-fn unwrap_hash(instance: &MeshInstance, settings: &UnwrapSettings) -> String {
+fn unwrap_hash(instance: &MeshInstance, settings: &UnwrapSettings, buried: &[bool]) -> String {
     let mut hasher = blake3::Hasher::new();
-    hasher.update(b"bundlebake unwrap 1");
+    hasher.update(b"bundlebake unwrap 2");
     for p in &instance.positions {
         hasher.update(bytemuck::cast_slice(&p.to_array()));
     }
@@ -173,6 +233,9 @@ fn unwrap_hash(instance: &MeshInstance, settings: &UnwrapSettings) -> String {
     hasher.update(&settings.max_resolution.to_le_bytes());
     hasher.update(&settings.fixed_resolution.unwrap_or(0).to_le_bytes());
     hasher.update(&PADDING_TEXELS.to_le_bytes());
+    hasher.update(&settings.buried_scale.to_le_bytes());
+    let buried: Vec<u8> = buried.iter().map(|&b| u8::from(b)).collect();
+    hasher.update(&buried);
     hasher.finalize().to_hex()[..32].to_owned()
 }
 
@@ -193,26 +256,46 @@ fn apply(instance: &mut MeshInstance, unwrap: &Unwrap) {
 impl Scene {
     /// Gives every instance without lightmap UVs generated ones, reading
     /// and writing unwraps under `cache` (a bake's `DIR/lightmap-uvs`)
-    /// when given.
+    /// when given. `buried[i]` flags the triangles of instance `i` that lie
+    /// inside other geometry (empty: none).
     pub fn generate_lightmap_uvs(
         &mut self,
         settings: &UnwrapSettings,
         cache: Option<&Path>,
+        buried: &[Vec<bool>],
     ) -> Result<Vec<GeneratedUvs>, BakeError> {
+        // Same mesh, same world area to 0.1%: the same unwrap.
+        let share_key = |instance: &MeshInstance| {
+            let area = instance.world_area();
+            (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32)
+        };
+        let needs_uvs = |instance: &MeshInstance| instance.lightmap_uv.is_none() && !instance.triangles.is_empty();
+        let mut shared_buried: HashMap<(usize, u32), Vec<bool>> = HashMap::new();
+        for (index, instance) in self.instances.iter().enumerate().filter(|(_, i)| needs_uvs(i)) {
+            let mine = buried.get(index).filter(|b| b.len() == instance.triangles.len());
+            let all = mine.cloned().unwrap_or_else(|| vec![false; instance.triangles.len()]);
+            match shared_buried.entry(share_key(instance)) {
+                Entry::Vacant(slot) => {
+                    slot.insert(all);
+                }
+                Entry::Occupied(mut slot) => slot.get_mut().iter_mut().zip(all).for_each(|(a, b)| *a &= b),
+            }
+        }
         let mut shared: HashMap<(usize, u32), (Unwrap, bool)> = HashMap::new();
         let mut records = Vec::new();
         let path = self.path.clone();
-        for instance in self.instances.iter_mut().filter(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty()) {
-            let area = instance.world_area();
-            // Same mesh, same world area to 0.1%: the same unwrap.
-            let key = (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32);
+        for instance in self.instances.iter_mut().filter(|i| needs_uvs(i)) {
+            let key = share_key(instance);
+            let buried = &shared_buried[&key];
             if let Entry::Vacant(slot) = shared.entry(key) {
-                slot.insert(cached_unwrap(instance, settings, cache).map_err(|problem| BakeError::InvalidScene {
-                    path: path.clone(),
-                    problem: format!(
-                        "cannot generate lightmap UVs for {} (mesh {}): {problem}",
-                        instance.node_name, instance.mesh_name
-                    ),
+                slot.insert(cached_unwrap(instance, settings, cache, buried).map_err(|problem| {
+                    BakeError::InvalidScene {
+                        path: path.clone(),
+                        problem: format!(
+                            "cannot generate lightmap UVs for {} (mesh {}): {problem}",
+                            instance.node_name, instance.mesh_name
+                        ),
+                    }
                 })?);
             }
             let (unwrap, cached) = &shared[&key];
@@ -233,6 +316,7 @@ impl Scene {
                 cached: *cached,
                 overlapping_points,
                 flat_triangles,
+                buried_triangles: if settings.buried_scale < 1.0 { buried.iter().filter(|&&b| b).count() } else { 0 },
             });
         }
         Ok(records)
@@ -245,8 +329,9 @@ fn cached_unwrap(
     instance: &MeshInstance,
     settings: &UnwrapSettings,
     cache: Option<&Path>,
+    buried: &[bool],
 ) -> Result<(Unwrap, bool), String> {
-    let file = cache.map(|dir| dir.join(format!("{}.bin", unwrap_hash(instance, settings))));
+    let file = cache.map(|dir| dir.join(format!("{}.bin", unwrap_hash(instance, settings, buried))));
     let cached = file
         .as_ref()
         .and_then(|f| std::fs::read(f).ok())
@@ -255,7 +340,7 @@ fn cached_unwrap(
     if let Some(unwrap) = cached {
         return Ok((unwrap, true));
     }
-    let made = unwrap(instance, settings)?;
+    let made = unwrap(instance, settings, buried)?;
     if let Some(file) = &file {
         let bytes = bincode::serialize(&made).map_err(|e| e.to_string())?;
         write_cache(file, &bytes).map_err(|e| e.to_string())?;
