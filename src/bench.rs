@@ -10,6 +10,10 @@
 //! - `pool`: bake throughput against fragment pool size and tiling.
 //! - `tessellation`: fragments per direction, geometry bytes and raster
 //!   time against the largest tessellation level.
+//! - `indoor`: the methods at the errors users accept, on a generated
+//!   interior of 0.3 M texels ([`crate::scene::indoor`]) and on the given
+//!   scene at the default density, by seed-pair noise
+//!   ([`seed_pair_methods`]).
 
 use std::path::Path;
 
@@ -114,7 +118,9 @@ pub struct MethodRow {
     pub seconds: f64,
     pub setup_seconds: f64,
     pub texel_samples_per_second: f64,
-    /// Relative RMSE of texel irradiance against the reference.
+    /// Relative RMSE of texel irradiance against the reference, or, in a
+    /// seed-pair report, of one bake (the RMS difference of two seeds over
+    /// √2).
     pub relative_rmse: f64,
     /// Per-stage seconds of the median run.
     pub timings: StageTimings,
@@ -136,10 +142,16 @@ pub struct EqualError {
 pub struct MethodsReport {
     pub scene: String,
     pub device: String,
+    /// Rays per texel per pass of the texel-major reference; 0 for a
+    /// seed-pair report, which has none.
     pub reference_samples: u32,
     pub reference_cached: bool,
     pub rows: Vec<MethodRow>,
     pub equal_error: Option<EqualError>,
+    /// Seed-pair reports: the relative RMS difference between the two
+    /// methods' most-sampled bakes (each the mean of its seed pair) that
+    /// their noise does not explain, 0 where the noise explains it all.
+    pub systematic_difference: Option<f64>,
 }
 
 pub const BUNDLES: &str = "ray bundles (Vulkan)";
@@ -215,7 +227,10 @@ fn power_law(rows: &[&MethodRow]) -> Option<(f64, f64)> {
     (b < 0.0).then_some((my - b * mx, b))
 }
 
-fn equal_error(rows: &[MethodRow]) -> Option<EqualError> {
+/// The time each method needs for one error: `target` where given (and
+/// extrapolated if it lies outside either method's measured errors), else
+/// the middle of the range both measured.
+fn equal_error(rows: &[MethodRow], target: Option<f64>) -> Option<EqualError> {
     let of = |m: &str| rows.iter().filter(|r| r.method == m).collect::<Vec<_>>();
     let (bundles, texel_major) = (of(BUNDLES), of(TEXEL_MAJOR));
     let (fit_b, fit_t) = (power_law(&bundles)?, power_law(&texel_major)?);
@@ -224,7 +239,8 @@ fn equal_error(rows: &[MethodRow]) -> Option<EqualError> {
     };
     let (rb, rt) = (range(&bundles), range(&texel_major));
     let (lo, hi) = (rb.0.max(rt.0), rb.1.min(rt.1));
-    let target = if lo <= hi { (lo * hi).sqrt() } else { (rb.0 * rb.1 * rt.0 * rt.1).powf(0.25) };
+    let middle = if lo <= hi { (lo * hi).sqrt() } else { (rb.0 * rb.1 * rt.0 * rt.1).powf(0.25) };
+    let target = target.unwrap_or(middle);
     let time = |(a, b): (f64, f64)| ((target.ln() - a) / b).exp();
     let (tb, tt) = (time(fit_b), time(fit_t));
     Some(EqualError {
@@ -232,7 +248,7 @@ fn equal_error(rows: &[MethodRow]) -> Option<EqualError> {
         bundle_seconds: tb,
         texel_major_seconds: tt,
         speedup: tt / tb,
-        extrapolated: lo > hi,
+        extrapolated: !(lo..=hi).contains(&target),
     })
 }
 
@@ -310,20 +326,108 @@ pub fn methods(
         device,
         reference_samples,
         reference_cached,
-        equal_error: equal_error(&rows),
+        equal_error: equal_error(&rows, None),
         rows,
+        systematic_difference: None,
+    })
+}
+
+/// What the seed-pair comparison runs.
+#[derive(Debug, Clone)]
+pub struct SeedPairPlan {
+    pub bundle_counts: Vec<u32>,
+    pub texel_major_counts: Vec<u32>,
+    /// The relative error at which the methods' times are compared.
+    pub target: f64,
+}
+
+/// Ray bundles against the texel-major baker where a reference fine
+/// enough to measure errors of a few percent would cost hours: every
+/// configuration is baked with two seeds, and its error is the noise of
+/// one bake, RMS(a − b) / √2 over the mean. That is the error of an
+/// unbiased bake; whether the methods agree is checked apart, by the
+/// difference of their most-sampled bakes beyond what their noise
+/// explains ([`MethodsReport::systematic_difference`]).
+pub fn seed_pair_methods(
+    scene: &Scene,
+    base: &BakeSettings,
+    plan: &SeedPairPlan,
+    progress: &mut dyn FnMut(&str),
+) -> Result<MethodsReport> {
+    let configs: Vec<(&'static str, u32)> = plan
+        .bundle_counts
+        .iter()
+        .map(|&n| (BUNDLES, n))
+        .chain(plan.texel_major_counts.iter().map(|&n| (TEXEL_MAJOR, n)))
+        .collect();
+    let mut device = String::new();
+    let mut rows = Vec::new();
+    // Per method, the most-sampled pair's mean values and one bake's noise.
+    let mut best: Vec<(&'static str, u32, Vec<Option<f64>>, f64)> = Vec::new();
+    for &(method, samples) in &configs {
+        let mut pair = Vec::new();
+        for seed in [base.seed, base.seed + 1] {
+            progress(&format!("{method}, {samples} samples, seed {seed}"));
+            pair.push(run(scene, &BakeSettings { directions: samples, seed, ..base.clone() }, method)?);
+        }
+        if method == BUNDLES {
+            device = format!("{} ({})", pair[0].stats.device, pair[0].stats.driver);
+        }
+        let (a, b) = (texel_values(&pair[0]), texel_values(&pair[1]));
+        let noise = relative_rmse(&a, &b) / std::f64::consts::SQRT_2;
+        let seconds: f64 =
+            pair.iter().map(|o| o.stats.timings.total - o.stats.timings.gpu_setup).sum::<f64>() / pair.len() as f64;
+        let texels = pair[0].texels.receivers.len();
+        rows.push(MethodRow {
+            method,
+            samples,
+            texels,
+            seconds,
+            setup_seconds: pair[0].stats.timings.gpu_setup,
+            texel_samples_per_second: texels as f64 * pair[0].stats.bounce.directions_traced as f64 / seconds.max(1e-9),
+            relative_rmse: noise,
+            timings: pair[0].stats.timings.clone(),
+        });
+        if best.iter().all(|(m, n, _, _)| *m != method || *n < samples) {
+            best.retain(|(m, ..)| *m != method);
+            let mean = a.iter().zip(&b).map(|(a, b)| Some(0.5 * ((*a)? + (*b)?))).collect();
+            best.push((method, samples, mean, noise));
+        }
+    }
+    let systematic_difference = match &best[..] {
+        [(_, _, x, noise_x), (_, _, y, noise_y)] => {
+            // Each mean of a pair holds half its bake's noise variance.
+            let unexplained = relative_rmse(x, y).powi(2) - 0.5 * (noise_x.powi(2) + noise_y.powi(2));
+            Some(unexplained.max(0.0).sqrt())
+        }
+        _ => None,
+    };
+    Ok(MethodsReport {
+        scene: scene.path.display().to_string(),
+        device,
+        reference_samples: 0,
+        reference_cached: false,
+        equal_error: equal_error(&rows, Some(plan.target)),
+        rows,
+        systematic_difference,
     })
 }
 
 /// The methods report as a table.
 pub fn methods_table(report: &MethodsReport) -> String {
+    let error = if report.reference_samples > 0 {
+        format!(
+            "reference: texel-major, {} rays/texel/pass{}",
+            report.reference_samples,
+            if report.reference_cached { " (cached)" } else { "" }
+        )
+    } else {
+        "error: seed-pair noise of one bake".to_owned()
+    };
     let mut text = format!(
-        "{} on {}; reference: texel-major, {} rays/texel/pass{}\n\
+        "{} on {}; {error}\n\
          method                 samples  receivers  seconds  setup s  texel-samples/s  rel. RMSE  GPU raster s  GPU gather s\n",
-        report.scene,
-        report.device,
-        report.reference_samples,
-        if report.reference_cached { " (cached)" } else { "" }
+        report.scene, report.device,
     );
     for r in &report.rows {
         let gpu = |t: Option<f64>| t.map_or("-".to_owned(), |t| format!("{t:.2}"));
@@ -350,6 +454,10 @@ pub fn methods_table(report: &MethodsReport) -> String {
             e.speedup
         );
     }
+    if let Some(d) = report.systematic_difference {
+        text +=
+            &format!("the methods' most-sampled bakes differ by {:.2}% (relative RMS) beyond their noise\n", d * 100.0);
+    }
     text
 }
 
@@ -375,12 +483,11 @@ pub struct ProductionCase<'a> {
 }
 
 /// How each method's cost grows as texels, triangles and samples grow 4×,
-/// and, with `production`, what a production scene costs against the
-/// base.
+/// and what each `production` scene costs against the base.
 pub fn scaling(
     scene: &Scene,
     base: &BakeSettings,
-    production: Option<&ProductionCase<'_>>,
+    production: &[ProductionCase<'_>],
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<ScalingRow>> {
     let dense = BakeSettings {
@@ -398,7 +505,7 @@ pub fn scaling(
         ("triangles ×4", &fine, base),
         ("samples ×4", scene, &more),
     ];
-    cases.extend(production.map(|p| (p.name, p.scene, &p.settings)));
+    cases.extend(production.iter().map(|p| (p.name, p.scene, &p.settings)));
     let mut rows: Vec<ScalingRow> = Vec::new();
     for method in [BUNDLES, TEXEL_MAJOR] {
         for &(grown, s, settings) in &cases {

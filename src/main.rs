@@ -123,6 +123,10 @@ enum Suite {
     Pool,
     /// Fragments, geometry and raster time against tessellation level.
     Tessellation,
+    /// Ray bundles against the texel-major baker at 2–10% error, by
+    /// seed-pair noise: a generated 0.3 M-texel interior with all bounces,
+    /// then the given scene at the default density.
+    Indoor,
 }
 
 #[derive(Args)]
@@ -142,12 +146,14 @@ struct BenchArgs {
     bundle_resolution: ResolutionArg,
     #[arg(long, default_value_t = 8.0)]
     texels_per_meter: f32,
-    /// Directions per pass for the ray-bundle runs of the methods suite.
-    #[arg(long, value_delimiter = ',', default_value = "32,64,128,256")]
-    bundle_counts: Vec<u32>,
-    /// Rays per texel per pass for the texel-major runs of the methods suite.
-    #[arg(long, value_delimiter = ',', default_value = "16,32,64,128")]
-    cpu_counts: Vec<u32>,
+    /// Directions per pass for the ray-bundle runs of the methods and
+    /// indoor suites [default: 32,64,128,256; indoor 128,256,512,1024].
+    #[arg(long, value_delimiter = ',')]
+    bundle_counts: Option<Vec<u32>>,
+    /// Rays per texel per pass for their texel-major runs [default:
+    /// 16,32,64,128; indoor 64,256,1024].
+    #[arg(long, value_delimiter = ',')]
+    cpu_counts: Option<Vec<u32>>,
     #[arg(long, default_value_t = 2)]
     repetitions: u32,
     /// Rays per texel per pass of the cached reference.
@@ -269,7 +275,9 @@ struct BakeArgs {
     /// Angular diameter of directional lights in degrees, for soft shadows.
     #[arg(long, default_value_t = bake_defaults().sun_angle)]
     sun_angle: f32,
-    /// Bundles inside the sun's disc when --sun-angle is set.
+    /// Bundles per directional light: inside its disc when --sun-angle is
+    /// set, all toward it otherwise; each turns and shifts its ray grid, so
+    /// that shadow edges are antialiased.
     #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
     /// Light samples on small emissive surfaces, split over them by power:
@@ -969,6 +977,35 @@ fn production_scene(
     Ok(Some(scene))
 }
 
+/// The error at which the indoor suite compares the methods' times: the
+/// middle of the 2–10% relative RMSE that users accept.
+const INDOOR_TARGET_ERROR: f64 = 0.045;
+
+/// The generated interior's texel density, for about 0.3 M texels.
+const INDOOR_TEXELS_PER_METER: f32 = 36.0;
+
+fn bench_sun(direction: Vec3) -> PunctualLight {
+    PunctualLight {
+        name: "bench sun".into(),
+        kind: LightKind::Directional,
+        intensity: Vec3::new(8.0, 7.5, 7.0),
+        range: None,
+        position: Vec3::ZERO,
+        direction: direction.normalize(),
+    }
+}
+
+/// The generated interior's bake: a blue sky and a low sun through its
+/// east windows, all bounces, `texel_scale` × its density per side.
+fn indoor_settings(base: &BakeSettings, texel_scale: f32) -> BakeSettings {
+    BakeSettings {
+        sky: Vec3::new(0.6, 0.7, 1.0),
+        suns: vec![bench_sun(Vec3::new(-1.0, -0.55, 0.3))],
+        layout: LayoutSettings { texels_per_meter: INDOOR_TEXELS_PER_METER * texel_scale, ..LayoutSettings::default() },
+        ..base.clone()
+    }
+}
+
 fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     let scene = Scene::load(&args.scene, 1)?;
     let base = BakeSettings {
@@ -995,8 +1032,8 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
     match args.suite {
         Suite::Methods => {
             let plan = bundlebake::bench::MethodsPlan {
-                bundle_counts: args.bundle_counts.clone(),
-                texel_major_counts: args.cpu_counts.clone(),
+                bundle_counts: args.bundle_counts.clone().unwrap_or_else(|| vec![32, 64, 128, 256]),
+                texel_major_counts: args.cpu_counts.clone().unwrap_or_else(|| vec![16, 32, 64, 128]),
                 repetitions: args.repetitions.max(1),
                 reference_samples: args.reference_samples,
                 cache_dir: PathBuf::from("target/bench-reference"),
@@ -1011,25 +1048,45 @@ fn run_bench(args: BenchArgs) -> Result<ExitCode, BakeError> {
                 bundlebake::bench::tessellation_table(&rows),
             );
         }
+        Suite::Indoor => {
+            let hall = bundlebake::scene::indoor::indoor_hall();
+            let plan = bundlebake::bench::SeedPairPlan {
+                bundle_counts: args.bundle_counts.clone().unwrap_or_else(|| vec![128, 256, 512, 1024]),
+                texel_major_counts: args.cpu_counts.clone().unwrap_or_else(|| vec![64, 256, 1024]),
+                target: INDOOR_TARGET_ERROR,
+            };
+            let indoor =
+                bundlebake::bench::seed_pair_methods(&hall, &indoor_settings(&base, 1.0), &plan, &mut progress)?;
+            let default_density = BakeSettings { layout: LayoutSettings::default(), ..base.clone() };
+            let given = bundlebake::bench::seed_pair_methods(&scene, &default_density, &plan, &mut progress)?;
+            print(
+                serde_json::to_string_pretty(&[&indoor, &given]).unwrap_or_default(),
+                format!("{}\n{}", bundlebake::bench::methods_table(&indoor), bundlebake::bench::methods_table(&given)),
+            );
+        }
         Suite::Scaling => {
             let production_scene = production_scene(&args, &base, &mut progress)?;
-            let production = production_scene.as_ref().map(|scene| bundlebake::bench::ProductionCase {
-                name: "sponza",
-                scene,
-                settings: BakeSettings {
-                    sky: Vec3::new(0.6, 0.7, 1.0),
-                    suns: vec![PunctualLight {
-                        name: "bench sun".into(),
-                        kind: LightKind::Directional,
-                        intensity: Vec3::new(8.0, 7.5, 7.0),
-                        range: None,
-                        position: Vec3::ZERO,
-                        direction: Vec3::new(0.3, -1.0, 0.25).normalize(),
-                    }],
-                    ..base.clone()
-                },
-            });
-            let rows = bundlebake::bench::scaling(&scene, &base, production.as_ref(), &mut progress)?;
+            let hall = bundlebake::scene::indoor::indoor_hall();
+            let mut production: Vec<_> = production_scene
+                .iter()
+                .map(|scene| bundlebake::bench::ProductionCase {
+                    name: "sponza",
+                    scene,
+                    settings: BakeSettings {
+                        sky: Vec3::new(0.6, 0.7, 1.0),
+                        suns: vec![bench_sun(Vec3::new(0.3, -1.0, 0.25))],
+                        ..base.clone()
+                    },
+                })
+                .collect();
+            for (name, texel_scale) in [("indoor 0.3 M", 1.0), ("indoor 1 M", (1.0f32 / 0.3).sqrt())] {
+                production.push(bundlebake::bench::ProductionCase {
+                    name,
+                    scene: &hall,
+                    settings: indoor_settings(&base, texel_scale),
+                });
+            }
+            let rows = bundlebake::bench::scaling(&scene, &base, &production, &mut progress)?;
             print(serde_json::to_string_pretty(&rows).unwrap_or_default(), bundlebake::bench::scaling_table(&rows));
         }
         Suite::Pool => {

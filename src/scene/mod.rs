@@ -18,11 +18,15 @@
 //! The module's parts: [`types`] (what a scene is), [`import`] (the glTF
 //! walk over nodes, meshes, cameras and lights), [`accessors`] (reading
 //! and checking glTF accessors), [`materials`] (materials and their
-//! decoded textures) and [`geometry`] (transforms of imported meshes).
+//! decoded textures) and [`geometry`] (transforms of imported meshes);
+//! besides, [`unwrap`] generates lightmap UVs, [`tessellation`] describes
+//! run-time tessellation, and [`indoor`] builds the bench's generated
+//! interior.
 
 mod accessors;
 pub mod geometry;
 mod import;
+pub mod indoor;
 mod materials;
 pub mod tessellation;
 mod types;
