@@ -215,8 +215,13 @@ void gather_sample(uint texel) {
 // Directional light: axis_d points toward the light. Light reaches a
 // sample if no fragment lies ahead of where the pixel's line crosses the
 // sample's tangent plane. Negative: the sample is in another tile's pass.
-vec3 directional_sample(TexelSample s, out Moments moments) {
+// `trusted` is false where that crossing lies farther from the sample than
+// 3/4 of the distance its tangent plane runs clear of other surfaces, as
+// for the directions in gather_sample: there it may lie beyond a junction,
+// where the light of the other side of a wall leaks in.
+vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     moments = no_moments();
+    trusted = true;
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(bundle.axis_d.xyz, ng);
     float cos_shading = dot(bundle.axis_d.xyz, s.shading_normal.xyz);
@@ -229,6 +234,8 @@ vec3 directional_sample(TexelSample s, out Moments moments) {
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
+    float edge_clearance = s.shading_normal.w;
+    trusted = edge_clearance <= 0.0 || crossing_distance(view, virtual_pixel, ng, cos_geometric) <= 0.75 * edge_clearance;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
     bool shadowed = any_between(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)), uint(NODE_DEPTH_MAX) + 1u);
@@ -290,27 +297,45 @@ void gather_light(uint texel) {
         && share * float(ROTATED_EMITTER_SAMPLES) <= 1.0;
     uint first = rotated ? (light + texel) % SAMPLES_PER_TEXEL : 0u;
     uint count = rotated ? 1u : SAMPLES_PER_TEXEL;
+    // The texel's light is the mean over its samples; a sun's, over those
+    // of this pass's tile whose test it can trust where any is
+    // (directional_sample), standing for all of the tile's.
     vec3 sum = vec3(0.0);
+    vec3 trusted_sum = vec3(0.0);
     Moments moments = no_moments();
-    bool in_pass = false;
+    Moments trusted_moments = no_moments();
+    uint in_tile = 0u;
+    uint trusted_count = 0u;
     for (uint k = first; k < first + count; ++k) {
         TexelSample s = samples[texel * SAMPLES_PER_TEXEL + k];
         vec3 e;
         Moments m;
+        bool trusted = false;
         if (bundle_mode() == MODE_DIRECTIONAL) {
-            e = directional_sample(s, m);
+            e = directional_sample(s, m, trusted);
         } else {
             e = point_face_sample(s, lights[light], bundle.direction_index % 6u, m);
             e.rgb *= bundle.light.rgb;
             m = Moments(m.total * bundle.light.rgb, m.x * bundle.light.rgb, m.y * bundle.light.rgb, m.z * bundle.light.rgb);
         }
         if (e.x >= 0.0) {
-            in_pass = true;
+            in_tile += 1u;
             sum += e;
             add_moments(moments, m);
+            if (trusted) {
+                trusted_sum += e;
+                add_moments(trusted_moments, m);
+                trusted_count += 1u;
+            }
         }
     }
-    if (in_pass) {
+    if (trusted_count > 0u && trusted_count < in_tile) {
+        float scale = float(in_tile) / float(trusted_count);
+        sum = trusted_sum * scale;
+        moments = Moments(trusted_moments.total * scale, trusted_moments.x * scale, trusted_moments.y * scale,
+                          trusted_moments.z * scale);
+    }
+    if (in_tile > 0u) {
         direct_accumulators[texel] += vec4(sum / float(count), 0.0);
         if (gathers_directional()) {
             uint m = texel * 4u;
