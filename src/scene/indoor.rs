@@ -12,7 +12,8 @@
 //! of the room is a crease the bake must not leak through. Walls are one
 //! sided, facing in: from outside, only the windows let light in.
 //!
-//! At the bench's 36 texels per metre the hall holds about 0.3 M texels.
+//! At the bench's 36 texels per metre the hall holds 0.34 M texels in 79
+//! lightmaps.
 
 use std::path::PathBuf;
 
