@@ -39,18 +39,26 @@ fn texels_of(output: &BakeOutput, l: u32) -> Vec<(usize, Vec3, Vec3)> {
         .collect()
 }
 
-#[test]
-fn sun_at_sixty_degrees_gives_e0_cos_theta_and_a_projected_shadow() {
-    let dir = test_dir("sun");
-    let size = 4.0;
-    let (half, height) = (0.25f32, 0.5f32);
-    let mut meshes = vec![floor(size)];
+/// The half-side and height of the box in [`floor_with_a_box`].
+const HALF: f32 = 0.25;
+const HEIGHT: f32 = 0.5;
+
+/// A 4 m floor with a box (without lightmap) standing on its middle.
+fn floor_with_a_box(name: &str) -> Scene {
+    let mut meshes = vec![floor(4.0)];
     meshes.extend(
-        solid_box("box_", Vec3::new(-half, 0.0, -half), Vec3::new(half, height, half), MaterialSpec::diffuse(0.5))
+        solid_box("box_", Vec3::new(-HALF, 0.0, -HALF), Vec3::new(HALF, HEIGHT, HALF), MaterialSpec::diffuse(0.5))
             .into_iter()
             .map(MeshSpec::without_lightmap),
     );
-    let scene = Scene::load(&write_gltf(&dir, "sun", &meshes), 1).unwrap();
+    Scene::load(&write_gltf(&test_dir(name), name, &meshes), 1).unwrap()
+}
+
+#[test]
+fn sun_at_sixty_degrees_gives_e0_cos_theta_and_a_projected_shadow() {
+    let size = 4.0;
+    let (half, height) = (HALF, HEIGHT);
+    let scene = floor_with_a_box("sun");
     let e0 = 1000.0f32;
     let theta = 60f32.to_radians();
     let travel = Vec3::new(theta.sin(), -theta.cos(), 0.0);
@@ -171,21 +179,13 @@ fn sky_maps_match_the_uniform_sky_and_light_a_wall_by_the_upper_half() {
 }
 
 /// A sharp sun's bundles each turn and shift their ray grid, so a shadow
-/// edge is the average of many grids: the texels it crosses come out as
-/// the texel-major baker's exact shadow rays give them, where one grid
-/// prints its own steps.
+/// edge is the average of many grids: the texels it crosses come out
+/// nearer the texel-major baker's four shadow rays per texel than the
+/// steps one grid prints.
 #[test]
 fn sixteen_shifted_sun_bundles_antialias_a_shadow_edge() {
-    let dir = test_dir("sun_edge");
-    let size = 4.0;
-    let (half, height) = (0.25f32, 0.5f32);
-    let mut meshes = vec![floor(size)];
-    meshes.extend(
-        solid_box("box_", Vec3::new(-half, 0.0, -half), Vec3::new(half, height, half), MaterialSpec::diffuse(0.5))
-            .into_iter()
-            .map(MeshSpec::without_lightmap),
-    );
-    let scene = Scene::load(&write_gltf(&dir, "sun_edge", &meshes), 1).unwrap();
+    let half = HALF;
+    let scene = floor_with_a_box("sun_edge");
     let e0 = 1000.0f32;
     // Not along a grid axis, so that the edges cross the rays obliquely.
     let travel = Vec3::new(0.8, -0.55, 0.35).normalize();

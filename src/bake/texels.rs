@@ -703,19 +703,7 @@ mod tests {
             triangle_materials: vec![0, 0],
             positions,
         };
-        let material = Material {
-            name: "grey".into(),
-            base_color_factor: Vec4::splat(0.5),
-            base_color_texture: None,
-            metallic_factor: 0.0,
-            roughness_factor: 1.0,
-            metallic_roughness_texture: None,
-            emissive: Vec3::ZERO,
-            emissive_texture: None,
-            double_sided: false,
-            alpha_cutoff: None,
-            tessellation: None,
-        };
+        let material = Material::diffuse("grey", Vec3::splat(0.5));
         Scene {
             path: "sliver".into(),
             instances: vec![instance],

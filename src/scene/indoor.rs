@@ -39,19 +39,7 @@ struct Builder {
 
 impl Builder {
     fn material(&mut self, name: &str, albedo: Vec3) -> u32 {
-        self.materials.push(Material {
-            name: name.into(),
-            base_color_factor: albedo.extend(1.0),
-            base_color_texture: None,
-            metallic_factor: 0.0,
-            roughness_factor: 1.0,
-            metallic_roughness_texture: None,
-            emissive: Vec3::ZERO,
-            emissive_texture: None,
-            double_sided: false,
-            alpha_cutoff: None,
-            tessellation: None,
-        });
+        self.materials.push(Material::diffuse(name, albedo));
         (self.materials.len() - 1) as u32
     }
 

@@ -40,6 +40,23 @@ impl Texture {
 }
 
 impl Material {
+    /// A one-sided, untextured diffuse material of `albedo`.
+    pub fn diffuse(name: &str, albedo: Vec3) -> Self {
+        Material {
+            name: name.into(),
+            base_color_factor: albedo.extend(1.0),
+            base_color_texture: None,
+            metallic_factor: 0.0,
+            roughness_factor: 1.0,
+            metallic_roughness_texture: None,
+            emissive: Vec3::ZERO,
+            emissive_texture: None,
+            double_sided: false,
+            alpha_cutoff: None,
+            tessellation: None,
+        }
+    }
+
     /// Diffuse albedo in [0, 1]: (baseColorFactor × baseColorTexture ×
     /// vertex colour).rgb × (1 − metallic), metallic being metallicFactor ×
     /// the metallicRoughness texture's blue channel. `texcoords` holds the
