@@ -294,6 +294,11 @@ struct BakeArgs {
     /// side (1: the same density).
     #[arg(long, default_value_t = unwrap::DEFAULT_BURIED_SCALE, value_parser = parse_buried_scale)]
     buried_chart_scale: f32,
+    /// With --generate-uvs: levels of splitting of triangles partly inside
+    /// other geometry, so that their buried parts get the buried density
+    /// (each level splits in four; 0: triangles stay as they are).
+    #[arg(long, default_value_t = unwrap::DEFAULT_BURIED_SPLIT_LEVELS, value_parser = clap::value_parser!(u32).range(0..=6))]
+    buried_split_levels: u32,
     /// Tessellate every material so (off, flat, pn, phong or phong=ALPHA),
     /// over what the glTF file says (KHR_materials_displacement and
     /// extras.bundlebake.tessellation; see the README); off bakes the base
@@ -772,16 +777,21 @@ fn bake_input(args: &BakeArgs, quiet: bool) -> Result<BakeInput, BakeError> {
             max_resolution: settings.layout.max_resolution,
             fixed_resolution: settings.layout.fixed_resolution,
             buried_scale: args.buried_chart_scale,
+            buried_split_levels: args.buried_split_levels,
         };
         let start = std::time::Instant::now();
         let instances =
             bundlebake::bake::generate_lightmap_uvs(&mut scene, &unwrap, Some(&args.out.join(unwrap::CACHE_DIR)))?;
         if !quiet && !instances.is_empty() {
             let cached = instances.iter().filter(|i| i.cached).count();
+            let split: usize = instances.iter().map(|i| i.split_triangles).sum();
+            let buried: usize = instances.iter().map(|i| i.buried_triangles).sum();
             eprintln!(
-                "generated lightmap UVs for {} instance(s) ({cached} from the cache) in {:.1} s",
+                "generated lightmap UVs for {} instance(s) ({cached} from the cache) in {:.1} s: {split} partly \
+                 buried triangle(s) split, {buried} buried triangle(s) or piece(s) packed at {} of the density",
                 instances.len(),
-                start.elapsed().as_secs_f64()
+                start.elapsed().as_secs_f64(),
+                unwrap.buried_scale
             );
         }
         Some(GeneratedUvsReport { settings: unwrap, padding_texels: unwrap::PADDING_TEXELS, instances })
@@ -970,6 +980,7 @@ fn production_scene(
         max_resolution: base.layout.max_resolution,
         fixed_resolution: None,
         buried_scale: unwrap::DEFAULT_BURIED_SCALE,
+        buried_split_levels: unwrap::DEFAULT_BURIED_SPLIT_LEVELS,
     };
     bundlebake::bake::generate_lightmap_uvs(&mut scene, &unwrap, Some(Path::new("target/bench-unwrap")))?;
     Ok(Some(scene))

@@ -285,6 +285,8 @@ fn generated_uvs_give_every_mesh_a_lightmap_that_preview_maps() {
         max_resolution: report["generated_lightmap_uvs"]["settings"]["max_resolution"].as_u64().unwrap() as u32,
         fixed_resolution: report["generated_lightmap_uvs"]["settings"]["fixed_resolution"].as_u64().map(|r| r as u32),
         buried_scale: report["generated_lightmap_uvs"]["settings"]["buried_scale"].as_f64().unwrap() as f32,
+        buried_split_levels: report["generated_lightmap_uvs"]["settings"]["buried_split_levels"].as_u64().unwrap()
+            as u32,
     };
     bundlebake::bake::generate_lightmap_uvs(&mut baked_scene, &unwrap, Some(&gltf_out.join("lightmap-uvs"))).unwrap();
     let reloaded = bundlebake::scene::Scene::load(&gltf_out.join("scene.gltf"), 0).unwrap();

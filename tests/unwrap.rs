@@ -13,7 +13,13 @@ use common::*;
 use glam::Vec3;
 
 fn unwrap_settings(texels_per_meter: f32) -> UnwrapSettings {
-    UnwrapSettings { texels_per_meter, max_resolution: 1024, fixed_resolution: None, buried_scale: 1.0 }
+    UnwrapSettings {
+        texels_per_meter,
+        max_resolution: 1024,
+        fixed_resolution: None,
+        buried_scale: 1.0,
+        buried_split_levels: 0,
+    }
 }
 
 #[test]
@@ -24,7 +30,7 @@ fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
         scene.instances.iter().filter(|i| i.lightmap_uv.is_none()).map(|i| i.node_name.clone()).collect();
     assert_eq!(without.len(), 8, "the lamp and seven logo parts lack TEXCOORD_1");
     let cache = test_dir("unwrap_cache");
-    let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), &[]).unwrap();
+    let generated = scene.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), None).unwrap();
     assert_eq!(generated.len(), 8);
     assert!(generated.iter().all(|g| !g.cached));
     assert!(generated.iter().all(|g| g.overlapping_points == 0 && g.flat_triangles == 0), "as reported");
@@ -76,7 +82,7 @@ fn cornell_logo_charts_never_overlap_and_every_triangle_gets_texels() {
 
     // A second run reads every unwrap from the cache.
     let mut again = Scene::load(&path, 1).unwrap();
-    let cached = again.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), &[]).unwrap();
+    let cached = again.generate_lightmap_uvs(&unwrap_settings(32.0), Some(&cache), None).unwrap();
     assert!(cached.iter().all(|g| g.cached));
     for (a, b) in again.instances.iter().zip(&scene.instances) {
         assert_eq!(a.lightmap_uv, b.lightmap_uv);
@@ -102,7 +108,7 @@ fn generated_furnace(backend: Backend) {
         merged.indices.extend(wall.indices.iter().map(|i| base + i));
     }
     let mut scene = Scene::load(&write_gltf(&dir, "furnace", &[merged]), 1).unwrap();
-    scene.generate_lightmap_uvs(&unwrap_settings(8.0), None, &[]).unwrap();
+    scene.generate_lightmap_uvs(&unwrap_settings(8.0), None, None).unwrap();
     let settings = BakeSettings {
         backend,
         bounces: None,
@@ -134,11 +140,11 @@ fn furnace_with_generated_uvs_gives_pi_le_over_one_minus_rho_on_cpu() {
     generated_furnace(Backend::Cpu);
 }
 
-/// A floor of 8 × 8 cells (two triangles each) without lightmap UVs,
-/// running on under a solid box that covers its middle 4 × 4 cells and a
-/// little more: those 32 triangles are never seen.
-fn floor_cells_under_a_box() -> Scene {
-    let (cells, side) = (8u32, 0.5f32);
+/// A floor of `cells` × `cells` cells (two triangles each), 4 m wide,
+/// without lightmap UVs, running on under a solid box from `low` to
+/// `high` (y from −0.05 to 1).
+fn floor_under_a_box(name: &str, cells: u32, low: [f32; 2], high: [f32; 2]) -> Scene {
+    let side = 4.0 / cells as f32;
     let mut floor = MeshSpec {
         name: "floor".into(),
         positions: Vec::new(),
@@ -161,11 +167,17 @@ fn floor_cells_under_a_box() -> Scene {
     let mut meshes = vec![floor];
     meshes.extend(solid_box(
         "box_",
-        Vec3::new(-1.1, -0.05, -1.1),
-        Vec3::new(1.1, 1.0, 1.1),
+        Vec3::new(low[0], -0.05, low[1]),
+        Vec3::new(high[0], 1.0, high[1]),
         MaterialSpec::diffuse(0.5),
     ));
-    Scene::load(&write_gltf(&test_dir("buried_cells"), "floor_cells", &meshes), 1).unwrap()
+    Scene::load(&write_gltf(&test_dir(name), "floor", &meshes), 1).unwrap()
+}
+
+/// The floor of 8 × 8 cells under a box that covers its middle 4 × 4 cells
+/// and a little more: those 32 triangles are never seen.
+fn floor_cells_under_a_box() -> Scene {
+    floor_under_a_box("buried_cells", 8, [-1.1, -1.1], [1.1, 1.1])
 }
 
 /// UV area per world area over the floor's triangles inside (true) or
@@ -230,4 +242,82 @@ fn triangles_buried_in_other_geometry_get_a_sixteenth_of_the_texels() {
     println!("chart texels: {full:.0} at one density, {scaled:.0} with buried triangles at 1/4");
     assert!((full / 4096.0 - 1.0).abs() < 0.02, "{full}");
     assert!((scaled / (12.0 * 256.0 + 4.0 * 16.0) - 1.0).abs() < 0.02, "{scaled}");
+}
+
+#[test]
+fn partly_buried_triangles_are_split_and_their_buried_pieces_packed_small() {
+    // Two floor triangles, 8 m² each, both running under a box whose
+    // 2 × 2 m footprint is off the split grid. Three levels give 0.5 m legs:
+    // the 9 cells inside [−1.3, 0.7] × [−0.9, 1.1] (18 pieces, 2.25 m²)
+    // are buried whole.
+    let (low, high) = ([-1.3, -0.9], [0.7, 1.1]);
+    let settings = UnwrapSettings { buried_scale: 0.25, buried_split_levels: 3, ..unwrap_settings(16.0) };
+    let mut scene = floor_under_a_box("buried_split", 1, low, high);
+    let generated = bundlebake::bake::generate_lightmap_uvs(&mut scene, &settings, None).unwrap();
+    let floor_uvs = generated.iter().find(|g| g.node == "floor").expect("the floor is unwrapped");
+    println!("{floor_uvs:?}");
+    assert_eq!(floor_uvs.split_triangles, 2);
+    let floor = scene.instances.iter().find(|i| i.node_name == "floor").unwrap();
+    assert_eq!(chart_overlap(floor), (0, 0), "no overlap, every piece with UV area");
+
+    // Watertight: every edge (by position) has two pieces, except on the
+    // floor's border, and the pieces cover the floor once.
+    let key = |p: Vec3| p.to_array().map(f32::to_bits);
+    let mut edges: std::collections::HashMap<([u32; 3], [u32; 3]), u32> = Default::default();
+    let mut area = 0.0;
+    for t in &floor.triangles {
+        let p = t.map(|i| floor.positions[i as usize]);
+        area += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+        for k in 0..3 {
+            let (a, b) = (key(p[k]), key(p[(k + 1) % 3]));
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    assert!((area - 16.0).abs() < 1e-3, "area {area}");
+    for ((a, b), count) in &edges {
+        let (a, b) = (Vec3::from_array(a.map(f32::from_bits)), Vec3::from_array(b.map(f32::from_bits)));
+        let border = (a.x.abs() == 2.0 && a.x == b.x) || (a.z.abs() == 2.0 && a.z == b.z);
+        assert_eq!(*count, if border { 1 } else { 2 }, "edge {a} – {b}: a T-junction or a hole");
+    }
+
+    // Per piece, its density: the buried ones at a quarter, inside the box.
+    let uv = floor.lightmap_uv.as_ref().unwrap();
+    let [width, height] = floor.lightmap_size.unwrap();
+    let (mut buried_area, mut buried_pieces, mut chart_texels) = (0.0, 0, 0.0);
+    for t in &floor.triangles {
+        let p = t.map(|i| floor.positions[i as usize]);
+        let q = t.map(|i| uv[i as usize]);
+        let world = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+        let texels = 0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs() * (width * height) as f32;
+        chart_texels += texels;
+        let density = (texels / world).sqrt();
+        if density < 8.0 {
+            assert!((density / 4.0 - 1.0).abs() < 0.05, "a buried piece at {density} texels/m");
+            let inside = p.iter().all(|p| {
+                (low[0] - 0.1..=high[0] + 0.1).contains(&p.x) && (low[1] - 0.1..=high[1] + 0.1).contains(&p.z)
+            });
+            assert!(inside, "a piece packed small outside the box: {p:?}");
+            buried_area += world;
+            buried_pieces += 1;
+        } else {
+            assert!((density / 16.0 - 1.0).abs() < 0.05, "a seen piece at {density} texels/m");
+        }
+    }
+    println!("{buried_pieces} pieces, {buried_area} m² packed small; {chart_texels:.0} chart texels");
+    assert_eq!(buried_pieces, floor_uvs.buried_triangles);
+    assert!((2.25 - 1e-3..4.0).contains(&buried_area), "{buried_area} m² of the 4 m² under the box");
+    let expected = (16.0 - buried_area) * 256.0 + buried_area * 16.0;
+    assert!((chart_texels / expected - 1.0).abs() < 0.02, "{chart_texels} chart texels against {expected}");
+
+    // Unsplit, both triangles keep the full density.
+    let mut unsplit = floor_under_a_box("buried_unsplit", 1, low, high);
+    let generated = bundlebake::bake::generate_lightmap_uvs(
+        &mut unsplit,
+        &UnwrapSettings { buried_split_levels: 0, ..settings },
+        None,
+    )
+    .unwrap();
+    let floor_uvs = generated.iter().find(|g| g.node == "floor").unwrap();
+    assert_eq!((floor_uvs.split_triangles, floor_uvs.buried_triangles), (0, 0));
+    assert_eq!(unsplit.instances.iter().find(|i| i.node_name == "floor").unwrap().triangles.len(), 2);
 }

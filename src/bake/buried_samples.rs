@@ -26,9 +26,10 @@
 //! Tessellated meshes are left as they are: the host's BVH holds their
 //! base triangles, not the displaced surface their samples lie on.
 //!
-//! Before any of that, [`buried_triangles`] finds, by the same test at
-//! [`TRIANGLE_POINTS`] points of each, the triangles that are buried whole,
-//! so that generated UVs give them few texels ([`crate::scene::unwrap`]).
+//! Before any of that, [`triangle_burial`] finds, by the same test at
+//! [`TRIANGLE_POINTS`] points of each, the triangles that are buried whole
+//! or in part, so that generated UVs give their buried parts few texels
+//! ([`crate::scene::refine`], [`crate::scene::unwrap`]).
 
 use glam::Vec3;
 use serde::Serialize;
@@ -38,6 +39,7 @@ use crate::bake::resolve::INVALID_BACK_FACE_FRACTION;
 use crate::bake::scene_bvh::{per_texel_sample, SceneBvh};
 use crate::bake::texels::{rasterize_texels, LayoutSettings, ReceiverKind, TexelData, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::TexelSample;
+use crate::scene::refine::Burial;
 use crate::scene::Scene;
 
 /// Rays over the hemisphere that decide whether a sample is buried.
@@ -140,44 +142,50 @@ fn way_out(bvh: &SceneBvh<'_>, p: Vec3, n: Vec3, texel: f32) -> Option<Option<Ve
     }))
 }
 
-/// For every instance of `scene` without lightmap UVs, which of its
-/// triangles are buried at every one of [`TRIANGLE_POINTS`]; empty for the
-/// others, and for tessellated ones (the BVH holds their base triangles).
-pub fn buried_triangles(scene: &Scene) -> Vec<Vec<bool>> {
-    use rayon::prelude::*;
-    // The geometry only: instances without UVs become vertex receivers,
-    // those with them get the smallest lightmaps.
+/// The scene's geometry for [`triangle_burial`]: instances without
+/// lightmap UVs as vertex receivers, the others with the smallest
+/// lightmaps.
+pub fn burial_geometry(scene: &Scene) -> TexelData {
     let layout =
         LayoutSettings { texels_per_meter: 1.0, min_resolution: 1, max_resolution: 1, fixed_resolution: Some(1) };
-    let texels = rasterize_texels(scene, &layout, &EmitterSelection::default());
-    let bvh = SceneBvh::new(&texels);
-    let reach = 2.0 * texels.radius;
-    scene
-        .instances
-        .iter()
-        .enumerate()
-        .map(|(index, instance)| {
-            if instance.lightmap_uv.is_some() || texels.tessellator.tessellates(index) {
-                return Vec::new();
-            }
-            instance
-                .triangles
-                .par_iter()
-                .map(|t| {
-                    let p = t.map(|i| instance.positions[i as usize]);
-                    let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-                    if n == Vec3::ZERO {
-                        return false;
-                    }
-                    let hemisphere = hemisphere_directions(n);
-                    TRIANGLE_POINTS.iter().all(|b| {
+    rasterize_texels(scene, &layout, &EmitterSelection::default())
+}
+
+/// Where each of `triangles` (world corners) of instance `instance` lies
+/// against the other geometry, by the buried-sample test at its
+/// [`TRIANGLE_POINTS`]; `None` for a tessellated instance (the BVH holds
+/// its base triangles).
+pub fn triangle_burial(bvh: &SceneBvh<'_>, instance: usize, triangles: &[[Vec3; 3]]) -> Option<Vec<Burial>> {
+    use rayon::prelude::*;
+    if bvh.texels.tessellator.tessellates(instance) {
+        return None;
+    }
+    let reach = 2.0 * bvh.texels.radius;
+    Some(
+        triangles
+            .par_iter()
+            .map(|p| {
+                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                if n == Vec3::ZERO {
+                    return Burial::Clear;
+                }
+                let hemisphere = hemisphere_directions(n);
+                let buried = TRIANGLE_POINTS
+                    .iter()
+                    .map(|b| {
                         let q = p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + n * bvh.epsilon;
-                        is_buried(back_faces(&bvh, q, &hemisphere, reach).len())
+                        is_buried(back_faces(bvh, q, &hemisphere, reach).len())
                     })
-                })
-                .collect()
-        })
-        .collect()
+                    .filter(|&b| b)
+                    .count();
+                match buried {
+                    0 => Burial::Clear,
+                    b if b == TRIANGLE_POINTS.len() => Burial::Whole,
+                    _ => Burial::Partly,
+                }
+            })
+            .collect(),
+    )
 }
 
 /// Moves every buried texel sample of `texels` out where it can.

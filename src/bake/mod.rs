@@ -211,18 +211,24 @@ pub fn memory_plan(scene: &Scene, settings: &BakeSettings) -> Result<memory::Mem
 
 /// Generates lightmap UVs for every instance of `scene` without them
 /// ([`crate::scene::unwrap`]), the triangles buried in other geometry
-/// packed at `settings.buried_scale` ([`buried_samples::buried_triangles`];
-/// not looked for at scale 1). Bake and preview both unwrap through here,
-/// so they find the same cached unwraps.
+/// split and packed at `settings.buried_scale`
+/// ([`buried_samples::triangle_burial`], [`crate::scene::refine`]; not
+/// looked for at scale 1). Bake and preview both unwrap through here, so
+/// they find the same cached unwraps.
 pub fn generate_lightmap_uvs(
     scene: &mut Scene,
     settings: &crate::scene::unwrap::UnwrapSettings,
     cache: Option<&std::path::Path>,
 ) -> Result<Vec<crate::scene::unwrap::GeneratedUvs>> {
     let needs_uvs = scene.instances.iter().any(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty());
-    let buried =
-        if settings.buried_scale < 1.0 && needs_uvs { buried_samples::buried_triangles(scene) } else { Vec::new() };
-    scene.generate_lightmap_uvs(settings, cache, &buried)
+    if settings.buried_scale >= 1.0 || !needs_uvs {
+        return scene.generate_lightmap_uvs(settings, cache, None);
+    }
+    let geometry = buried_samples::burial_geometry(scene);
+    let bvh = scene_bvh::SceneBvh::new(&geometry);
+    let test =
+        |instance: usize, triangles: &[[glam::Vec3; 3]]| buried_samples::triangle_burial(&bvh, instance, triangles);
+    scene.generate_lightmap_uvs(settings, cache, Some(&test))
 }
 
 /// The regions of a split bake of `scene`: `count` of them, or, without

@@ -28,6 +28,7 @@ pub mod geometry;
 mod import;
 pub mod indoor;
 mod materials;
+pub mod refine;
 pub mod tessellation;
 mod types;
 pub mod unwrap;

@@ -23,10 +23,13 @@
 //! Sponza's floors run on under its columns, walls through walls. Such a
 //! triangle is never seen, and its texels would only be filled from their
 //! neighbours. The caller finds them (`crate::bake::generate_lightmap_uvs`
-//! casts rays from points of every triangle) and they are packed as a mesh
-//! of their own at [`UnwrapSettings::buried_scale`] of the density per
-//! side: they still get texels, a sixteenth as many at the default 1/4.
-//! A triangle of a shared unwrap is packed so only if it is buried in every
+//! casts rays from points of every triangle); a triangle buried in part is
+//! split first, along its edges' midpoints and without T-junctions, until
+//! its pieces are buried whole or seen ([`refine`]). Those buried whole
+//! are packed as a mesh of their own at [`UnwrapSettings::buried_scale`]
+//! of the density per side: they still get texels, a sixteenth as many at
+//! the default 1/4. A triangle of a shared unwrap is split as the group of
+//! instances needs it, and packed small only if it is buried in every
 //! instance that shares it.
 //!
 //! **Sharing.** Instances of one mesh with the same world area share one
@@ -46,6 +49,7 @@ use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::BakeError;
+use crate::scene::refine::{self, BurialTest};
 use crate::scene::{MeshInstance, Scene};
 
 /// Empty texels around every chart (charts are twice this apart).
@@ -53,6 +57,10 @@ pub const PADDING_TEXELS: u32 = 2;
 
 /// The default [`UnwrapSettings::buried_scale`].
 pub const DEFAULT_BURIED_SCALE: f32 = 0.25;
+
+/// The default [`UnwrapSettings::buried_split_levels`]: a partly buried
+/// triangle becomes up to 64 pieces.
+pub const DEFAULT_BURIED_SPLIT_LEVELS: u32 = 3;
 
 /// The directory of cached unwraps inside a bake's output directory.
 pub const CACHE_DIR: &str = "lightmap-uvs";
@@ -69,6 +77,9 @@ pub struct UnwrapSettings {
     /// the others' (1: no different).
     #[serde(default = "unscaled")]
     pub buried_scale: f32,
+    /// Levels of splitting of partly buried triangles ([`refine`]; 0: none).
+    #[serde(default)]
+    pub buried_split_levels: u32,
 }
 
 fn unscaled() -> f32 {
@@ -107,8 +118,11 @@ pub struct GeneratedUvs {
     /// (0 for charts that never overlap), and triangles without UV area.
     pub overlapping_points: usize,
     pub flat_triangles: usize,
-    /// Triangles found inside other geometry, packed at the buried scale.
+    /// Triangles found inside other geometry, packed at the buried scale
+    /// (pieces, where split), and input triangles split because they were
+    /// partly buried ([`refine`]).
     pub buried_triangles: usize,
+    pub split_triangles: usize,
 }
 
 /// Points of a 4 × 4 grid per texel of an instance's generated lightmap
@@ -222,7 +236,7 @@ fn unwrap(instance: &MeshInstance, settings: &UnwrapSettings, buried: &[bool]) -
 /// The cache key of one unwrap: its input and options.
 fn unwrap_hash(instance: &MeshInstance, settings: &UnwrapSettings, buried: &[bool]) -> String {
     let mut hasher = blake3::Hasher::new();
-    hasher.update(b"bundlebake unwrap 2");
+    hasher.update(b"bundlebake unwrap 3");
     for p in &instance.positions {
         hasher.update(bytemuck::cast_slice(&p.to_array()));
     }
@@ -262,7 +276,7 @@ impl Scene {
         &mut self,
         settings: &UnwrapSettings,
         cache: Option<&Path>,
-        buried: &[Vec<bool>],
+        burial: Option<&BurialTest<'_>>,
     ) -> Result<Vec<GeneratedUvs>, BakeError> {
         // Same mesh, same world area to 0.1%: the same unwrap.
         let share_key = |instance: &MeshInstance| {
@@ -270,23 +284,31 @@ impl Scene {
             (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32)
         };
         let needs_uvs = |instance: &MeshInstance| instance.lightmap_uv.is_none() && !instance.triangles.is_empty();
-        let mut shared_buried: HashMap<(usize, u32), Vec<bool>> = HashMap::new();
+        let mut groups: HashMap<(usize, u32), Vec<usize>> = HashMap::new();
         for (index, instance) in self.instances.iter().enumerate().filter(|(_, i)| needs_uvs(i)) {
-            let mine = buried.get(index).filter(|b| b.len() == instance.triangles.len());
-            let all = mine.cloned().unwrap_or_else(|| vec![false; instance.triangles.len()]);
-            match shared_buried.entry(share_key(instance)) {
-                Entry::Vacant(slot) => {
-                    slot.insert(all);
+            groups.entry(share_key(instance)).or_default().push(index);
+        }
+        // Triangles split where partly buried, and the pieces buried whole.
+        let mut shared_buried: HashMap<(usize, u32), (Vec<bool>, usize)> = HashMap::new();
+        for (key, members) in &groups {
+            let refinement = burial
+                .filter(|_| settings.buried_scale < 1.0)
+                .map(|test| refine::refine_buried(&self.instances, members, settings, test));
+            let buried = match refinement {
+                Some(refinement) => {
+                    members.iter().for_each(|&m| refine::apply(&mut self.instances[m], &refinement));
+                    (refinement.buried, refinement.split_triangles)
                 }
-                Entry::Occupied(mut slot) => slot.get_mut().iter_mut().zip(all).for_each(|(a, b)| *a &= b),
-            }
+                None => (vec![false; self.instances[members[0]].triangles.len()], 0),
+            };
+            shared_buried.insert(*key, buried);
         }
         let mut shared: HashMap<(usize, u32), (Unwrap, bool)> = HashMap::new();
         let mut records = Vec::new();
         let path = self.path.clone();
         for instance in self.instances.iter_mut().filter(|i| needs_uvs(i)) {
             let key = share_key(instance);
-            let buried = &shared_buried[&key];
+            let (buried, split_triangles) = &shared_buried[&key];
             if let Entry::Vacant(slot) = shared.entry(key) {
                 slot.insert(cached_unwrap(instance, settings, cache, buried).map_err(|problem| {
                     BakeError::InvalidScene {
@@ -316,7 +338,8 @@ impl Scene {
                 cached: *cached,
                 overlapping_points,
                 flat_triangles,
-                buried_triangles: if settings.buried_scale < 1.0 { buried.iter().filter(|&&b| b).count() } else { 0 },
+                buried_triangles: buried.iter().filter(|&&b| b).count(),
+                split_triangles: *split_triangles,
             });
         }
         Ok(records)
