@@ -275,7 +275,9 @@ struct BakeArgs {
     /// Angular diameter of directional lights in degrees, for soft shadows.
     #[arg(long, default_value_t = bake_defaults().sun_angle)]
     sun_angle: f32,
-    /// Bundles inside the sun's disc when --sun-angle is set.
+    /// Bundles per directional light: inside its disc when --sun-angle is
+    /// set, all toward it otherwise; each turns and shifts its ray grid, so
+    /// that shadow edges are antialiased.
     #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
     /// Light samples on small emissive surfaces, split over them by power:

@@ -3,7 +3,7 @@
 mod common;
 
 use bundlebake::bake::texels::ReceiverKind;
-use bundlebake::bake::BakeOutput;
+use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
 use bundlebake::scene::Scene;
 use bundlebake::sky::EnvironmentMap;
 use common::*;
@@ -176,4 +176,51 @@ fn sky_maps_match_the_uniform_sky_and_light_a_wall_by_the_upper_half() {
     assert!((mapped - uniform).abs() < 1e-4 * uniform);
     assert!((uniform - pi * l).abs() < 0.01 * pi * l);
     assert!((half_sky - pi * l / 2.0).abs() < 0.02 * pi * l / 2.0);
+}
+
+/// A sharp sun's bundles each turn and shift their ray grid, so a shadow
+/// edge is the average of many grids: the texels it crosses come out
+/// nearer the texel-major baker's four shadow rays per texel than the
+/// steps one grid prints.
+#[test]
+fn sixteen_shifted_sun_bundles_antialias_a_shadow_edge() {
+    let half = HALF;
+    let scene = floor_with_a_box("sun_edge");
+    let e0 = 1000.0f32;
+    // Not along a grid axis, so that the edges cross the rays obliquely.
+    let travel = Vec3::new(0.8, -0.55, 0.35).normalize();
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bounces = Some(0);
+    settings.suns = vec![sun(travel, e0)];
+    settings.layout.fixed_resolution = Some(64);
+    settings.rays_per_texel = Some(2.0);
+    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let lit = e0 * -travel.y;
+    // The texels the shadow's edges cross: partly lit, by the exact bake.
+    let edge: Vec<(usize, f32)> = texels_of(&exact, 0)
+        .into_iter()
+        .filter(|(_, p, e)| e.x > 0.02 * lit && e.x < 0.98 * lit && !(p.x.abs() < half && p.z.abs() < half))
+        .map(|(r, _, e)| (r, e.x))
+        .collect();
+    assert!(edge.len() > 20, "{} edge texels", edge.len());
+    // The light the edge texels hold together (the shadow's outline), and
+    // their RMS difference, over the lit E.
+    let edge_error = |samples: u32| {
+        let output = bake_checked(&scene, &BakeSettings { sun_samples: samples, ..settings.clone() });
+        let total: f32 = edge.iter().map(|&(r, e)| output.resolved.irradiance[r].x - e).sum();
+        let sum: f32 = edge.iter().map(|&(r, e)| (output.resolved.irradiance[r].x - e).powi(2)).sum();
+        (total / edge.len() as f32 / lit, (sum / edge.len() as f32).sqrt() / lit)
+    };
+    let (one, sixteen) = (edge_error(1), edge_error(16));
+    println!(
+        "{} edge texels, over the lit E: one sun bundle {:+.4} in the mean, {:.4} RMS; sixteen {:+.4}, {:.4}",
+        edge.len(),
+        one.0,
+        one.1,
+        sixteen.0,
+        sixteen.1
+    );
+    assert!(sixteen.1 < 0.8 * one.1, "one {one:?}, sixteen {sixteen:?}");
+    assert!(sixteen.0.abs() < 0.06, "{sixteen:?}");
 }

@@ -318,15 +318,23 @@ fn wave_settings(elevation: f32, lux: f32) -> BakeSettings {
 fn displaced_plane_under_a_high_sun_receives_e_cos_of_the_analytic_normal() {
     let elevation = 30f32.to_radians();
     let scene = wavy_plane("tessellated_wave_high_sun");
-    let output = bake_checked(&scene, &wave_settings(elevation, 1000.0));
-    let texels = wave_texels(&output, elevation, 1000.0);
-    assert!(texels.len() > 10_000, "{} full texels", texels.len());
-    let worst = texels.iter().map(|&(_, analytic, e)| (e / analytic - 1.0).abs()).fold(0.0, f32::max);
-    let (lo, hi) = texels.iter().fold((f32::MAX, 0.0f32), |(lo, hi), t| (lo.min(t.2), hi.max(t.2)));
-    eprintln!("sun at 30° over the wave: E from {lo:.0} to {hi:.0} lx, worst error against E⊥(n·l) {worst:.2e}");
-    assert!(worst < 0.01, "worst relative error {worst}");
-    // The flat plane would read 500 lx everywhere.
-    assert!(lo < 400.0 && hi > 600.0, "the slopes show: {lo}..{hi}");
+    // Each seed turns and shifts the sun bundles' ray grids anew: rays that
+    // start beside a receiver just past an inflection of the wave, where
+    // the surface behind it rises over its tangent plane, must not shadow
+    // it (the one-sided concavity of src/bake/tessellation.rs).
+    for seed in [1, 2, 3] {
+        let output = bake_checked(&scene, &BakeSettings { seed, ..wave_settings(elevation, 1000.0) });
+        let texels = wave_texels(&output, elevation, 1000.0);
+        assert!(texels.len() > 10_000, "{} full texels", texels.len());
+        let worst = texels.iter().map(|&(_, analytic, e)| (e / analytic - 1.0).abs()).fold(0.0, f32::max);
+        let (lo, hi) = texels.iter().fold((f32::MAX, 0.0f32), |(lo, hi), t| (lo.min(t.2), hi.max(t.2)));
+        eprintln!(
+            "seed {seed}, sun at 30° over the wave: E from {lo:.0} to {hi:.0} lx, worst error against E⊥(n·l) {worst:.2e}"
+        );
+        assert!(worst < 0.01, "seed {seed}: worst relative error {worst}");
+        // The flat plane would read 500 lx everywhere.
+        assert!(lo < 400.0 && hi > 600.0, "the slopes show: {lo}..{hi}");
+    }
 }
 
 /// Whether the ray from (x, h(x)) toward a sun from +x at `elevation`

@@ -68,6 +68,10 @@ pub trait Gather {
     }
 }
 
+/// The pass number the sun bundles' frames are drawn for: none of the
+/// bounce passes'.
+const SUN_FRAMES_PASS: u32 = u32::MAX;
+
 /// `push` looking along `d` through `frame`: its screen axes turned, its
 /// centre moved by the grid offset, and its half-size grown by two ray
 /// spacings so that the moved screen still covers the bounding sphere.
@@ -381,11 +385,26 @@ impl<'a> BundleTracer<'a> {
             };
             FarRays::new(bounds, virtual_resolution, settings.proxy_scale)
         });
+        // Every sun bundle gets its own turn and sub-ray offset of the ray
+        // grid (lights.rs), drawn apart from the passes' frames.
         let light_templates = light_templates(lights, texels, settings, light_template);
-        let light_templates = match &mut far_rays {
-            Some(far) => light_templates.into_iter().flat_map(|t| far.split(t, |p| p)).collect(),
-            None => light_templates,
-        };
+        let sun_axes: Vec<Vec3> = light_templates
+            .iter()
+            .filter(|t| t.mode & shared::MODE_MASK == shared::MODE_DIRECTIONAL)
+            .map(|t| Vec3::from_slice(&t.axis_d[..3]))
+            .collect();
+        let mut sun_frames = bundle_frames(&sun_axes, settings.seed, SUN_FRAMES_PASS).into_iter().zip(sun_axes);
+        let light_templates = light_templates
+            .into_iter()
+            .flat_map(|t| {
+                let sun = (t.mode & shared::MODE_MASK == shared::MODE_DIRECTIONAL).then(|| sun_frames.next()).flatten();
+                let frame = |p: BundlePush| sun.as_ref().map_or(p, |(frame, d)| framed(*d, frame, p));
+                match &mut far_rays {
+                    Some(far) => far.split(t, frame),
+                    None => vec![frame(t)],
+                }
+            })
+            .collect();
         let queue = TileQueue {
             side: screen.resolution,
             passes_per_submit: settings.directions_per_submit,

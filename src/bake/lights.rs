@@ -1,8 +1,13 @@
 //! The punctual lights of a bake and how each backend traces them.
 //!
-//! Directional lights are traced as one bundle toward the light, or
-//! `sun_samples` bundles spread over its disc when it has an angle; each
-//! bundle carries its share of the illuminance. Point and spot lights are
+//! Directional lights are traced as `sun_samples` bundles, spread over the
+//! light's disc when it has an angle, all toward it when it has none; each
+//! bundle carries its share of the illuminance, and the ray-bundle tracer
+//! turns each one's ray grid and moves it by a random sub-ray offset, as it
+//! does the directions', so that a shadow edge is the average of that many
+//! grids (antialiased) rather than the steps of one. The CPU tracer's
+//! shadow rays start at the samples themselves, so a sharp sun takes one
+//! ray there. Point and spot lights are
 //! six perspective bundles each, one per cube face from the light;
 //! emitter samples ([`crate::bake::emitters`]) are too, less the faces
 //! wholly behind their surface. The
@@ -123,11 +128,18 @@ fn face_lit(light: &PunctualLight, axis: Vec3) -> bool {
     n.dot(axis) + n.dot(u).abs() + n.dot(v).abs() > 0.0
 }
 
-/// The directions toward a directional light that its bundles (or shadow
-/// rays) take: its centre, or samples over its disc.
+/// The directions toward a directional light that its shadow rays take:
+/// its centre, or samples over its disc.
 pub fn sun_directions(light: &PunctualLight, settings: &BakeSettings) -> Vec<Vec3> {
     let samples = if settings.sun_angle > 0.0 { settings.sun_samples } else { 1 };
     cone_directions(-light.direction, 0.5 * settings.sun_angle.to_radians(), samples)
+}
+
+/// The directions of a directional light's bundles: `sun_samples` of them,
+/// over its disc, or all its centre when it has no angle.
+pub fn sun_bundle_directions(light: &PunctualLight, settings: &BakeSettings) -> Vec<Vec3> {
+    let cone = sun_directions(light, settings);
+    cone.iter().copied().cycle().take(cone.len().max(settings.sun_samples as usize)).collect()
 }
 
 /// A point or spot light as the gathers read it.
@@ -169,8 +181,9 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
     }
 }
 
-/// The bundle passes of direct light: one per directional-light sample,
-/// then the lit cube faces of each point light, each from `template`.
+/// The bundle passes of direct light: one per directional-light bundle
+/// (not yet turned), then the lit cube faces of each point light, each
+/// from `template`.
 pub fn light_templates(
     lights: &[PunctualLight],
     texels: &TexelData,
@@ -181,7 +194,7 @@ pub fn light_templates(
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
     let mut templates = Vec::new();
     for light in lights.iter().filter(|l| l.kind == LightKind::Directional) {
-        let cone = sun_directions(light, settings);
+        let cone = sun_bundle_directions(light, settings);
         let weight = 1.0 / cone.len() as f32;
         for d in cone {
             let light = (light.intensity * weight).extend(probe_scale).to_array();

@@ -82,7 +82,8 @@ pub struct BakeSettings {
     pub suns: Vec<PunctualLight>,
     /// Angular diameter of directional lights, degrees (0: sharp shadows).
     pub sun_angle: f32,
-    /// Bundles inside the disc of a directional light with an angle.
+    /// Bundles per directional light: over its disc when it has an angle,
+    /// all toward it otherwise, each with its own ray-grid frame.
     pub sun_samples: u32,
     /// Light samples on small emissive surfaces, in all (see
     /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.

@@ -49,28 +49,31 @@ pub struct PatchPoint {
 }
 
 /// How sharply the surface around a receiver rises above its tangent
-/// plane, 1/m (0 where it only falls away): the largest concave normal
-/// curvature over three directions, by second differences one tessellation
-/// step apart. The gather lifts a ray that starts on the tangent plane s
-/// away from the receiver by ½·κ·s², so that a concave surface does not
-/// shadow itself between bundle rays.
+/// plane, 1/m (0 where it only falls away): the largest 2·rise/d² over
+/// points d away along six directions, at one, two and four tessellation
+/// steps. The gather lifts a ray that starts on the tangent plane s away
+/// from the receiver by ½·κ·s², so that a concave surface does not shadow
+/// itself between bundle rays. One-sided and at several reaches, because
+/// a ray may start a few steps away where the surface bends the other
+/// way: just past an inflection the receiver's own curvature is convex
+/// while the surface behind it, across the inflection, rises over its
+/// plane (a symmetric second difference cancels that cubic term).
 fn concavity(c: &PatchCorners, t: &TessellationParams, map: &DisplacementTexels, b: Vec3, point: &PatchPoint) -> f32 {
     let (_, inner) = tessellation_levels(c, t);
     let step = 1.0 / inner.max(4.0);
     let (centre, normal) = (point.position, point.normal);
-    [Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, -1.0), Vec3::new(-1.0, 0.0, 1.0)]
-        .iter()
-        .map(|&e| {
-            let (ahead, behind) = (patch_position(c, t, map, b + e * step), patch_position(c, t, map, b - e * step));
-            let rise = ((ahead + behind) * 0.5 - centre).dot(normal);
-            let half_chord = (ahead - behind).length() * 0.5;
-            if half_chord > 0.0 {
-                2.0 * rise / (half_chord * half_chord)
-            } else {
-                0.0
+    let mut concavity = 0.0f32;
+    for e in [Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, -1.0), Vec3::new(-1.0, 0.0, 1.0)] {
+        for reach in [1.0, 2.0, 4.0, -1.0, -2.0, -4.0] {
+            let offset = patch_position(c, t, map, b + e * (step * reach)) - centre;
+            let rise = offset.dot(normal);
+            let lateral = (offset - normal * rise).length_squared();
+            if lateral > 0.0 {
+                concavity = concavity.max(2.0 * rise / lateral);
             }
-        })
-        .fold(0.0, f32::max)
+        }
+    }
+    concavity
 }
 
 /// A normal packed as octahedral snorm16 × 2, as `unpackSnorm2x16` reads it.
