@@ -101,6 +101,11 @@ Moments moments_of(vec3 rgb, vec3 w) {
     return Moments(rgb * length(w), rgb * w.x, rgb * w.y, rgb * w.z);
 }
 
+// Every component of `m` times `k`.
+Moments scaled_moments(Moments m, vec3 k) {
+    return Moments(m.total * k, m.x * k, m.y * k, m.z * k);
+}
+
 void add_moments(inout Moments sum, Moments m) {
     sum.total += m.total;
     sum.x += m.x;
@@ -316,7 +321,7 @@ void gather_light(uint texel) {
         } else {
             e = point_face_sample(s, lights[light], bundle.direction_index % 6u, m);
             e.rgb *= bundle.light.rgb;
-            m = Moments(m.total * bundle.light.rgb, m.x * bundle.light.rgb, m.y * bundle.light.rgb, m.z * bundle.light.rgb);
+            m = scaled_moments(m, bundle.light.rgb);
         }
         if (e.x >= 0.0) {
             in_tile += 1u;
@@ -332,8 +337,7 @@ void gather_light(uint texel) {
     if (trusted_count > 0u && trusted_count < in_tile) {
         float scale = float(in_tile) / float(trusted_count);
         sum = trusted_sum * scale;
-        moments = Moments(trusted_moments.total * scale, trusted_moments.x * scale, trusted_moments.y * scale,
-                          trusted_moments.z * scale);
+        moments = scaled_moments(trusted_moments, vec3(scale));
     }
     if (in_tile > 0u) {
         direct_accumulators[texel] += vec4(sum / float(count), 0.0);
