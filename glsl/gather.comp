@@ -47,6 +47,10 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
+// The least share of directions a sample near other surfaces is taken to
+// keep, when its kept directions are weighted (gather_sample).
+const float MIN_KEPT_SHARE = 0.3;
+
 layout(std430, set = 0, binding = BINDING_TEXEL_SAMPLES) readonly buffer TexelSamples {
     TexelSample samples[];
 };
@@ -184,10 +188,29 @@ void gather_sample(uint texel) {
     // A crossing farther from the sample than 3/4 of the distance its
     // tangent plane runs clear of other surfaces may lie beyond, or at, a
     // junction: this direction is skipped for it, cosine weight and all
-    // (src/bake/edge_clearance.rs).
+    // (src/bake/edge_clearance.rs). Each direction's ray grid has its own
+    // random offset, so a direction is kept with the probability that a
+    // ray crosses within that reach: the disc of radius `reach` on the
+    // tangent plane seen along the ray is an ellipse of area π·reach²·|cos|,
+    // over the ray cell's h² (exact while reach ≤ h/2, where the ellipse's
+    // copies one ray apart do not overlap). Steep directions are kept
+    // more often than grazing ones; weighting each kept one by 1/P keeps
+    // the estimate from leaning toward them (toward the ceiling, for a
+    // floor texel in a room's corner). P is floored at MIN_KEPT_SHARE: a
+    // sample right at a crease keeps few directions, and their weights
+    // would swing its texel (tests/junctions.rs: at one ray per texel the
+    // border ring's mean went 1.0075 → 0.9987 of the texel-major bake's
+    // with the floor, 0.9895 and twice the outliers without it).
     float edge_clearance = s.shading_normal.w;
-    if (edge_clearance > 0.0 && crossing_distance(view, virtual_pixel, ng, cos_geometric) > 0.75 * edge_clearance) {
-        return;
+    float kept_weight = 1.0;
+    if (edge_clearance > 0.0) {
+        float reach = 0.75 * edge_clearance;
+        if (crossing_distance(view, virtual_pixel, ng, cos_geometric) > reach) {
+            return;
+        }
+        float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+        float kept = 3.14159265 * reach * reach * abs(cos_geometric) / (ray_spacing * ray_spacing);
+        kept_weight = 1.0 / clamp(kept, MIN_KEPT_SHARE, 1.0);
     }
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     // Back faces within a quarter ray spacing are the texel's own surface
@@ -200,21 +223,22 @@ void gather_sample(uint texel) {
 
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
-    accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
+    accumulators[texel] += vec4(radiance * (cos_shading * kept_weight), back_face_hits);
     if (pass_uses_atlas()) {
         write_transfer(texel, s, radiance);
     }
     if (gathers_directional()) {
         uint m = texel * 4u;
-        directional_accumulators[m] += vec4(radiance, 0.0);
-        directional_accumulators[m + 1u] += vec4(radiance * ray.x, 0.0);
-        directional_accumulators[m + 2u] += vec4(radiance * ray.y, 0.0);
-        directional_accumulators[m + 3u] += vec4(radiance * ray.z, 0.0);
+        vec3 weighted = radiance * kept_weight;
+        directional_accumulators[m] += vec4(weighted, 0.0);
+        directional_accumulators[m + 1u] += vec4(weighted * ray.x, 0.0);
+        directional_accumulators[m + 2u] += vec4(weighted * ray.y, 0.0);
+        directional_accumulators[m + 3u] += vec4(weighted * ray.z, 0.0);
     }
     // The cosine this sample integrates over its geometric hemisphere: π
     // for matching normals, π(1 + cos α)/2 for a shading normal tilted by α.
     float cosine_integral = 3.14159265 * 0.5 * (1.0 + dot(s.shading_normal.xyz, ng));
-    cosine_weights[texel] += cos_shading / cosine_integral;
+    cosine_weights[texel] += cos_shading * kept_weight / cosine_integral;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a

@@ -141,11 +141,13 @@ fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32, f32)> {
 
 #[test]
 fn junctions_at_one_ray_per_texel() {
-    // Measured: 0.84% of the border texels beyond 4σ (the worst 7.8σ,
-    // against 4.4σ in the interior): a few rays of crease texels still see
-    // a little past the crease at this density.
+    // Measured: 0.59% of the border texels beyond 4σ (the worst 7.1σ,
+    // against 4.4σ in the interior) and 0.09% of the second ring's (the
+    // interior's 0.30%); before the gather weighted the directions a
+    // crease sample keeps, 0.84% (7.8σ) and 0.53%: a crease texel's kept
+    // directions leaned toward steep ones.
     let rings = junctions_at(1.0);
-    assert!(rings[0].2 < 0.015 && rings[1].2 < 0.01, "{rings:?}");
+    assert!(rings[0].2 < 0.01 && rings[1].2 < 0.005, "{rings:?}");
 }
 
 #[test]

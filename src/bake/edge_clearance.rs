@@ -19,11 +19,16 @@
 //! half, 1% darker at four, and Suzanne on the Cornell box's floor 7%
 //! darker than the texel-major baker, since skipping favours directions
 //! near the normal). Skipped directions leave the receiver's cosine
-//! weights too, so its estimate stays normalized. At one ray per texel the
-//! room's border texels went from 2.27× the texel-major baker to 1.0075×
-//! (1.014× before the fix of rays with a −0 component, which let some of
-//! these tangent rays through axis-aligned walls), the second ring from
-//! 1.14× to 1.005×; at four rays per texel from 1.059× to 1.000×.
+//! weights too, so its estimate stays normalized, and the kept ones are
+//! weighted by the inverse of their chance of being kept under the
+//! direction's random grid offset (about π·(¾·clearance)²·|cos θ| over a
+//! ray cell, floored at 0.3; `gather_sample` in `glsl/gather.comp`), so
+//! that it does not lean toward steep directions. At one ray per texel
+//! the room's border texels went from 2.27× the texel-major baker to
+//! 1.0075× with the skip and 0.9987× with the weights (1.014× before the
+//! fix of rays with a −0 component, which let some of these tangent rays
+//! through axis-aligned walls), the second ring from 1.14× to 1.005× and
+//! 1.0017×; at four rays per texel from 1.059× to 1.000× and 0.998×.
 //!
 //! The clearance is at least [`MIN_CLEARANCE`] of a texel, the distance
 //! of the quadrant-centre samples from their chart's edge, so that a
