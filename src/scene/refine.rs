@@ -60,7 +60,7 @@ pub type BurialTest<'a> = dyn Fn(usize, &[[Vec3; 3]]) -> Option<Vec<Burial>> + '
 
 /// One triangle of the refined mesh: the input triangle it lies in and
 /// its corners' barycentric coordinates there.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 struct Piece {
     parent: u32,
     corners: [[f32; 3]; 3],
