@@ -208,7 +208,7 @@ void gather_sample(uint texel) {
         if (crossing_distance(view, virtual_pixel, ng, cos_geometric) > reach) {
             return;
         }
-        float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+        float ray_spacing = ortho_ray_spacing();
         float kept = 3.14159265 * reach * reach * abs(cos_geometric) / (ray_spacing * ray_spacing);
         kept_weight = 1.0 / clamp(kept, MIN_KEPT_SHARE, 1.0);
     }

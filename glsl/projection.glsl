@@ -73,6 +73,11 @@ uvec2 virtual_pixel_of(vec2 screen) {
     return uvec2(clamp(screen * float(bundle.virtual_resolution), vec2(0.0), vec2(bundle.virtual_resolution - 1u)));
 }
 
+// Orthographic: the distance between neighbouring rays, world units.
+float ortho_ray_spacing() {
+    return 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+}
+
 // The centre of a virtual pixel, in normalized device coordinates.
 vec2 pixel_centre_ndc(uvec2 virtual_pixel) {
     return ((vec2(virtual_pixel) + 0.5) / float(bundle.virtual_resolution)) * 2.0 - 1.0;
@@ -86,7 +91,7 @@ vec2 pixel_centre_ndc(uvec2 virtual_pixel) {
 float crossing_along(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, out vec3 offset) {
     vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
     offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
-    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float ray_spacing = ortho_ray_spacing();
     float along = -dot(offset, ng) / (abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4);
     return clamp(along, -64.0 * ray_spacing, 64.0 * ray_spacing);
 }
@@ -123,7 +128,7 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
     vec2 lateral = pixel_centre_ndc(virtual_pixel) * bundle.center_radius.w - view.xy;
     vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
     float cosine = max(abs(cos_geometric), 1e-4);
-    float ray_spacing = 2.0 * bundle.center_radius.w / float(bundle.virtual_resolution);
+    float ray_spacing = ortho_ray_spacing();
     float along = clamp(-dot(offset, ng) / (cos_geometric >= 0.0 ? cosine : -cosine), -64.0 * ray_spacing, 64.0 * ray_spacing);
     float s = length(offset + along * bundle.axis_d.xyz);
     float distance = min(0.5 * concavity * s * s / cosine, 2.0 * ray_spacing);

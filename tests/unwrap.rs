@@ -180,6 +180,22 @@ fn floor_cells_under_a_box() -> Scene {
     floor_under_a_box("buried_cells", 8, [-1.1, -1.1], [1.1, 1.1])
 }
 
+/// The texels an instance's generated charts cover: their UV area times
+/// the lightmap's size.
+fn chart_texels(instance: &bundlebake::scene::MeshInstance) -> f32 {
+    let uv = instance.lightmap_uv.as_ref().unwrap();
+    let [w, h] = instance.lightmap_size.unwrap();
+    let area: f32 = instance
+        .triangles
+        .iter()
+        .map(|t| {
+            let q = t.map(|i| uv[i as usize]);
+            0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs()
+        })
+        .sum();
+    area * (w * h) as f32
+}
+
 /// UV area per world area over the floor's triangles inside (true) or
 /// outside the box's footprint [-1, 1]².
 fn density_squared(instance: &bundlebake::scene::MeshInstance, inside: bool) -> f32 {
@@ -224,19 +240,6 @@ fn triangles_buried_in_other_geometry_get_a_sixteenth_of_the_texels() {
     assert!((ratio - 1.0).abs() < 0.05, "{ratio}");
     // Chart texels: 16 m² of floor at 16² texels per m², against 12 m²
     // seen and 4 m² buried at 4² per m².
-    let chart_texels = |instance: &bundlebake::scene::MeshInstance| {
-        let uv = instance.lightmap_uv.as_ref().unwrap();
-        let [w, h] = instance.lightmap_size.unwrap();
-        let area: f32 = instance
-            .triangles
-            .iter()
-            .map(|t| {
-                let q = t.map(|i| uv[i as usize]);
-                0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs()
-            })
-            .sum();
-        area * (w * h) as f32
-    };
     let scaled = chart_texels(scene.instances.iter().find(|i| i.node_name == "floor").unwrap());
     let full = chart_texels(instance);
     println!("chart texels: {full:.0} at one density, {scaled:.0} with buried triangles at 1/4");
@@ -283,13 +286,12 @@ fn partly_buried_triangles_are_split_and_their_buried_pieces_packed_small() {
     // Per piece, its density: the buried ones at a quarter, inside the box.
     let uv = floor.lightmap_uv.as_ref().unwrap();
     let [width, height] = floor.lightmap_size.unwrap();
-    let (mut buried_area, mut buried_pieces, mut chart_texels) = (0.0, 0, 0.0);
+    let (mut buried_area, mut buried_pieces) = (0.0, 0);
     for t in &floor.triangles {
         let p = t.map(|i| floor.positions[i as usize]);
         let q = t.map(|i| uv[i as usize]);
         let world = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
         let texels = 0.5 * (q[1] - q[0]).perp_dot(q[2] - q[0]).abs() * (width * height) as f32;
-        chart_texels += texels;
         let density = (texels / world).sqrt();
         if density < 8.0 {
             assert!((density / 4.0 - 1.0).abs() < 0.05, "a buried piece at {density} texels/m");
@@ -303,6 +305,7 @@ fn partly_buried_triangles_are_split_and_their_buried_pieces_packed_small() {
             assert!((density / 16.0 - 1.0).abs() < 0.05, "a seen piece at {density} texels/m");
         }
     }
+    let chart_texels = chart_texels(floor);
     println!("{buried_pieces} pieces, {buried_area} m² packed small; {chart_texels:.0} chart texels");
     assert_eq!(buried_pieces, floor_uvs.buried_triangles);
     assert!((2.25 - 1e-3..4.0).contains(&buried_area), "{buried_area} m² of the 4 m² under the box");

@@ -220,7 +220,7 @@ pub fn generate_lightmap_uvs(
     settings: &crate::scene::unwrap::UnwrapSettings,
     cache: Option<&std::path::Path>,
 ) -> Result<Vec<crate::scene::unwrap::GeneratedUvs>> {
-    let needs_uvs = scene.instances.iter().any(|i| i.lightmap_uv.is_none() && !i.triangles.is_empty());
+    let needs_uvs = scene.instances.iter().any(crate::scene::unwrap::needs_generated_uvs);
     if settings.buried_scale >= 1.0 || !needs_uvs {
         return scene.generate_lightmap_uvs(settings, cache, None);
     }

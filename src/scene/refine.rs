@@ -230,21 +230,20 @@ fn split_pieces(pieces: &[Piece], positions: &[[Vec3; 3]], candidates: &[bool]) 
 
 /// `instance` with its triangles replaced by the pieces of `refinement`
 /// (made for the instances sharing its unwrap): the input vertices keep
-/// their indices, a new vertex blends its triangle's corners' attributes,
-/// and pieces of one triangle, or of two that share an edge's vertices,
-/// share their new vertices.
+/// their indices, a new vertex blends its triangle's corners' attributes
+/// ([`MeshInstance::push_blended_vertex`]), and pieces of one triangle, or
+/// of two that share an edge's vertices, share their new vertices.
 pub fn apply(instance: &mut MeshInstance, refinement: &Refinement) {
     if refinement.split_triangles == 0 {
         return;
     }
-    type Blend = Vec<(u32, f32)>;
-    let mut blends: Vec<Blend> = (0..instance.positions.len() as u32).map(|v| vec![(v, 1.0)]).collect();
     let mut vertex_of: HashMap<Vec<(u32, u32)>, u32> = HashMap::new();
     let mut triangles = Vec::with_capacity(refinement.pieces.len());
     for piece in &refinement.pieces {
         let t = instance.triangles[piece.parent as usize];
-        triangles.push(piece.corners.map(|b| {
-            let mut blend: Blend = Vec::with_capacity(3);
+        let mut corners = [0u32; 3];
+        for (corner, b) in corners.iter_mut().zip(piece.corners) {
+            let mut blend: Vec<(u32, f32)> = Vec::with_capacity(3);
             for k in (0..3).filter(|&k| b[k] != 0.0) {
                 match blend.iter_mut().find(|(v, _)| *v == t[k]) {
                     Some((_, w)) => *w += b[k],
@@ -252,39 +251,16 @@ pub fn apply(instance: &mut MeshInstance, refinement: &Refinement) {
                 }
             }
             blend.sort_by_key(|&(v, _)| v);
-            if let [(v, _)] = blend[..] {
-                return v;
-            }
-            let key: Vec<(u32, u32)> = blend.iter().map(|&(v, w)| (v, w.to_bits())).collect();
-            let next = blends.len() as u32;
-            *vertex_of.entry(key).or_insert_with(|| {
-                blends.push(blend);
-                next
-            })
-        }));
+            *corner = match blend[..] {
+                [(v, _)] => v,
+                _ => {
+                    let key: Vec<(u32, u32)> = blend.iter().map(|&(v, w)| (v, w.to_bits())).collect();
+                    *vertex_of.entry(key).or_insert_with(|| instance.push_blended_vertex(&blend))
+                }
+            };
+        }
+        triangles.push(corners);
     }
-    let new = instance.positions.len()..blends.len();
-    let mix =
-        |values: &[Vec3], blend: &Blend| blend.iter().fold(Vec3::ZERO, |sum, &(v, w)| sum + values[v as usize] * w);
-    let positions: Vec<Vec3> = blends[new.clone()].iter().map(|b| mix(&instance.positions, b)).collect();
-    let normals: Vec<Vec3> = blends[new.clone()]
-        .iter()
-        .map(|b| mix(&instance.normals, b).try_normalize().unwrap_or(instance.normals[b[0].0 as usize]))
-        .collect();
-    instance.positions.extend(positions);
-    instance.normals.extend(normals);
-    for set in &mut instance.texcoords {
-        let added: Vec<_> = blends[new.clone()]
-            .iter()
-            .map(|b| b.iter().fold(glam::Vec2::ZERO, |s, &(v, w)| s + set[v as usize] * w))
-            .collect();
-        set.extend(added);
-    }
-    let colors: Vec<_> = blends[new]
-        .iter()
-        .map(|b| b.iter().fold(glam::Vec4::ZERO, |s, &(v, w)| s + instance.colors[v as usize] * w))
-        .collect();
-    instance.colors.extend(colors);
     instance.triangle_materials =
         refinement.pieces.iter().map(|p| instance.triangle_materials[p.parent as usize]).collect();
     instance.triangles = triangles;

@@ -125,6 +125,12 @@ pub struct GeneratedUvs {
     pub split_triangles: usize,
 }
 
+/// Whether `--generate-uvs` gives `instance` lightmap UVs: it has
+/// triangles and lacks the lightmap UV set.
+pub fn needs_generated_uvs(instance: &MeshInstance) -> bool {
+    instance.lightmap_uv.is_none() && !instance.triangles.is_empty()
+}
+
 /// Points of a 4 × 4 grid per texel of an instance's generated lightmap
 /// that lie inside more than one of its triangles, and its triangles with
 /// no UV area; (0, 0) for an instance without generated UVs.
@@ -283,9 +289,8 @@ impl Scene {
             let area = instance.world_area();
             (instance.mesh_index, (area.max(1e-12).ln() * 1000.0).round() as i64 as u32)
         };
-        let needs_uvs = |instance: &MeshInstance| instance.lightmap_uv.is_none() && !instance.triangles.is_empty();
         let mut groups: HashMap<(usize, u32), Vec<usize>> = HashMap::new();
-        for (index, instance) in self.instances.iter().enumerate().filter(|(_, i)| needs_uvs(i)) {
+        for (index, instance) in self.instances.iter().enumerate().filter(|(_, i)| needs_generated_uvs(i)) {
             groups.entry(share_key(instance)).or_default().push(index);
         }
         // Triangles split where partly buried, and the pieces buried whole.
@@ -306,7 +311,7 @@ impl Scene {
         let mut shared: HashMap<(usize, u32), (Unwrap, bool)> = HashMap::new();
         let mut records = Vec::new();
         let path = self.path.clone();
-        for instance in self.instances.iter_mut().filter(|i| needs_uvs(i)) {
+        for instance in self.instances.iter_mut().filter(|i| needs_generated_uvs(i)) {
             let key = share_key(instance);
             let (buried, split_triangles) = &shared_buried[&key];
             if let Entry::Vacant(slot) = shared.entry(key) {
