@@ -119,6 +119,20 @@ pub fn bundle_frames(directions: &[Vec3], seed: u64, pass: u32) -> Vec<BundleFra
         .collect()
 }
 
+/// The frames of a fixed grid: every bundle at its [`screen_basis`] with
+/// no offset, so its rays keep one phase relative to the scene (the grid
+/// before the frames were drawn; `--grid-jitter off` reproduces it for
+/// comparison).
+pub fn fixed_frames(directions: &[Vec3]) -> Vec<BundleFrame> {
+    directions
+        .iter()
+        .map(|&d| {
+            let (u, v) = screen_basis(d);
+            BundleFrame { u, v, offset: [0.0, 0.0] }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

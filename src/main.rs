@@ -240,6 +240,12 @@ struct BakeArgs {
     /// `off`: one atomic per fragment. The lightmaps are the same.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     subgroup_append: Switch,
+    /// `on`: every bundle's ray grid is turned about its direction and
+    /// offset by a random fraction of a ray spacing, so its aliasing with
+    /// the geometry averages out into noise; `off`: fixed grids, which
+    /// print moiré (to compare; reported in bake.json as `jittered_grids`).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    grid_jitter: Switch,
     /// Bundle passes (a direction, or a tile of one) per GPU submission.
     #[arg(long, default_value_t = bake_defaults().directions_per_submit)]
     directions_per_submit: u32,
@@ -626,6 +632,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         fragment_pool_mib: args.fragment_pool_mib,
         predict_fragments: args.fragment_prediction == Switch::On,
         subgroup_append: args.subgroup_append == Switch::On,
+        jittered_grids: args.grid_jitter == Switch::On,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
         tiles: args.tiles,

@@ -34,7 +34,7 @@ use crate::bake::texels::TexelData;
 use crate::bake::tile_queue::{PassCounts, TileQueue};
 use crate::bake::tracer::{PassCheckpoints, PassRequest, PassState, Tracer, CHECKPOINT_GRANULE};
 use crate::bake::transfer_atlas::{TransferAtlas, TransferAtlasMemory};
-use crate::directions::{bundle_directions, bundle_frames, BundleFrame};
+use crate::directions::{bundle_directions, bundle_frames, fixed_frames, BundleFrame};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, GlossyReceiver, LightParams};
 use crate::gpu::{
@@ -86,6 +86,16 @@ fn framed(d: Vec3, frame: &BundleFrame, push: BundlePush) -> BundlePush {
         axis_d: d.extend(0.0).to_array(),
         center_radius: centre.extend(grown).to_array(),
         ..push
+    }
+}
+
+/// The ray grids of `directions` in pass `pass`: drawn from the seed, or
+/// fixed where the settings turn the jitter off.
+fn grid_frames(directions: &[Vec3], settings: &BakeSettings, pass: u32) -> Vec<BundleFrame> {
+    if settings.jittered_grids {
+        bundle_frames(directions, settings.seed, pass)
+    } else {
+        fixed_frames(directions)
     }
 }
 
@@ -393,7 +403,7 @@ impl<'a> BundleTracer<'a> {
             .filter(|t| t.mode & shared::MODE_MASK == shared::MODE_DIRECTIONAL)
             .map(|t| Vec3::from_slice(&t.axis_d[..3]))
             .collect();
-        let mut sun_frames = bundle_frames(&sun_axes, settings.seed, SUN_FRAMES_PASS).into_iter().zip(sun_axes);
+        let mut sun_frames = grid_frames(&sun_axes, settings, SUN_FRAMES_PASS).into_iter().zip(sun_axes);
         let light_templates = light_templates
             .into_iter()
             .flat_map(|t| {
@@ -504,7 +514,7 @@ impl Tracer for BundleTracer<'_> {
             .map(|l| l.extend(0.0).to_array())
             .collect();
         gpu.resources.upload_sky(&mut gpu.submitter, &sky_values)?;
-        let frames = bundle_frames(&directions, settings.seed, request.pass);
+        let frames = grid_frames(&directions, settings, request.pass);
         let frames: Vec<BundleFrame> = frames[..warm_up].iter().chain(&frames).copied().collect();
         // One template per direction, or a split bake's fine and coarse.
         let per_direction = if self.far_rays.is_some() { 2 } else { 1 };
@@ -628,6 +638,7 @@ impl Tracer for BundleTracer<'_> {
             bundles: BundleStats {
                 bundle_resolution: screen.resolution,
                 bundle_resolution_auto: screen.auto,
+                jittered_grids: settings.jittered_grids,
                 typical_texel: screen.typical_texel,
                 fragment_pool_mib: settings.fragment_pool_mib,
                 fragment_pool_capacity: capacity,

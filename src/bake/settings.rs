@@ -62,6 +62,10 @@ pub struct BakeSettings {
     /// Reserve pool nodes with one atomic per subgroup where the device
     /// can (`glsl/bundle_fragment.glsl`); off: one per fragment.
     pub subgroup_append: bool,
+    /// Turn and offset every bundle's ray grid at random
+    /// ([`crate::directions::bundle_frames`]); off: fixed grids, whose
+    /// aliasing with the geometry adds up into moiré (for comparison).
+    pub jittered_grids: bool,
     /// Bundle passes (a direction, or one tile of it) per submission.
     pub directions_per_submit: u32,
     /// Refuse to start if the device memory the bake plans exceeds this.
@@ -135,6 +139,7 @@ impl Default for BakeSettings {
             fragment_pool_mib: 64,
             predict_fragments: true,
             subgroup_append: true,
+            jittered_grids: true,
             directions_per_submit: 16,
             vram_budget_mib: None,
             tiles: None,

@@ -76,6 +76,8 @@ pub struct BundleStats {
     pub peak_pool_occupancy: f64,
     /// Tiles each direction's screen was split into for ray density.
     pub tiles_per_direction: u32,
+    /// Whether each bundle's ray grid was turned and offset at random.
+    pub jittered_grids: bool,
     /// Distance between neighbouring rays of a bundle, in metres.
     pub ray_spacing: f32,
     /// Bundle passes run, overflowed (and so split and redone), and run
