@@ -201,7 +201,7 @@ void gather_sample(uint texel) {
     // would swing its texel (tests/junctions.rs: at one ray per texel the
     // border ring's mean went 1.0075 → 0.9987 of the texel-major bake's
     // with the floor, 0.9895 and twice the outliers without it).
-    float edge_clearance = s.shading_normal.w;
+    float edge_clearance = s.edge.w;
     float kept_weight = 1.0;
     if (edge_clearance > 0.0) {
         float reach = 0.75 * edge_clearance;
@@ -263,7 +263,7 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
-    float edge_clearance = s.shading_normal.w;
+    float edge_clearance = s.edge.w;
     trusted = edge_clearance <= 0.0 || crossing_distance(view, virtual_pixel, ng, cos_geometric) <= 0.75 * edge_clearance;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
@@ -297,7 +297,7 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     vec3 view = bundle_view(s.position.xyz);
     float lateral;
     uvec2 virtual_pixel =
-        point_face_nearest_crossing_pixel(rel, view.z, virtual_pixel_of(point_face_screen(view)), ng, lateral);
+        point_face_nearest_crossing_pixel(rel, view.z, virtual_pixel_of(point_face_screen(view)), ng, s.edge, lateral);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);

@@ -172,19 +172,29 @@ float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, v
 // one whose ray from the light crosses the tangent plane through the point
 // at `rel` nearest to it: as for `nearest_crossing_pixel`, a ray that
 // crosses far along the plane may cross past a crease, and be shadowed by
-// the surface beyond it. `lateral` is how far from the point it crosses.
-uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng, out float lateral) {
+// the surface beyond it. Where the sample knows its nearest other surface
+// (`edge`: TexelSample.edge), the nearest of the crossings that lie at
+// most a quarter of its distance toward it, if any: at a crease the
+// nearest crossing may lie beyond the wall, while a neighbour's lies on
+// the sample's side (the Cornell box's lamp on its chart borders: 0.906
+// of the texel-major bake with the nearest, 0.984 with half, 0.999 with a
+// quarter, 1.003 with none). `lateral` is how far from the point it crosses.
+uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng, vec4 edge, out float lateral) {
     uvec2 best = virtual_pixel;
     float best_distance = 1e30;
+    bool best_clear = false;
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             uvec2 q = uvec2(clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u)));
             vec2 centre = pixel_centre_ndc(q);
             vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
-            float distance = length(ray * point_face_tangent_distance(rel, view_z, q, ng) - rel);
-            if (distance < best_distance) {
+            vec3 offset = ray * point_face_tangent_distance(rel, view_z, q, ng) - rel;
+            float distance = length(offset);
+            bool clear = edge.w <= 0.0 || dot(offset, edge.xyz) <= 0.25 * edge.w;
+            if ((clear && !best_clear) || (clear == best_clear && distance < best_distance)) {
                 best_distance = distance;
                 best = q;
+                best_clear = clear;
             }
         }
     }

@@ -38,7 +38,7 @@
 #define LIGHTMAP_INFO_BYTES 16
 #define RADIANCE_ENTRY_BYTES 16
 #define FRAGMENT_NODE_BYTES 12
-#define TEXEL_SAMPLE_BYTES 48
+#define TEXEL_SAMPLE_BYTES 64
 #define ACCUMULATOR_BYTES 16
 // With --directional sh1, four vec4 per receiver: the sums of L and of
 // L·ωx, L·ωy, L·ωz over its hemisphere samples, rgb each (docs/directional.md).
@@ -255,8 +255,10 @@ struct LightParams {
 
 struct TexelSample {
     vec4 position;          // xyz world position; w: RAY_CLASS_FINE or RAY_CLASS_COARSE
-    vec4 shading_normal;    // xyz; w: edge clearance (m, 0: none; src/bake/edge_clearance.rs)
+    vec4 shading_normal;    // xyz; w: 0
     vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
+    vec4 edge;              // xyz: unit direction along the tangent plane to the nearest other surface;
+                            // w: its distance, the edge clearance (m, 0: none; src/bake/edge_clearance.rs)
 };
 
 // One pass of one bundle: a global direction's orthographic screen,

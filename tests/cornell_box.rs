@@ -6,6 +6,7 @@ mod common;
 use std::path::PathBuf;
 
 use bundlebake::bake::texels::{LayoutSettings, ReceiverKind};
+use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
 use bundlebake::output::{report, write_bake};
 use bundlebake::scene::Scene;
 use bundlebake::volume::VolumeGrid;
@@ -106,4 +107,63 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let ceiling_far = mean_where(&|p, n| n.y < -0.9 && p.y > 2.9 && p.x.abs().max(p.z.abs()) > 1.4);
     println!("ceiling near the lamp {ceiling_near}, far from it {ceiling_far}");
     assert!(ceiling_near.length() > 1.5 * ceiling_far.length());
+}
+
+/// Mean irradiance ratio of `bundles` over `reference` in lightmap
+/// `lightmap` by distance to its charts' borders: ring 0, the texels with
+/// a 4-neighbour outside their chart; ring 1, those with one two texels
+/// away; then the rest.
+fn ring_ratios(bundles: &BakeOutput, reference: &BakeOutput, lightmap: u32) -> [f32; 3] {
+    let mut valid = std::collections::HashMap::new();
+    for (r, kind) in bundles.texels.receivers.kinds.iter().enumerate() {
+        if let ReceiverKind::Texel { lightmap: l, x, y } = *kind {
+            if l == lightmap && !bundles.resolved.invalid[r] && !reference.resolved.invalid[r] {
+                valid.insert((i64::from(x), i64::from(y)), r);
+            }
+        }
+    }
+    let ring_of = |&(x, y): &(i64, i64)| {
+        (1..=2)
+            .find(|&d| [(d, 0), (-d, 0), (0, d), (0, -d)].iter().any(|(dx, dy)| !valid.contains_key(&(x + dx, y + dy))))
+            .map_or(2, |d| d as usize - 1)
+    };
+    let (mut b, mut c) = ([0.0f64; 3], [0.0f64; 3]);
+    for (texel, &r) in &valid {
+        let ring = ring_of(texel);
+        b[ring] += f64::from(bundles.resolved.irradiance[r].length());
+        c[ring] += f64::from(reference.resolved.irradiance[r].length());
+    }
+    [0, 1, 2].map(|k| (b[k] / c[k]) as f32)
+}
+
+#[test]
+fn the_lamps_direct_light_does_not_darken_the_creases() {
+    // The lamp's light comes through its emitter samples' cube faces. A
+    // face's shadow test starts where its pixel's ray crosses the
+    // sample's tangent plane; at a crease the nearest such crossing can
+    // lie past the other wall, which then shadows it. Measured on the
+    // room's lightmap, bundles over texel-major: border ring 0.908, second
+    // 0.985 with the nearest crossing; 0.998 and 0.991 since the faces
+    // take the nearest on the sample's side of the surface that limits its
+    // clearance (TexelSample.edge). Suzanne, a smooth mesh whose chart
+    // borders are no creases, reads 0.975 and 0.954 (0.965, 0.951 before).
+    let scene = Scene::load(&cornell_path(), 1).unwrap();
+    let settings = BakeSettings {
+        directions: 16,
+        bounces: Some(0),
+        bundle_resolution: None,
+        layout: LayoutSettings::default(),
+        ..test_settings()
+    };
+    let bundles = bake_checked(&scene, &settings);
+    let reference = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let room = lightmap_of(&scene, &bundles, "cornellBox.000");
+    let ratios = ring_ratios(&bundles, &reference, room);
+    println!(
+        "the room's direct light, bundles over texel-major: border ring {:.4}, second {:.4}, inside {:.4}",
+        ratios[0], ratios[1], ratios[2]
+    );
+    for (ring, ratio) in ratios.iter().enumerate() {
+        assert!((ratio - 1.0).abs() < 0.015, "ring {ring}: {ratio}");
+    }
 }

@@ -34,7 +34,8 @@
 //! of the quadrant-centre samples from their chart's edge, so that a
 //! sample on a crease (a thin chart's fallback point) is not starved of
 //! directions; vertex receivers, which sit on their mesh's corners, keep
-//! no limit. It travels in `TexelSample.shading_normal.w` (0: no limit).
+//! no limit. It travels in `TexelSample.edge.w` (0: no limit), the
+//! direction of the surface that limits it in `edge.xyz`.
 
 use crate::bake::scene_bvh::per_texel_sample;
 use crate::bake::texels::TexelData;
@@ -55,24 +56,25 @@ pub const MIN_CLEARANCE: f32 = 0.2;
 
 /// Measures every texel sample's clearance and stores it in the sample.
 pub fn measure_edge_clearance(texels: &mut TexelData) {
-    let clearances = per_texel_sample(texels, |bvh, sample| {
+    let edges = per_texel_sample(texels, |bvh, sample| {
         let (p, n, texel) = (sample.position, sample.geometric_normal, sample.texel);
         let (u, v) = n.any_orthonormal_pair();
         let origin = p + n * bvh.epsilon;
         let reach = REACH * texel;
-        let nearest = (0..DIRECTIONS)
+        let (distance, direction) = (0..DIRECTIONS)
             .filter_map(|i| {
                 let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
-                let hit = bvh.first_hit(origin, u * cos + v * sin, reach)?;
+                let direction = u * cos + v * sin;
+                let hit = bvh.first_hit(origin, direction, reach)?;
                 // A facet of the same smooth surface bending up is not a
                 // junction.
                 let bend = bvh.face_normal(hit.triangle).dot(n).abs();
-                (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
+                (bend < SMOOTH_BEND_COS).then(|| ((hit.point - origin).length(), direction))
             })
-            .fold(f32::INFINITY, f32::min);
-        nearest.is_finite().then(|| nearest.max(MIN_CLEARANCE * texel))
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        Some(direction.extend(distance.max(MIN_CLEARANCE * texel)).to_array())
     });
-    for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
-        sample.shading_normal[3] = clearance.unwrap_or(0.0);
+    for (sample, edge) in texels.receivers.samples.iter_mut().zip(edges) {
+        sample.edge = edge.unwrap_or([0.0; 4]);
     }
 }

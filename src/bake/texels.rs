@@ -322,6 +322,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
             position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
             shading_normal: shading.extend(0.0).to_array(),
             geometric_normal: geometric.extend(concavity).to_array(),
+            edge: [0.0; 4],
         },
         albedo: reflectance.albedo,
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
@@ -618,6 +619,7 @@ fn bundle_vertices(
                         position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
                         shading_normal: normal.extend(0.0).to_array(),
                         geometric_normal: normal.extend(0.0).to_array(),
+                        edge: [0.0; 4],
                     };
                     let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
                     let sampled = material_index.is_some_and(|m| emitters.is_sampled(index, m));

@@ -117,6 +117,9 @@ pub struct TexelSample {
     pub position: [f32; 4],
     pub shading_normal: [f32; 4],
     pub geometric_normal: [f32; 4],
+    /// xyz: the unit direction along the tangent plane to the nearest other
+    /// surface; w: its distance, the edge clearance (0: none).
+    pub edge: [f32; 4],
 }
 
 /// A point or spot light as the gathers read it.
@@ -285,7 +288,7 @@ mod tests {
                 [f0_alpha, model, cache_entry, history, padding]
             ),
             host_struct!(FragmentNode, shared::FRAGMENT_NODE_BYTES, [key, radiance, next]),
-            host_struct!(TexelSample, shared::TEXEL_SAMPLE_BYTES, [position, shading_normal, geometric_normal]),
+            host_struct!(TexelSample, shared::TEXEL_SAMPLE_BYTES, [position, shading_normal, geometric_normal, edge]),
             host_struct!(
                 LightParams,
                 shared::LIGHT_BYTES,
