@@ -54,6 +54,9 @@ const float MIN_KEPT_SHARE = 0.3;
 layout(std430, set = 0, binding = BINDING_TEXEL_SAMPLES) readonly buffer TexelSamples {
     TexelSample samples[];
 };
+layout(std430, set = 0, binding = BINDING_GATHER_GROUPS) readonly buffer GatherGroups {
+    uint gather_groups[];
+};
 layout(std430, set = 0, binding = BINDING_ACCUMULATORS) buffer Accumulators {
     vec4 accumulators[];
 };
@@ -180,7 +183,11 @@ void gather_sample(uint texel) {
     float cos_shading = max(dot(ray, s.shading_normal.xyz), 0.0);
 
     vec3 view = bundle_view(s.position.xyz);
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, virtual_pixel_of(ortho_screen(view)), ng, cos_geometric);
+    uvec2 own_pixel = virtual_pixel_of(ortho_screen(view));
+    if (!near_tile(own_pixel)) {
+        return;
+    }
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return;
@@ -258,7 +265,11 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
         return vec3(0.0);
     }
     vec3 view = bundle_view(s.position.xyz);
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, virtual_pixel_of(ortho_screen(view)), ng, cos_geometric);
+    uvec2 own_pixel = virtual_pixel_of(ortho_screen(view));
+    if (!near_tile(own_pixel)) {
+        return vec3(-1.0);
+    }
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
@@ -295,9 +306,12 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
         return vec3(0.0);
     }
     vec3 view = bundle_view(s.position.xyz);
+    uvec2 own_pixel = virtual_pixel_of(point_face_screen(view));
+    if (!near_tile(own_pixel)) {
+        return vec3(-1.0);
+    }
     float lateral;
-    uvec2 virtual_pixel =
-        point_face_nearest_crossing_pixel(rel, view.z, virtual_pixel_of(point_face_screen(view)), ng, s.edge, lateral);
+    uvec2 virtual_pixel = point_face_nearest_crossing_pixel(rel, view.z, own_pixel, ng, s.edge, lateral);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
@@ -390,7 +404,9 @@ bool serves(uint texel) {
 }
 
 void main() {
-    uint texel = gl_GlobalInvocationID.x;
+    bool listed = (bundle.mode & MODE_FLAG_LISTED_GROUPS) != 0u;
+    uint group = listed ? gather_groups[gl_WorkGroupID.x] : gl_WorkGroupID.x;
+    uint texel = group * GATHER_WORKGROUP_SIZE + gl_LocalInvocationID.x;
     if (texel >= bundle.texel_count || pass_overflowed() || !serves(texel)) {
         return;
     }

@@ -38,6 +38,15 @@ struct ListHit {
     uint radiance;
 };
 
+// Whether `virtual_pixel` lies in this pass's tile or one pixel beside it:
+// a receiver whose own pixel does not can take none of the 3 × 3 around
+// it from this pass, and leaves before searching them (with tiles, most
+// receivers of a pass are in another tile's).
+bool near_tile(uvec2 virtual_pixel) {
+    ivec2 pixel = ivec2(virtual_pixel) - ivec2(bundle.tile_origin);
+    return all(greaterThanEqual(pixel, ivec2(-1))) && all(lessThanEqual(pixel, ivec2(bundle.tile_extent)));
+}
+
 // The nearest fragment of a list ahead of a ray origin. The ray runs along
 // +axis_d (along_d) or against it; a fragment that faces the ray must lie
 // beyond front_bound, one that faces away beyond back_bound (quantized

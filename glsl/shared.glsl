@@ -29,7 +29,8 @@
 #define BINDING_TRANSFER_ATLAS 22
 #define BINDING_PASS_DIRECTIONS 23
 #define BINDING_GLOSSY_HISTORY 24
-#define BINDING_COUNT 25
+#define BINDING_GATHER_GROUPS 25
+#define BINDING_COUNT 26
 
 #define BUNDLE_VERTEX_BYTES 64
 #define TESSELLATION_PARAMS_BYTES 48
@@ -90,6 +91,10 @@
 // screen, where only those of RAY_CLASS_COARSE do.
 #define MODE_FLAG_FINE_RAYS 2048
 #define MODE_FLAG_COARSE_RAYS 4096
+// The texel gather runs only the workgroups of receivers that may lie in
+// the pass's tile, listed by the host (src/bake/texel_gather.rs): workgroup
+// k of the dispatch gathers receiver group gather_groups[k].
+#define MODE_FLAG_LISTED_GROUPS 8192
 // Sample: a global direction; receivers gather radiance from both
 // orientations of its lines (escaped rays see the sky buffer).
 #define MODE_SAMPLE 0

@@ -4,7 +4,7 @@
 
 mod common;
 
-use bundlebake::bake::bake;
+use bundlebake::bake::{bake, BakeSettings};
 use bundlebake::gpu::DeviceSelection;
 use bundlebake::scene::Scene;
 use bundlebake::BakeError;
@@ -274,4 +274,44 @@ fn impossible_budget_fails_before_any_gpu_work() {
         Err(other) => panic!("expected the budget error, got {other}"),
         Ok(_) => panic!("the bake should not start"),
     }
+}
+
+#[test]
+fn tile_passes_gather_the_listed_workgroups_to_the_same_light() {
+    // A 3 × 3 tiled bake dispatches, per tile pass, only the workgroups
+    // whose receivers may lie in the tile; it traces the very rays of the
+    // untiled bake at the same spacing, so every receiver's light is the
+    // same to the bit: directions, the sun's tile passes, and the point
+    // light's faces (which run every workgroup) alike.
+    let mut scene = point_lit_room("listed_workgroups");
+    scene.lights.push(sun(Vec3::new(0.3, -1.0, 0.2), 5.0));
+    let settings = BakeSettings {
+        directions: 32,
+        bounces: Some(1),
+        sky: Vec3::splat(0.5),
+        bundle_resolution: Some(96),
+        tiles: Some(3),
+        layout: fixed_layout(32),
+        ..test_settings()
+    };
+    let listed = bake_checked(&scene, &settings);
+    let all = bake_checked(&scene, &BakeSettings { list_tile_workgroups: false, ..settings.clone() });
+    assert_eq!(listed.stats.bundles.tiles_per_direction, 9);
+    let [run, of] = listed.stats.bundles.gather_workgroups;
+    println!("listed tile passes ran {run} of {of} gather workgroups");
+    assert!(run < of / 2, "{run} of {of}");
+    assert_eq!(all.stats.bundles.gather_workgroups[0], all.stats.bundles.gather_workgroups[1]);
+    let differing = (0..all.resolved.irradiance.len())
+        .filter(|&r| all.resolved.irradiance[r] != listed.resolved.irradiance[r])
+        .count();
+    assert_eq!(differing, 0, "{differing} of {} receivers differ", all.resolved.irradiance.len());
+    // Tiles trace the rays of the untiled screen at the same spacing, up
+    // to float rounding at tile edges.
+    let untiled = bake_checked(&scene, &BakeSettings { bundle_resolution: Some(288), tiles: None, ..settings });
+    assert_eq!(listed.stats.bundles.ray_spacing, untiled.stats.bundles.ray_spacing);
+    let near = |a: Vec3, b: Vec3| (a - b).length() <= 0.02 * b.length() + 1e-3;
+    let far = (0..all.resolved.irradiance.len())
+        .filter(|&r| !near(listed.resolved.irradiance[r], untiled.resolved.irradiance[r]))
+        .count();
+    assert_eq!(far, 0, "receivers beyond 2% of the untiled bake's");
 }

@@ -119,7 +119,12 @@ impl BundleBakeMemory {
         let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
         BundleBakeMemory {
             bundles: BundleMemory::new(texels, point_lights, screen, settings),
-            texels: TexelGatherMemory::new(texels, settings.directional == Directional::Sh1, lobes.is_some()),
+            texels: TexelGatherMemory::new(
+                texels,
+                settings.directional == Directional::Sh1,
+                lobes.is_some(),
+                settings.directions_per_submit,
+            ),
             atlas: TransferAtlasMemory::new(texels, lobes, settings),
             probes: ProbeGatherMemory::new(probes),
             tessellation_check: TessellationCheckMemory::new(texels),
@@ -139,6 +144,7 @@ impl BundleBakeMemory {
         let largest_upload = uploads.iter().map(|e| e.bytes).max().unwrap_or(0);
         entries.push(MemoryEntry::new("largest staging upload", "staging", largest_upload, BufferUse::Staging));
         entries.push(self.texels.accumulator_readback.clone());
+        entries.push(self.texels.groups.clone());
         entries.push(self.bundles.fragment_counts.clone());
         MemoryPlan::new(entries, self.bundles.pool.bytes)
     }
@@ -208,8 +214,8 @@ impl BundleGpu {
             pipeline_layout,
             ..
         } = self;
+        let listed = texel_gather.list_workgroups(pushes)?;
         let (layout, set, resources) = (&*pipeline_layout, &*descriptor_set, &*resources);
-        let gathers = [&*texel_gather as &dyn Gather, &*probe_gather];
         submitter.submit("trace bundles", |recorder| {
             let stamp = |recorder: &mut CommandRecorder<'_>, index: usize| {
                 if let Some(queries) = timestamps.as_ref() {
@@ -229,9 +235,8 @@ impl BundleGpu {
                 stamp(recorder, slot * 3 + 1);
                 resources.record_count(recorder, slot);
                 recorder.begin_label("gather");
-                for gather in gathers {
-                    gather.record(recorder, layout, set, push);
-                }
+                texel_gather.record_listed(recorder, layout, set, push, listed[slot]);
+                probe_gather.record(recorder, layout, set, push);
                 recorder.end_label();
                 recorder.barrier();
                 stamp(recorder, slot * 3 + 2);
@@ -323,7 +328,14 @@ impl<'a> BundleTracer<'a> {
             virtual_resolution,
             settings.subgroup_append,
         )?;
-        let texel_gather = TexelGather::new(&device, &mut submitter, &pipeline_layout, &memory.texels, texels)?;
+        let texel_gather = TexelGather::new(
+            &device,
+            &mut submitter,
+            &pipeline_layout,
+            &memory.texels,
+            texels,
+            settings.list_tile_workgroups,
+        )?;
         let probe_gather =
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =
@@ -626,6 +638,7 @@ impl Tracer for BundleTracer<'_> {
             (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
         }
         let fragment_append = gpu.resources.fragment_append();
+        let gather_workgroups = gpu.texel_gather.workgroups_run();
         drop(gpu);
         let info = device.info.clone();
         drop(device);
@@ -647,6 +660,7 @@ impl Tracer for BundleTracer<'_> {
                 mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
                 peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,
                 tiles_per_direction: screen.tiles * screen.tiles,
+                gather_workgroups,
                 ray_spacing: screen.ray_spacing,
                 bundle_passes: queue.counts.bundle_passes,
                 overflowed_passes: queue.counts.overflowed_passes,

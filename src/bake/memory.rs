@@ -29,6 +29,8 @@ pub enum BufferUse {
     Readback,
     /// Host-visible memory the host writes before a copy.
     Staging,
+    /// Host-visible storage the host writes and shaders read.
+    HostStorage,
 }
 
 /// One buffer of the plan.
@@ -62,6 +64,7 @@ impl MemoryEntry {
             BufferUse::Addressed => BufferDesc::addressable(self.name, self.bytes),
             BufferUse::Readback => BufferDesc::readback(self.name, self.bytes),
             BufferUse::Staging => BufferDesc::staging(self.name, self.bytes),
+            BufferUse::HostStorage => BufferDesc::host_storage(self.name, self.bytes),
         }
     }
 }

@@ -80,6 +80,10 @@ pub struct BundleStats {
     pub jittered_grids: bool,
     /// Distance between neighbouring rays of a bundle, in metres.
     pub ray_spacing: f32,
+    /// Texel-gather workgroups the passes ran, and how many running every
+    /// workgroup in every pass would have been (tile passes run only those
+    /// that may lie in their tile).
+    pub gather_workgroups: [u64; 2],
     /// Bundle passes run, overflowed (and so split and redone), and run
     /// again as smaller tiles.
     pub bundle_passes: u64,

@@ -7,7 +7,21 @@
 //! one for direct light from the punctual lights (gathered once); for
 //! directional lightmaps, two more of the radiance's moments, the same way.
 //! Each pass dispatches one invocation per receiver,
-//! `BundlePush::texel_count` of them.
+//! `BundlePush::texel_count` of them, in workgroups of
+//! `GATHER_WORKGROUP_SIZE` consecutive receivers.
+//!
+//! Where a direction is split into tiles, a tile pass's receivers are
+//! mostly in other tiles, and on lavapipe even a receiver that leaves at
+//! once costs about as much as a third of one that gathers (measured: a
+//! gather that returns at once still took 10 ms per pass over 79 K
+//! receivers). So the host bounds each workgroup's samples by a box once,
+//! and for each orthographic tile pass lists the workgroups whose box
+//! reaches within two pixels of the tile; only those are
+//! dispatched (`MODE_FLAG_LISTED_GROUPS`, the list in a host-visible
+//! buffer, one region per pass of a submission). A workgroup left out
+//! holds no receiver whose pixel lies within one pixel of the tile, the
+//! most the gather's 3 × 3 search reaches, so the lightmaps are the same
+//! to the bit.
 
 use std::sync::Arc;
 
@@ -19,8 +33,10 @@ use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::PassState;
 use crate::error::Result;
-use crate::gpu::interface::BundlePush;
-use crate::gpu::{shaders, shared, Buffer, CommandRecorder, ComputePipeline, Device, PipelineLayout, Submitter};
+use crate::gpu::interface::{BundlePush, TexelSample};
+use crate::gpu::{
+    shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
+};
 
 /// The texel gather's buffers.
 #[derive(Debug, Clone)]
@@ -35,6 +51,8 @@ pub struct TexelGatherMemory {
     /// through the transfer atlas.
     pub direct_directional_accumulators: MemoryEntry,
     pub accumulator_readback: MemoryEntry,
+    /// The workgroups each tile pass of a submission runs.
+    pub groups: MemoryEntry,
     /// Whether the bake is directional.
     pub directional: bool,
     /// Whether the light passes gather their moments.
@@ -44,7 +62,8 @@ pub struct TexelGatherMemory {
 impl TexelGatherMemory {
     /// `directional`: SH lightmaps; `direct_moments`: the light passes'
     /// moments too (the transfer atlas reflects them).
-    pub fn new(texels: &TexelData, directional: bool, direct_moments: bool) -> Self {
+    /// `passes_per_submit`: the most tile passes one submission records.
+    pub fn new(texels: &TexelData, directional: bool, direct_moments: bool, passes_per_submit: u32) -> Self {
         let accumulator_bytes = texels.receivers.len() as u64 * u64::from(shared::ACCUMULATOR_BYTES);
         let moment_bytes = |on: bool| {
             if on {
@@ -56,6 +75,7 @@ impl TexelGatherMemory {
         let accumulators =
             |name, on: bool| MemoryEntry::new(name, "accumulators", moment_bytes(on), BufferUse::Storage);
         let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
+        let group_bytes = u64::from(workgroups(texels.receivers.len())) * u64::from(passes_per_submit.max(1)) * 4;
         TexelGatherMemory {
             samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::Storage),
             accumulators: MemoryEntry::new("accumulators", "accumulators", accumulator_bytes, BufferUse::Storage),
@@ -81,6 +101,7 @@ impl TexelGatherMemory {
                 accumulator_bytes,
                 BufferUse::Readback,
             ),
+            groups: MemoryEntry::new("gather workgroups", "texel data", group_bytes, BufferUse::HostStorage),
         }
     }
 
@@ -97,6 +118,43 @@ impl TexelGatherMemory {
     }
 }
 
+/// Workgroups over `receivers`.
+fn workgroups(receivers: usize) -> u32 {
+    (receivers as u32).div_ceil(shared::GATHER_WORKGROUP_SIZE)
+}
+
+/// The box (centre, half extent) around the samples of each workgroup's
+/// receivers. A box, not a sphere: a workgroup is often a run of texels
+/// along one line, and a box's shadow on a screen axis stays as thin.
+fn workgroup_boxes(samples: &[TexelSample], receivers: usize) -> Vec<(Vec3, Vec3)> {
+    let per_group = (shared::GATHER_WORKGROUP_SIZE * shared::SAMPLES_PER_TEXEL) as usize;
+    samples[..receivers * shared::SAMPLES_PER_TEXEL as usize]
+        .chunks(per_group)
+        .map(|group| {
+            let (lo, hi) = group
+                .iter()
+                .map(|s| Vec3::from_slice(&s.position[..3]))
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
+            ((lo + hi) * 0.5, (hi - lo) * 0.5)
+        })
+        .collect()
+}
+
+/// Whether a box seen by the orthographic tile pass `push` reaches within
+/// `margin` pixels of its tile.
+fn box_near_tile(push: &BundlePush, (centre, half_extent): (Vec3, Vec3), margin: f32) -> bool {
+    let [x, y, z, half_size] = push.center_radius;
+    let rel = centre - Vec3::new(x, y, z);
+    let pixels_per_metre = push.virtual_resolution as f32 / (2.0 * half_size);
+    let axes = [Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3])];
+    (0..2).all(|k| {
+        let pixel = (rel.dot(axes[k]) + half_size) * pixels_per_metre;
+        let reach = half_extent.dot(axes[k].abs()) * pixels_per_metre + margin;
+        let (first, end) = (push.tile_origin[k] as f32, (push.tile_origin[k] + push.tile_extent[k]) as f32);
+        pixel + reach >= first && pixel - reach <= end
+    })
+}
+
 /// `gather.comp` and its buffers.
 pub struct TexelGather {
     pipeline: ComputePipeline,
@@ -106,6 +164,12 @@ pub struct TexelGather {
     directional_accumulators: Buffer,
     direct_directional_accumulators: Buffer,
     samples: Buffer,
+    /// The workgroups of each pass of a submission, one region per pass.
+    groups: Buffer,
+    boxes: Vec<(Vec3, Vec3)>,
+    list_tile_workgroups: bool,
+    /// Workgroups run, and the workgroups of every pass.
+    workgroups_run: [u64; 2],
     receivers: usize,
     directional: bool,
     direct_moments: bool,
@@ -113,13 +177,15 @@ pub struct TexelGather {
 
 impl TexelGather {
     /// Allocates the buffers of `memory`, uploads the receivers' samples
-    /// and builds the pipeline on `layout`.
+    /// and builds the pipeline on `layout`; `list_tile_workgroups`: tile
+    /// passes run only the workgroups that may lie in their tile.
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
         layout: &PipelineLayout,
         memory: &TexelGatherMemory,
         texels: &TexelData,
+        list_tile_workgroups: bool,
     ) -> Result<Self> {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
@@ -131,6 +197,10 @@ impl TexelGather {
             directional_accumulators: Buffer::new(device, memory.directional_accumulators.buffer_desc())?,
             direct_directional_accumulators: Buffer::new(device, memory.direct_directional_accumulators.buffer_desc())?,
             samples,
+            groups: Buffer::new(device, memory.groups.buffer_desc())?,
+            boxes: workgroup_boxes(&texels.receivers.samples, texels.receivers.len()),
+            list_tile_workgroups,
+            workgroups_run: [0; 2],
             receivers: texels.receivers.len(),
             directional: memory.directional,
             direct_moments: memory.direct_moments,
@@ -139,6 +209,66 @@ impl TexelGather {
 
     pub fn receivers(&self) -> u32 {
         self.receivers as u32
+    }
+
+    /// Lists, for each of a submission's tile passes that covers part of an
+    /// orthographic screen, the workgroups that may gather from it: the
+    /// first workgroup and count of its region of the list, or `None` to
+    /// run them all.
+    pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Option<(u32, u32)>>> {
+        let all = self.boxes.len() as u32;
+        let capacity = (self.groups.size() / 4) as u32;
+        let mut list = Vec::new();
+        let regions = pushes
+            .iter()
+            .enumerate()
+            .map(|(slot, push)| {
+                let mode = push.mode & shared::MODE_MASK;
+                let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
+                let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
+                let first = slot as u32 * all;
+                if !self.list_tile_workgroups || !orthographic || !tiled || first + all > capacity {
+                    return None;
+                }
+                list.resize(first as usize, 0);
+                // Two pixels: the search's one, and one for rounding.
+                list.extend((0..all).filter(|&g| box_near_tile(push, self.boxes[g as usize], 2.0)));
+                Some((first, list.len() as u32 - first))
+            })
+            .collect::<Vec<Option<(u32, u32)>>>();
+        for region in &regions {
+            self.workgroups_run[0] += u64::from(region.map_or(all, |(_, count)| count));
+            self.workgroups_run[1] += u64::from(all);
+        }
+        if !list.is_empty() {
+            self.groups.write(bytemuck::cast_slice(&list))?;
+        }
+        Ok(regions)
+    }
+
+    /// Workgroups the passes so far ran, and the workgroups of all of them.
+    pub fn workgroups_run(&self) -> [u64; 2] {
+        self.workgroups_run
+    }
+
+    /// Records the gather of tile pass `push`, over the workgroups
+    /// `listed` names (from [`TexelGather::list_workgroups`]) or all.
+    pub fn record_listed(
+        &self,
+        recorder: &mut CommandRecorder<'_>,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push: &BundlePush,
+        listed: Option<(u32, u32)>,
+    ) {
+        match listed {
+            Some((_, 0)) => {}
+            Some((first, count)) => {
+                let push = BundlePush { mode: push.mode | shared::MODE_FLAG_LISTED_GROUPS, ..*push };
+                recorder.dispatch_from(&self.pipeline, layout, set, bytemuck::bytes_of(&push), first, count);
+            }
+            None => self.record(recorder, layout, set, push),
+        }
     }
 
     /// Zeroes the bundle-light accumulators before a pass.
@@ -231,6 +361,7 @@ impl Gather for TexelGather {
             (shared::BINDING_COSINE_WEIGHTS, &self.cosine_weights),
             (shared::BINDING_DIRECTIONAL_ACCUMULATORS, &self.directional_accumulators),
             (shared::BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS, &self.direct_directional_accumulators),
+            (shared::BINDING_GATHER_GROUPS, &self.groups),
         ]
     }
 

@@ -74,6 +74,16 @@ impl BufferDesc {
         }
     }
 
+    /// A host-visible storage buffer the host writes and shaders read.
+    pub fn host_storage(name: impl Into<String>, size: u64) -> Self {
+        BufferDesc {
+            name: name.into(),
+            size,
+            usage: vk::BufferUsageFlags::STORAGE_BUFFER,
+            memory: MemoryIntent::CpuToGpu,
+        }
+    }
+
     /// A host-visible buffer that the GPU copies results into.
     pub fn readback(name: impl Into<String>, size: u64) -> Self {
         BufferDesc {

@@ -370,6 +370,29 @@ impl CommandRecorder<'_> {
         };
     }
 
+    /// Runs `pipeline` over workgroups `first..first + groups`
+    /// (`gl_WorkGroupID` counts from `first`).
+    pub fn dispatch_from(
+        &mut self,
+        pipeline: &ComputePipeline,
+        layout: &PipelineLayout,
+        set: &DescriptorSet,
+        push_constants: &[u8],
+        first: u32,
+        groups: u32,
+    ) {
+        // SAFETY: recording is in progress; everything bound lives until
+        // the submission completes; the pipeline was created with
+        // DISPATCH_BASE.
+        unsafe {
+            let d = &self.device.raw;
+            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::COMPUTE, pipeline.raw);
+            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::COMPUTE, layout.raw, 0, &[set.raw], &[]);
+            d.cmd_push_constants(self.raw, layout.raw, vk::ShaderStageFlags::ALL, 0, push_constants);
+            d.cmd_dispatch_base(self.raw, first, 0, 0, groups, 1, 1);
+        }
+    }
+
     /// Runs `pipeline` over `groups` workgroups.
     pub fn dispatch(
         &mut self,

@@ -74,7 +74,12 @@ impl ComputePipeline {
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module.raw)
             .name(c"main");
-        let create_info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout.raw)];
+        // Dispatches may start at a workgroup other than 0
+        // (`CommandRecorder::dispatch_from`).
+        let create_info = [vk::ComputePipelineCreateInfo::default()
+            .flags(vk::PipelineCreateFlags::DISPATCH_BASE)
+            .stage(stage)
+            .layout(layout.raw)];
         // SAFETY: the module and layout are live; the returned pipeline goes
         // straight into `ComputePipeline`.
         let raw = unsafe { device.raw.create_compute_pipelines(vk::PipelineCache::null(), &create_info, None) }
