@@ -402,14 +402,6 @@ impl CommandRecorder<'_> {
         push_constants: &[u8],
         groups: u32,
     ) {
-        // SAFETY: recording is in progress; everything bound lives until
-        // the submission completes.
-        unsafe {
-            let d = &self.device.raw;
-            d.cmd_bind_pipeline(self.raw, vk::PipelineBindPoint::COMPUTE, pipeline.raw);
-            d.cmd_bind_descriptor_sets(self.raw, vk::PipelineBindPoint::COMPUTE, layout.raw, 0, &[set.raw], &[]);
-            d.cmd_push_constants(self.raw, layout.raw, vk::ShaderStageFlags::ALL, 0, push_constants);
-            d.cmd_dispatch(self.raw, groups, 1, 1);
-        }
+        self.dispatch_from(pipeline, layout, set, push_constants, 0, groups);
     }
 }
