@@ -23,6 +23,7 @@
 
 use glam::{Mat3, Vec2, Vec3};
 
+use crate::bake::screen::ortho_screen_box;
 use crate::gpu::interface::{BundlePush, BundleVertex};
 use crate::gpu::shared;
 
@@ -139,38 +140,16 @@ impl FragmentPredictor {
         let side = (tiles * CELLS_PER_TILE).min(resolution).max(1);
         let cell_rays = resolution as f32 / side as f32;
         let mut counts = vec![0f64; (side * side) as usize];
-        let [cx, cy, cz, half] = push.center_radius;
-        let centre = Vec3::new(cx, cy, cz);
-        let (u, v, d) = (
-            Vec3::from_slice(&push.axis_u[..3]),
-            Vec3::from_slice(&push.axis_v[..3]),
-            Vec3::from_slice(&push.axis_d[..3]),
-        );
-        let spacing = 2.0 * half / resolution as f32;
-        // World point to [0, side) cell coordinates (as `ortho_screen`).
-        let to_cells = |p: Vec3| {
-            let rel = p - centre;
-            (Vec2::new(rel.dot(u), rel.dot(v)) / half * 0.5 + 0.5) * side as f32
-        };
+        let d = Vec3::from_slice(&push.axis_d[..3]);
+        let spacing = 2.0 * push.center_radius[3] / resolution as f32;
         for cluster in &self.clusters {
             let projected = (cluster.area * d.dot(cluster.normal_moment * d)).max(0.0).sqrt().min(cluster.area);
             let fragments = f64::from(projected / (spacing * spacing));
             if fragments <= 0.0 {
                 continue;
             }
-            let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-            for corner in 0..8 {
-                let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
-                let p = Vec3::new(
-                    pick(1, cluster.min.x, cluster.max.x),
-                    pick(2, cluster.min.y, cluster.max.y),
-                    pick(4, cluster.min.z, cluster.max.z),
-                );
-                let q = to_cells(p);
-                lo = lo.min(q);
-                hi = hi.max(q);
-            }
-            splat(&mut counts, side, lo, hi, fragments);
+            let (lo, hi) = ortho_screen_box(push, cluster.min, cluster.max);
+            splat(&mut counts, side, lo * side as f32, hi * side as f32, fragments);
         }
         Some(PredictionGrid { side, cell_rays, counts })
     }

@@ -13,12 +13,30 @@
 //! that. `--ray-spacing` and `--rays-per-texel` set the spacing instead,
 //! and a number for `--bundle-resolution` (or `--tiles`) fixes the screen.
 
+use glam::{Vec2, Vec3};
 use serde::Serialize;
 
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::{Lightmap, TexelData};
 use crate::error::{BakeError, Result};
+use crate::gpu::interface::BundlePush;
 use crate::scene::Scene;
+
+/// The part of the [0, 1]² screen of the orthographic pass `push` that the
+/// world box `lo`..`hi` covers, from its eight corners as `ortho_screen`
+/// (glsl/projection.glsl) places points.
+pub fn ortho_screen_box(push: &BundlePush, lo: Vec3, hi: Vec3) -> (Vec2, Vec2) {
+    let [cx, cy, cz, half] = push.center_radius;
+    let centre = Vec3::new(cx, cy, cz);
+    let (u, v) = (Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3]));
+    (0..8).fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), corner| {
+        let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
+        let p = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+        let rel = p - centre;
+        let screen = Vec2::new(rel.dot(u), rel.dot(v)) / half * 0.5 + 0.5;
+        (min.min(screen), max.max(screen))
+    })
+}
 
 /// Tiles per side beyond which a density request is refused rather than
 /// silently costing hours.

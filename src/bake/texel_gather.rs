@@ -30,6 +30,7 @@ use glam::Vec3;
 use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
+use crate::bake::screen::ortho_screen_box;
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::PassState;
 use crate::error::Result;
@@ -37,6 +38,7 @@ use crate::gpu::interface::{BundlePush, TexelSample};
 use crate::gpu::{
     shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
 };
+use crate::scene::bounds_of;
 
 /// The texel gather's buffers.
 #[derive(Debug, Clone)]
@@ -123,35 +125,25 @@ fn workgroups(receivers: usize) -> u32 {
     (receivers as u32).div_ceil(shared::GATHER_WORKGROUP_SIZE)
 }
 
-/// The box (centre, half extent) around the samples of each workgroup's
-/// receivers. A box, not a sphere: a workgroup is often a run of texels
-/// along one line, and a box's shadow on a screen axis stays as thin.
+/// The box (min, max) around the samples of each workgroup's receivers.
+/// A box, not a sphere: a workgroup is often a run of texels along one
+/// line, and a box's shadow on a screen axis stays as thin.
 fn workgroup_boxes(samples: &[TexelSample], receivers: usize) -> Vec<(Vec3, Vec3)> {
     let per_group = (shared::GATHER_WORKGROUP_SIZE * shared::SAMPLES_PER_TEXEL) as usize;
     samples[..receivers * shared::SAMPLES_PER_TEXEL as usize]
         .chunks(per_group)
-        .map(|group| {
-            let (lo, hi) = group
-                .iter()
-                .map(|s| Vec3::from_slice(&s.position[..3]))
-                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
-            ((lo + hi) * 0.5, (hi - lo) * 0.5)
-        })
+        .map(|group| bounds_of(group.iter().map(|s| Vec3::from_slice(&s.position[..3]))))
         .collect()
 }
 
 /// Whether a box seen by the orthographic tile pass `push` reaches within
 /// `margin` pixels of its tile.
-fn box_near_tile(push: &BundlePush, (centre, half_extent): (Vec3, Vec3), margin: f32) -> bool {
-    let [x, y, z, half_size] = push.center_radius;
-    let rel = centre - Vec3::new(x, y, z);
-    let pixels_per_metre = push.virtual_resolution as f32 / (2.0 * half_size);
-    let axes = [Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3])];
+fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool {
+    let (first, last) = ortho_screen_box(push, lo, hi);
+    let resolution = push.virtual_resolution as f32;
     (0..2).all(|k| {
-        let pixel = (rel.dot(axes[k]) + half_size) * pixels_per_metre;
-        let reach = half_extent.dot(axes[k].abs()) * pixels_per_metre + margin;
-        let (first, end) = (push.tile_origin[k] as f32, (push.tile_origin[k] + push.tile_extent[k]) as f32);
-        pixel + reach >= first && pixel - reach <= end
+        let (start, end) = (push.tile_origin[k] as f32, (push.tile_origin[k] + push.tile_extent[k]) as f32);
+        last[k] * resolution + margin >= start && first[k] * resolution - margin <= end
     })
 }
 
