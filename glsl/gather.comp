@@ -36,6 +36,7 @@
 // and coarse passes (MODE_FLAG_FINE_RAYS, MODE_FLAG_COARSE_RAYS) only the
 // receivers of that ray class gather.
 #define GLSL_SIDE
+#define SPECIALIZED_BUNDLE_MODE
 #include "shared.glsl"
 #include "rgb9e5.glsl"
 #include "projection.glsl"
@@ -87,7 +88,7 @@ layout(std430, set = 0, binding = BINDING_GLOSSY_HISTORY) buffer GlossyHistory {
 };
 
 bool gathers_directional() {
-    return (bundle.mode & MODE_FLAG_DIRECTIONAL) != 0u;
+    return (bundle_mode_word() & MODE_FLAG_DIRECTIONAL) != 0u;
 }
 
 // The radiance moments of one sample: total (∫L dω) and vector (∫L ω dω).
@@ -157,7 +158,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
         samples += 1.0;
     }
     vec3 transfer = reflected * (2.0 * BRDF_PI / max(samples, 1.0));
-    if ((bundle.mode & MODE_FLAG_GLOSSY_DIRECT) != 0u) {
+    if ((bundle_mode_word() & MODE_FLAG_GLOSSY_DIRECT) != 0u) {
         uint m = texel * 4u;
         vec3 vector = vec3(luminance(direct_directional_accumulators[m + 1u].rgb),
                            luminance(direct_directional_accumulators[m + 2u].rgb),
@@ -394,17 +395,17 @@ void gather_light(uint texel) {
 // a split bake's passes, which serve one ray class each.
 bool serves(uint texel) {
     bool coarse = samples[texel * SAMPLES_PER_TEXEL].position.w == float(RAY_CLASS_COARSE);
-    if ((bundle.mode & MODE_FLAG_FINE_RAYS) != 0u) {
+    if ((bundle_mode_word() & MODE_FLAG_FINE_RAYS) != 0u) {
         return !coarse;
     }
-    if ((bundle.mode & MODE_FLAG_COARSE_RAYS) != 0u) {
+    if ((bundle_mode_word() & MODE_FLAG_COARSE_RAYS) != 0u) {
         return coarse;
     }
     return true;
 }
 
 void main() {
-    bool listed = (bundle.mode & MODE_FLAG_LISTED_GROUPS) != 0u;
+    bool listed = (bundle_mode_word() & MODE_FLAG_LISTED_GROUPS) != 0u;
     uint group = listed ? gather_groups[gl_WorkGroupID.x] : gl_WorkGroupID.x;
     uint texel = group * GATHER_WORKGROUP_SIZE + gl_LocalInvocationID.x;
     if (texel >= bundle.texel_count || pass_overflowed() || !serves(texel)) {

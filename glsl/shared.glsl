@@ -104,6 +104,13 @@
 // Point light, one cube face: a perspective bundle from the light at
 // center_radius.xyz along axis_d; direction_index = light * 6 + face.
 #define MODE_POINT_FACE 2
+// The bits of BundlePush.mode a gather pipeline is built for (MODE_MASK,
+// MODE_FLAG_DIRECTIONAL and MODE_FLAG_GLOSSY, fixed for a bake): its
+// specialization constant SPECIALIZATION_BUNDLE_MODE holds them, so that
+// each pipeline keeps only its own mode's code (lavapipe runs both sides
+// of a branch, masked, however uniform the condition: src/bake/texel_gather.rs).
+#define SPECIALIZED_MODE_BITS 1023
+#define SPECIALIZATION_BUNDLE_MODE 0
 
 // TexelSample.position.w: which of a split bake's passes a receiver
 // gathers from.
@@ -287,8 +294,19 @@ layout(push_constant) uniform BundlePush {
     uint mode;
 } bundle;
 
+#ifdef SPECIALIZED_BUNDLE_MODE
+layout(constant_id = SPECIALIZATION_BUNDLE_MODE) const uint BUNDLE_MODE_BITS = 0u;
+uint bundle_mode_word() {
+    return (bundle.mode & ~uint(SPECIALIZED_MODE_BITS)) | BUNDLE_MODE_BITS;
+}
+#else
+uint bundle_mode_word() {
+    return bundle.mode;
+}
+#endif
+
 uint bundle_mode() {
-    return bundle.mode & MODE_MASK;
+    return bundle_mode_word() & MODE_MASK;
 }
 #endif
 

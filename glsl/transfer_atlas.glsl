@@ -19,7 +19,7 @@ layout(std430, set = 0, binding = BINDING_TRANSFER_ATLAS) readonly buffer Transf
 #endif
 
 bool pass_uses_atlas() {
-    return (bundle.mode & MODE_FLAG_GLOSSY) != 0u && bundle_mode() == MODE_SAMPLE;
+    return (bundle_mode_word() & MODE_FLAG_GLOSSY) != 0u && bundle_mode() == MODE_SAMPLE;
 }
 
 uint atlas_half(uint direction) {

@@ -41,14 +41,15 @@ use crate::gpu::{
     shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device, Instance,
     PipelineLayout, Submitter, TimestampQueries,
 };
-use crate::scene::PunctualLight;
+use crate::scene::{LightKind, PunctualLight};
 use crate::volume::IrradianceVolume;
 
 /// A consumer of bundle passes: a compute pass that reads each tile pass's
 /// lists, with the buffers it binds.
 pub trait Gather {
     fn bindings(&self) -> Vec<(u32, &Buffer)>;
-    fn pipeline(&self) -> &ComputePipeline;
+    /// The pipeline that gathers from the tile pass `push` describes.
+    fn pipeline(&self, push: &BundlePush) -> &ComputePipeline;
     /// How many invocations gather from the tile pass `push` describes.
     fn invocations(&self, push: &BundlePush) -> u32;
 
@@ -63,7 +64,7 @@ pub trait Gather {
     ) {
         let groups = self.invocations(push).div_ceil(shared::GATHER_WORKGROUP_SIZE);
         if groups > 0 {
-            recorder.dispatch(self.pipeline(), layout, set, bytemuck::bytes_of(push), groups);
+            recorder.dispatch(self.pipeline(push), layout, set, bytemuck::bytes_of(push), groups);
         }
     }
 }
@@ -328,19 +329,34 @@ impl<'a> BundleTracer<'a> {
             virtual_resolution,
             settings.subgroup_append,
         )?;
+        let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes)?;
+        let sample_mode = shared::MODE_SAMPLE
+            | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 }
+            | if transfer_atlas.is_active() { shared::MODE_FLAG_GLOSSY } else { 0 };
+        // Light passes gather their moments for SH lightmaps and for the
+        // atlas, which reflects them.
+        let light_moments = settings.directional == Directional::Sh1 || transfer_atlas.is_active();
+        let light_flags = if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 };
+        let mut pass_modes = vec![sample_mode];
+        if lights.iter().any(|l| l.kind == LightKind::Directional) {
+            pass_modes.push(shared::MODE_DIRECTIONAL | light_flags);
+        }
+        if !light_params.is_empty() {
+            pass_modes.push(shared::MODE_POINT_FACE | light_flags);
+        }
         let texel_gather = TexelGather::new(
             &device,
             &mut submitter,
             &pipeline_layout,
             &memory.texels,
             texels,
+            &pass_modes,
             settings.list_tile_workgroups,
         )?;
         let probe_gather =
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =
             TessellationCheck::new(&device, &mut submitter, &pipeline_layout, &memory.tessellation_check, texels)?;
-        let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes)?;
         let mut gpu = BundleGpu {
             timestamps: TimestampQueries::new(&device, "stage timestamps", settings.directions_per_submit * 3)?,
             gpu_seconds: (0.0, 0.0),
@@ -382,15 +398,9 @@ impl<'a> BundleTracer<'a> {
             tile_origin: [0; 2],
             tile_extent: [virtual_resolution; 2],
             probe_count: 0,
-            mode: shared::MODE_SAMPLE
-                | if settings.directional == Directional::Sh1 { shared::MODE_FLAG_DIRECTIONAL } else { 0 }
-                | if gpu.transfer_atlas.is_active() { shared::MODE_FLAG_GLOSSY } else { 0 },
+            mode: sample_mode,
         };
-        // Light passes gather their moments for SH lightmaps and for the
-        // atlas, which reflects them.
-        let light_moments = settings.directional == Directional::Sh1 || gpu.transfer_atlas.is_active();
-        let light_template =
-            BundlePush { mode: if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 }, ..template };
+        let light_template = BundlePush { mode: light_flags, ..template };
         let tessellation_difference = gpu.tessellation_check.run(
             &mut gpu.submitter,
             &gpu.pipeline_layout,

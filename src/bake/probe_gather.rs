@@ -126,7 +126,7 @@ impl Gather for ProbeGather {
         ]
     }
 
-    fn pipeline(&self) -> &ComputePipeline {
+    fn pipeline(&self, _push: &BundlePush) -> &ComputePipeline {
         &self.pipeline
     }
 

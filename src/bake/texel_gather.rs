@@ -10,18 +10,26 @@
 //! `BundlePush::texel_count` of them, in workgroups of
 //! `GATHER_WORKGROUP_SIZE` consecutive receivers.
 //!
-//! Where a direction is split into tiles, a tile pass's receivers are
-//! mostly in other tiles, and on lavapipe even a receiver that leaves at
-//! once costs about as much as a third of one that gathers (measured: a
-//! gather that returns at once still took 10 ms per pass over 79 K
-//! receivers). So the host bounds each workgroup's samples by a box once,
-//! and for each orthographic tile pass lists the workgroups whose box
-//! reaches within two pixels of the tile; only those are
-//! dispatched (`MODE_FLAG_LISTED_GROUPS`, the list in a host-visible
-//! buffer, one region per pass of a submission). A workgroup left out
-//! holds no receiver whose pixel lies within one pixel of the tile, the
-//! most the gather's 3 × 3 search reaches, so the lightmaps are the same
-//! to the bit.
+//! lavapipe (Mesa 22) runs both sides of every branch, masked, however
+//! uniform its condition; only loops end early. So a pipeline that held
+//! every kind of pass would pay, in every pass, for the code of the others.
+//! `gather.comp` takes the bits of `BundlePush::mode` that a bake fixes
+//! per kind of pass (`SPECIALIZED_MODE_BITS`) from a specialization
+//! constant, and there is one pipeline per kind of pass the bake runs
+//! (directions, suns, point-light faces), each compiled with only its own
+//! code: on the Cornell box the direction passes' gather took 25% less
+//! time, with the same lightmaps to the bit.
+//!
+//! For the same reason a receiver that leaves at once, being in another
+//! tile, costs about as much as one that gathers. Where a direction is
+//! split into tiles, a tile pass's receivers are mostly in other tiles; so
+//! the host bounds each workgroup's samples by a box once, and for each
+//! orthographic tile pass lists the workgroups whose box reaches within two
+//! pixels of the tile; only those are dispatched
+//! (`MODE_FLAG_LISTED_GROUPS`, the list in a host-visible buffer, one
+//! region per pass of a submission). A workgroup left out holds no receiver
+//! whose pixel lies within one pixel of the tile, the most the gather's
+//! 3 × 3 search reaches, so the lightmaps are the same to the bit.
 
 use std::sync::Arc;
 
@@ -147,9 +155,22 @@ fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool
     })
 }
 
+/// The name of the gather pipeline specialized for the mode bits `bits`.
+fn pipeline_name(bits: u32) -> String {
+    let mode = match bits & shared::MODE_MASK {
+        shared::MODE_SAMPLE => "directions",
+        shared::MODE_DIRECTIONAL => "suns",
+        _ => "point-light faces",
+    };
+    let flags = [(shared::MODE_FLAG_DIRECTIONAL, ", moments"), (shared::MODE_FLAG_GLOSSY, ", transfer atlas")];
+    let flags: String = flags.iter().filter(|f| bits & f.0 != 0).map(|f| f.1).collect();
+    format!("gather.comp ({mode}{flags})")
+}
+
 /// `gather.comp` and its buffers.
 pub struct TexelGather {
-    pipeline: ComputePipeline,
+    /// One pipeline per kind of pass, by its mode's specialized bits.
+    pipelines: Vec<(u32, ComputePipeline)>,
     accumulators: Buffer,
     direct_accumulators: Buffer,
     cosine_weights: Buffer,
@@ -169,20 +190,37 @@ pub struct TexelGather {
 
 impl TexelGather {
     /// Allocates the buffers of `memory`, uploads the receivers' samples
-    /// and builds the pipeline on `layout`; `list_tile_workgroups`: tile
-    /// passes run only the workgroups that may lie in their tile.
+    /// and builds on `layout` a pipeline for each of `pass_modes`, the
+    /// `BundlePush::mode` of every kind of pass the bake runs, specialized
+    /// for its `SPECIALIZED_MODE_BITS`; `list_tile_workgroups`: tile passes
+    /// run only the workgroups that may lie in their tile.
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
         layout: &PipelineLayout,
         memory: &TexelGatherMemory,
         texels: &TexelData,
+        pass_modes: &[u32],
         list_tile_workgroups: bool,
     ) -> Result<Self> {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
+        let mut pipelines: Vec<(u32, ComputePipeline)> = Vec::new();
+        for bits in pass_modes.iter().map(|mode| mode & shared::SPECIALIZED_MODE_BITS) {
+            if pipelines.iter().all(|p| p.0 != bits) {
+                let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits)];
+                let pipeline = ComputePipeline::specialized(
+                    device,
+                    layout,
+                    shaders::GATHER_COMP,
+                    &pipeline_name(bits),
+                    &constants,
+                )?;
+                pipelines.push((bits, pipeline));
+            }
+        }
         Ok(TexelGather {
-            pipeline: ComputePipeline::new(device, layout, shaders::GATHER_COMP)?,
+            pipelines,
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
             direct_accumulators: Buffer::new(device, memory.direct_accumulators.buffer_desc())?,
             cosine_weights: Buffer::new(device, memory.cosine_weights.buffer_desc())?,
@@ -257,7 +295,7 @@ impl TexelGather {
             Some((_, 0)) => {}
             Some((first, count)) => {
                 let push = BundlePush { mode: push.mode | shared::MODE_FLAG_LISTED_GROUPS, ..*push };
-                recorder.dispatch_from(&self.pipeline, layout, set, bytemuck::bytes_of(&push), first, count);
+                recorder.dispatch_from(self.pipeline(&push), layout, set, bytemuck::bytes_of(&push), first, count);
             }
             None => self.record(recorder, layout, set, push),
         }
@@ -357,8 +395,10 @@ impl Gather for TexelGather {
         ]
     }
 
-    fn pipeline(&self) -> &ComputePipeline {
-        &self.pipeline
+    fn pipeline(&self, push: &BundlePush) -> &ComputePipeline {
+        let bits = push.mode & shared::SPECIALIZED_MODE_BITS;
+        let pipeline = self.pipelines.iter().find(|p| p.0 == bits);
+        &pipeline.expect("TexelGather::new builds a pipeline for every kind of pass the bake runs").1
     }
 
     fn invocations(&self, push: &BundlePush) -> u32 {

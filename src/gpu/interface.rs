@@ -369,12 +369,14 @@ mod tests {
     struct SpirvLayouts {
         member_offsets: HashMap<String, Vec<Vec<u32>>>,
         array_strides: Vec<u32>,
+        spec_ids: Vec<u32>,
     }
 
     fn spirv_layouts(spirv: &[u8]) -> SpirvLayouts {
         const OP_NAME: u32 = 5;
         const OP_DECORATE: u32 = 71;
         const OP_MEMBER_DECORATE: u32 = 72;
+        const DECORATION_SPEC_ID: u32 = 1;
         const DECORATION_ARRAY_STRIDE: u32 = 6;
         const DECORATION_OFFSET: u32 = 35;
         let words: Vec<u32> = spirv.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
@@ -390,6 +392,9 @@ mod tests {
                     let bytes: Vec<u8> = operands[1..].iter().flat_map(|w| w.to_le_bytes()).collect();
                     let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
                     names.insert(operands[0], String::from_utf8_lossy(&bytes[..end]).into_owned());
+                }
+                OP_DECORATE if operands.len() >= 3 && operands[1] == DECORATION_SPEC_ID => {
+                    layouts.spec_ids.push(operands[2]);
                 }
                 OP_DECORATE if operands.len() >= 3 && operands[1] == DECORATION_ARRAY_STRIDE => {
                     layouts.array_strides.push(operands[2]);
@@ -452,5 +457,22 @@ mod tests {
                 assert!(declared.contains(&stride), "{}: array stride {stride} is not declared", shader.name);
             }
         }
+    }
+
+    /// The texel gather's pipelines are specialized by the one constant the
+    /// host sets (`TexelGather::new`), and only by it.
+    #[test]
+    fn the_gather_specializes_by_the_shared_constant_alone() {
+        let ids: Vec<(&str, Vec<u32>)> =
+            shaders::REFLECTION.iter().map(|s| (s.name, spirv_layouts(s.bytes).spec_ids)).collect();
+        for (name, spec_ids) in &ids {
+            let expected =
+                if *name == shaders::GATHER_COMP.name { vec![shared::SPECIALIZATION_BUNDLE_MODE] } else { vec![] };
+            assert_eq!(spec_ids, &expected, "{name}: specialization constants");
+        }
+        assert_eq!(
+            shared::SPECIALIZED_MODE_BITS,
+            shared::MODE_MASK | shared::MODE_FLAG_DIRECTIONAL | shared::MODE_FLAG_GLOSSY
+        );
     }
 }

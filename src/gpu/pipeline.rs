@@ -69,23 +69,42 @@ pub struct ComputePipeline {
 
 impl ComputePipeline {
     pub fn new(device: &Arc<Device>, layout: &PipelineLayout, shader: SpirvSource) -> Result<Self> {
+        Self::specialized(device, layout, shader, shader.name, &[])
+    }
+
+    /// The pipeline of `shader` with its 32-bit specialization constants
+    /// `(constant_id, value)` set, named `name`.
+    pub fn specialized(
+        device: &Arc<Device>,
+        layout: &PipelineLayout,
+        shader: SpirvSource,
+        name: &str,
+        constants: &[(u32, u32)],
+    ) -> Result<Self> {
         let module = ShaderModule::new(device, shader)?;
+        let entries: Vec<vk::SpecializationMapEntry> = (0..constants.len())
+            .map(|k| vk::SpecializationMapEntry { constant_id: constants[k].0, offset: 4 * k as u32, size: 4 })
+            .collect();
+        let values: Vec<u32> = constants.iter().map(|c| c.1).collect();
+        let specialization =
+            vk::SpecializationInfo::default().map_entries(&entries).data(bytemuck::cast_slice(&values));
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module.raw)
-            .name(c"main");
+            .name(c"main")
+            .specialization_info(&specialization);
         // Dispatches may start at a workgroup other than 0
         // (`CommandRecorder::dispatch_from`).
         let create_info = [vk::ComputePipelineCreateInfo::default()
             .flags(vk::PipelineCreateFlags::DISPATCH_BASE)
             .stage(stage)
             .layout(layout.raw)];
-        // SAFETY: the module and layout are live; the returned pipeline goes
-        // straight into `ComputePipeline`.
+        // SAFETY: the module, layout and specialization data are live; the
+        // returned pipeline goes straight into `ComputePipeline`.
         let raw = unsafe { device.raw.create_compute_pipelines(vk::PipelineCache::null(), &create_info, None) }
-            .map_err(pipeline_error("vkCreateComputePipelines", shader.name))?[0];
-        device.set_name(raw, shader.name);
-        Ok(ComputePipeline { raw, name: shader.name.into(), device: device.clone() })
+            .map_err(pipeline_error("vkCreateComputePipelines", name))?[0];
+        device.set_name(raw, name);
+        Ok(ComputePipeline { raw, name: name.into(), device: device.clone() })
     }
 }
 
