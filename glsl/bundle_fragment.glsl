@@ -28,6 +28,8 @@ layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) buffer FragmentCount
     uint fragment_count;
 };
 
+layout(constant_id = SPECIALIZATION_BUNDLE_SURFACES) const uint BUNDLE_SURFACES = SURFACES_CUT_OUTS | SURFACES_GLOSSY;
+
 layout(location = 0) in float in_depth;
 layout(location = 1) in vec2 in_lightmap_uv;
 layout(location = 2) flat in uint in_radiance_source;
@@ -102,12 +104,13 @@ void main() {
     if (gl_HelperInvocation) {
         return;
     }
-    if (in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
+    bool cut_outs = (BUNDLE_SURFACES & SURFACES_CUT_OUTS) != 0u;
+    if (cut_outs && in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
         discard;
     }
     // Both sides of a fragment take the atlas's transfer: receivers meet
     // the front of a surface along either orientation of a line.
-    bool glossy = pass_uses_atlas() && (in_flags & VERTEX_FLAG_GLOSSY) != 0u;
+    bool glossy = (BUNDLE_SURFACES & SURFACES_GLOSSY) != 0u && pass_uses_atlas() && (in_flags & VERTEX_FLAG_GLOSSY) != 0u;
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
         : lightmap_radiance(in_radiance_source, in_lightmap_uv, glossy);

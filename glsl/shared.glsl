@@ -111,6 +111,12 @@
 // of a branch, masked, however uniform the condition: src/bake/texel_gather.rs).
 #define SPECIALIZED_MODE_BITS 1023
 #define SPECIALIZATION_BUNDLE_MODE 0
+// The bundle pass's fragment stage is specialized, for the same reason, by
+// what the bake's surfaces need (SPECIALIZATION_BUNDLE_SURFACES): alpha
+// tests, the transfer atlas. Without specialization it keeps both.
+#define SPECIALIZATION_BUNDLE_SURFACES 1
+#define SURFACES_CUT_OUTS 1
+#define SURFACES_GLOSSY 2
 
 // TexelSample.position.w: which of a split bake's passes a receiver
 // gathers from.

@@ -410,6 +410,7 @@ fn draw(
         vertex: shaders::PREVIEW_VERT,
         tessellation: None,
         fragment: shaders::PREVIEW_FRAG,
+        fragment_constants: &[],
         color_format: Some(color_format),
         depth_format: Some(depth_format),
         front_face: vk::FrontFace::COUNTER_CLOCKWISE,

@@ -206,7 +206,15 @@ impl BundleResources {
         } else {
             (FragmentAppend::PerFragment, shaders::BUNDLE_FRAG)
         };
-        let desc = GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, fragment_stage);
+        // The fragment stage keeps the alpha test and the transfer atlas
+        // only where the bake's surfaces need them.
+        let surfaces = if texels.cut_outs.params.is_empty() { 0 } else { shared::SURFACES_CUT_OUTS }
+            | if texels.glossy_lobes.is_some() { shared::SURFACES_GLOSSY } else { 0 };
+        let fragment_constants = [(shared::SPECIALIZATION_BUNDLE_SURFACES, surfaces)];
+        let desc = GraphicsDesc {
+            fragment_constants: &fragment_constants,
+            ..GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, fragment_stage)
+        };
         let tessellated_desc = GraphicsDesc {
             vertex: shaders::BUNDLE_PATCH_VERT,
             tessellation: Some(TessellationStages {
@@ -214,6 +222,7 @@ impl BundleResources {
                 evaluation: shaders::BUNDLE_TESE,
                 patch_control_points: shared::PATCH_CONTROL_POINTS,
             }),
+            fragment_constants: &fragment_constants,
             ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, fragment_stage)
         };
         Ok(BundleResources {

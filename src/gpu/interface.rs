@@ -459,16 +459,19 @@ mod tests {
         }
     }
 
-    /// The texel gather's pipelines are specialized by the one constant the
-    /// host sets (`TexelGather::new`), and only by it.
+    /// The texel gather's pipelines and the bundle pass's fragment stage are
+    /// specialized by the constants the host sets (`TexelGather::new`,
+    /// `BundleResources::new`), and only by them.
     #[test]
-    fn the_gather_specializes_by_the_shared_constant_alone() {
-        let ids: Vec<(&str, Vec<u32>)> =
-            shaders::REFLECTION.iter().map(|s| (s.name, spirv_layouts(s.bytes).spec_ids)).collect();
-        for (name, spec_ids) in &ids {
-            let expected =
-                if *name == shaders::GATHER_COMP.name { vec![shared::SPECIALIZATION_BUNDLE_MODE] } else { vec![] };
-            assert_eq!(spec_ids, &expected, "{name}: specialization constants");
+    fn shaders_specialize_by_the_shared_constants_alone() {
+        let specialized = [
+            (shaders::GATHER_COMP.name, shared::SPECIALIZATION_BUNDLE_MODE),
+            (shaders::BUNDLE_FRAG.name, shared::SPECIALIZATION_BUNDLE_SURFACES),
+            (shaders::BUNDLE_SUBGROUP_APPEND_FRAG.name, shared::SPECIALIZATION_BUNDLE_SURFACES),
+        ];
+        for shader in shaders::REFLECTION {
+            let expected: Vec<u32> = specialized.iter().filter(|s| s.0 == shader.name).map(|s| s.1).collect();
+            assert_eq!(spirv_layouts(shader.bytes).spec_ids, expected, "{}: specialization constants", shader.name);
         }
         assert_eq!(
             shared::SPECIALIZED_MODE_BITS,

@@ -60,6 +60,25 @@ fn pipeline_error(call: &'static str, name: &str) -> impl FnOnce((Vec<vk::Pipeli
     move |(_, result)| error(result)
 }
 
+/// A stage's 32-bit specialization constants, `(constant_id, value)`.
+struct Specialization {
+    entries: Vec<vk::SpecializationMapEntry>,
+    values: Vec<u32>,
+}
+
+impl Specialization {
+    fn new(constants: &[(u32, u32)]) -> Self {
+        let entries = (0..constants.len())
+            .map(|k| vk::SpecializationMapEntry { constant_id: constants[k].0, offset: 4 * k as u32, size: 4 })
+            .collect();
+        Specialization { entries, values: constants.iter().map(|c| c.1).collect() }
+    }
+
+    fn info(&self) -> vk::SpecializationInfo<'_> {
+        vk::SpecializationInfo::default().map_entries(&self.entries).data(bytemuck::cast_slice(&self.values))
+    }
+}
+
 /// A compute pipeline.
 pub struct ComputePipeline {
     pub raw: vk::Pipeline,
@@ -82,17 +101,13 @@ impl ComputePipeline {
         constants: &[(u32, u32)],
     ) -> Result<Self> {
         let module = ShaderModule::new(device, shader)?;
-        let entries: Vec<vk::SpecializationMapEntry> = (0..constants.len())
-            .map(|k| vk::SpecializationMapEntry { constant_id: constants[k].0, offset: 4 * k as u32, size: 4 })
-            .collect();
-        let values: Vec<u32> = constants.iter().map(|c| c.1).collect();
-        let specialization =
-            vk::SpecializationInfo::default().map_entries(&entries).data(bytemuck::cast_slice(&values));
+        let specialization = Specialization::new(constants);
+        let specialization_info = specialization.info();
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module.raw)
             .name(c"main")
-            .specialization_info(&specialization);
+            .specialization_info(&specialization_info);
         // Dispatches may start at a workgroup other than 0
         // (`CommandRecorder::dispatch_from`).
         let create_info = [vk::ComputePipelineCreateInfo::default()
@@ -133,6 +148,8 @@ pub struct GraphicsDesc<'a> {
     /// stages; without them the pipeline draws triangle lists.
     pub tessellation: Option<TessellationStages>,
     pub fragment: SpirvSource,
+    /// The fragment stage's specialization constants, `(constant_id, value)`.
+    pub fragment_constants: &'a [(u32, u32)],
     /// The colour attachment's format; none for attachment-less passes.
     pub color_format: Option<vk::Format>,
     /// The depth attachment's format; depth testing is on when there is one.
@@ -150,6 +167,7 @@ impl<'a> GraphicsDesc<'a> {
             vertex,
             tessellation: None,
             fragment,
+            fragment_constants: &[],
             color_format: None,
             depth_format: None,
             front_face: vk::FrontFace::COUNTER_CLOCKWISE,
@@ -178,10 +196,17 @@ impl GraphicsPipeline {
             .iter()
             .map(|&(stage, source)| Ok((stage, ShaderModule::new(device, source)?)))
             .collect::<Result<Vec<_>>>()?;
+        let fragment_specialization = Specialization::new(desc.fragment_constants);
+        let fragment_info = fragment_specialization.info();
         let stages: Vec<_> = modules
             .iter()
             .map(|(stage, module)| {
-                vk::PipelineShaderStageCreateInfo::default().stage(*stage).module(module.raw).name(c"main")
+                let info = vk::PipelineShaderStageCreateInfo::default().stage(*stage).module(module.raw).name(c"main");
+                if *stage == vk::ShaderStageFlags::FRAGMENT {
+                    info.specialization_info(&fragment_info)
+                } else {
+                    info
+                }
             })
             .collect();
         let vertex_input = vk::PipelineVertexInputStateCreateInfo::default();
