@@ -17,15 +17,14 @@
 
 layout(triangles, equal_spacing, cw) in;
 
-layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer RadianceCache {
-    vec4 radiance_cache[];
-};
+#include "radiance_cache.glsl"
+#include "bundle_lightmaps.glsl"
 
 layout(location = 0) in uint in_vertex[];
 
 layout(location = 0) out float out_depth;
 layout(location = 1) out vec2 out_lightmap_uv;
-layout(location = 2) flat out uint out_radiance_source;
+layout(location = 2) flat out uvec3 out_lightmap;
 layout(location = 3) flat out uint out_flags;
 layout(location = 4) out vec3 out_vertex_radiance;
 layout(location = 5) out vec2 out_material_uv;
@@ -41,7 +40,7 @@ void main() {
     out_material_uv = vertices[in_vertex[0]].material_uv * b.x + vertices[in_vertex[1]].material_uv * b.y
         + vertices[in_vertex[2]].material_uv * b.z;
     out_cut_out = first.cut_out;
-    out_radiance_source = first.radiance_source;
+    out_lightmap = lightmap_of(first);
     out_flags = first.flags;
     out_vertex_radiance = vec3(0.0);
     if ((first.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
@@ -49,7 +48,7 @@ void main() {
         for (int i = 0; i < 3; ++i) {
             uint entry = vertices[in_vertex[i]].radiance_source;
             vec3 transfer = glossy ? atlas_transfer(entry) : vec3(0.0);
-            out_vertex_radiance += (radiance_cache[entry].rgb + transfer) * b[i];
+            out_vertex_radiance += (cached_radiance(entry) + transfer) * b[i];
         }
     }
 }

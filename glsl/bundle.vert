@@ -12,13 +12,12 @@
 layout(std430, set = 0, binding = BINDING_VERTICES) readonly buffer Vertices {
     BundleVertex vertices[];
 };
-layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer RadianceCache {
-    vec4 radiance_cache[];
-};
+#include "radiance_cache.glsl"
+#include "bundle_lightmaps.glsl"
 
 layout(location = 0) out float out_depth;
 layout(location = 1) out vec2 out_lightmap_uv;
-layout(location = 2) flat out uint out_radiance_source;
+layout(location = 2) flat out uvec3 out_lightmap;
 layout(location = 3) flat out uint out_flags;
 layout(location = 4) out vec3 out_vertex_radiance;
 layout(location = 5) out vec2 out_material_uv;
@@ -28,11 +27,11 @@ void main() {
     BundleVertex v = vertices[gl_VertexIndex];
     gl_Position = bundle_clip_position(v.position, out_depth);
     out_lightmap_uv = v.lightmap_uv;
-    out_radiance_source = v.radiance_source;
+    out_lightmap = lightmap_of(v);
     out_flags = v.flags;
     out_vertex_radiance = vec3(0.0);
     if ((v.flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u) {
-        out_vertex_radiance = radiance_cache[v.radiance_source].rgb;
+        out_vertex_radiance = cached_radiance(v.radiance_source);
         if (pass_uses_atlas() && (v.flags & VERTEX_FLAG_GLOSSY) != 0u) {
             out_vertex_radiance += atlas_transfer(v.radiance_source);
         }

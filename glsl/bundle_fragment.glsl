@@ -15,12 +15,7 @@
 #include "cut_outs.glsl"
 #include "transfer_atlas.glsl"
 
-layout(std430, set = 0, binding = BINDING_LIGHTMAPS) readonly buffer Lightmaps {
-    LightmapInfo lightmaps[];
-};
-layout(std430, set = 0, binding = BINDING_RADIANCE_CACHE) readonly buffer RadianceCache {
-    vec4 radiance_cache[];
-};
+#include "radiance_cache.glsl"
 layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads {
     uint heads[];
 };
@@ -32,43 +27,43 @@ layout(constant_id = SPECIALIZATION_BUNDLE_SURFACES) const uint BUNDLE_SURFACES 
 
 layout(location = 0) in float in_depth;
 layout(location = 1) in vec2 in_lightmap_uv;
-layout(location = 2) flat in uint in_radiance_source;
+// The fragment's lightmap: first radiance-cache entry, width, height.
+layout(location = 2) flat in uvec3 in_lightmap;
 layout(location = 3) flat in uint in_flags;
 layout(location = 4) in vec3 in_vertex_radiance;
 layout(location = 5) in vec2 in_material_uv;
 layout(location = 6) flat in uint in_cut_out;
 
-vec3 cache_texel(LightmapInfo info, int x, int y) {
-    x = clamp(x, 0, int(info.width) - 1);
-    y = clamp(y, 0, int(info.height) - 1);
-    return radiance_cache[info.cache_offset + uint(y) * info.width + uint(x)].rgb;
+vec3 cache_texel(uvec3 lightmap, int x, int y) {
+    x = clamp(x, 0, int(lightmap.y) - 1);
+    y = clamp(y, 0, int(lightmap.z) - 1);
+    return cached_radiance(lightmap.x + uint(y) * lightmap.y + uint(x));
 }
 
 // The transfer atlas's texel (x, y), weighted: w = 1 where it holds this
 // direction's transfer, 0 outside the charts and where it is stale.
-vec4 atlas_texel(LightmapInfo info, int x, int y) {
-    x = clamp(x, 0, int(info.width) - 1);
-    y = clamp(y, 0, int(info.height) - 1);
-    return atlas_weighted_transfer(info.cache_offset + uint(y) * info.width + uint(x));
+vec4 atlas_texel(uvec3 lightmap, int x, int y) {
+    x = clamp(x, 0, int(lightmap.y) - 1);
+    y = clamp(y, 0, int(lightmap.z) - 1);
+    return atlas_weighted_transfer(lightmap.x + uint(y) * lightmap.y + uint(x));
 }
 
 // Bilinear, texel centres at (i + 0.5) / size, clamped at the edges: the
 // host dilates each lightmap so that texels outside the charts hold their
 // neighbours' values instead of black. The atlas is not dilated: its taps
 // are blended over those that hold a transfer.
-vec3 lightmap_radiance(uint lightmap, vec2 uv, bool glossy) {
-    LightmapInfo info = lightmaps[lightmap];
-    vec2 p = uv * vec2(info.width, info.height) - 0.5;
+vec3 lightmap_radiance(uvec3 lightmap, vec2 uv, bool glossy) {
+    vec2 p = uv * vec2(lightmap.yz) - 0.5;
     vec2 base = floor(p);
     vec2 f = p - base;
     int x = int(base.x);
     int y = int(base.y);
-    vec3 top = mix(cache_texel(info, x, y), cache_texel(info, x + 1, y), f.x);
-    vec3 bottom = mix(cache_texel(info, x, y + 1), cache_texel(info, x + 1, y + 1), f.x);
+    vec3 top = mix(cache_texel(lightmap, x, y), cache_texel(lightmap, x + 1, y), f.x);
+    vec3 bottom = mix(cache_texel(lightmap, x, y + 1), cache_texel(lightmap, x + 1, y + 1), f.x);
     vec3 radiance = mix(top, bottom, f.y);
     if (glossy) {
-        vec4 t = mix(mix(atlas_texel(info, x, y), atlas_texel(info, x + 1, y), f.x),
-                     mix(atlas_texel(info, x, y + 1), atlas_texel(info, x + 1, y + 1), f.x), f.y);
+        vec4 t = mix(mix(atlas_texel(lightmap, x, y), atlas_texel(lightmap, x + 1, y), f.x),
+                     mix(atlas_texel(lightmap, x, y + 1), atlas_texel(lightmap, x + 1, y + 1), f.x), f.y);
         radiance += t.w > 0.0 ? t.rgb / t.w : vec3(0.0);
     }
     return radiance;
@@ -113,7 +108,7 @@ void main() {
     bool glossy = (BUNDLE_SURFACES & SURFACES_GLOSSY) != 0u && pass_uses_atlas() && (in_flags & VERTEX_FLAG_GLOSSY) != 0u;
     vec3 radiance = (in_flags & VERTEX_FLAG_PER_VERTEX_RADIANCE) != 0u
         ? in_vertex_radiance
-        : lightmap_radiance(in_radiance_source, in_lightmap_uv, glossy);
+        : lightmap_radiance(in_lightmap, in_lightmap_uv, glossy);
     uint key = (quantize_depth(in_depth) << NODE_DEPTH_SHIFT)
         | ((in_flags & VERTEX_FLAG_TWO_SIDED) != 0u ? NODE_TWO_SIDED_BIT : 0u)
         | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);

@@ -52,9 +52,11 @@ layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 // keep, when its kept directions are weighted (gather_sample).
 const float MIN_KEPT_SHARE = 0.3;
 
-layout(std430, set = 0, binding = BINDING_TEXEL_SAMPLES) readonly buffer TexelSamples {
-    TexelSample samples[];
-};
+// The receivers' footprint samples, four vec4 texels each (TexelSample's
+// members in order): lavapipe fetches a texel buffer's texels with vector
+// gathers, where it reads a storage buffer lane by lane, one component at
+// a time (on the Cornell box the direction gather took 25% less time).
+layout(set = 0, binding = BINDING_TEXEL_SAMPLES) uniform samplerBuffer sample_texels;
 layout(std430, set = 0, binding = BINDING_GATHER_GROUPS) readonly buffer GatherGroups {
     uint gather_groups[];
 };
@@ -86,6 +88,14 @@ layout(std430, set = 0, binding = BINDING_PASS_DIRECTIONS) readonly buffer PassD
 layout(std430, set = 0, binding = BINDING_GLOSSY_HISTORY) buffer GlossyHistory {
     uvec2 glossy_history[];
 };
+
+const int TEXELS_PER_SAMPLE = TEXEL_SAMPLE_BYTES / 16;
+
+TexelSample texel_sample(uint index) {
+    int first = int(index) * TEXELS_PER_SAMPLE;
+    return TexelSample(texelFetch(sample_texels, first), texelFetch(sample_texels, first + 1),
+                       texelFetch(sample_texels, first + 2), texelFetch(sample_texels, first + 3));
+}
 
 bool gathers_directional() {
     return (bundle_mode_word() & MODE_FLAG_DIRECTIONAL) != 0u;
@@ -175,7 +185,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
 void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
         + (bundle.direction_index + texel) % SAMPLES_PER_TEXEL;
-    TexelSample s = samples[sample_index];
+    TexelSample s = texel_sample(sample_index);
     vec3 d = bundle.axis_d.xyz;
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(d, ng);
@@ -351,7 +361,7 @@ void gather_light(uint texel) {
     uint in_tile = 0u;
     uint trusted_count = 0u;
     for (uint k = first; k < first + count; ++k) {
-        TexelSample s = samples[texel * SAMPLES_PER_TEXEL + k];
+        TexelSample s = texel_sample(texel * SAMPLES_PER_TEXEL + k);
         vec3 e;
         Moments m;
         bool trusted = false;
@@ -394,7 +404,7 @@ void gather_light(uint texel) {
 // Whether the receiver gathers from this pass: every receiver does but in
 // a split bake's passes, which serve one ray class each.
 bool serves(uint texel) {
-    bool coarse = samples[texel * SAMPLES_PER_TEXEL].position.w == float(RAY_CLASS_COARSE);
+    bool coarse = texel_sample(texel * SAMPLES_PER_TEXEL).position.w == float(RAY_CLASS_COARSE);
     if ((bundle_mode_word() & MODE_FLAG_FINE_RAYS) != 0u) {
         return !coarse;
     }

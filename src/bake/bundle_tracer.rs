@@ -38,8 +38,8 @@ use crate::directions::{bundle_directions, bundle_frames, fixed_frames, BundleFr
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, GlossyReceiver, LightParams};
 use crate::gpu::{
-    shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device, Instance,
-    PipelineLayout, Submitter, TimestampQueries,
+    shared, BindingKind, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
+    Instance, PipelineLayout, Submitter, TimestampQueries,
 };
 use crate::scene::{LightKind, PunctualLight};
 use crate::volume::IrradianceVolume;
@@ -66,6 +66,17 @@ pub trait Gather {
         if groups > 0 {
             recorder.dispatch(self.pipeline(push), layout, set, bytemuck::bytes_of(push), groups);
         }
+    }
+}
+
+/// What each binding of the bake's set holds: the receivers' samples and
+/// the radiance cache are read as texels (glsl/gather.comp and
+/// glsl/radiance_cache.glsl say why), the rest as storage buffers.
+fn bake_binding_kind(binding: u32) -> BindingKind {
+    if binding == shared::BINDING_TEXEL_SAMPLES || binding == shared::BINDING_RADIANCE_CACHE {
+        BindingKind::UniformTexelBuffer
+    } else {
+        BindingKind::StorageBuffer
     }
 }
 
@@ -313,7 +324,9 @@ impl<'a> BundleTracer<'a> {
         plan.check(settings.vram_budget_mib, Some(&device.info))?;
 
         let binding_numbers: Vec<u32> = (0..shared::BINDING_COUNT).collect();
-        let set_layout = DescriptorSetLayout::storage_buffers(&device, "bake bindings", &binding_numbers)?;
+        let binding_kinds: Vec<(u32, BindingKind)> =
+            binding_numbers.iter().map(|&b| (b, bake_binding_kind(b))).collect();
+        let set_layout = DescriptorSetLayout::new(&device, "bake bindings", &binding_kinds)?;
         let descriptor_set = DescriptorSet::new(&device, "bake bindings", &set_layout)?;
         let pipeline_layout =
             PipelineLayout::new(&device, "bake pipeline layout", &set_layout, shared::BUNDLE_PUSH_BYTES)?;
@@ -374,7 +387,9 @@ impl<'a> BundleTracer<'a> {
         bindings.extend(gpu.gathers().iter().flat_map(|g| g.bindings()));
         bindings.extend(gpu.tessellation_check.bindings());
         bindings.extend(gpu.transfer_atlas.bindings());
-        let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).collect();
+        let mut views = gpu.resources.texel_views();
+        views.extend(gpu.texel_gather.texel_views());
+        let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).chain(views.iter().map(|v| v.0)).collect();
         numbers.sort_unstable();
         if numbers != binding_numbers {
             return Err(BakeError::Gpu {
@@ -383,6 +398,7 @@ impl<'a> BundleTracer<'a> {
             });
         }
         gpu.descriptor_set.write_buffers(&bindings);
+        gpu.descriptor_set.write_texel_views(&views);
 
         let template = BundlePush {
             axis_u: [0.0; 4],

@@ -20,6 +20,8 @@ pub const MIB: u64 = 1 << 20;
 pub enum BufferUse {
     /// Device-local storage, bound through a descriptor.
     Storage,
+    /// Device-local storage that shaders also read as a texel buffer.
+    StorageTexels,
     /// Device-local storage that is also the index buffer of draws.
     Indices,
     /// Device-local storage reached by its device address (the fragment
@@ -48,7 +50,10 @@ pub struct MemoryEntry {
 impl MemoryEntry {
     /// A buffer of `bytes` (at least 16, so that empty inputs still bind).
     pub fn new(name: &'static str, category: &'static str, bytes: u64, buffer_use: BufferUse) -> Self {
-        let device_local = matches!(buffer_use, BufferUse::Storage | BufferUse::Indices | BufferUse::Addressed);
+        let device_local = matches!(
+            buffer_use,
+            BufferUse::Storage | BufferUse::StorageTexels | BufferUse::Indices | BufferUse::Addressed
+        );
         MemoryEntry { name, category, bytes: bytes.max(16), device_local, buffer_use }
     }
 
@@ -56,6 +61,7 @@ impl MemoryEntry {
     pub fn buffer_desc(&self) -> BufferDesc {
         match self.buffer_use {
             BufferUse::Storage => BufferDesc::storage(self.name, self.bytes),
+            BufferUse::StorageTexels => BufferDesc::storage_texels(self.name, self.bytes),
             BufferUse::Indices => {
                 let mut desc = BufferDesc::storage(self.name, self.bytes);
                 desc.usage |= ash::vk::BufferUsageFlags::INDEX_BUFFER;

@@ -26,7 +26,7 @@ use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
     shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, GraphicsDesc, GraphicsPipeline, IndexedDraw,
-    PipelineLayout, Submitter, TessellationStages,
+    PipelineLayout, Submitter, TessellationStages, TexelView,
 };
 
 /// The bundle raster's buffers.
@@ -77,10 +77,11 @@ impl BundleMemory {
                 "lightmaps",
                 texels.lightmaps.len() as u64 * u64::from(shared::LIGHTMAP_INFO_BYTES),
             ),
-            radiance_cache: storage(
+            radiance_cache: MemoryEntry::new(
                 "radiance cache",
                 "lightmaps",
                 u64::from(texels.cache_len) * u64::from(shared::RADIANCE_ENTRY_BYTES),
+                BufferUse::StorageTexels,
             ),
             lights: storage("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
             // A pass with the transfer atlas traces its warm-up directions
@@ -156,6 +157,8 @@ pub struct BundleResources {
     vertices: Buffer,
     indices: Buffer,
     lightmap_infos: Buffer,
+    /// `radiance_cache` as vec4 texels, the raster's view of it.
+    radiance_cache_texels: TexelView,
     radiance_cache: Buffer,
     lights: Buffer,
     sky_radiance: Buffer,
@@ -201,6 +204,7 @@ impl BundleResources {
         let cut_outs = with_data(submitter, &memory.cut_outs, bytemuck::cast_slice(&texels.cut_outs.params))?;
         let cut_out_texels =
             with_data(submitter, &memory.cut_out_texels, bytemuck::cast_slice(&texels.cut_outs.texels))?;
+        let radiance_cache = Buffer::new(device, memory.radiance_cache.buffer_desc())?;
         let (fragment_append, fragment_stage) = if subgroup_append && device.info.fragment_subgroup_ballot {
             (FragmentAppend::PerSubgroup, shaders::BUNDLE_SUBGROUP_APPEND_FRAG)
         } else {
@@ -238,7 +242,8 @@ impl BundleResources {
             vertices,
             indices,
             lightmap_infos,
-            radiance_cache: Buffer::new(device, memory.radiance_cache.buffer_desc())?,
+            radiance_cache_texels: TexelView::vec4s(device, &radiance_cache)?,
+            radiance_cache,
             lights,
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
             tessellation,
@@ -255,7 +260,6 @@ impl BundleResources {
         vec![
             (shared::BINDING_VERTICES, &self.vertices),
             (shared::BINDING_LIGHTMAPS, &self.lightmap_infos),
-            (shared::BINDING_RADIANCE_CACHE, &self.radiance_cache),
             (shared::BINDING_HEADS, &self.heads),
             (shared::BINDING_FRAGMENT_COUNTER, &self.fragment_counter),
             (shared::BINDING_LIGHTS, &self.lights),
@@ -265,6 +269,11 @@ impl BundleResources {
             (shared::BINDING_CUT_OUTS, &self.cut_outs),
             (shared::BINDING_CUT_OUT_TEXELS, &self.cut_out_texels),
         ]
+    }
+
+    /// The texel views the raster binds, by binding number.
+    pub fn texel_views(&self) -> Vec<(u32, &TexelView)> {
+        vec![(shared::BINDING_RADIANCE_CACHE, &self.radiance_cache_texels)]
     }
 
     pub fn fragment_append(&self) -> FragmentAppend {

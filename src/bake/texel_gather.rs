@@ -45,6 +45,7 @@ use crate::error::Result;
 use crate::gpu::interface::{BundlePush, TexelSample};
 use crate::gpu::{
     shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
+    TexelView,
 };
 use crate::scene::bounds_of;
 
@@ -87,7 +88,7 @@ impl TexelGatherMemory {
         let sample_bytes = texels.receivers.samples.len() as u64 * u64::from(shared::TEXEL_SAMPLE_BYTES);
         let group_bytes = u64::from(workgroups(texels.receivers.len())) * u64::from(passes_per_submit.max(1)) * 4;
         TexelGatherMemory {
-            samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::Storage),
+            samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::StorageTexels),
             accumulators: MemoryEntry::new("accumulators", "accumulators", accumulator_bytes, BufferUse::Storage),
             direct_accumulators: MemoryEntry::new(
                 "direct accumulators",
@@ -176,7 +177,10 @@ pub struct TexelGather {
     cosine_weights: Buffer,
     directional_accumulators: Buffer,
     direct_directional_accumulators: Buffer,
-    samples: Buffer,
+    /// The samples as vec4 texels, the gather's view of them.
+    sample_texels: TexelView,
+    /// The receivers' samples, read only through `sample_texels`.
+    _samples: Buffer,
     /// The workgroups of each pass of a submission, one region per pass.
     groups: Buffer,
     boxes: Vec<(Vec3, Vec3)>,
@@ -205,6 +209,7 @@ impl TexelGather {
     ) -> Result<Self> {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
+        let sample_texels = TexelView::vec4s(device, &samples)?;
         let mut pipelines: Vec<(u32, ComputePipeline)> = Vec::new();
         for bits in pass_modes.iter().map(|mode| mode & shared::SPECIALIZED_MODE_BITS) {
             if pipelines.iter().all(|p| p.0 != bits) {
@@ -226,7 +231,8 @@ impl TexelGather {
             cosine_weights: Buffer::new(device, memory.cosine_weights.buffer_desc())?,
             directional_accumulators: Buffer::new(device, memory.directional_accumulators.buffer_desc())?,
             direct_directional_accumulators: Buffer::new(device, memory.direct_directional_accumulators.buffer_desc())?,
-            samples,
+            sample_texels,
+            _samples: samples,
             groups: Buffer::new(device, memory.groups.buffer_desc())?,
             boxes: workgroup_boxes(&texels.receivers.samples, texels.receivers.len()),
             list_tile_workgroups,
@@ -239,6 +245,11 @@ impl TexelGather {
 
     pub fn receivers(&self) -> u32 {
         self.receivers as u32
+    }
+
+    /// The texel views the gather binds, by binding number.
+    pub fn texel_views(&self) -> Vec<(u32, &TexelView)> {
+        vec![(shared::BINDING_TEXEL_SAMPLES, &self.sample_texels)]
     }
 
     /// Lists, for each of a submission's tile passes that covers part of an
@@ -385,7 +396,6 @@ impl TexelGather {
 impl Gather for TexelGather {
     fn bindings(&self) -> Vec<(u32, &Buffer)> {
         vec![
-            (shared::BINDING_TEXEL_SAMPLES, &self.samples),
             (shared::BINDING_ACCUMULATORS, &self.accumulators),
             (shared::BINDING_DIRECT_ACCUMULATORS, &self.direct_accumulators),
             (shared::BINDING_COSINE_WEIGHTS, &self.cosine_weights),

@@ -74,6 +74,14 @@ impl BufferDesc {
         }
     }
 
+    /// A device-local storage buffer that shaders also read as a texel
+    /// buffer (through a [`TexelView`]).
+    pub fn storage_texels(name: impl Into<String>, size: u64) -> Self {
+        let mut desc = BufferDesc::storage(name, size);
+        desc.usage |= vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+        desc
+    }
+
     /// A host-visible storage buffer the host writes and shaders read.
     pub fn host_storage(name: impl Into<String>, size: u64) -> Self {
         BufferDesc {
@@ -176,6 +184,54 @@ impl Buffer {
                 resource: self.desc.name.clone(),
                 problem: "buffer is not host-visible".into(),
             })
+    }
+}
+
+/// A view of a whole buffer as texels of one format, for a uniform texel
+/// buffer binding (`samplerBuffer`). The buffer must outlive it: its owner
+/// declares the view before the buffer, so that it drops first.
+pub struct TexelView {
+    pub raw: vk::BufferView,
+    device: Arc<Device>,
+}
+
+impl TexelView {
+    /// `buffer`, created `storage_texels`, as vec4 texels of 32-bit floats.
+    pub fn vec4s(device: &Arc<Device>, buffer: &Buffer) -> Result<Self> {
+        Self::new(device, buffer, vk::Format::R32G32B32A32_SFLOAT, 16)
+    }
+
+    /// `buffer`, created `storage_texels`, as texels of `format`
+    /// (`texel_bytes` each); refused where the device's texel buffers hold
+    /// fewer texels than that.
+    fn new(device: &Arc<Device>, buffer: &Buffer, format: vk::Format, texel_bytes: u64) -> Result<Self> {
+        let name = format!("{} texels", buffer.desc.name);
+        let texels = buffer.size().max(4) / texel_bytes;
+        let limit = u64::from(device.info.max_texel_buffer_elements);
+        if texels > limit {
+            return Err(BakeError::Gpu {
+                resource: name,
+                problem: format!(
+                    "{texels} texels exceed the device's maxTexelBufferElements ({limit}): bake fewer texels at a time (--region, --tiles) or lower --texels-per-meter"
+                ),
+            });
+        }
+        let create_info =
+            vk::BufferViewCreateInfo::default().buffer(buffer.raw).format(format).offset(0).range(texels * texel_bytes);
+        // SAFETY: the buffer is live and was created with
+        // UNIFORM_TEXEL_BUFFER usage; the range lies within it and within
+        // the device's limit; the handle goes straight into `TexelView`.
+        let raw = unsafe { device.raw.create_buffer_view(&create_info, None) }
+            .map_err(vulkan_error("vkCreateBufferView", &name))?;
+        device.set_name(raw, &name);
+        Ok(TexelView { raw, device: device.clone() })
+    }
+}
+
+impl Drop for TexelView {
+    fn drop(&mut self) {
+        // SAFETY: no pending work uses the view when its owner drops it.
+        unsafe { self.device.raw.destroy_buffer_view(self.raw, None) };
     }
 }
 

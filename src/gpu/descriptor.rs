@@ -1,32 +1,56 @@
 //! Descriptor set layouts and sets, bound by explicit binding number.
 //!
-//! The bake uses one set of storage buffers shared by all its stages; each
-//! buffer is written to the binding number that `glsl/shared.glsl` gives it,
-//! never by call order.
+//! The bake uses one set shared by all its stages, of storage buffers and
+//! uniform texel buffers (read-only data that lavapipe then fetches with
+//! vector loads, where it reads a storage buffer lane by lane); each buffer
+//! or view is written to the binding number that `glsl/shared.glsl` gives
+//! it, never by call order.
 
 use std::sync::Arc;
 
 use ash::vk;
 
 use crate::error::{vulkan_error, Result};
-use crate::gpu::buffer::Buffer;
+use crate::gpu::buffer::{Buffer, TexelView};
 use crate::gpu::device::Device;
 
-/// A layout of storage-buffer bindings visible to every stage.
+/// What a binding of a set holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BindingKind {
+    StorageBuffer,
+    UniformTexelBuffer,
+}
+
+impl BindingKind {
+    fn descriptor_type(self) -> vk::DescriptorType {
+        match self {
+            BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
+            BindingKind::UniformTexelBuffer => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+        }
+    }
+}
+
+/// A layout of bindings visible to every stage.
 pub struct DescriptorSetLayout {
     pub raw: vk::DescriptorSetLayout,
-    pub bindings: Vec<u32>,
+    pub bindings: Vec<(u32, BindingKind)>,
     device: Arc<Device>,
 }
 
 impl DescriptorSetLayout {
+    /// A layout of storage buffers only.
     pub fn storage_buffers(device: &Arc<Device>, name: &str, bindings: &[u32]) -> Result<Self> {
+        let kinds: Vec<(u32, BindingKind)> = bindings.iter().map(|&b| (b, BindingKind::StorageBuffer)).collect();
+        Self::new(device, name, &kinds)
+    }
+
+    pub fn new(device: &Arc<Device>, name: &str, bindings: &[(u32, BindingKind)]) -> Result<Self> {
         let layout_bindings: Vec<_> = bindings
             .iter()
-            .map(|&binding| {
+            .map(|&(binding, kind)| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(binding)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(kind.descriptor_type())
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::ALL)
             })
@@ -57,9 +81,12 @@ pub struct DescriptorSet {
 
 impl DescriptorSet {
     pub fn new(device: &Arc<Device>, name: &str, layout: &DescriptorSetLayout) -> Result<Self> {
-        let pool_sizes = [vk::DescriptorPoolSize::default()
-            .ty(vk::DescriptorType::STORAGE_BUFFER)
-            .descriptor_count(layout.bindings.len() as u32)];
+        let pool_sizes: Vec<vk::DescriptorPoolSize> = [BindingKind::StorageBuffer, BindingKind::UniformTexelBuffer]
+            .into_iter()
+            .map(|kind| (kind, layout.bindings.iter().filter(|b| b.1 == kind).count() as u32))
+            .filter(|&(_, count)| count > 0)
+            .map(|(kind, count)| vk::DescriptorPoolSize::default().ty(kind.descriptor_type()).descriptor_count(count))
+            .collect();
         let pool_info = vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&pool_sizes);
         // SAFETY: valid create info; the pool goes into `DescriptorSet`.
         let pool = unsafe { device.raw.create_descriptor_pool(&pool_info, None) }
@@ -96,6 +123,25 @@ impl DescriptorSet {
         // SAFETY: the set is not in use by any pending command buffer when
         // it is written (the bake writes it before recording), and the
         // buffers outlive every use of the set.
+        unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// Points each binding at a texel view.
+    pub fn write_texel_views(&self, views: &[(u32, &TexelView)]) {
+        let handles: Vec<[vk::BufferView; 1]> = views.iter().map(|(_, view)| [view.raw]).collect();
+        let writes: Vec<_> = views
+            .iter()
+            .zip(&handles)
+            .map(|((binding, _), handle)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.raw)
+                    .dst_binding(*binding)
+                    .descriptor_type(vk::DescriptorType::UNIFORM_TEXEL_BUFFER)
+                    .texel_buffer_view(handle)
+            })
+            .collect();
+        // SAFETY: as for `write_buffers`; the views outlive every use of
+        // the set.
         unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
     }
 }

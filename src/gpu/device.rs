@@ -50,6 +50,8 @@ pub struct DeviceInfo {
     /// Requirements the device lacks; empty when it is suitable.
     pub missing: Vec<String>,
     pub max_storage_buffer_range: u64,
+    /// The most texels a texel buffer view holds.
+    pub max_texel_buffer_elements: u32,
     pub max_push_constants_size: u32,
     /// The largest single allocation (and so fragment pool) the device makes.
     pub max_memory_allocation_size: u64,
@@ -171,6 +173,7 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             .to_owned(),
             missing,
             max_storage_buffer_range: u64::from(properties.limits.max_storage_buffer_range),
+            max_texel_buffer_elements: properties.limits.max_texel_buffer_elements,
             max_push_constants_size: properties.limits.max_push_constants_size,
             max_memory_allocation_size: properties11.max_memory_allocation_size,
             max_viewport_dimensions: properties.limits.max_viewport_dimensions,

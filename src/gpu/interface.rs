@@ -215,6 +215,7 @@ mod tests {
         name: &'static str,
         size: usize,
         declared_bytes: u32,
+        fields: Vec<&'static str>,
         offsets: Vec<usize>,
     }
 
@@ -224,6 +225,7 @@ mod tests {
                 name: stringify!($ty),
                 size: size_of::<$ty>(),
                 declared_bytes: $bytes,
+                fields: vec![$(stringify!($field)),+],
                 offsets: vec![$(offset_of!($ty, $field)),+],
             }
         };
@@ -428,11 +430,15 @@ mod tests {
         assert_eq!(size_of::<[[f32; 4]; 9]>() as u32, shared::PROBE_ACCUMULATOR_BYTES);
     }
 
+    /// Structs that shaders read as consecutive vec4 texels of a texel
+    /// buffer, one member per texel, rather than from a storage buffer.
+    const TEXEL_STRUCTS: [&str; 1] = ["TexelSample"];
+
     #[test]
     fn host_field_offsets_match_every_shader_that_declares_the_struct() {
         let modules: Vec<(SpirvSource, SpirvLayouts)> =
             shaders::REFLECTION.iter().map(|&s| (s, spirv_layouts(s.bytes))).collect();
-        for host in host_structs() {
+        for host in host_structs().into_iter().filter(|h| !TEXEL_STRUCTS.contains(&h.name)) {
             let mut seen_in = Vec::new();
             for (shader, layouts) in &modules {
                 for offsets in layouts.member_offsets.get(host.name).into_iter().flatten() {
@@ -442,6 +448,28 @@ mod tests {
                 }
             }
             assert!(!seen_in.is_empty(), "{} is declared with offsets in no shader", host.name);
+        }
+    }
+
+    /// A struct read as texels: its members, in the order the GLSL header
+    /// declares them, are vec4s, and the host's lie one texel apart.
+    #[test]
+    fn texel_structs_are_vec4_members_one_texel_apart() {
+        let header = include_str!("../../glsl/shared.glsl");
+        for host in host_structs().into_iter().filter(|h| TEXEL_STRUCTS.contains(&h.name)) {
+            let body = header
+                .split_once(&format!("struct {} {{", host.name))
+                .and_then(|(_, rest)| rest.split_once("};"))
+                .map(|(body, _)| body)
+                .unwrap_or_else(|| panic!("{} is not declared in glsl/shared.glsl", host.name));
+            let members: Vec<&str> =
+                body.lines().filter_map(|l| l.split("//").next()).filter(|l| l.contains(';')).collect();
+            let names: Vec<&str> = members.iter().filter_map(|m| m.trim().strip_prefix("vec4 ")).collect();
+            let names: Vec<&str> = names.iter().map(|n| n.trim_end_matches(';').trim()).collect();
+            assert_eq!(names, host.fields, "{}: vec4 members in order", host.name);
+            let texel_offsets: Vec<usize> = (0..members.len()).map(|k| 16 * k).collect();
+            assert_eq!(host.offsets, texel_offsets, "{}: host offsets", host.name);
+            assert_eq!(host.size, 16 * members.len(), "{}: size", host.name);
         }
     }
 

@@ -41,9 +41,9 @@ pub mod shaders {
     include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 }
 
-pub use buffer::{Buffer, BufferDesc, MemoryIntent};
+pub use buffer::{Buffer, BufferDesc, MemoryIntent, TexelView};
 pub use command::{CommandRecorder, DrawRange, IndexedDraw, Submitter};
-pub use descriptor::{DescriptorSet, DescriptorSetLayout};
+pub use descriptor::{BindingKind, DescriptorSet, DescriptorSetLayout};
 pub use device::{Device, DeviceInfo, DeviceSelection};
 pub use image::{Image, ImageDesc};
 pub use instance::{Instance, ValidationLog};
