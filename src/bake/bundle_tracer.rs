@@ -397,8 +397,7 @@ impl<'a> BundleTracer<'a> {
                 problem: format!("bound {numbers:?}, but glsl/shared.glsl declares 0..{}", shared::BINDING_COUNT),
             });
         }
-        gpu.descriptor_set.write_buffers(&bindings);
-        gpu.descriptor_set.write_texel_views(&views);
+        gpu.descriptor_set.write(&bindings, &views);
 
         let template = BundlePush {
             axis_u: [0.0; 4],

@@ -105,43 +105,32 @@ impl DescriptorSet {
 
     /// Points each binding at a whole buffer.
     pub fn write_buffers(&self, buffers: &[(u32, &Buffer)]) {
+        self.write(buffers, &[]);
+    }
+
+    /// Points each binding at a whole buffer or at a texel view of one.
+    pub fn write(&self, buffers: &[(u32, &Buffer)], views: &[(u32, &TexelView)]) {
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
             .iter()
             .map(|(_, buffer)| [vk::DescriptorBufferInfo::default().buffer(buffer.raw).offset(0).range(vk::WHOLE_SIZE)])
             .collect();
-        let writes: Vec<_> = buffers
-            .iter()
-            .zip(&infos)
-            .map(|((binding, _), info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(self.raw)
-                    .dst_binding(*binding)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(info)
-            })
-            .collect();
-        // SAFETY: the set is not in use by any pending command buffer when
-        // it is written (the bake writes it before recording), and the
-        // buffers outlive every use of the set.
-        unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
-    }
-
-    /// Points each binding at a texel view.
-    pub fn write_texel_views(&self, views: &[(u32, &TexelView)]) {
         let handles: Vec<[vk::BufferView; 1]> = views.iter().map(|(_, view)| [view.raw]).collect();
-        let writes: Vec<_> = views
+        let write = |binding: u32, kind: BindingKind| {
+            vk::WriteDescriptorSet::default()
+                .dst_set(self.raw)
+                .dst_binding(binding)
+                .descriptor_type(kind.descriptor_type())
+        };
+        let buffer_writes =
+            buffers.iter().zip(&infos).map(|((b, _), info)| write(*b, BindingKind::StorageBuffer).buffer_info(info));
+        let view_writes = views
             .iter()
             .zip(&handles)
-            .map(|((binding, _), handle)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(self.raw)
-                    .dst_binding(*binding)
-                    .descriptor_type(vk::DescriptorType::UNIFORM_TEXEL_BUFFER)
-                    .texel_buffer_view(handle)
-            })
-            .collect();
-        // SAFETY: as for `write_buffers`; the views outlive every use of
-        // the set.
+            .map(|((b, _), h)| write(*b, BindingKind::UniformTexelBuffer).texel_buffer_view(h));
+        let writes: Vec<_> = buffer_writes.chain(view_writes).collect();
+        // SAFETY: the set is not in use by any pending command buffer when
+        // it is written (the bake writes it before recording), and the
+        // buffers and views outlive every use of the set.
         unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
     }
 }
