@@ -55,7 +55,7 @@ const float MIN_KEPT_SHARE = 0.3;
 // The receivers' footprint samples, four vec4 texels each (TexelSample's
 // members in order): lavapipe fetches a texel buffer's texels with vector
 // gathers, where it reads a storage buffer lane by lane, one component at
-// a time (on the Cornell box the direction gather took 25% less time).
+// a time (on the Cornell box the direction gather took a fifth less time).
 layout(set = 0, binding = BINDING_TEXEL_SAMPLES) uniform samplerBuffer sample_texels;
 layout(std430, set = 0, binding = BINDING_GATHER_GROUPS) readonly buffer GatherGroups {
     uint gather_groups[];
