@@ -34,18 +34,21 @@ layout(location = 4) in vec3 in_vertex_radiance;
 layout(location = 5) in vec2 in_material_uv;
 layout(location = 6) flat in uint in_cut_out;
 
-vec3 cache_texel(uvec3 lightmap, int x, int y) {
+// The cache entry of the lightmap's texel (x, y), clamped to its edges.
+uint lightmap_entry(uvec3 lightmap, int x, int y) {
     x = clamp(x, 0, int(lightmap.y) - 1);
     y = clamp(y, 0, int(lightmap.z) - 1);
-    return cached_radiance(lightmap.x + uint(y) * lightmap.y + uint(x));
+    return lightmap.x + uint(y) * lightmap.y + uint(x);
+}
+
+vec3 cache_texel(uvec3 lightmap, int x, int y) {
+    return cached_radiance(lightmap_entry(lightmap, x, y));
 }
 
 // The transfer atlas's texel (x, y), weighted: w = 1 where it holds this
 // direction's transfer, 0 outside the charts and where it is stale.
 vec4 atlas_texel(uvec3 lightmap, int x, int y) {
-    x = clamp(x, 0, int(lightmap.y) - 1);
-    y = clamp(y, 0, int(lightmap.z) - 1);
-    return atlas_weighted_transfer(lightmap.x + uint(y) * lightmap.y + uint(x));
+    return atlas_weighted_transfer(lightmap_entry(lightmap, x, y));
 }
 
 // Bilinear, texel centres at (i + 0.5) / size, clamped at the edges: the

@@ -41,7 +41,7 @@ use crate::gpu::{
     shared, BindingKind, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     Instance, PipelineLayout, Submitter, TimestampQueries,
 };
-use crate::scene::{LightKind, PunctualLight};
+use crate::scene::PunctualLight;
 use crate::volume::IrradianceVolume;
 
 /// A consumer of bundle passes: a compute pass that reads each tile pass's
@@ -350,22 +350,8 @@ impl<'a> BundleTracer<'a> {
         // atlas, which reflects them.
         let light_moments = settings.directional == Directional::Sh1 || transfer_atlas.is_active();
         let light_flags = if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 };
-        let mut pass_modes = vec![sample_mode];
-        if lights.iter().any(|l| l.kind == LightKind::Directional) {
-            pass_modes.push(shared::MODE_DIRECTIONAL | light_flags);
-        }
-        if !light_params.is_empty() {
-            pass_modes.push(shared::MODE_POINT_FACE | light_flags);
-        }
-        let texel_gather = TexelGather::new(
-            &device,
-            &mut submitter,
-            &pipeline_layout,
-            &memory.texels,
-            texels,
-            &pass_modes,
-            settings.list_tile_workgroups,
-        )?;
+        let texel_gather =
+            TexelGather::new(&device, &mut submitter, &memory.texels, texels, settings.list_tile_workgroups)?;
         let probe_gather =
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =
@@ -389,12 +375,19 @@ impl<'a> BundleTracer<'a> {
         bindings.extend(gpu.transfer_atlas.bindings());
         let mut views = gpu.resources.texel_views();
         views.extend(gpu.texel_gather.texel_views());
-        let mut numbers: Vec<u32> = bindings.iter().map(|b| b.0).chain(views.iter().map(|v| v.0)).collect();
-        numbers.sort_unstable();
-        if numbers != binding_numbers {
+        let mut bound: Vec<(u32, BindingKind)> = bindings
+            .iter()
+            .map(|b| (b.0, BindingKind::StorageBuffer))
+            .chain(views.iter().map(|v| (v.0, BindingKind::UniformTexelBuffer)))
+            .collect();
+        bound.sort_unstable_by_key(|b| b.0);
+        if bound != binding_kinds {
             return Err(BakeError::Gpu {
                 resource: "bake bindings".into(),
-                problem: format!("bound {numbers:?}, but glsl/shared.glsl declares 0..{}", shared::BINDING_COUNT),
+                problem: format!(
+                    "bound {bound:?}, but the layout has {binding_kinds:?} for the 0..{} of glsl/shared.glsl",
+                    shared::BINDING_COUNT
+                ),
             });
         }
         gpu.descriptor_set.write(&bindings, &views);
@@ -451,7 +444,9 @@ impl<'a> BundleTracer<'a> {
                     None => vec![frame(t)],
                 }
             })
-            .collect();
+            .collect::<Vec<BundlePush>>();
+        let pass_modes = std::iter::once(template.mode).chain(light_templates.iter().map(|t| t.mode));
+        gpu.texel_gather.build_pipelines(&device, &gpu.pipeline_layout, pass_modes)?;
         let queue = TileQueue {
             side: screen.resolution,
             passes_per_submit: settings.directions_per_submit,

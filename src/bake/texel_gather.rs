@@ -193,39 +193,22 @@ pub struct TexelGather {
 }
 
 impl TexelGather {
-    /// Allocates the buffers of `memory`, uploads the receivers' samples
-    /// and builds on `layout` a pipeline for each of `pass_modes`, the
-    /// `BundlePush::mode` of every kind of pass the bake runs, specialized
-    /// for its `SPECIALIZED_MODE_BITS`; `list_tile_workgroups`: tile passes
-    /// run only the workgroups that may lie in their tile.
+    /// Allocates the buffers of `memory` and uploads the receivers'
+    /// samples; `list_tile_workgroups`: tile passes run only the workgroups
+    /// that may lie in their tile. The pipelines come from
+    /// [`TexelGather::build_pipelines`].
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
-        layout: &PipelineLayout,
         memory: &TexelGatherMemory,
         texels: &TexelData,
-        pass_modes: &[u32],
         list_tile_workgroups: bool,
     ) -> Result<Self> {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
         let sample_texels = TexelView::vec4s(device, &samples)?;
-        let mut pipelines: Vec<(u32, ComputePipeline)> = Vec::new();
-        for bits in pass_modes.iter().map(|mode| mode & shared::SPECIALIZED_MODE_BITS) {
-            if pipelines.iter().all(|p| p.0 != bits) {
-                let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits)];
-                let pipeline = ComputePipeline::specialized(
-                    device,
-                    layout,
-                    shaders::GATHER_COMP,
-                    &pipeline_name(bits),
-                    &constants,
-                )?;
-                pipelines.push((bits, pipeline));
-            }
-        }
         Ok(TexelGather {
-            pipelines,
+            pipelines: Vec::new(),
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
             direct_accumulators: Buffer::new(device, memory.direct_accumulators.buffer_desc())?,
             cosine_weights: Buffer::new(device, memory.cosine_weights.buffer_desc())?,
@@ -245,6 +228,31 @@ impl TexelGather {
 
     pub fn receivers(&self) -> u32 {
         self.receivers as u32
+    }
+
+    /// Builds on `layout` a pipeline for each kind of pass among
+    /// `pass_modes`, the `BundlePush::mode` of every pass the bake runs,
+    /// specialized for its `SPECIALIZED_MODE_BITS`.
+    pub fn build_pipelines(
+        &mut self,
+        device: &Arc<Device>,
+        layout: &PipelineLayout,
+        pass_modes: impl Iterator<Item = u32>,
+    ) -> Result<()> {
+        for bits in pass_modes.map(|mode| mode & shared::SPECIALIZED_MODE_BITS) {
+            if self.pipelines.iter().all(|p| p.0 != bits) {
+                let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits)];
+                let pipeline = ComputePipeline::specialized(
+                    device,
+                    layout,
+                    shaders::GATHER_COMP,
+                    &pipeline_name(bits),
+                    &constants,
+                )?;
+                self.pipelines.push((bits, pipeline));
+            }
+        }
+        Ok(())
     }
 
     /// The texel views the gather binds, by binding number.
@@ -408,7 +416,7 @@ impl Gather for TexelGather {
     fn pipeline(&self, push: &BundlePush) -> &ComputePipeline {
         let bits = push.mode & shared::SPECIALIZED_MODE_BITS;
         let pipeline = self.pipelines.iter().find(|p| p.0 == bits);
-        &pipeline.expect("TexelGather::new builds a pipeline for every kind of pass the bake runs").1
+        &pipeline.expect("TexelGather::build_pipelines had every pass the bake runs").1
     }
 
     fn invocations(&self, push: &BundlePush) -> u32 {

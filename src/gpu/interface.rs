@@ -488,7 +488,7 @@ mod tests {
     }
 
     /// The texel gather's pipelines and the bundle pass's fragment stage are
-    /// specialized by the constants the host sets (`TexelGather::new`,
+    /// specialized by the constants the host sets (`TexelGather::build_pipelines`,
     /// `BundleResources::new`), and only by them.
     #[test]
     fn shaders_specialize_by_the_shared_constants_alone() {
