@@ -247,9 +247,11 @@ struct BakeArgs {
     #[arg(long, value_enum, default_value_t = Switch::On)]
     grid_jitter: Switch,
     /// `on`: a tile pass runs only the gather workgroups whose receivers
-    /// may lie in its tile; `off`: all of them. The lightmaps are the same.
+    /// may lie in its tile, and a pass that writes the transfer atlas runs
+    /// those without a glossy receiver apart, without the transfer's code;
+    /// `off`: all of them, with it. The lightmaps are the same.
     #[arg(long, value_enum, default_value_t = Switch::On)]
-    tile_workgroups: Switch,
+    workgroup_lists: Switch,
     /// Bundle passes (a direction, or a tile of one) per GPU submission.
     #[arg(long, default_value_t = bake_defaults().directions_per_submit)]
     directions_per_submit: u32,
@@ -637,7 +639,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         predict_fragments: args.fragment_prediction == Switch::On,
         subgroup_append: args.subgroup_append == Switch::On,
         jittered_grids: args.grid_jitter == Switch::On,
-        list_tile_workgroups: args.tile_workgroups == Switch::On,
+        list_workgroups: args.workgroup_lists == Switch::On,
         directions_per_submit: args.directions_per_submit,
         vram_budget_mib: args.vram_budget_mib,
         tiles: args.tiles,

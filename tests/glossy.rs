@@ -70,7 +70,8 @@ fn sun_on_a_glossy_floor_reaches_a_receiver_above_it(backend: Backend) {
     let lux = 1000.0;
     scene.lights.push(sun(Vec3::new(theta.sin(), -theta.cos(), 0.0), lux));
     let expected = lux * theta.cos() * directional_albedo(theta);
-    let glossy = receiver_irradiance(&scene, &bake_checked(&scene, &floor_settings(backend)));
+    let output = bake_checked(&scene, &floor_settings(backend));
+    let glossy = receiver_irradiance(&scene, &output);
     let off = BakeSettings { glossy: GlossyMode::Off, ..floor_settings(backend) };
     let diffuse_only = receiver_irradiance(&scene, &bake_checked(&scene, &off));
     println!(
@@ -86,6 +87,18 @@ fn sun_on_a_glossy_floor_reaches_a_receiver_above_it(backend: Backend) {
         let tiled = receiver_irradiance(&scene, &bake_checked(&scene, &tiled));
         println!("{backend:?}: 2 × 2 tiles {tiled:.2} lx ({:+.2}%)", (tiled / glossy - 1.0) * 100.0);
         assert!((tiled / glossy - 1.0).abs() < 0.01, "tiled {tiled} against {glossy}");
+        // The receiver's workgroup has no glossy texel: the direction
+        // passes dispatch it with the pipeline built without the transfer,
+        // and every texel's light is the same to the bit.
+        let unlisted = bake_checked(&scene, &BakeSettings { list_workgroups: false, ..floor_settings(backend) });
+        let (listed, all) = (output.stats.bundles.gather_workgroups, unlisted.stats.bundles.gather_workgroups);
+        println!(
+            "{backend:?}: workgroups run with the transfer {} of {}, unlisted {}",
+            listed.transfer, listed.run, all.transfer
+        );
+        assert_eq!(listed.run, all.run);
+        assert!(listed.transfer > 0 && 2 * listed.transfer <= all.transfer, "{listed:?} against {all:?}");
+        assert!(output.resolved.irradiance == unlisted.resolved.irradiance, "the lightmaps differ");
     }
 }
 

@@ -4,6 +4,7 @@
 
 mod common;
 
+use bundlebake::bake::texel_gather::GatherWorkgroups;
 use bundlebake::bake::{bake, BakeSettings};
 use bundlebake::gpu::DeviceSelection;
 use bundlebake::scene::Scene;
@@ -295,12 +296,12 @@ fn tile_passes_gather_the_listed_workgroups_to_the_same_light() {
         ..test_settings()
     };
     let listed = bake_checked(&scene, &settings);
-    let all = bake_checked(&scene, &BakeSettings { list_tile_workgroups: false, ..settings.clone() });
+    let all = bake_checked(&scene, &BakeSettings { list_workgroups: false, ..settings.clone() });
     assert_eq!(listed.stats.bundles.tiles_per_direction, 9);
-    let [run, of] = listed.stats.bundles.gather_workgroups;
+    let GatherWorkgroups { run, of, .. } = listed.stats.bundles.gather_workgroups;
     println!("listed tile passes ran {run} of {of} gather workgroups");
     assert!(run < of / 2, "{run} of {of}");
-    assert_eq!(all.stats.bundles.gather_workgroups[0], all.stats.bundles.gather_workgroups[1]);
+    assert_eq!(all.stats.bundles.gather_workgroups.run, all.stats.bundles.gather_workgroups.of);
     let differing = (0..all.resolved.irradiance.len())
         .filter(|&r| all.resolved.irradiance[r] != listed.resolved.irradiance[r])
         .count();

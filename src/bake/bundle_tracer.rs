@@ -247,7 +247,7 @@ impl BundleGpu {
                 stamp(recorder, slot * 3 + 1);
                 resources.record_count(recorder, slot);
                 recorder.begin_label("gather");
-                texel_gather.record_listed(recorder, layout, set, push, listed[slot]);
+                texel_gather.record_listed(recorder, layout, set, push, &listed[slot]);
                 probe_gather.record(recorder, layout, set, push);
                 recorder.end_label();
                 recorder.barrier();
@@ -350,8 +350,7 @@ impl<'a> BundleTracer<'a> {
         // atlas, which reflects them.
         let light_moments = settings.directional == Directional::Sh1 || transfer_atlas.is_active();
         let light_flags = if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 };
-        let texel_gather =
-            TexelGather::new(&device, &mut submitter, &memory.texels, texels, settings.list_tile_workgroups)?;
+        let texel_gather = TexelGather::new(&device, &mut submitter, &memory.texels, texels, settings.list_workgroups)?;
         let probe_gather =
             ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
         let tessellation_check =

@@ -63,9 +63,11 @@ pub struct BakeSettings {
     /// can (`glsl/bundle_fragment.glsl`); off: one per fragment.
     pub subgroup_append: bool,
     /// Tile passes dispatch only the gather workgroups whose receivers may
-    /// lie in their tile ([`crate::bake::texel_gather`]); off: all of them
-    /// (the same lightmaps, for comparison).
-    pub list_tile_workgroups: bool,
+    /// lie in their tile, and transfer passes those without a glossy
+    /// receiver apart, without the transfer's code
+    /// ([`crate::bake::texel_gather`]); off: all of them, with it (the same
+    /// lightmaps, for comparison).
+    pub list_workgroups: bool,
     /// Turn and offset every bundle's ray grid at random
     /// ([`crate::directions::bundle_frames`]); off: fixed grids, whose
     /// aliasing with the geometry adds up into moiré (for comparison).
@@ -144,7 +146,7 @@ impl Default for BakeSettings {
             predict_fragments: true,
             subgroup_append: true,
             jittered_grids: true,
-            list_tile_workgroups: true,
+            list_workgroups: true,
             directions_per_submit: 16,
             vram_budget_mib: None,
             tiles: None,

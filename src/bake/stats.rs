@@ -80,10 +80,12 @@ pub struct BundleStats {
     pub jittered_grids: bool,
     /// Distance between neighbouring rays of a bundle, in metres.
     pub ray_spacing: f32,
-    /// Texel-gather workgroups the passes ran, and how many running every
-    /// workgroup in every pass would have been (tile passes run only those
-    /// that may lie in their tile).
-    pub gather_workgroups: [u64; 2],
+    /// Texel-gather workgroups the passes ran, those of them that ran the
+    /// transfer atlas's code, and how many running every workgroup in
+    /// every pass would have been (tile passes run only those that may lie
+    /// in their tile; transfer passes run the transfer only where a
+    /// workgroup has a glossy receiver).
+    pub gather_workgroups: crate::bake::texel_gather::GatherWorkgroups,
     /// Bundle passes run, overflowed (and so split and redone), and run
     /// again as smaller tiles.
     pub bundle_passes: u64,

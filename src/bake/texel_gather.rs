@@ -30,6 +30,13 @@
 //! region per pass of a submission). A workgroup left out holds no receiver
 //! whose pixel lies within one pixel of the tile, the most the gather's
 //! 3 × 3 search reaches, so the lightmaps are the same to the bit.
+//!
+//! Being glossy is data, so a pass that writes the transfer atlas would run
+//! its code, masked, for every receiver. In those passes the workgroups
+//! without a glossy receiver are listed apart and dispatched with a
+//! pipeline built without the transfer (on the Cornell box, 3 498 glossy
+//! receivers of 79 473), the others with the transfer's: the same
+//! lightmaps to the bit.
 
 use std::sync::Arc;
 
@@ -42,7 +49,7 @@ use crate::bake::screen::ortho_screen_box;
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::PassState;
 use crate::error::Result;
-use crate::gpu::interface::{BundlePush, TexelSample};
+use crate::gpu::interface::{BundlePush, GlossyReceiver, TexelSample};
 use crate::gpu::{
     shaders, shared, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, Device, PipelineLayout, Submitter,
     TexelView,
@@ -145,6 +152,37 @@ fn workgroup_boxes(samples: &[TexelSample], receivers: usize) -> Vec<(Vec3, Vec3
         .collect()
 }
 
+/// Per workgroup, whether any of its receivers reflects through the
+/// transfer atlas.
+fn glossy_workgroups(texels: &TexelData) -> Vec<bool> {
+    let Some(lobes) = texels.glossy_lobes.as_deref() else {
+        return vec![false; workgroups(texels.receivers.len()) as usize];
+    };
+    let glossy = |group: &[GlossyReceiver]| group.iter().any(|g| g.model != shared::GLOSSY_NONE);
+    lobes[..texels.receivers.len()].chunks(shared::GATHER_WORKGROUP_SIZE as usize).map(glossy).collect()
+}
+
+/// The workgroups a tile pass's gather dispatches at once: a region of
+/// the list (first entry, count), or all of them.
+#[derive(Debug, Clone, Copy)]
+pub struct GroupRun {
+    pub region: Option<(u32, u32)>,
+    /// Dispatched with the pipeline built without the transfer: none of
+    /// its workgroups has a glossy receiver.
+    pub plain: bool,
+}
+
+/// Texel-gather workgroups the passes ran.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct GatherWorkgroups {
+    /// Workgroups dispatched.
+    pub run: u64,
+    /// Of those, the ones that ran the transfer atlas's code.
+    pub transfer: u64,
+    /// Workgroups of every pass: what running all in every pass would be.
+    pub of: u64,
+}
+
 /// Whether a box seen by the orthographic tile pass `push` reaches within
 /// `margin` pixels of its tile.
 fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool {
@@ -184,9 +222,10 @@ pub struct TexelGather {
     /// The workgroups of each pass of a submission, one region per pass.
     groups: Buffer,
     boxes: Vec<(Vec3, Vec3)>,
-    list_tile_workgroups: bool,
-    /// Workgroups run, and the workgroups of every pass.
-    workgroups_run: [u64; 2],
+    /// Per workgroup, whether any of its receivers has a glossy lobe.
+    glossy_groups: Vec<bool>,
+    list_workgroups: bool,
+    workgroups_run: GatherWorkgroups,
     receivers: usize,
     directional: bool,
     direct_moments: bool,
@@ -194,15 +233,16 @@ pub struct TexelGather {
 
 impl TexelGather {
     /// Allocates the buffers of `memory` and uploads the receivers'
-    /// samples; `list_tile_workgroups`: tile passes run only the workgroups
-    /// that may lie in their tile. The pipelines come from
+    /// samples; `list_workgroups`: passes run only the workgroups they need,
+    /// the ones without a glossy receiver apart where the pass writes the
+    /// transfer atlas (the module doc). The pipelines come from
     /// [`TexelGather::build_pipelines`].
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
         memory: &TexelGatherMemory,
         texels: &TexelData,
-        list_tile_workgroups: bool,
+        list_workgroups: bool,
     ) -> Result<Self> {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
@@ -218,8 +258,9 @@ impl TexelGather {
             _samples: samples,
             groups: Buffer::new(device, memory.groups.buffer_desc())?,
             boxes: workgroup_boxes(&texels.receivers.samples, texels.receivers.len()),
-            list_tile_workgroups,
-            workgroups_run: [0; 2],
+            glossy_groups: glossy_workgroups(texels),
+            list_workgroups,
+            workgroups_run: GatherWorkgroups::default(),
             receivers: texels.receivers.len(),
             directional: memory.directional,
             direct_moments: memory.direct_moments,
@@ -232,14 +273,21 @@ impl TexelGather {
 
     /// Builds on `layout` a pipeline for each kind of pass among
     /// `pass_modes`, the `BundlePush::mode` of every pass the bake runs,
-    /// specialized for its `SPECIALIZED_MODE_BITS`.
+    /// specialized for its `SPECIALIZED_MODE_BITS`; and where transfer
+    /// passes run the workgroups without a glossy receiver apart, one
+    /// without the transfer for those.
     pub fn build_pipelines(
         &mut self,
         device: &Arc<Device>,
         layout: &PipelineLayout,
         pass_modes: impl Iterator<Item = u32>,
     ) -> Result<()> {
-        for bits in pass_modes.map(|mode| mode & shared::SPECIALIZED_MODE_BITS) {
+        let splits = self.splits_transfer();
+        let plain = |bits: u32| bits & !shared::MODE_FLAG_GLOSSY;
+        let kinds = pass_modes.map(|mode| mode & shared::SPECIALIZED_MODE_BITS);
+        let kinds: Vec<u32> =
+            kinds.flat_map(|bits| if splits { vec![bits, plain(bits)] } else { vec![bits] }).collect();
+        for bits in kinds {
             if self.pipelines.iter().all(|p| p.0 != bits) {
                 let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits)];
                 let pipeline = ComputePipeline::specialized(
@@ -260,63 +308,88 @@ impl TexelGather {
         vec![(shared::BINDING_TEXEL_SAMPLES, &self.sample_texels)]
     }
 
-    /// Lists, for each of a submission's tile passes that covers part of an
-    /// orthographic screen, the workgroups that may gather from it: the
-    /// first workgroup and count of its region of the list, or `None` to
-    /// run them all.
-    pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Option<(u32, u32)>>> {
+    /// Lists, for each of a submission's tile passes, the runs of
+    /// workgroups its gather dispatches: in a tile pass of an orthographic
+    /// screen, those that may gather from its tile; in a pass that writes
+    /// the transfer atlas, those without a glossy receiver apart, with the
+    /// pipeline built without the transfer.
+    pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Vec<GroupRun>>> {
         let all = self.boxes.len() as u32;
         let capacity = (self.groups.size() / 4) as u32;
         let mut list = Vec::new();
-        let regions = pushes
-            .iter()
-            .enumerate()
-            .map(|(slot, push)| {
-                let mode = push.mode & shared::MODE_MASK;
-                let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
-                let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
-                let first = slot as u32 * all;
-                if !self.list_tile_workgroups || !orthographic || !tiled || first + all > capacity {
-                    return None;
-                }
+        let mut runs = Vec::with_capacity(pushes.len());
+        for (slot, push) in pushes.iter().enumerate() {
+            let mode = push.mode & shared::MODE_MASK;
+            let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
+            let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
+            let by_tile = self.list_workgroups && orthographic && tiled;
+            let transfer = mode == shared::MODE_SAMPLE && push.mode & shared::MODE_FLAG_GLOSSY != 0;
+            let by_lobe = self.splits_transfer() && transfer;
+            let first = slot as u32 * all;
+            let pass_runs = if !(by_tile || by_lobe) || first + all > capacity {
+                vec![GroupRun { region: None, plain: false }]
+            } else {
                 list.resize(first as usize, 0);
                 // Two pixels: the search's one, and one for rounding.
-                list.extend((0..all).filter(|&g| box_near_tile(push, self.boxes[g as usize], 2.0)));
-                Some((first, list.len() as u32 - first))
-            })
-            .collect::<Vec<Option<(u32, u32)>>>();
-        for region in &regions {
-            self.workgroups_run[0] += u64::from(region.map_or(all, |(_, count)| count));
-            self.workgroups_run[1] += u64::from(all);
+                let near = |g: u32| !by_tile || box_near_tile(push, self.boxes[g as usize], 2.0);
+                let kinds: &[bool] = if by_lobe { &[true, false] } else { &[false] };
+                kinds
+                    .iter()
+                    .map(|&plain| {
+                        let start = list.len() as u32;
+                        let kind = |g: u32| !by_lobe || self.glossy_groups[g as usize] != plain;
+                        list.extend((0..all).filter(|&g| near(g) && kind(g)));
+                        GroupRun { region: Some((start, list.len() as u32 - start)), plain }
+                    })
+                    .collect()
+            };
+            for run in &pass_runs {
+                let count = u64::from(run.region.map_or(all, |(_, count)| count));
+                self.workgroups_run.run += count;
+                if transfer && !run.plain {
+                    self.workgroups_run.transfer += count;
+                }
+            }
+            self.workgroups_run.of += u64::from(all);
+            runs.push(pass_runs);
         }
         if !list.is_empty() {
             self.groups.write(bytemuck::cast_slice(&list))?;
         }
-        Ok(regions)
+        Ok(runs)
     }
 
-    /// Workgroups the passes so far ran, and the workgroups of all of them.
-    pub fn workgroups_run(&self) -> [u64; 2] {
+    /// Whether transfer passes run the workgroups without a glossy
+    /// receiver apart, with the pipeline built without the transfer.
+    fn splits_transfer(&self) -> bool {
+        self.list_workgroups && self.glossy_groups.contains(&false) && self.glossy_groups.contains(&true)
+    }
+
+    /// Workgroups the passes so far ran.
+    pub fn workgroups_run(&self) -> GatherWorkgroups {
         self.workgroups_run
     }
 
-    /// Records the gather of tile pass `push`, over the workgroups
-    /// `listed` names (from [`TexelGather::list_workgroups`]) or all.
+    /// Records the gather of tile pass `push`, over the runs of workgroups
+    /// [`TexelGather::list_workgroups`] made for it.
     pub fn record_listed(
         &self,
         recorder: &mut CommandRecorder<'_>,
         layout: &PipelineLayout,
         set: &DescriptorSet,
         push: &BundlePush,
-        listed: Option<(u32, u32)>,
+        runs: &[GroupRun],
     ) {
-        match listed {
-            Some((_, 0)) => {}
-            Some((first, count)) => {
-                let push = BundlePush { mode: push.mode | shared::MODE_FLAG_LISTED_GROUPS, ..*push };
-                recorder.dispatch_from(self.pipeline(&push), layout, set, bytemuck::bytes_of(&push), first, count);
+        for run in runs {
+            let mode = if run.plain { push.mode & !shared::MODE_FLAG_GLOSSY } else { push.mode };
+            match run.region {
+                Some((_, 0)) => {}
+                Some((first, count)) => {
+                    let push = BundlePush { mode: mode | shared::MODE_FLAG_LISTED_GROUPS, ..*push };
+                    recorder.dispatch_from(self.pipeline(&push), layout, set, bytemuck::bytes_of(&push), first, count);
+                }
+                None => self.record(recorder, layout, set, &BundlePush { mode, ..*push }),
             }
-            None => self.record(recorder, layout, set, push),
         }
     }
 
