@@ -283,7 +283,8 @@ fn tile_passes_gather_the_listed_workgroups_to_the_same_light() {
     // whose receivers may lie in the tile; it traces the very rays of the
     // untiled bake at the same spacing, so every receiver's light is the
     // same to the bit: directions, the sun's tile passes, and the point
-    // light's faces (which run every workgroup) alike.
+    // light's faces (which run the workgroups that reach into the face)
+    // alike.
     let mut scene = point_lit_room("listed_workgroups");
     scene.lights.push(sun(Vec3::new(0.3, -1.0, 0.2), 5.0));
     let settings = BakeSettings {
@@ -310,6 +311,11 @@ fn tile_passes_gather_the_listed_workgroups_to_the_same_light() {
     // to float rounding at tile edges.
     let untiled = bake_checked(&scene, &BakeSettings { bundle_resolution: Some(288), tiles: None, ..settings });
     assert_eq!(listed.stats.bundles.ray_spacing, untiled.stats.bundles.ray_spacing);
+    // Untiled, only the point light's faces are listed: each runs the
+    // workgroups that reach into it, not all six every workgroup.
+    let GatherWorkgroups { run, of, .. } = untiled.stats.bundles.gather_workgroups;
+    println!("untiled passes ran {run} of {of} gather workgroups");
+    assert!(run < of, "{run} of {of}");
     let near = |a: Vec3, b: Vec3| (a - b).length() <= 0.02 * b.length() + 1e-3;
     let far = (0..all.resolved.irradiance.len())
         .filter(|&r| !near(listed.resolved.irradiance[r], untiled.resolved.irradiance[r]))

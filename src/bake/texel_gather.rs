@@ -29,7 +29,13 @@
 //! (`MODE_FLAG_LISTED_GROUPS`, the list in a host-visible buffer, one
 //! region per pass of a submission). A workgroup left out holds no receiver
 //! whose pixel lies within one pixel of the tile, the most the gather's
-//! 3 × 3 search reaches, so the lightmaps are the same to the bit.
+//! 3 × 3 search reaches, so the lightmaps are the same to the bit. In the
+//! same way a point light's cube-face pass lists the workgroups whose box
+//! reaches into its face: a receiver gathers only from the face its sample
+//! lies in (on the Cornell box, whose emitter samples are point lights, the
+//! faces run 38% of the light passes' workgroups; every face's box test is
+//! exact but for float rounding, and the list holds every workgroup with a
+//! sample in the face).
 //!
 //! Being glossy is data, so a pass that writes the transfer atlas would run
 //! its code, masked, for every receiver. In those passes the workgroups
@@ -194,6 +200,22 @@ fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool
     })
 }
 
+/// Whether some point of a box may lie in the cube face of point-light
+/// pass `push` (`cube_face` in glsl/projection.glsl: face 2a + s holds the
+/// points whose axis a is the largest in magnitude, positive for s = 0).
+/// Exact for a box, whose coordinates vary independently, but for a
+/// margin of float rounding at the face's edges.
+fn box_in_cube_face(push: &BundlePush, (lo, hi): (Vec3, Vec3)) -> bool {
+    let light = Vec3::from_slice(&push.center_radius[..3]);
+    let (lo, hi) = (lo - light, hi - light);
+    let face = (push.direction_index % 6) as usize;
+    let axis = face / 2;
+    let reach = if face % 2 == 0 { hi[axis] } else { -lo[axis] };
+    let margin = 1e-4 * lo.abs().max(hi.abs()).max_element();
+    let nearest = |k: usize| if lo[k] <= 0.0 && hi[k] >= 0.0 { 0.0 } else { lo[k].abs().min(hi[k].abs()) };
+    (0..3).filter(|&k| k != axis).all(|k| reach + margin >= nearest(k))
+}
+
 /// The name of the gather pipeline specialized for the mode bits `bits`.
 fn pipeline_name(bits: u32) -> String {
     let mode = match bits & shared::MODE_MASK {
@@ -323,15 +345,19 @@ impl TexelGather {
             let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
             let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
             let by_tile = self.list_workgroups && orthographic && tiled;
+            let by_face = self.list_workgroups && mode == shared::MODE_POINT_FACE;
             let transfer = mode == shared::MODE_SAMPLE && push.mode & shared::MODE_FLAG_GLOSSY != 0;
             let by_lobe = self.splits_transfer() && transfer;
             let first = slot as u32 * all;
-            let pass_runs = if !(by_tile || by_lobe) || first + all > capacity {
+            let pass_runs = if !(by_tile || by_face || by_lobe) || first + all > capacity {
                 vec![GroupRun { region: None, plain: false }]
             } else {
                 list.resize(first as usize, 0);
                 // Two pixels: the search's one, and one for rounding.
-                let near = |g: u32| !by_tile || box_near_tile(push, self.boxes[g as usize], 2.0);
+                let near = |g: u32| {
+                    let group_box = self.boxes[g as usize];
+                    (!by_tile || box_near_tile(push, group_box, 2.0)) && (!by_face || box_in_cube_face(push, group_box))
+                };
                 let kinds: &[bool] = if by_lobe { &[true, false] } else { &[false] };
                 kinds
                     .iter()
