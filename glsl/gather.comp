@@ -79,10 +79,11 @@ layout(std430, set = 0, binding = BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS) buffe
 layout(std430, set = 0, binding = BINDING_GLOSSY_RECEIVERS) readonly buffer GlossyReceivers {
     GlossyReceiver glossy_receivers[];
 };
-// The pass's directions in order, then one of w = 0.
-layout(std430, set = 0, binding = BINDING_PASS_DIRECTIONS) readonly buffer PassDirections {
-    vec4 pass_directions[];
-};
+// The pass's directions in order, then one of w = 0; texels, as the
+// samples: a glossy receiver reads the directions of its whole history for
+// each direction (read as a storage buffer, that was a seventh of the
+// Cornell box's gather).
+layout(set = 0, binding = BINDING_PASS_DIRECTIONS) uniform samplerBuffer pass_directions;
 // Per glossy receiver, GLOSSY_HISTORY slots: the radiance it met along
 // direction k is in slot k mod GLOSSY_HISTORY, tagged k + 1.
 layout(std430, set = 0, binding = BINDING_GLOSSY_HISTORY) buffer GlossyHistory {
@@ -147,7 +148,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
     }
     uint k = bundle.direction_index;
     glossy_history[g.history + k % uint(GLOSSY_HISTORY)] = uvec2(pack_rgb9e5(radiance), k + 1u);
-    vec4 next_direction = pass_directions[k + 1u];
+    vec4 next_direction = texelFetch(pass_directions, int(k + 1u));
     if (next_direction.w == 0.0) {
         return;
     }
@@ -162,7 +163,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
         if (slot.y != j + 1u) {
             continue;
         }
-        vec3 d = pass_directions[j].xyz;
+        vec3 d = texelFetch(pass_directions, int(j)).xyz;
         vec3 wi = dot(d, ng) >= 0.0 ? d : -d;
         reflected += glossy_brdf(g, ns, wi, wo) * unpack_rgb9e5(slot.x) * max(dot(ns, wi), 0.0);
         samples += 1.0;

@@ -69,11 +69,13 @@ pub trait Gather {
     }
 }
 
-/// What each binding of the bake's set holds: the receivers' samples and
-/// the radiance cache are read as texels (glsl/gather.comp and
-/// glsl/radiance_cache.glsl say why), the rest as storage buffers.
+/// What each binding of the bake's set holds: the receivers' samples, the
+/// radiance cache and the pass's directions are read as texels
+/// (glsl/gather.comp and glsl/radiance_cache.glsl say why), the rest as
+/// storage buffers.
 fn bake_binding_kind(binding: u32) -> BindingKind {
-    if binding == shared::BINDING_TEXEL_SAMPLES || binding == shared::BINDING_RADIANCE_CACHE {
+    let texels = [shared::BINDING_TEXEL_SAMPLES, shared::BINDING_RADIANCE_CACHE, shared::BINDING_PASS_DIRECTIONS];
+    if texels.contains(&binding) {
         BindingKind::UniformTexelBuffer
     } else {
         BindingKind::StorageBuffer
@@ -374,6 +376,7 @@ impl<'a> BundleTracer<'a> {
         bindings.extend(gpu.transfer_atlas.bindings());
         let mut views = gpu.resources.texel_views();
         views.extend(gpu.texel_gather.texel_views());
+        views.extend(gpu.transfer_atlas.texel_views());
         let mut bound: Vec<(u32, BindingKind)> = bindings
             .iter()
             .map(|b| (b.0, BindingKind::StorageBuffer))

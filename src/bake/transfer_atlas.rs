@@ -16,7 +16,7 @@ use crate::bake::texels::TexelData;
 use crate::bake::tracer::PassState;
 use crate::error::Result;
 use crate::gpu::interface::GlossyReceiver;
-use crate::gpu::{shared, Buffer, CommandRecorder, Device, Submitter};
+use crate::gpu::{shared, Buffer, CommandRecorder, Device, Submitter, TexelView};
 
 /// The transfer atlas's buffers.
 #[derive(Debug, Clone)]
@@ -38,14 +38,20 @@ impl TransferAtlasMemory {
                 u64::from(settings.directions) + GLOSSY_WARM_UP as u64 + 1,
             )
         } else {
-            (0, 0, 0)
+            // One direction at least: a texel view is never empty.
+            (0, 0, 1)
         };
         let history = lobes.map_or(0, history_slots);
         TransferAtlasMemory {
             history: entry("glossy history", u64::from(history) * u64::from(shared::GLOSSY_HISTORY_SLOT_BYTES)),
             receivers: entry("glossy receivers", receivers * u64::from(shared::GLOSSY_RECEIVER_BYTES)),
             atlas: entry("transfer atlas", 2 * cache * u64::from(shared::TRANSFER_ENTRY_BYTES)),
-            directions: entry("pass directions", directions * u64::from(shared::PASS_DIRECTION_BYTES)),
+            directions: MemoryEntry::new(
+                "pass directions",
+                "transfer atlas",
+                directions * u64::from(shared::PASS_DIRECTION_BYTES),
+                BufferUse::StorageTexels,
+            ),
         }
     }
 
@@ -54,14 +60,19 @@ impl TransferAtlasMemory {
     }
 }
 
-/// The atlas's buffers on the device.
 /// The atlas's buffers in a checkpoint.
 const ATLAS: &str = "transfer atlas";
 const HISTORY: &str = "glossy history";
 
+/// The atlas's buffers on the device.
 pub struct TransferAtlas {
     receivers: Buffer,
     atlas: Buffer,
+    /// The pass's directions as vec4 texels, the gather's view of them:
+    /// every glossy receiver reads its whole history's directions for each
+    /// direction of a pass (glsl/gather.comp says why texels).
+    direction_texels: TexelView,
+    /// The pass's directions, read only through `direction_texels`.
     directions: Buffer,
     history: Buffer,
     active: bool,
@@ -79,10 +90,12 @@ impl TransferAtlas {
         if let Some(lobes) = lobes {
             submitter.upload(&receivers, bytemuck::cast_slice(lobes))?;
         }
+        let directions = Buffer::new(device, memory.directions.buffer_desc())?;
         Ok(TransferAtlas {
             receivers,
             atlas: Buffer::new(device, memory.atlas.buffer_desc())?,
-            directions: Buffer::new(device, memory.directions.buffer_desc())?,
+            direction_texels: TexelView::vec4s(device, &directions)?,
+            directions,
             history: Buffer::new(device, memory.history.buffer_desc())?,
             active: lobes.is_some(),
         })
@@ -124,8 +137,12 @@ impl TransferAtlas {
         vec![
             (shared::BINDING_GLOSSY_RECEIVERS, &self.receivers),
             (shared::BINDING_TRANSFER_ATLAS, &self.atlas),
-            (shared::BINDING_PASS_DIRECTIONS, &self.directions),
             (shared::BINDING_GLOSSY_HISTORY, &self.history),
         ]
+    }
+
+    /// The texel views the gather binds, by binding number.
+    pub fn texel_views(&self) -> Vec<(u32, &TexelView)> {
+        vec![(shared::BINDING_PASS_DIRECTIONS, &self.direction_texels)]
     }
 }
