@@ -8,6 +8,14 @@
 //! and displacement texels, and the alpha tests of cut-out materials
 //! (`glsl/cut_outs.glsl`).
 //!
+//! lavapipe runs both sides of a branch (`crate::bake::texel_gather`), so
+//! a fragment stage that may read the transfer atlas pays for its taps in
+//! every fragment. The device's index buffer therefore holds the base
+//! meshes' triangles without a glossy lobe first, drawn with a fragment
+//! stage specialized without the atlas, then the glossy ones with it (the
+//! host's `TexelData::indices` keeps the scene's order). The lists do not
+//! depend on the order fragments arrive in, so the lightmaps are the same.
+//!
 //! The fragment pool is exactly the size the user chose and is reached by
 //! its device address, so it may exceed the largest storage binding. Each
 //! pass's fragment count is copied to a host-visible log slot so that the
@@ -25,8 +33,8 @@ use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
-    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, GraphicsDesc, GraphicsPipeline, IndexedDraw,
-    PipelineLayout, Submitter, TessellationStages, TexelView,
+    shaders, shared, Buffer, CommandRecorder, DescriptorSet, Device, DrawRange, GraphicsDesc, GraphicsPipeline,
+    IndexedDraw, PipelineLayout, Submitter, TessellationStages, TexelView,
 };
 
 /// The bundle raster's buffers.
@@ -147,7 +155,11 @@ impl BundleMemory {
 /// The bundle raster: its pipeline and buffers.
 pub struct BundleResources {
     fragment_append: FragmentAppend,
+    /// The base meshes' triangles without a glossy lobe (all of them where
+    /// there is no `glossy_raster`).
     raster: GraphicsPipeline,
+    /// The base meshes' glossy triangles, from `glossy_indices_start`.
+    glossy_raster: Option<GraphicsPipeline>,
     /// Only when some material tessellates.
     tessellated_raster: Option<GraphicsPipeline>,
     pool: Buffer,
@@ -166,8 +178,21 @@ pub struct BundleResources {
     displacement: Buffer,
     cut_outs: Buffer,
     cut_out_texels: Buffer,
+    glossy_indices_start: usize,
     tessellated_indices_start: usize,
     tessellated_draws: Vec<IndexRange>,
+}
+
+/// The scene's indices with the base meshes' triangles whose provoking
+/// (first) vertex is glossy moved after the others, in order; and where
+/// they start.
+fn matte_then_glossy(texels: &TexelData) -> (Vec<u32>, usize) {
+    let (base, tessellated) = texels.indices.split_at(texels.tessellated_indices_start);
+    let glossy = |t: &&[u32]| texels.vertices[t[0] as usize].flags & shared::VERTEX_FLAG_GLOSSY != 0;
+    let (glossy, matte): (Vec<&[u32]>, Vec<&[u32]>) = base.chunks_exact(3).partition(glossy);
+    let glossy_start = matte.len() * 3;
+    let indices = matte.into_iter().chain(glossy).flatten().chain(tessellated).copied().collect();
+    (indices, glossy_start)
 }
 
 impl BundleResources {
@@ -193,7 +218,8 @@ impl BundleResources {
             Ok(buffer)
         };
         let vertices = with_data(submitter, &memory.vertices, bytemuck::cast_slice(&texels.vertices))?;
-        let indices = with_data(submitter, &memory.indices, bytemuck::cast_slice(&texels.indices))?;
+        let (raster_indices, glossy_indices_start) = matte_then_glossy(texels);
+        let indices = with_data(submitter, &memory.indices, bytemuck::cast_slice(&raster_indices))?;
         let lightmap_infos =
             with_data(submitter, &memory.lightmap_infos, bytemuck::cast_slice(&texels.lightmap_infos()))?;
         let lights = with_data(submitter, &memory.lights, bytemuck::cast_slice(lights))?;
@@ -215,9 +241,16 @@ impl BundleResources {
         let surfaces = if texels.cut_outs.params.is_empty() { 0 } else { shared::SURFACES_CUT_OUTS }
             | if texels.glossy_lobes.is_some() { shared::SURFACES_GLOSSY } else { 0 };
         let fragment_constants = [(shared::SPECIALIZATION_BUNDLE_SURFACES, surfaces)];
+        let matte_constants = [(shared::SPECIALIZATION_BUNDLE_SURFACES, surfaces & !shared::SURFACES_GLOSSY)];
+        let glossy_split = surfaces & shared::SURFACES_GLOSSY != 0
+            && (1..texels.tessellated_indices_start).contains(&glossy_indices_start);
         let desc = GraphicsDesc {
-            fragment_constants: &fragment_constants,
+            fragment_constants: if glossy_split { &matte_constants } else { &fragment_constants },
             ..GraphicsDesc::attachmentless("trace bundle", shaders::BUNDLE_VERT, fragment_stage)
+        };
+        let glossy_desc = GraphicsDesc {
+            fragment_constants: &fragment_constants,
+            ..GraphicsDesc::attachmentless("trace glossy bundle", shaders::BUNDLE_VERT, fragment_stage)
         };
         let tessellated_desc = GraphicsDesc {
             vertex: shaders::BUNDLE_PATCH_VERT,
@@ -232,6 +265,7 @@ impl BundleResources {
         Ok(BundleResources {
             fragment_append,
             raster: GraphicsPipeline::new(device, layout, &desc)?,
+            glossy_raster: glossy_split.then(|| GraphicsPipeline::new(device, layout, &glossy_desc)).transpose()?,
             tessellated_raster: (!texels.tessellated_draws.is_empty())
                 .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
                 .transpose()?,
@@ -250,6 +284,7 @@ impl BundleResources {
             displacement,
             cut_outs,
             cut_out_texels,
+            glossy_indices_start,
             tessellated_indices_start: texels.tessellated_indices_start,
             tessellated_draws: texels.tessellated_draws.clone(),
         })
@@ -313,12 +348,17 @@ impl BundleResources {
         set: &DescriptorSet,
         push: &BundlePush,
     ) {
-        let ranges = draw_ranges(
+        let mut ranges = draw_ranges(
             self.tessellated_indices_start,
             &self.tessellated_draws,
             &self.raster,
             self.tessellated_raster.as_ref(),
         );
+        if let Some(pipeline) = &self.glossy_raster {
+            let (start, end) = (self.glossy_indices_start as u32, self.tessellated_indices_start as u32);
+            ranges[0].index_count = start;
+            ranges.insert(1, DrawRange { pipeline, first_index: start, index_count: end - start });
+        }
         let draw = IndexedDraw {
             layout,
             set,
