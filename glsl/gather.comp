@@ -86,9 +86,9 @@ layout(std430, set = 0, binding = BINDING_GLOSSY_RECEIVERS) readonly buffer Glos
 layout(set = 0, binding = BINDING_PASS_DIRECTIONS) uniform samplerBuffer pass_directions;
 // Per glossy receiver, GLOSSY_HISTORY slots: the radiance it met along
 // direction k is in slot k mod GLOSSY_HISTORY, tagged k + 1.
-layout(std430, set = 0, binding = BINDING_GLOSSY_HISTORY) buffer GlossyHistory {
-    uvec2 glossy_history[];
-};
+// A storage texel buffer, for the same reason as the directions: each
+// glossy receiver reads its whole history for every direction.
+layout(set = 0, binding = BINDING_GLOSSY_HISTORY, rg32ui) uniform uimageBuffer glossy_history;
 
 const int TEXELS_PER_SAMPLE = TEXEL_SAMPLE_BYTES / 16;
 
@@ -147,7 +147,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
         return;
     }
     uint k = bundle.direction_index;
-    glossy_history[g.history + k % uint(GLOSSY_HISTORY)] = uvec2(pack_rgb9e5(radiance), k + 1u);
+    imageStore(glossy_history, int(g.history + k % uint(GLOSSY_HISTORY)), uvec4(pack_rgb9e5(radiance), k + 1u, 0u, 0u));
     vec4 next_direction = texelFetch(pass_directions, int(k + 1u));
     if (next_direction.w == 0.0) {
         return;
@@ -159,7 +159,7 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
     vec3 reflected = vec3(0.0);
     float samples = 0.0;
     for (uint j = first; j <= k; ++j) {
-        uvec2 slot = glossy_history[g.history + j % uint(GLOSSY_HISTORY)];
+        uvec2 slot = imageLoad(glossy_history, int(g.history + j % uint(GLOSSY_HISTORY))).xy;
         if (slot.y != j + 1u) {
             continue;
         }

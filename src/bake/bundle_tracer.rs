@@ -71,12 +71,15 @@ pub trait Gather {
 
 /// What each binding of the bake's set holds: the receivers' samples, the
 /// radiance cache and the pass's directions are read as texels
-/// (glsl/gather.comp and glsl/radiance_cache.glsl say why), the rest as
-/// storage buffers.
+/// (glsl/gather.comp and glsl/radiance_cache.glsl say why), the glossy
+/// receivers' histories, which the gather also writes, as a storage texel
+/// buffer, the rest as storage buffers.
 fn bake_binding_kind(binding: u32) -> BindingKind {
     let texels = [shared::BINDING_TEXEL_SAMPLES, shared::BINDING_RADIANCE_CACHE, shared::BINDING_PASS_DIRECTIONS];
     if texels.contains(&binding) {
         BindingKind::UniformTexelBuffer
+    } else if binding == shared::BINDING_GLOSSY_HISTORY {
+        BindingKind::StorageTexelBuffer
     } else {
         BindingKind::StorageBuffer
     }
@@ -380,7 +383,7 @@ impl<'a> BundleTracer<'a> {
         let mut bound: Vec<(u32, BindingKind)> = bindings
             .iter()
             .map(|b| (b.0, BindingKind::StorageBuffer))
-            .chain(views.iter().map(|v| (v.0, BindingKind::UniformTexelBuffer)))
+            .chain(views.iter().map(|v| (v.0, v.1.kind)))
             .collect();
         bound.sort_unstable_by_key(|b| b.0);
         if bound != binding_kinds {

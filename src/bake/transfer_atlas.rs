@@ -41,9 +41,15 @@ impl TransferAtlasMemory {
             // One direction at least: a texel view is never empty.
             (0, 0, 1)
         };
-        let history = lobes.map_or(0, history_slots);
+        // One slot at least: a texel view is never empty.
+        let history = lobes.map_or(0, history_slots).max(1);
         TransferAtlasMemory {
-            history: entry("glossy history", u64::from(history) * u64::from(shared::GLOSSY_HISTORY_SLOT_BYTES)),
+            history: MemoryEntry::new(
+                "glossy history",
+                "transfer atlas",
+                u64::from(history) * u64::from(shared::GLOSSY_HISTORY_SLOT_BYTES),
+                BufferUse::StorageTexels,
+            ),
             receivers: entry("glossy receivers", receivers * u64::from(shared::GLOSSY_RECEIVER_BYTES)),
             atlas: entry("transfer atlas", 2 * cache * u64::from(shared::TRANSFER_ENTRY_BYTES)),
             directions: MemoryEntry::new(
@@ -74,6 +80,8 @@ pub struct TransferAtlas {
     direction_texels: TexelView,
     /// The pass's directions, read only through `direction_texels`.
     directions: Buffer,
+    /// The histories as texels of two words, the gather's view of them.
+    history_texels: TexelView,
     history: Buffer,
     active: bool,
 }
@@ -91,12 +99,14 @@ impl TransferAtlas {
             submitter.upload(&receivers, bytemuck::cast_slice(lobes))?;
         }
         let directions = Buffer::new(device, memory.directions.buffer_desc())?;
+        let history = Buffer::new(device, memory.history.buffer_desc())?;
         Ok(TransferAtlas {
             receivers,
             atlas: Buffer::new(device, memory.atlas.buffer_desc())?,
             direction_texels: TexelView::vec4s(device, &directions)?,
             directions,
-            history: Buffer::new(device, memory.history.buffer_desc())?,
+            history_texels: TexelView::uvec2s_storage(device, &history)?,
+            history,
             active: lobes.is_some(),
         })
     }
@@ -134,15 +144,14 @@ impl TransferAtlas {
     }
 
     pub fn bindings(&self) -> Vec<(u32, &Buffer)> {
-        vec![
-            (shared::BINDING_GLOSSY_RECEIVERS, &self.receivers),
-            (shared::BINDING_TRANSFER_ATLAS, &self.atlas),
-            (shared::BINDING_GLOSSY_HISTORY, &self.history),
-        ]
+        vec![(shared::BINDING_GLOSSY_RECEIVERS, &self.receivers), (shared::BINDING_TRANSFER_ATLAS, &self.atlas)]
     }
 
     /// The texel views the gather binds, by binding number.
     pub fn texel_views(&self) -> Vec<(u32, &TexelView)> {
-        vec![(shared::BINDING_PASS_DIRECTIONS, &self.direction_texels)]
+        vec![
+            (shared::BINDING_PASS_DIRECTIONS, &self.direction_texels),
+            (shared::BINDING_GLOSSY_HISTORY, &self.history_texels),
+        ]
     }
 }

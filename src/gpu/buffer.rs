@@ -12,6 +12,7 @@ use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
 use crate::error::{vulkan_error, BakeError, Result};
+use crate::gpu::descriptor::BindingKind;
 use crate::gpu::device::Device;
 
 /// Where a buffer's memory lives, by how it is used.
@@ -74,11 +75,11 @@ impl BufferDesc {
         }
     }
 
-    /// A device-local storage buffer that shaders also read as a texel
+    /// A device-local storage buffer that shaders also reach as a texel
     /// buffer (through a [`TexelView`]).
     pub fn storage_texels(name: impl Into<String>, size: u64) -> Self {
         let mut desc = BufferDesc::storage(name, size);
-        desc.usage |= vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+        desc.usage |= vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER | vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER;
         desc
     }
 
@@ -188,23 +189,40 @@ impl Buffer {
 }
 
 /// A view of a whole buffer as texels of one format, for a uniform texel
-/// buffer binding (`samplerBuffer`). The buffer must outlive it: its owner
-/// declares the view before the buffer, so that it drops first.
+/// buffer binding (`samplerBuffer`, read only) or a storage one
+/// (`imageBuffer`). The buffer must outlive it: its owner declares the view
+/// before the buffer, so that it drops first.
 pub struct TexelView {
     pub raw: vk::BufferView,
+    /// The binding it is written to.
+    pub kind: BindingKind,
     device: Arc<Device>,
 }
 
 impl TexelView {
-    /// `buffer`, created `storage_texels`, as vec4 texels of 32-bit floats.
+    /// `buffer`, created `storage_texels`, as vec4 texels of 32-bit floats
+    /// that shaders read.
     pub fn vec4s(device: &Arc<Device>, buffer: &Buffer) -> Result<Self> {
-        Self::new(device, buffer, vk::Format::R32G32B32A32_SFLOAT, 16)
+        Self::new(device, buffer, vk::Format::R32G32B32A32_SFLOAT, 16, BindingKind::UniformTexelBuffer)
+    }
+
+    /// `buffer`, created `storage_texels`, as texels of two 32-bit unsigned
+    /// integers that shaders read and write (a format every device supports
+    /// for storage texel buffers).
+    pub fn uvec2s_storage(device: &Arc<Device>, buffer: &Buffer) -> Result<Self> {
+        Self::new(device, buffer, vk::Format::R32G32_UINT, 8, BindingKind::StorageTexelBuffer)
     }
 
     /// `buffer`, created `storage_texels`, as texels of `format`
     /// (`texel_bytes` each); refused where the device's texel buffers hold
     /// fewer texels than that.
-    fn new(device: &Arc<Device>, buffer: &Buffer, format: vk::Format, texel_bytes: u64) -> Result<Self> {
+    fn new(
+        device: &Arc<Device>,
+        buffer: &Buffer,
+        format: vk::Format,
+        texel_bytes: u64,
+        kind: BindingKind,
+    ) -> Result<Self> {
         let name = format!("{} texels", buffer.desc.name);
         let texels = buffer.size().max(4) / texel_bytes;
         let limit = u64::from(device.info.max_texel_buffer_elements);
@@ -218,13 +236,13 @@ impl TexelView {
         }
         let create_info =
             vk::BufferViewCreateInfo::default().buffer(buffer.raw).format(format).offset(0).range(texels * texel_bytes);
-        // SAFETY: the buffer is live and was created with
-        // UNIFORM_TEXEL_BUFFER usage; the range lies within it and within
+        // SAFETY: the buffer is live and was created with both texel
+        // buffer usages; the range lies within it and within
         // the device's limit; the handle goes straight into `TexelView`.
         let raw = unsafe { device.raw.create_buffer_view(&create_info, None) }
             .map_err(vulkan_error("vkCreateBufferView", &name))?;
         device.set_name(raw, &name);
-        Ok(TexelView { raw, device: device.clone() })
+        Ok(TexelView { raw, kind, device: device.clone() })
     }
 }
 

@@ -1,10 +1,11 @@
 //! Descriptor set layouts and sets, bound by explicit binding number.
 //!
 //! The bake uses one set shared by all its stages, of storage buffers and
-//! uniform texel buffers (read-only data that lavapipe then fetches with
-//! vector loads, where it reads a storage buffer lane by lane); each buffer
-//! or view is written to the binding number that `glsl/shared.glsl` gives
-//! it, never by call order.
+//! texel buffers (data that lavapipe then fetches with vector loads, where
+//! it reads a storage buffer lane by lane: uniform ones for what shaders
+//! only read, storage ones for what they also write); each buffer or view
+//! is written to the binding number that `glsl/shared.glsl` gives it, never
+//! by call order.
 
 use std::sync::Arc;
 
@@ -18,14 +19,21 @@ use crate::gpu::device::Device;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BindingKind {
     StorageBuffer,
+    /// `samplerBuffer` and the like: read only.
     UniformTexelBuffer,
+    /// `imageBuffer` and the like: read and written.
+    StorageTexelBuffer,
 }
 
 impl BindingKind {
+    const ALL: [BindingKind; 3] =
+        [BindingKind::StorageBuffer, BindingKind::UniformTexelBuffer, BindingKind::StorageTexelBuffer];
+
     fn descriptor_type(self) -> vk::DescriptorType {
         match self {
             BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
             BindingKind::UniformTexelBuffer => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+            BindingKind::StorageTexelBuffer => vk::DescriptorType::STORAGE_TEXEL_BUFFER,
         }
     }
 }
@@ -81,7 +89,7 @@ pub struct DescriptorSet {
 
 impl DescriptorSet {
     pub fn new(device: &Arc<Device>, name: &str, layout: &DescriptorSetLayout) -> Result<Self> {
-        let pool_sizes: Vec<vk::DescriptorPoolSize> = [BindingKind::StorageBuffer, BindingKind::UniformTexelBuffer]
+        let pool_sizes: Vec<vk::DescriptorPoolSize> = BindingKind::ALL
             .into_iter()
             .map(|kind| (kind, layout.bindings.iter().filter(|b| b.1 == kind).count() as u32))
             .filter(|&(_, count)| count > 0)
@@ -123,10 +131,7 @@ impl DescriptorSet {
         };
         let buffer_writes =
             buffers.iter().zip(&infos).map(|((b, _), info)| write(*b, BindingKind::StorageBuffer).buffer_info(info));
-        let view_writes = views
-            .iter()
-            .zip(&handles)
-            .map(|((b, _), h)| write(*b, BindingKind::UniformTexelBuffer).texel_buffer_view(h));
+        let view_writes = views.iter().zip(&handles).map(|((b, view), h)| write(*b, view.kind).texel_buffer_view(h));
         let writes: Vec<_> = buffer_writes.chain(view_writes).collect();
         // SAFETY: the set is not in use by any pending command buffer when
         // it is written (the bake writes it before recording), and the
