@@ -447,6 +447,20 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
     grid
 }
 
+/// The side of the square blocks receivers are listed in.
+const RECEIVER_BLOCK: u32 = 8;
+
+/// Where lightmap cell `cell` of a lightmap `width` wide comes in the
+/// receivers: by blocks of `RECEIVER_BLOCK`² texels, row by row within
+/// each. A gather workgroup (64 receivers) is then a square of its chart
+/// rather than a run along one row, and its box, by which the gather lists
+/// the workgroups of a tile, cube face or glossy lobe, as small as its
+/// texels allow.
+fn block_order(cell: u32, width: u32) -> (u32, u32, u32, u32) {
+    let (x, y) = (cell % width, cell / width);
+    (y / RECEIVER_BLOCK, x / RECEIVER_BLOCK, y % RECEIVER_BLOCK, x % RECEIVER_BLOCK)
+}
+
 /// Bake stage "rasterize texels": lays out the lightmaps and lists every
 /// receiver with its footprint samples and material, and builds the bundle
 /// geometry.
@@ -481,8 +495,10 @@ pub fn rasterize_split(
         let lightmap_index = lightmaps.len() as u32;
         lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area, role });
         let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator, cut_outs: &cut_outs };
-        let grid = rasterize_lightmap(&surface, uv, width, height);
-        for (cell, footprint) in grid.into_iter().enumerate() {
+        let mut grid: Vec<(usize, TexelFootprint)> =
+            rasterize_lightmap(&surface, uv, width, height).into_iter().enumerate().collect();
+        grid.sort_by_key(|&(cell, _)| block_order(cell as u32, width));
+        for (cell, footprint) in grid {
             let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
             let cache_index = cache_len + cell as u32;
             let count = footprint.covered.count_ones();
