@@ -8,7 +8,9 @@
 //! directional lightmaps, two more of the radiance's moments, the same way.
 //! Each pass dispatches one invocation per receiver,
 //! `BundlePush::texel_count` of them, in workgroups of
-//! `GATHER_WORKGROUP_SIZE` consecutive receivers.
+//! `GATHER_WORKGROUP_SIZE` consecutive receivers, which are listed by
+//! 8 × 8 blocks of their lightmap (`crate::bake::texels`), so that a
+//! workgroup is a square of its chart.
 //!
 //! lavapipe (Mesa 22) runs both sides of every branch, masked, however
 //! uniform its condition; only loops end early. So a pipeline that held
@@ -33,7 +35,7 @@
 //! same way a point light's cube-face pass lists the workgroups whose box
 //! reaches into its face: a receiver gathers only from the face its sample
 //! lies in (on the Cornell box, whose emitter samples are point lights, the
-//! faces run 38% of the light passes' workgroups; every face's box test is
+//! faces run 24% of the light passes' workgroups; every face's box test is
 //! exact but for float rounding, and the list holds every workgroup with a
 //! sample in the face).
 //!
