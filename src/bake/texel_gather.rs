@@ -334,7 +334,8 @@ impl TexelGather {
 
     /// Lists, for each of a submission's tile passes, the runs of
     /// workgroups its gather dispatches: in a tile pass of an orthographic
-    /// screen, those that may gather from its tile; in a pass that writes
+    /// screen, those that may gather from its tile; in a point light's
+    /// cube-face pass, those whose box reaches into the face; in a pass that writes
     /// the transfer atlas, those without a glossy receiver apart, with the
     /// pipeline built without the transfer.
     pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Vec<GroupRun>>> {
