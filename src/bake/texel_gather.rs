@@ -335,14 +335,15 @@ impl TexelGather {
     /// Lists, for each of a submission's tile passes, the runs of
     /// workgroups its gather dispatches: in a tile pass of an orthographic
     /// screen, those that may gather from its tile; in a point light's
-    /// cube-face pass, those whose box reaches into the face; in a pass that writes
-    /// the transfer atlas, those without a glossy receiver apart, with the
-    /// pipeline built without the transfer.
+    /// cube-face pass, those whose box reaches into the face; in a pass
+    /// that writes the transfer atlas, those without a glossy receiver
+    /// apart, with the pipeline built without the transfer.
     pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Vec<GroupRun>>> {
         let all = self.boxes.len() as u32;
         let capacity = (self.groups.size() / 4) as u32;
         let mut list = Vec::new();
         let mut runs = Vec::with_capacity(pushes.len());
+        let splits_transfer = self.splits_transfer();
         for (slot, push) in pushes.iter().enumerate() {
             let mode = push.mode & shared::MODE_MASK;
             let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
@@ -350,7 +351,7 @@ impl TexelGather {
             let by_tile = self.list_workgroups && orthographic && tiled;
             let by_face = self.list_workgroups && mode == shared::MODE_POINT_FACE;
             let transfer = mode == shared::MODE_SAMPLE && push.mode & shared::MODE_FLAG_GLOSSY != 0;
-            let by_lobe = self.splits_transfer() && transfer;
+            let by_lobe = splits_transfer && transfer;
             let first = slot as u32 * all;
             let pass_runs = if !(by_tile || by_face || by_lobe) || first + all > capacity {
                 vec![GroupRun { region: None, plain: false }]
