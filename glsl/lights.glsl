@@ -69,19 +69,26 @@ vec3 triangle_irradiance_vector(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
 // The irradiance vector per unit intensity a light gives, unshadowed, at
 // `x` whose hemisphere is that of `n`, `rel` = x minus the light's
 // position: the falloff toward the light for a punctual light; for an
-// emitter sample its share of its triangle's Φ, on the side it emits to
+// emitter sample its share of its patch's Φ, on the side it emits to
 // (as `light_irradiance_vector` in src/bake/lights.rs). The irradiance is
 // its dot product with the normal.
 vec3 light_irradiance_vector(LightParams light, vec3 x, vec3 n, vec3 rel) {
     float weight = light.emitter_corner_weight.w;
     if (weight > 0.0) {
-        // In front of the sample, which sits just off its triangle's plane:
-        // a receiver on that plane (the emitter's own texels) gets nothing.
+        // In front of the sample, which sits just off its patch's plane: a
+        // receiver on that plane (the emitter's own texels) gets nothing.
         if (dot(light.direction_cos_outer.xyz, rel) <= 0.0) {
             return vec3(0.0);
         }
         vec3 c0 = light.emitter_corner_weight.xyz;
-        return weight * triangle_irradiance_vector(x, n, c0, light.emitter_corner_area.xyz, light.emitter_corner.xyz);
+        vec3 c1 = light.emitter_corner_area.xyz;
+        vec3 c2 = light.emitter_corner.xyz;
+        vec3 phi = triangle_irradiance_vector(x, n, c0, c1, c2);
+        if (light.emitter_corner.w > 0.0) {
+            // A parallelogram: its second triangle lies across c1–c2.
+            phi += triangle_irradiance_vector(x, n, c1, c1 + c2 - c0, c2);
+        }
+        return weight * phi;
     }
     return -normalize(rel) * point_light_falloff(light, rel);
 }

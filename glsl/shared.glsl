@@ -264,8 +264,10 @@ struct LightParams {
     vec4 position_range;      // xyz; w = range, 0 for none
     vec4 direction_cos_outer; // xyz travel direction; w = cos(outer cone), -2 for a point light
     vec4 intensity_cos_inner; // rgb candela (an emitter sample: radiance); w = cos(inner cone)
-    // An emitter sample's triangle: three corners; w = the share of it
-    // the sample carries (0 for a punctual light), then that share's area.
+    // An emitter sample's patch: three corners; w = the share of it the
+    // sample carries (0 for a punctual light), then that share's area,
+    // then 1 for a parallelogram (the fourth corner across the first), 0
+    // for a triangle.
     vec4 emitter_corner_weight;
     vec4 emitter_corner_area;
     vec4 emitter_corner;

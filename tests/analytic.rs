@@ -21,6 +21,7 @@ scene_by_backend_matrix!(
     patch_under_parallel_square_occluder_matches_view_factor,
     point_light_gives_i_cos_over_d_squared,
     small_square_emitter_gives_its_view_factor,
+    strip_of_many_emitting_triangles_gives_its_view_factor,
 );
 
 fn settings_for(backend: Backend) -> BakeSettings {
@@ -216,6 +217,60 @@ fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
     assert!(worst < 0.01);
 }
 
+/// Irradiance from the rectangle [x0, x0 + a] × [z0, z0 + b] of radiance
+/// `le`, parallel to the floor at height h above the floor point
+/// (px, pz): the corner view factor is odd in a and b, so the rectangle
+/// anywhere above the point is four of them.
+fn rectangle_irradiance(le: f32, (px, pz): (f32, f32), (x0, z0): (f32, f32), (a, b): (f32, f32), h: f32) -> f32 {
+    let (x0, z0) = (x0 - px, z0 - pz);
+    let (x1, z1) = (x0 + a, z0 + b);
+    let f = |a, b| corner_view_factor(a, b, h);
+    le * std::f32::consts::PI * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
+}
+
+/// A 2 m × 4 cm emitting strip (Le = 3, facing down) 25 cm above a floor,
+/// made of 400 triangles, more than its 48 samples: its triangles are
+/// merged into patches that tile it, and the floor receives the strip's
+/// view factor at every texel, beside it as under it, where the direction
+/// bundles would meet it in at most 5% of their directions (under its
+/// middle) and streak. Unmerged, it would stay with the bundles.
+fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
+    let dir = test_dir(&format!("strip_emitter_{backend:?}"));
+    let (le, h, length, width) = (3.0f32, 0.25f32, 2.0f32, 0.04f32);
+    let corner = Vec3::new(-1.0, h, -0.02);
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-1.5, 0.0, 0.75), Vec3::X * 3.0, Vec3::Z * -1.5, MaterialSpec::diffuse(0.5));
+    let strip =
+        MeshSpec::strip("strip", corner, Vec3::X * length, Vec3::Z * width, 200, MaterialSpec::emitter(0.0, le))
+            .without_lightmap();
+    let scene = Scene::load(&write_gltf(&dir, "strip_emitter", &[floor, strip]), 1).unwrap();
+    let output = bake_checked(&scene, &settings_for(backend));
+    let record = &output.stats.emitters[0];
+    assert!(record.samples > 0, "the strip is sampled: {record:?}");
+    assert!(record.patches <= record.samples as usize && record.elements == 400, "merged: {record:?}");
+    let (mut worst, mut sum, mut analytic_sum) = (0f32, 0f64, 0f64);
+    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+            continue;
+        }
+        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
+            .iter()
+            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), (corner.x, corner.z), (length, width), h))
+            .sum::<f32>()
+            / 4.0;
+        let e = output.resolved.irradiance[r].x;
+        worst = worst.max((e - analytic).abs() / analytic);
+        (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
+    }
+    println!(
+        "{backend:?} strip emitter, {} samples on {} patches: worst texel error {worst:.6}, mean ratio {:.6}",
+        record.samples,
+        record.patches,
+        sum / analytic_sum
+    );
+    assert!(worst < 0.01);
+}
+
 /// A 0.5 m square emitter (Le = 2, one-sided, facing down) 1 m above a
 /// floor, sampled as a light: under it the floor receives the rectangle's
 /// view factor, π·Le·F, at every texel, where direction bundles alone
@@ -239,14 +294,7 @@ fn small_square_emitter_gives_its_view_factor(backend: Backend) {
         }
         let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
             .iter()
-            .map(|s| {
-                let (x0, z0) = (corner.x - s.position[0], corner.z - s.position[2]);
-                let (x1, z1) = (x0 + side, z0 + side);
-                // The corner view factor is odd in a and b: the
-                // rectangle anywhere above the point is four of them.
-                let f = |a, b| corner_view_factor(a, b, h);
-                le * std::f32::consts::PI * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
-            })
+            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), (corner.x, corner.z), (side, side), h))
             .sum::<f32>()
             / 4.0;
         worst = worst.max((output.resolved.irradiance[r].x - analytic).abs() / analytic);

@@ -15,40 +15,55 @@
 //! measured per element (a triangle; for textured emission, sub-triangles
 //! about [`ELEMENT_TEXELS`] texels of the emissive texture across, or the
 //! whole triangle where the texture emits evenly over it). It is sampled
-//! when all three hold:
+//! when both hold:
 //! - it subtends at most [`MAX_SAMPLED_HEMISPHERE`] of the hemisphere seen
 //!   from across the scene, `A / (2π r²)` with r the scene's bounding
 //!   radius: a larger emitter is met by enough bundles (at 10% and 1,200
 //!   directions, about 120 of them);
 //! - it carries at least [`MIN_POWER_SHARE`] of all emitted power: a dimmer
-//!   one adds little noise, and its light passes would cost more than it;
-//! - it has no more elements than the samples its power earns it: then
-//!   every element gets a sample of its own. An emitter spread thinly over
-//!   many (the LED strips of a texture mask) would get isolated samples
-//!   that print spots along it, worse than the bundles' noise.
+//!   one adds little noise, and its light passes would cost more than it.
+//!
+//! **Patches.** Each sample stands for a patch of its emitter. Where an
+//! emitter has no more elements than the samples its power earns it, every
+//! element is a patch. Where it has more (the LED strips of a texture mask:
+//! a quarter of a million elements a few millimetres across in
+//! `vr-gallery`), its elements are merged, per plane, into as many patches
+//! as it has samples: the patch with the most power × length is split in
+//! two at the power median of its elements along its longer side, until
+//! there are enough. A merged patch is the rectangle, along its elements'
+//! principal axis, that bounds those of them brighter than
+//! [`BRIGHT_SHARE`] of its brightest, and it emits their power evenly over
+//! it: the mask's detail within a patch is blurred, its power kept, and a
+//! receiver beside a strip still gets the exact light of a strip. (Isolated
+//! samples on the elements would print spots along it; the direction
+//! bundles alone, streaks across the room.) A plane with less than
+//! [`MIN_POWER_SHARE`] of the emitter's power, or past the most powerful
+//! planes that its samples can give a patch each, stays with the bundles
+//! (its triangles' emission stays in the radiance cache); an emitter left
+//! with no plane stays with them whole.
 //!
 //! **Samples.** `--emitter-samples` are split over the sampled emitters in
 //! proportion to power, at least [`MIN_SAMPLES`] each. Within an emitter
-//! every element gets its share by weight, area × luminance × (u +
-//! [`USEFULNESS_FLOOR`]), and at least one, u being the share of
-//! [`USEFULNESS_RAYS`] cosine rays from its triangle that meet the front
-//! of a surface (the top of a ceiling lamp, flush with the ceiling, lights
-//! nothing); the floor keeps every element in. The points are uniform in
-//! their element, stratified.
+//! every patch gets its share by weight, power × (u + [`USEFULNESS_FLOOR`]),
+//! and at least one, u being the power-weighted share of
+//! [`USEFULNESS_RAYS`] cosine rays from its elements' triangles that meet
+//! the front of a surface (the top of a ceiling lamp, flush with the
+//! ceiling, lights nothing); the floor keeps every patch in. A patch's
+//! points are stratified by power over its elements, uniform in each.
 //!
 //! **What a sample carries.** A sample is a light that stands for a share
-//! w = 1/k of its element's light, one of k samples on it. A receiver adds w times
-//! the element's exact unshadowed irradiance, Lambert's polygon formula
-//! clipped to its hemisphere (`triangle_irradiance`), where the sample's
-//! point is visible. That is exact where the whole element is visible,
-//! however near (a 1 cm strip beside the ceiling it lights), and its
-//! shadows are the average of the samples' hard shadows. An element with
-//! four samples or more lights each footprint sample of a texel with every
-//! fourth of them in turn, as the direction gather does, a quarter of the
-//! work; one with fewer lights all four, so that its few samples do not
-//! print a pattern along it.
+//! w = 1/k of its patch's light, one of k samples on it. A receiver adds w
+//! times the patch's exact unshadowed irradiance, Lambert's polygon formula
+//! clipped to its hemisphere (`triangle_irradiance`, over the patch's one
+//! or two triangles), where the sample's point is visible. That is exact
+//! where the whole patch is visible, however near (a 1 cm strip beside the
+//! ceiling it lights), and its shadows are the average of the samples'
+//! hard shadows. A patch with four samples or more lights each footprint
+//! sample of a texel with every fourth of them in turn, as the direction
+//! gather does, a quarter of the work; one with fewer lights all four, so
+//! that its few samples do not print a pattern along it.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -58,7 +73,7 @@ use serde::Serialize;
 use crate::bake::scene_bvh::{cosine_direction, SceneBvh};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::{bounding_sphere, TexelData};
-use crate::scene::{LightKind, MeshInstance, PunctualLight, Scene};
+use crate::scene::{EmitterPatch, LightKind, MeshInstance, PunctualLight, Scene};
 
 /// Emitters that subtend more of the hemisphere than this, seen from the
 /// scene's bounding radius, stay with the direction bundles.
@@ -85,6 +100,17 @@ const MAX_SUBDIVISION: u32 = 7;
 /// The rule of the emitters sampled as lights.
 const SAMPLED: &str = "sampled: small and bright";
 
+/// The rule of those whose elements are merged into patches.
+const MERGED: &str = "sampled: small and bright, its elements merged into patches";
+
+/// A merged patch bounds the elements at least this share as bright as
+/// its brightest: the faint halo of a soft mask does not widen it.
+pub const BRIGHT_SHARE: f32 = 0.01;
+
+/// Elements whose normals agree to this and whose planes lie within this
+/// share of the scene's radius of each other lie in one plane.
+const PLANE_TOLERANCE: f32 = 1e-3;
+
 /// Rays per triangle that measure which of its elements light anything.
 pub const USEFULNESS_RAYS: u32 = 16;
 
@@ -106,6 +132,14 @@ pub struct EmitterRecord {
     pub hemisphere_share: f32,
     /// Light samples on it; 0 when the direction bundles carry it.
     pub samples: u32,
+    /// The pieces its emission was measured in.
+    pub elements: usize,
+    /// The patches its samples stand for: its elements, or fewer where
+    /// they were merged; 0 when it is not sampled.
+    pub patches: usize,
+    /// The share of its power that its samples carry (the rest, in planes
+    /// left with the bundles, stays in the radiance cache).
+    pub sampled_power_share: f32,
     /// Why it is or is not sampled.
     pub rule: &'static str,
 }
@@ -121,11 +155,30 @@ struct Element {
     triangle: usize,
 }
 
+/// A planar piece of an emitter that samples stand for: one element, or
+/// elements of one plane merged.
+#[derive(Debug, Clone)]
+struct Patch {
+    shape: EmitterPatch,
+    normal: Vec3,
+    /// Its elements' power spread evenly over its area.
+    radiance: Vec3,
+    /// The elements it stands for, where its samples' points lie.
+    members: Vec<usize>,
+}
+
 #[derive(Debug, Clone)]
 struct Emitter {
     instance: usize,
     material: u32,
+    /// The bundle geometry's index of the instance's first triangle.
+    first_triangle: usize,
     elements: Vec<Element>,
+    /// The patches of a sampled emitter.
+    patches: Vec<Patch>,
+    /// The instance's triangles, by their own index, whose emission stays
+    /// with the bundles although the emitter is sampled.
+    bundled_triangles: HashSet<usize>,
     record: EmitterRecord,
 }
 
@@ -225,6 +278,7 @@ impl EmitterSelection {
                     by_material.entry(instance.triangle_materials[triangle]).or_default().extend(elements);
                 }
             }
+            let first_triangle = global;
             global += instance.triangles.len();
             let mut materials: Vec<_> = by_material.into_iter().collect();
             materials.sort_by_key(|(m, _)| *m);
@@ -239,9 +293,20 @@ impl EmitterSelection {
                     power,
                     hemisphere_share: emitting_area / (std::f32::consts::TAU * radius * radius),
                     samples: 0,
+                    elements: elements.len(),
+                    patches: 0,
+                    sampled_power_share: 0.0,
                     rule: "",
                 };
-                emitters.push(Emitter { instance: index, material, elements, record });
+                emitters.push(Emitter {
+                    instance: index,
+                    material,
+                    first_triangle,
+                    elements,
+                    patches: Vec::new(),
+                    bundled_triangles: HashSet::new(),
+                    record,
+                });
             }
         }
         let total_power: f32 = emitters.iter().map(|e| e.record.power).sum();
@@ -256,18 +321,19 @@ impl EmitterSelection {
                 SAMPLED
             };
         }
-        // Samples go by power. An emitter spread over more elements than
-        // it gets samples cannot give each element its own: its samples
-        // would print spots along it. It stays with the bundles, and the
-        // others share the samples again.
+        // Samples go by power; the emitters left with no plane to sample
+        // stay with the bundles, and the others share the samples again.
+        let tolerance = PLANE_TOLERANCE * radius;
         loop {
             let sampled_power: f32 = emitters.iter().filter(|e| e.record.rule == SAMPLED).map(|e| e.record.power).sum();
             let mut dropped = false;
             for e in emitters.iter_mut().filter(|e| e.record.rule == SAMPLED) {
                 let share = e.record.power / sampled_power;
                 e.record.samples = ((settings.emitter_samples as f32 * share).round() as u32).max(MIN_SAMPLES);
-                if e.elements.len() > e.record.samples as usize {
-                    e.record.rule = "bundles: more emitting elements than samples (see --emitter-samples)";
+                if e.elements.len() > e.record.samples as usize
+                    && sampled_planes(&e.elements, tolerance, e.record.samples as usize).is_empty()
+                {
+                    e.record.rule = "bundles: no plane of it bright enough to sample (see --emitter-samples)";
                     e.record.samples = 0;
                     dropped = true;
                 }
@@ -276,13 +342,39 @@ impl EmitterSelection {
                 break;
             }
         }
+        for e in emitters.iter_mut().filter(|e| e.record.samples > 0) {
+            let count = e.record.samples as usize;
+            e.patches = if e.elements.len() <= count {
+                e.elements.iter().enumerate().map(|(i, element)| element_patch(element, i)).collect()
+            } else {
+                e.record.rule = MERGED;
+                let planes = sampled_planes(&e.elements, tolerance, count);
+                let kept: HashSet<usize> = planes.iter().flatten().map(|&i| e.elements[i].triangle).collect();
+                e.bundled_triangles = e
+                    .elements
+                    .iter()
+                    .filter(|element| !kept.contains(&element.triangle))
+                    .map(|element| element.triangle - e.first_triangle)
+                    .collect();
+                merged_patches(&e.elements, planes, count)
+            };
+            let sampled: f32 = e.patches.iter().flat_map(|p| &p.members).map(|&i| element_power(&e.elements[i])).sum();
+            let all: f32 = e.elements.iter().map(element_power).sum();
+            e.record.sampled_power_share = sampled / all;
+            e.record.patches = e.patches.len();
+        }
         EmitterSelection { emitters }
     }
 
-    /// Whether the emission of `material` on `instance` is sampled as
-    /// light, and so left out of the radiance cache.
-    pub fn is_sampled(&self, instance: usize, material: u32) -> bool {
-        self.emitters.iter().any(|e| e.instance == instance && e.material == material && e.record.samples > 0)
+    /// Whether the emission of `triangle` (of `material`) on `instance` is
+    /// sampled as light, and so left out of the radiance cache.
+    pub fn is_sampled(&self, instance: usize, material: u32, triangle: usize) -> bool {
+        self.emitters.iter().any(|e| {
+            e.instance == instance
+                && e.material == material
+                && e.record.samples > 0
+                && !e.bundled_triangles.contains(&triangle)
+        })
     }
 
     /// Every emitter, sampled or not, for `bake.json`.
@@ -301,25 +393,37 @@ impl EmitterSelection {
         for emitter in self.emitters.iter().filter(|e| e.record.samples > 0) {
             let usefulness = usefulness(&bvh, &emitter.elements, &mut rng);
             let weights: Vec<f32> = emitter
-                .elements
+                .patches
                 .iter()
-                .zip(&usefulness)
-                .map(|(e, u)| e.area * luminance(e.radiance) * (u + USEFULNESS_FLOOR))
+                .map(|patch| {
+                    let power = |i: &usize| element_power(&emitter.elements[*i]);
+                    let total: f32 = patch.members.iter().map(power).sum();
+                    let useful = match patch.members[..] {
+                        [only] => usefulness[only],
+                        _ => patch.members.iter().map(|i| power(i) * usefulness[*i]).sum::<f32>() / total,
+                    };
+                    total * (useful + USEFULNESS_FLOOR)
+                })
                 .collect();
             for (k, (chosen, weight, r1)) in
                 allocate(&weights, emitter.record.samples, &mut rng).into_iter().enumerate()
             {
-                let element = &emitter.elements[chosen];
-                let s = r1.sqrt();
+                let patch = &emitter.patches[chosen];
+                let (member, u) = match patch.members[..] {
+                    [only] => (only, r1),
+                    _ => member_by_power(&emitter.elements, &patch.members, r1),
+                };
+                let element = &emitter.elements[member];
+                let s = u.sqrt();
                 let r2: f32 = rng.random();
                 let point = mix(element.corners, [1.0 - s, s * (1.0 - r2), s * r2]);
                 lights.push(PunctualLight {
                     name: format!("{} emitter sample {k}", emitter.record.node),
-                    kind: LightKind::EmitterSample { corners: element.corners, weight },
-                    intensity: element.radiance,
+                    kind: LightKind::EmitterSample { patch: patch.shape, weight },
+                    intensity: patch.radiance,
                     range: None,
-                    position: point + element.normal * (texels.radius * 1e-4),
-                    direction: element.normal,
+                    position: point + patch.normal * (texels.radius * 1e-4),
+                    direction: patch.normal,
                 });
             }
         }
@@ -327,11 +431,141 @@ impl EmitterSelection {
     }
 }
 
+fn element_power(element: &Element) -> f32 {
+    element.area * luminance(element.radiance)
+}
+
+/// An element as a patch of its own.
+fn element_patch(element: &Element, index: usize) -> Patch {
+    Patch {
+        shape: EmitterPatch::triangle(element.corners),
+        normal: element.normal,
+        radiance: element.radiance,
+        members: vec![index],
+    }
+}
+
+/// The elements, by index, grouped by the plane they lie in (normals that
+/// agree to [`PLANE_TOLERANCE`], plane offsets within `tolerance`), of the
+/// planes that are sampled: at most `count`, the most powerful, each with
+/// at least [`MIN_POWER_SHARE`] of the elements' power; a triangle whose
+/// other side's plane is not sampled is not sampled either.
+fn sampled_planes(elements: &[Element], tolerance: f32, count: usize) -> Vec<Vec<usize>> {
+    let mut groups: HashMap<([i32; 3], i64), Vec<usize>> = HashMap::new();
+    for (i, e) in elements.iter().enumerate() {
+        let normal = (e.normal / PLANE_TOLERANCE).round().as_ivec3().to_array();
+        let offset = (e.normal.dot(e.corners[0]) / tolerance).round() as i64;
+        groups.entry((normal, offset)).or_default().push(i);
+    }
+    let power = |members: &[usize]| members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
+    let total = power(&(0..elements.len()).collect::<Vec<_>>());
+    let mut planes: Vec<(f32, Vec<usize>)> = groups.into_values().map(|members| (power(&members), members)).collect();
+    planes.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1[0].cmp(&b.1[0])));
+    let (kept, left): (Vec<_>, Vec<_>) =
+        planes.into_iter().enumerate().partition(|(rank, (p, _))| *rank < count && *p >= MIN_POWER_SHARE * total);
+    let left: HashSet<usize> = left.iter().flat_map(|(_, (_, m))| m).map(|&i| elements[i].triangle).collect();
+    kept.into_iter()
+        .map(|(_, (_, members))| members.into_iter().filter(|&i| !left.contains(&elements[i].triangle)).collect())
+        .filter(|members: &Vec<usize>| !members.is_empty())
+        .collect()
+}
+
+/// The member of `members` in whose stretch of their cumulative power the
+/// stratified coordinate `r` falls, and where within it, in [0, 1).
+fn member_by_power(elements: &[Element], members: &[usize], r: f32) -> (usize, f32) {
+    let total: f32 = members.iter().map(|&i| element_power(&elements[i])).sum();
+    let mut target = r * total;
+    for &i in members {
+        let power = element_power(&elements[i]);
+        if target < power {
+            return (i, (target / power).clamp(0.0, 1.0 - f32::EPSILON));
+        }
+        target -= power;
+    }
+    let last = *members.last().expect("a patch has members");
+    (last, 1.0 - f32::EPSILON)
+}
+
+/// A merged patch over `members`, all in one plane, and its power ×
+/// length, by which the next one to split is chosen: see the module doc.
+fn fit_patch(elements: &[Element], members: Vec<usize>) -> (Patch, f32) {
+    let normal = elements[members[0]].normal;
+    let (t, b) = normal.any_orthonormal_pair();
+    let centroid = |i: usize| elements[i].corners.iter().sum::<Vec3>() / 3.0;
+    let power: f32 = members.iter().map(|&i| element_power(&elements[i])).sum();
+    let weight = |i: usize| element_power(&elements[i]) / power;
+    let mean = members.iter().map(|&i| centroid(i) * weight(i)).sum::<Vec3>();
+    let (mut xx, mut yy, mut xy) = (0.0f32, 0.0f32, 0.0f32);
+    for &i in &members {
+        let d = centroid(i) - mean;
+        let (x, y) = (d.dot(t), d.dot(b));
+        xx += weight(i) * x * x;
+        yy += weight(i) * y * y;
+        xy += weight(i) * x * y;
+    }
+    let angle = 0.5 * (2.0 * xy).atan2(xx - yy);
+    let along = t * angle.cos() + b * angle.sin();
+    let across = normal.cross(along);
+    let brightest = members.iter().map(|&i| luminance(elements[i].radiance)).fold(0.0f32, f32::max);
+    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    for &i in members.iter().filter(|&&i| luminance(elements[i].radiance) >= BRIGHT_SHARE * brightest) {
+        for c in elements[i].corners {
+            let p = Vec2::new((c - mean).dot(along), (c - mean).dot(across));
+            (lo, hi) = (lo.min(p), hi.max(p));
+        }
+    }
+    let corner = mean + along * lo.x + across * lo.y;
+    let size = hi - lo;
+    let shape =
+        EmitterPatch { corners: [corner, corner + along * size.x, corner + across * size.y], parallelogram: true };
+    let emitted: Vec3 = members.iter().map(|&i| elements[i].radiance * elements[i].area).sum();
+    let radiance = emitted / shape.area().max(f32::MIN_POSITIVE);
+    (Patch { shape, normal, radiance, members }, power * size.max_element())
+}
+
+/// The elements of each plane merged into `count` patches in all (at least
+/// one per plane), by splitting the one of most power × length in two at
+/// the power median of its elements along its longer side.
+fn merged_patches(elements: &[Element], planes: Vec<Vec<usize>>, count: usize) -> Vec<Patch> {
+    let mut patches: Vec<(Patch, f32)> = planes.into_iter().map(|members| fit_patch(elements, members)).collect();
+    while patches.len() < count {
+        let Some(widest) = patches
+            .iter()
+            .enumerate()
+            .filter(|(_, (p, _))| p.members.len() > 1)
+            .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+            .map(|(i, _)| i)
+        else {
+            break;
+        };
+        let (patch, _) = patches.swap_remove(widest);
+        let [corner, a, b] = patch.shape.corners;
+        let long = if (a - corner).length() >= (b - corner).length() { a - corner } else { b - corner };
+        let position = |i: usize| (elements[i].corners.iter().sum::<Vec3>() / 3.0).dot(long);
+        let mut members = patch.members;
+        members.sort_by(|&x, &y| position(x).total_cmp(&position(y)));
+        let half = 0.5 * members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
+        let mut cumulative = 0.0;
+        let cut = members
+            .iter()
+            .position(|&i| {
+                cumulative += element_power(&elements[i]);
+                cumulative >= half
+            })
+            .map_or(1, |k| k + 1)
+            .clamp(1, members.len() - 1);
+        let second = members.split_off(cut);
+        patches.push(fit_patch(elements, members));
+        patches.push(fit_patch(elements, second));
+    }
+    patches.into_iter().map(|(patch, _)| patch).collect()
+}
+
 /// The samples of one emitter, `count` of them, no fewer than its
-/// elements: for each, its element, the share of the element's light it
-/// carries, and a stratified first coordinate of its point. Every element
+/// patches: for each, its patch, the share of the patch's light it
+/// carries, and a stratified first coordinate of its point. Every patch
 /// gets its share of `count` by weight and at least one, so that no
-/// element is missed by the receivers beside it.
+/// patch is missed by the receivers beside it.
 fn allocate(weights: &[f32], count: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
     let total: f32 = weights.iter().sum();
     let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
@@ -397,6 +631,52 @@ mod tests {
             assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
         }
         assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
+    }
+
+    /// A strip of `n` unit-radiance squares along x at height y, facing
+    /// down, two elements each; `first` numbers its triangles.
+    fn strip(n: usize, y: f32, radiance: f32, first: usize) -> Vec<Element> {
+        (0..n)
+            .flat_map(|i| {
+                let (x0, x1) = (i as f32 * 0.01, (i + 1) as f32 * 0.01);
+                let corners = [
+                    [Vec3::new(x0, y, 0.0), Vec3::new(x1, y, 0.0), Vec3::new(x1, y, 0.01)],
+                    [Vec3::new(x0, y, 0.0), Vec3::new(x1, y, 0.01), Vec3::new(x0, y, 0.01)],
+                ];
+                corners.into_iter().enumerate().map(move |(k, corners)| Element {
+                    corners,
+                    normal: Vec3::NEG_Y,
+                    radiance: Vec3::splat(radiance),
+                    area: 0.5e-4,
+                    triangle: first + 2 * i + k,
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn merged_patches_keep_the_power_of_their_planes_and_drop_faint_planes() {
+        let mut elements = strip(100, 1.0, 1.0, 0);
+        elements.extend(strip(100, 2.0, 0.5, 200));
+        elements.extend(strip(10, 3.0, 0.1, 400));
+        let planes = sampled_planes(&elements, 1e-4, 8);
+        // The third strip carries 0.1 / 15.1 of the power: under 1%.
+        assert_eq!(planes.len(), 2);
+        assert!(planes.iter().flatten().all(|&i| elements[i].triangle < 400));
+        let patches = merged_patches(&elements, planes, 8);
+        assert_eq!(patches.len(), 8);
+        for y in [1.0, 2.0] {
+            let of_plane: Vec<&Patch> = patches.iter().filter(|p| (p.shape.corners[0].y - y).abs() < 1e-4).collect();
+            let power: f32 = of_plane.iter().map(|p| luminance(p.radiance) * p.shape.area()).sum();
+            let elements_power: f32 = elements.iter().filter(|e| e.corners[0].y == y).map(element_power).sum();
+            assert!((power - elements_power).abs() < 1e-3 * elements_power, "plane {y}: {power} vs {elements_power}");
+            // The patches cover the strip, 1 m × 1 cm, overlapping only
+            // where a cut parts the two triangles of a square (by one
+            // square at most, 1% of the strip, per cut).
+            let area: f32 = of_plane.iter().map(|p| p.shape.area()).sum();
+            let cuts = (of_plane.len() - 1) as f32;
+            assert!(area > 0.01 * (1.0 - 1e-4) && area < 0.01 * (1.0 + 0.01 * cuts), "plane {y}: area {area}");
+        }
     }
 
     #[test]

@@ -21,7 +21,7 @@ use crate::bake::texels::TexelData;
 use crate::directions::{cone_directions, screen_basis};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::shared;
-use crate::scene::{LightKind, PunctualLight, Scene};
+use crate::scene::{EmitterPatch, LightKind, PunctualLight, Scene};
 
 /// The six cube faces of a point light, in the order the shaders number
 /// them: +X, −X, +Y, −Y, +Z, −Z.
@@ -47,18 +47,19 @@ pub fn light_irradiance(light: &PunctualLight, point: Vec3, normal: Vec3) -> f32
 /// emitter-sample light, unshadowed, at `point` whose hemisphere is that of
 /// `normal` (as `light_irradiance_vector` in `glsl/lights.glsl`): toward
 /// the light, the glTF inverse square, range window and spot cone; for an
-/// emitter sample, its weight times its triangle's irradiance vector,
-/// clipped to the receiver's hemisphere ([`triangle_irradiance_vector`]).
+/// emitter sample, its weight times its patch's irradiance vector (that of
+/// its one or two triangles), clipped to the receiver's hemisphere
+/// ([`triangle_irradiance_vector`]).
 pub fn light_irradiance_vector(light: &PunctualLight, point: Vec3, normal: Vec3) -> Vec3 {
     let to_point = point - light.position;
     let distance_squared = to_point.length_squared();
-    if let LightKind::EmitterSample { corners, weight } = light.kind {
-        // In front of the sample, which sits just off its triangle's
-        // plane: a receiver on that plane gets nothing.
+    if let LightKind::EmitterSample { patch, weight } = light.kind {
+        // In front of the sample, which sits just off its patch's plane:
+        // a receiver on that plane gets nothing.
         if light.direction.dot(to_point) <= 0.0 {
             return Vec3::ZERO;
         }
-        return weight * triangle_irradiance_vector(point, normal, corners);
+        return weight * patch.triangles().map(|t| triangle_irradiance_vector(point, normal, t)).sum::<Vec3>();
     }
     let window = light.range.map_or(1.0, |r| (1.0 - (distance_squared / (r * r)).powi(2)).clamp(0.0, 1.0));
     let cone = match light.kind {
@@ -148,19 +149,19 @@ pub fn light_params(light: &PunctualLight) -> LightParams {
         LightKind::Spot { inner_cone_angle, outer_cone_angle } => (outer_cone_angle.cos(), inner_cone_angle.cos()),
         _ => (-2.0, -2.0),
     };
-    // A punctual light has no triangle: weight 0 tells the shaders.
-    let (corners, weight) = match light.kind {
-        LightKind::EmitterSample { corners, weight } => (corners, weight),
-        _ => ([Vec3::ZERO; 3], 0.0),
+    // A punctual light has no patch: weight 0 tells the shaders.
+    let (patch, weight) = match light.kind {
+        LightKind::EmitterSample { patch, weight } => (patch, weight),
+        _ => (EmitterPatch::triangle([Vec3::ZERO; 3]), 0.0),
     };
-    let element_area = 0.5 * (corners[1] - corners[0]).cross(corners[2] - corners[0]).length();
+    let corners = patch.corners;
     LightParams {
         position_range: light.position.extend(light.range.unwrap_or(0.0)).to_array(),
         direction_cos_outer: light.direction.extend(cos_outer).to_array(),
         intensity_cos_inner: light.intensity.extend(cos_inner).to_array(),
         emitter_corner_weight: corners[0].extend(weight).to_array(),
-        emitter_corner_area: corners[1].extend(weight * element_area).to_array(),
-        emitter_corner: corners[2].extend(0.0).to_array(),
+        emitter_corner_area: corners[1].extend(weight * patch.area()).to_array(),
+        emitter_corner: corners[2].extend(if patch.parallelogram { 1.0 } else { 0.0 }).to_array(),
     }
 }
 

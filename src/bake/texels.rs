@@ -315,7 +315,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     let material_index = instance.triangle_materials[triangle];
     let material = &scene.materials[material_index as usize];
     let emission = material.emission(&texcoords);
-    let sampled = surface.emitters.is_sampled(surface.index, material_index);
+    let sampled = surface.emitters.is_sampled(surface.index, material_index, triangle);
     let reflectance = material.reflectance(&texcoords, color);
     SurfacePoint {
         sample: TexelSample {
@@ -638,7 +638,8 @@ fn bundle_vertices(
                         edge: [0.0; 4],
                     };
                     let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
-                    let sampled = material_index.is_some_and(|m| emitters.is_sampled(index, m));
+                    let sampled = vertex_triangle[v]
+                        .is_some_and(|t| emitters.is_sampled(index, instance.triangle_materials[t], t));
                     let bundled = if sampled { Vec3::ZERO } else { emission };
                     let surface = ReceiverSurface { albedo, emission: Emission { all: emission, bundled }, specular };
                     receivers.push(kind, entry, &[sample], surface, 1.0);

@@ -38,7 +38,9 @@ use std::path::Path;
 use glam::Vec3;
 
 pub use materials::Reflectance;
-pub use types::{LightKind, Material, MeshInstance, PunctualLight, Scene, SceneCamera, SceneNode, Texture};
+pub use types::{
+    EmitterPatch, LightKind, Material, MeshInstance, PunctualLight, Scene, SceneCamera, SceneNode, Texture,
+};
 
 use crate::error::BakeError;
 use import::Importer;

@@ -46,11 +46,42 @@ pub enum LightKind {
     Point,
     /// A point light limited to a cone around `direction`, angles in radians.
     Spot { inner_cone_angle: f32, outer_cone_angle: f32 },
-    /// A point sampled on an emissive triangle (not a glTF light): it
+    /// A point sampled on an emissive surface (not a glTF light): it
     /// emits on the side `direction` points to, and `intensity` is the
-    /// surface's radiance. It stands for `weight` of the triangle
-    /// `corners`, whose light it carries (see `crate::bake::emitters`).
-    EmitterSample { corners: [Vec3; 3], weight: f32 },
+    /// surface's radiance. It stands for `weight` of `patch`, whose light
+    /// it carries (see `crate::bake::emitters`).
+    EmitterSample { patch: EmitterPatch, weight: f32 },
+}
+
+/// The planar piece of an emitter whose light emitter samples carry: a
+/// triangle, or a parallelogram whose corners beside `corners[0]` are
+/// `corners[1]` and `corners[2]` (the fourth lies across from it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmitterPatch {
+    pub corners: [Vec3; 3],
+    pub parallelogram: bool,
+}
+
+impl EmitterPatch {
+    pub fn triangle(corners: [Vec3; 3]) -> Self {
+        EmitterPatch { corners, parallelogram: false }
+    }
+
+    pub fn area(&self) -> f32 {
+        let [a, b, c] = self.corners;
+        let parallelogram = (b - a).cross(c - a).length();
+        if self.parallelogram {
+            parallelogram
+        } else {
+            0.5 * parallelogram
+        }
+    }
+
+    /// The one or two triangles it is made of.
+    pub fn triangles(&self) -> impl Iterator<Item = [Vec3; 3]> {
+        let [a, b, c] = self.corners;
+        std::iter::once([a, b, c]).chain(self.parallelogram.then_some([b, b + c - a, c]))
+    }
 }
 
 /// A punctual light in world space.

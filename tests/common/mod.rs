@@ -68,6 +68,35 @@ impl MeshSpec {
         }
     }
 
+    /// The parallelogram of [`MeshSpec::quad`] cut into `segments` quads
+    /// along `u`, two triangles each.
+    pub fn strip(name: &str, corner: Vec3, u: Vec3, v: Vec3, segments: u32, material: MaterialSpec) -> Self {
+        let n = u.cross(v).normalize();
+        let mut positions = Vec::new();
+        let mut lightmap_uv = Vec::new();
+        for i in 0..=segments {
+            let t = i as f32 / segments as f32;
+            for side in [0.0, 1.0] {
+                positions.push((corner + u * t + v * side).to_array());
+                lightmap_uv.push([t, side]);
+            }
+        }
+        let indices = (0..segments)
+            .flat_map(|i| {
+                let (a, d, b, c) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+                [a, b, c, a, c, d]
+            })
+            .collect();
+        MeshSpec {
+            name: name.into(),
+            normals: Some(vec![n.to_array(); positions.len()]),
+            positions,
+            lightmap_uv: Some(lightmap_uv),
+            indices,
+            material,
+        }
+    }
+
     pub fn without_lightmap(mut self) -> Self {
         self.lightmap_uv = None;
         self
