@@ -491,36 +491,76 @@ fn member_by_power(elements: &[Element], members: &[usize], r: f32) -> (usize, f
 fn fit_patch(elements: &[Element], members: Vec<usize>) -> (Patch, f32) {
     let normal = elements[members[0]].normal;
     let (t, b) = normal.any_orthonormal_pair();
-    let centroid = |i: usize| elements[i].corners.iter().sum::<Vec3>() / 3.0;
     let power: f32 = members.iter().map(|&i| element_power(&elements[i])).sum();
-    let weight = |i: usize| element_power(&elements[i]) / power;
-    let mean = members.iter().map(|&i| centroid(i) * weight(i)).sum::<Vec3>();
-    let (mut xx, mut yy, mut xy) = (0.0f32, 0.0f32, 0.0f32);
-    for &i in &members {
-        let d = centroid(i) - mean;
-        let (x, y) = (d.dot(t), d.dot(b));
-        xx += weight(i) * x * x;
-        yy += weight(i) * y * y;
-        xy += weight(i) * x * y;
-    }
-    let angle = 0.5 * (2.0 * xy).atan2(xx - yy);
-    let along = t * angle.cos() + b * angle.sin();
-    let across = normal.cross(along);
+    let origin = members.iter().map(|&i| elements[i].corners[0] * (element_power(&elements[i]) / power)).sum::<Vec3>();
     let brightest = members.iter().map(|&i| luminance(elements[i].radiance)).fold(0.0f32, f32::max);
-    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-    for &i in members.iter().filter(|&&i| luminance(elements[i].radiance) >= BRIGHT_SHARE * brightest) {
-        for c in elements[i].corners {
-            let p = Vec2::new((c - mean).dot(along), (c - mean).dot(across));
-            (lo, hi) = (lo.min(p), hi.max(p));
-        }
-    }
-    let corner = mean + along * lo.x + across * lo.y;
-    let size = hi - lo;
-    let shape =
-        EmitterPatch { corners: [corner, corner + along * size.x, corner + across * size.y], parallelogram: true };
+    let points: Vec<Vec2> = members
+        .iter()
+        .filter(|&&i| luminance(elements[i].radiance) >= BRIGHT_SHARE * brightest)
+        .flat_map(|&i| elements[i].corners)
+        .map(|c| Vec2::new((c - origin).dot(t), (c - origin).dot(b)))
+        .collect();
+    let (corner, along, size) = smallest_rectangle(&points);
+    let world = |v: Vec2| t * v.x + b * v.y;
+    let corner = origin + world(corner);
+    let shape = EmitterPatch {
+        corners: [corner, corner + world(along) * size.x, corner + world(along.perp()) * size.y],
+        parallelogram: true,
+    };
     let emitted: Vec3 = members.iter().map(|&i| elements[i].radiance * elements[i].area).sum();
     let radiance = emitted / shape.area().max(f32::MIN_POSITIVE);
     (Patch { shape, normal, radiance, members }, power * size.max_element())
+}
+
+/// The rectangle of least area around `points`: its corner, the unit
+/// direction of its first side, and its size along that side and the
+/// perpendicular one. One of its sides lies along an edge of the points'
+/// convex hull (rotating calipers), so a strip gets a rectangle along its
+/// own edges, however it lies in the plane, and never reaches past them.
+fn smallest_rectangle(points: &[Vec2]) -> (Vec2, Vec2, Vec2) {
+    let hull = convex_hull(points);
+    let mut best = (Vec2::ZERO, Vec2::X, Vec2::ZERO, f32::INFINITY);
+    for k in 0..hull.len() {
+        let Some(along) = (hull[(k + 1) % hull.len()] - hull[k]).try_normalize() else {
+            continue;
+        };
+        let frame = |p: Vec2| Vec2::new(p.dot(along), p.dot(along.perp()));
+        let (lo, hi) =
+            hull.iter().fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(lo, hi), &p| {
+                (lo.min(frame(p)), hi.max(frame(p)))
+            });
+        let size = hi - lo;
+        if size.x * size.y < best.3 {
+            best = (along * lo.x + along.perp() * lo.y, along, size, size.x * size.y);
+        }
+    }
+    (best.0, best.1, best.2)
+}
+
+/// The convex hull of `points`, counter-clockwise (Andrew's monotone chain).
+fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
+    let mut sorted = points.to_vec();
+    sorted.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
+    sorted.dedup();
+    if sorted.len() < 3 {
+        return sorted;
+    }
+    let turns_left = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o) > 0.0;
+    let reversed: Vec<Vec2> = sorted.iter().rev().copied().collect();
+    let mut hull: Vec<Vec2> = Vec::with_capacity(2 * sorted.len());
+    // The lower chain, then the upper, each without its last point (the
+    // other's first).
+    for chain in [sorted, reversed] {
+        let start = hull.len();
+        for p in chain {
+            while hull.len() >= start + 2 && !turns_left(hull[hull.len() - 2], hull[hull.len() - 1], p) {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 /// The elements of each plane merged into `count` patches in all (at least
@@ -677,6 +717,22 @@ mod tests {
             let cuts = (of_plane.len() - 1) as f32;
             assert!(area > 0.01 * (1.0 - 1e-4) && area < 0.01 * (1.0 + 0.01 * cuts), "plane {y}: area {area}");
         }
+    }
+
+    #[test]
+    fn the_smallest_rectangle_of_a_turned_strip_is_the_strip() {
+        let (along, across) = (Vec2::from_angle(0.3), Vec2::from_angle(0.3).perp());
+        let mut rng = Pcg64::seed_from_u64(3);
+        let mut points: Vec<Vec2> =
+            [(0.0, 0.0), (2.0, 0.0), (2.0, 0.05), (0.0, 0.05)].iter().map(|&(x, y)| along * x + across * y).collect();
+        points.extend((0..200).map(|_| along * (2.0 * rng.random::<f32>()) + across * (0.05 * rng.random::<f32>())));
+        let (corner, side, size) = smallest_rectangle(&points);
+        assert!((size.x * size.y - 0.1).abs() < 1e-5, "area {}", size.x * size.y);
+        assert!(side.dot(along).abs() > 1.0 - 1e-5 || side.dot(across).abs() > 1.0 - 1e-5, "side {side}");
+        let far = corner + side * size.x + side.perp() * size.y;
+        let extent = |p: Vec2| (p.dot(along), p.dot(across));
+        let ((x0, y0), (x1, y1)) = (extent(corner), extent(far));
+        assert!(x0.min(x1).abs() < 1e-5 && (x0.max(x1) - 2.0).abs() < 1e-5 && y0.min(y1).abs() < 1e-5);
     }
 
     #[test]
