@@ -458,7 +458,7 @@ fn sampled_planes(elements: &[Element], tolerance: f32, count: usize) -> Vec<Vec
         groups.entry((normal, offset)).or_default().push(i);
     }
     let power = |members: &[usize]| members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
-    let total = power(&(0..elements.len()).collect::<Vec<_>>());
+    let total: f32 = elements.iter().map(element_power).sum();
     let mut planes: Vec<(f32, Vec<usize>)> = groups.into_values().map(|members| (power(&members), members)).collect();
     planes.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1[0].cmp(&b.1[0])));
     let (kept, left): (Vec<_>, Vec<_>) =
