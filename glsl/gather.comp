@@ -311,7 +311,7 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(to_light, ng);
     float cos_shading = dot(to_light, s.shading_normal.xyz);
-    // An emitter sample only probes the visibility of its triangle, which
+    // An emitter sample only probes the visibility of its patch, which
     // may lie in the shading hemisphere where the sample itself does not.
     bool emitter = light.emitter_corner_weight.w > 0.0;
     if (cos_geometric <= 0.0 || (cos_shading <= 0.0 && !emitter)) {
@@ -342,9 +342,9 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
 }
 
 void gather_light(uint texel) {
-    // An emitter triangle with four samples or more: each footprint sample
+    // An emitter patch with four samples or more: each footprint sample
     // of a texel sees every fourth of them, in turn, as the direction
-    // gather takes them. A triangle with fewer lights all four, or the
+    // gather takes them. A patch with fewer lights all four, or the
     // turns would print its samples' pattern along it.
     uint light = bundle.direction_index / 6u;
     float share = lights[light].emitter_corner_weight.w;

@@ -71,7 +71,7 @@
 #define SH_COEFFICIENTS 9
 #define PROBE_ACCUMULATOR_BYTES 144
 #define LIGHT_BYTES 96
-// An emitter sample that carries at most 1/this of its triangle's light
+// An emitter sample that carries at most 1/this of its patch's light
 // lights one footprint sample of each texel, in turn; others light all.
 #define ROTATED_EMITTER_SAMPLES 4
 

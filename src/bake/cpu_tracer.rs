@@ -108,9 +108,9 @@ fn direct_at(
             let to_point = p - light.position;
             let distance = to_point.length();
             let to_light = -to_point / distance.max(1e-12);
-            // An emitter sample only probes the visibility of its
-            // triangle, which may lie in the shading hemisphere where the
-            // sample itself does not.
+            // An emitter sample only probes the visibility of its patch,
+            // which may lie in the shading hemisphere where the sample
+            // itself does not.
             let emitter = matches!(light.kind, LightKind::EmitterSample { .. });
             if to_light.dot(ng) > 0.0
                 && (to_light.dot(ns) > 0.0 || emitter)
@@ -231,7 +231,7 @@ impl Tracer for CpuTracer<'_> {
     fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
         let start = Instant::now();
         // As in the ray-bundle gather: an emitter sample that carries at
-        // most 1/ROTATED_EMITTER_SAMPLES of its triangle lights one
+        // most 1/ROTATED_EMITTER_SAMPLES of its patch lights one
         // footprint sample of each receiver, in turn by its index among
         // the point lights; every other light lights all four.
         let mut point_index = 0usize;

@@ -720,6 +720,21 @@ mod tests {
     }
 
     #[test]
+    fn a_merged_patch_bounds_its_bright_elements_and_keeps_the_halo_s_power() {
+        let mut elements = strip(100, 1.0, 1.0, 0);
+        // A faint halo beside the strip, a thousandth as bright.
+        elements.extend(strip(100, 1.0, 1e-3, 200).into_iter().map(|mut e| {
+            e.corners = e.corners.map(|c| c + Vec3::Z * 0.01);
+            e
+        }));
+        let (patch, _) = fit_patch(&elements, (0..elements.len()).collect());
+        assert!((patch.shape.area() - 0.01).abs() < 1e-5, "area {}", patch.shape.area());
+        let power = luminance(patch.radiance) * patch.shape.area();
+        let elements_power: f32 = elements.iter().map(element_power).sum();
+        assert!((power - elements_power).abs() < 1e-4 * elements_power, "{power} vs {elements_power}");
+    }
+
+    #[test]
     fn the_smallest_rectangle_of_a_turned_strip_is_the_strip() {
         let (along, across) = (Vec2::from_angle(0.3), Vec2::from_angle(0.3).perp());
         let mut rng = Pcg64::seed_from_u64(3);
