@@ -7,7 +7,7 @@
 mod common;
 
 use bundlebake::bake::texels::ReceiverKind;
-use bundlebake::bake::{Backend, BakeSettings};
+use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
 use bundlebake::scene::Scene;
 use common::*;
 use glam::{Quat, Vec3};
@@ -248,6 +248,18 @@ fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
     let record = &output.stats.emitters[0];
     assert!(record.samples > 0, "the strip is sampled: {record:?}");
     assert!(record.patches <= record.samples as usize && record.elements == 400, "merged: {record:?}");
+    let (worst, ratio) = rectangle_errors(&output, le, (corner.x, corner.z), (length, width), h);
+    println!(
+        "{backend:?} strip emitter, {} samples on {} patches: worst texel error {worst:.6}, mean ratio {ratio:.6}",
+        record.samples, record.patches
+    );
+    assert!(worst < 0.01);
+}
+
+/// Over the valid texels of `output`, the worst relative error of the red
+/// irradiance against the rectangle's (see [`rectangle_irradiance`]) at the
+/// mean of each texel's footprint samples, and the ratio of the means.
+fn rectangle_errors(output: &BakeOutput, le: f32, corner: (f32, f32), size: (f32, f32), h: f32) -> (f32, f64) {
     let (mut worst, mut sum, mut analytic_sum) = (0f32, 0f64, 0f64);
     for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
         if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
@@ -255,20 +267,14 @@ fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
         }
         let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
             .iter()
-            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), (corner.x, corner.z), (length, width), h))
+            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), corner, size, h))
             .sum::<f32>()
             / 4.0;
         let e = output.resolved.irradiance[r].x;
         worst = worst.max((e - analytic).abs() / analytic);
         (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
     }
-    println!(
-        "{backend:?} strip emitter, {} samples on {} patches: worst texel error {worst:.6}, mean ratio {:.6}",
-        record.samples,
-        record.patches,
-        sum / analytic_sum
-    );
-    assert!(worst < 0.01);
+    (worst, sum / analytic_sum)
 }
 
 /// A 0.5 m square emitter (Le = 2, one-sided, facing down) 1 m above a
@@ -287,18 +293,7 @@ fn small_square_emitter_gives_its_view_factor(backend: Backend) {
     let output = bake_checked(&scene, &settings_for(backend));
     let record = &output.stats.emitters[0];
     assert!(record.samples > 0, "the emitter is sampled: {record:?}");
-    let mut worst = 0f32;
-    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
-            continue;
-        }
-        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
-            .iter()
-            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), (corner.x, corner.z), (side, side), h))
-            .sum::<f32>()
-            / 4.0;
-        worst = worst.max((output.resolved.irradiance[r].x - analytic).abs() / analytic);
-    }
+    let (worst, _) = rectangle_errors(&output, le, (corner.x, corner.z), (side, side), h);
     println!("{backend:?} square emitter, {} samples: worst texel error {worst:.6}", record.samples);
     assert!(worst < 0.01);
 }
