@@ -30,10 +30,9 @@
 //! `vr-gallery`), its elements are merged, per plane, into as many patches
 //! as it has samples: the patch with the most power × length is split in
 //! two at the power median of its elements along its longer side, until
-//! there are enough. A merged patch is the rectangle, along its elements'
-//! principal axis, that bounds those of them brighter than
-//! [`BRIGHT_SHARE`] of its brightest, and it emits their power evenly over
-//! it: the mask's detail within a patch is blurred, its power kept, and a
+//! there are enough. A merged patch is the least-area rectangle around its
+//! elements brighter than [`BRIGHT_SHARE`] of its brightest, and it emits
+//! their power evenly over it: the mask's detail within a patch is blurred, its power kept, and a
 //! receiver beside a strip still gets the exact light of a strip. (Isolated
 //! samples on the elements would print spots along it; the direction
 //! bundles alone, streaks across the room.) A plane with less than
@@ -323,15 +322,16 @@ impl EmitterSelection {
         }
         // Samples go by power; the emitters left with no plane to sample
         // stay with the bundles, and the others share the samples again.
-        let tolerance = PLANE_TOLERANCE * radius;
+        let planes: Vec<Vec<(f32, Vec<usize>)>> =
+            emitters.iter().map(|e| plane_groups(&e.elements, PLANE_TOLERANCE * radius)).collect();
         loop {
             let sampled_power: f32 = emitters.iter().filter(|e| e.record.rule == SAMPLED).map(|e| e.record.power).sum();
             let mut dropped = false;
-            for e in emitters.iter_mut().filter(|e| e.record.rule == SAMPLED) {
+            for (e, planes) in emitters.iter_mut().zip(&planes).filter(|(e, _)| e.record.rule == SAMPLED) {
                 let share = e.record.power / sampled_power;
                 e.record.samples = ((settings.emitter_samples as f32 * share).round() as u32).max(MIN_SAMPLES);
                 if e.elements.len() > e.record.samples as usize
-                    && sampled_planes(&e.elements, tolerance, e.record.samples as usize).is_empty()
+                    && sampled_planes(&e.elements, planes, e.record.samples as usize).is_empty()
                 {
                     e.record.rule = "bundles: no plane of it bright enough to sample (see --emitter-samples)";
                     e.record.samples = 0;
@@ -342,13 +342,13 @@ impl EmitterSelection {
                 break;
             }
         }
-        for e in emitters.iter_mut().filter(|e| e.record.samples > 0) {
+        for (e, planes) in emitters.iter_mut().zip(&planes).filter(|(e, _)| e.record.samples > 0) {
             let count = e.record.samples as usize;
             e.patches = if e.elements.len() <= count {
                 e.elements.iter().enumerate().map(|(i, element)| element_patch(element, i)).collect()
             } else {
                 e.record.rule = MERGED;
-                let planes = sampled_planes(&e.elements, tolerance, count);
+                let planes = sampled_planes(&e.elements, planes, count);
                 let kept: HashSet<usize> = planes.iter().flatten().map(|&i| e.elements[i].triangle).collect();
                 e.bundled_triangles = e
                     .elements
@@ -446,11 +446,9 @@ fn element_patch(element: &Element, index: usize) -> Patch {
 }
 
 /// The elements, by index, grouped by the plane they lie in (normals that
-/// agree to [`PLANE_TOLERANCE`], plane offsets within `tolerance`), of the
-/// planes that are sampled: at most `count`, the most powerful, each with
-/// at least [`MIN_POWER_SHARE`] of the elements' power; a triangle whose
-/// other side's plane is not sampled is not sampled either.
-fn sampled_planes(elements: &[Element], tolerance: f32, count: usize) -> Vec<Vec<usize>> {
+/// agree to [`PLANE_TOLERANCE`], plane offsets within `tolerance`), each
+/// plane with its power, the most powerful first.
+fn plane_groups(elements: &[Element], tolerance: f32) -> Vec<(f32, Vec<usize>)> {
     let mut groups: HashMap<([i32; 3], i64), Vec<usize>> = HashMap::new();
     for (i, e) in elements.iter().enumerate() {
         let normal = (e.normal / PLANE_TOLERANCE).round().as_ivec3().to_array();
@@ -458,14 +456,22 @@ fn sampled_planes(elements: &[Element], tolerance: f32, count: usize) -> Vec<Vec
         groups.entry((normal, offset)).or_default().push(i);
     }
     let power = |members: &[usize]| members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
-    let total: f32 = elements.iter().map(element_power).sum();
     let mut planes: Vec<(f32, Vec<usize>)> = groups.into_values().map(|members| (power(&members), members)).collect();
     planes.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1[0].cmp(&b.1[0])));
+    planes
+}
+
+/// The elements of the planes ([`plane_groups`]) that are sampled: at most
+/// `count`, the most powerful, each with at least [`MIN_POWER_SHARE`] of
+/// the elements' power; a triangle whose other side's plane is not sampled
+/// is not sampled either.
+fn sampled_planes(elements: &[Element], planes: &[(f32, Vec<usize>)], count: usize) -> Vec<Vec<usize>> {
+    let total: f32 = elements.iter().map(element_power).sum();
     let (kept, left): (Vec<_>, Vec<_>) =
-        planes.into_iter().enumerate().partition(|(rank, (p, _))| *rank < count && *p >= MIN_POWER_SHARE * total);
+        planes.iter().enumerate().partition(|(rank, (p, _))| *rank < count && *p >= MIN_POWER_SHARE * total);
     let left: HashSet<usize> = left.iter().flat_map(|(_, (_, m))| m).map(|&i| elements[i].triangle).collect();
     kept.into_iter()
-        .map(|(_, (_, members))| members.into_iter().filter(|&i| !left.contains(&elements[i].triangle)).collect())
+        .map(|(_, (_, members))| members.iter().copied().filter(|&i| !left.contains(&elements[i].triangle)).collect())
         .filter(|members: &Vec<usize>| !members.is_empty())
         .collect()
 }
@@ -699,7 +705,7 @@ mod tests {
         let mut elements = strip(100, 1.0, 1.0, 0);
         elements.extend(strip(100, 2.0, 0.5, 200));
         elements.extend(strip(10, 3.0, 0.1, 400));
-        let planes = sampled_planes(&elements, 1e-4, 8);
+        let planes = sampled_planes(&elements, &plane_groups(&elements, 1e-4), 8);
         // The third strip carries 0.1 / 15.1 of the power: under 1%.
         assert_eq!(planes.len(), 2);
         assert!(planes.iter().flatten().all(|&i| elements[i].triangle < 400));
