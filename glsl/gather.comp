@@ -4,9 +4,10 @@
 // Texel gather: one invocation per receiver (lightmap texel or vertex).
 //
 // MODE_SAMPLE: the receiver projects itself onto the bundle screen, takes
-// the pixel nearby whose ray crosses its tangent plane nearest to it (a
-// ray that starts far along the plane may start past the edge of the
-// surface, beyond a junction, and see outside), walks that pixel's list, and adds the radiance of the first surface its ray
+// the pixel nearby whose ray crosses its tangent plane nearest to it clear
+// of other surfaces (a ray that starts far along the plane may start past
+// the edge of the surface, beyond a junction, and see outside; see
+// nearest_crossing_pixel), walks that pixel's list, and adds the radiance of the first surface its ray
 // meets, times the cosine, to its accumulator, and the cosine over its
 // hemisphere integral to its cosine weight: the host divides the one by
 // the other, so that the direction set's own error in integrating the
@@ -47,10 +48,6 @@
 #include "transfer_atlas.glsl"
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
-
-// The least share of directions a sample near other surfaces is taken to
-// keep, when its kept directions are weighted (gather_sample).
-const float MIN_KEPT_SHARE = 0.3;
 
 // The receivers' footprint samples, four vec4 texels each (TexelSample's
 // members in order): lavapipe fetches a texel buffer's texels with vector
@@ -199,37 +196,15 @@ void gather_sample(uint texel) {
     if (!near_tile(own_pixel)) {
         return;
     }
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric);
+    // Where no ray of the 3 × 3 crosses the tangent plane clear of the
+    // surfaces near the sample (a grazing direction toward a wall), this
+    // direction is skipped for it, cosine weight and all, so that its
+    // estimate stays normalized (src/bake/edge_clearance.rs).
+    bool clear;
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, clear);
     uint head;
-    if (!tile_pixel(virtual_pixel, head)) {
+    if (!clear || !tile_pixel(virtual_pixel, head)) {
         return;
-    }
-    // A crossing farther from the sample than 3/4 of the distance its
-    // tangent plane runs clear of other surfaces may lie beyond, or at, a
-    // junction: this direction is skipped for it, cosine weight and all
-    // (src/bake/edge_clearance.rs). Each direction's ray grid has its own
-    // random offset, so a direction is kept with the probability that a
-    // ray crosses within that reach: the disc of radius `reach` on the
-    // tangent plane seen along the ray is an ellipse of area π·reach²·|cos|,
-    // over the ray cell's h² (exact while reach ≤ h/2, where the ellipse's
-    // copies one ray apart do not overlap). Steep directions are kept
-    // more often than grazing ones; weighting each kept one by 1/P keeps
-    // the estimate from leaning toward them (toward the ceiling, for a
-    // floor texel in a room's corner). P is floored at MIN_KEPT_SHARE: a
-    // sample right at a crease keeps few directions, and their weights
-    // would swing its texel (tests/junctions.rs: at one ray per texel the
-    // border ring's mean went 1.0075 → 0.9987 of the texel-major bake's
-    // with the floor, 0.9895 and twice the outliers without it).
-    float edge_clearance = s.edge.w;
-    float kept_weight = 1.0;
-    if (edge_clearance > 0.0) {
-        float reach = 0.75 * edge_clearance;
-        if (crossing_distance(view, virtual_pixel, ng, cos_geometric) > reach) {
-            return;
-        }
-        float ray_spacing = ortho_ray_spacing();
-        float kept = 3.14159265 * reach * reach * abs(cos_geometric) / (ray_spacing * ray_spacing);
-        kept_weight = 1.0 / clamp(kept, MIN_KEPT_SHARE, 1.0);
     }
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     // Back faces within a quarter ray spacing are the texel's own surface
@@ -242,31 +217,30 @@ void gather_sample(uint texel) {
 
     float back_face_hits = 0.0;
     vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
-    accumulators[texel] += vec4(radiance * (cos_shading * kept_weight), back_face_hits);
+    accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
     if (pass_uses_atlas()) {
         write_transfer(texel, s, radiance);
     }
     if (gathers_directional()) {
         uint m = texel * 4u;
-        vec3 weighted = radiance * kept_weight;
-        directional_accumulators[m] += vec4(weighted, 0.0);
-        directional_accumulators[m + 1u] += vec4(weighted * ray.x, 0.0);
-        directional_accumulators[m + 2u] += vec4(weighted * ray.y, 0.0);
-        directional_accumulators[m + 3u] += vec4(weighted * ray.z, 0.0);
+        directional_accumulators[m] += vec4(radiance, 0.0);
+        directional_accumulators[m + 1u] += vec4(radiance * ray.x, 0.0);
+        directional_accumulators[m + 2u] += vec4(radiance * ray.y, 0.0);
+        directional_accumulators[m + 3u] += vec4(radiance * ray.z, 0.0);
     }
     // The cosine this sample integrates over its geometric hemisphere: π
     // for matching normals, π(1 + cos α)/2 for a shading normal tilted by α.
     float cosine_integral = 3.14159265 * 0.5 * (1.0 + dot(s.shading_normal.xyz, ng));
-    cosine_weights[texel] += cos_shading * kept_weight / cosine_integral;
+    cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a
 // sample if no fragment lies ahead of where the pixel's line crosses the
 // sample's tangent plane. Negative: the sample is in another tile's pass.
-// `trusted` is false where that crossing lies farther from the sample than
-// 3/4 of the distance its tangent plane runs clear of other surfaces, as
-// for the directions in gather_sample: there it may lie beyond a junction,
-// where the light of the other side of a wall leaks in.
+// `trusted` is false where no ray of the 3 × 3 crosses the tangent plane
+// clear of the surfaces near the sample (nearest_crossing_pixel), as for
+// the directions in gather_sample: the crossing may then lie beyond a
+// junction, where the light of the other side of a wall leaks in.
 vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     moments = no_moments();
     trusted = true;
@@ -281,13 +255,11 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     if (!near_tile(own_pixel)) {
         return vec3(-1.0);
     }
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric);
+    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, trusted);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
-    float edge_clearance = s.edge.w;
-    trusted = edge_clearance <= 0.0 || crossing_distance(view, virtual_pixel, ng, cos_geometric) <= 0.75 * edge_clearance;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
     bool shadowed = any_between(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)), uint(NODE_DEPTH_MAX) + 1u);

@@ -107,14 +107,6 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
-// Orthographic: how far from `view` (world units) the ray of
-// `virtual_pixel` crosses its tangent plane.
-float crossing_distance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
-    vec3 offset;
-    float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
-    return length(offset + along * bundle.axis_d.xyz);
-}
-
 // A curved surface (tessellated, with concavity κ > 0: TexelSample's
 // geometric_normal.w) rises above its tangent plane by ½·κ·s² at s from
 // the point, so a ray that starts on the plane s away may start under it
@@ -135,22 +127,54 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
     return distance * (0.5 / bundle.center_radius.w);
 }
 
+// How far the tangent plane of a sample runs clear of other surfaces
+// toward `crossing`, a vector along it from the sample: the lesser of its
+// clearances in the two measured directions either side
+// (src/bake/edge_clearance.rs). `edge` is TexelSample.edge, `levels`
+// TexelSample.shading_normal.w. Between two directions 45° apart a plane
+// wall comes nearer than both by at most 8%.
+float clearance_toward(vec3 crossing, vec3 ng, vec4 edge, float levels) {
+    float angle = atan(dot(crossing, cross(ng, edge.xyz)), dot(crossing, edge.xyz));
+    float turns = angle * (float(EDGE_DIRECTIONS) / 6.28318531);
+    uint k = uint(turns < 0.0 ? turns + float(EDGE_DIRECTIONS) : turns) % uint(EDGE_DIRECTIONS);
+    uint code = uint(levels);
+    uint mask = (1u << uint(EDGE_LEVEL_BITS)) - 1u;
+    uint level = min((code >> (uint(EDGE_LEVEL_BITS) * k)) & mask,
+                     (code >> (uint(EDGE_LEVEL_BITS) * ((k + 1u) % uint(EDGE_DIRECTIONS)))) & mask);
+    return level == uint(EDGE_LEVEL_CLEAR) ? 1e30 : edge.w * exp2(float(level) / float(EDGE_LEVELS_PER_OCTAVE));
+}
+
+// Whether a ray that starts at `crossing` from a sample (along its tangent
+// plane) starts on the sample's side of every surface near it: within 3/4
+// of the clearance that way (with the whole of it, a ray that starts right
+// at a crease sees past it). A sample with no surface near is always.
+bool clear_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
+    return edge.w <= 0.0 || length(crossing) <= 0.75 * clearance_toward(crossing, ng, edge, levels);
+}
+
 // Of the 3 × 3 pixels around `virtual_pixel`, the one whose ray crosses the
-// tangent plane through view-frame point `view` nearest to it.
-uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+// tangent plane through view-frame point `view` nearest to it, of those
+// that cross it clear of other surfaces (`clear_crossing`) if any: at a
+// crease the nearest crossing may lie beyond the other surface, a
+// neighbour's on the sample's side. `clear` says whether it does.
+uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
+                             out bool clear) {
     uvec2 best = virtual_pixel;
     float best_distance = 1e30;
+    clear = false;
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             ivec2 q = clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u));
             vec2 lateral = pixel_centre_ndc(uvec2(q)) * bundle.center_radius.w - view.xy;
             vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
-            float along = -dot(offset, ng) / divisor;
-            float distance = length(offset + along * bundle.axis_d.xyz);
-            if (distance < best_distance) {
+            vec3 crossing = offset - (dot(offset, ng) / divisor) * bundle.axis_d.xyz;
+            float distance = length(crossing);
+            bool q_clear = clear_crossing(crossing, ng, edge, levels);
+            if ((q_clear && !clear) || (q_clear == clear && distance < best_distance)) {
                 best_distance = distance;
                 best = uvec2(q);
+                clear = q_clear;
             }
         }
     }

@@ -128,6 +128,18 @@
 // value averages its footprint over the directions.
 #define SAMPLES_PER_TEXEL 4
 
+// A texel sample's clearance (TexelSample.edge, src/bake/edge_clearance.rs)
+// is measured in EDGE_DIRECTIONS directions along its tangent plane,
+// evenly spread from the nearest (edge.xyz) toward cross(normal, edge.xyz).
+// Direction j's is edge.w · 2^(level / EDGE_LEVELS_PER_OCTAVE), rounded
+// down, its level in bits EDGE_LEVEL_BITS·j of TexelSample.shading_normal.w
+// (an integer below 2^24, so exact as a float); EDGE_LEVEL_CLEAR: nothing
+// within reach.
+#define EDGE_DIRECTIONS 8
+#define EDGE_LEVEL_BITS 3
+#define EDGE_LEVELS_PER_OCTAVE 2
+#define EDGE_LEVEL_CLEAR 7
+
 #define GATHER_WORKGROUP_SIZE 64
 
 // BundleVertex.flags
@@ -275,7 +287,7 @@ struct LightParams {
 
 struct TexelSample {
     vec4 position;          // xyz world position; w: RAY_CLASS_FINE or RAY_CLASS_COARSE
-    vec4 shading_normal;    // xyz; w: 0
+    vec4 shading_normal;    // xyz; w: the edge clearance's levels (an integer; src/bake/edge_clearance.rs)
     vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
     vec4 edge;              // xyz: unit direction along the tangent plane to the nearest other surface;
                             // w: its distance, the edge clearance (m, 0: none; src/bake/edge_clearance.rs)

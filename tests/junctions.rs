@@ -87,14 +87,14 @@ fn wall_texels(scene: &Scene, output: &BakeOutput) -> Vec<(usize, u32, f32)> {
 }
 
 /// At one and at four bundle rays per texel, the room's border and second
-/// ring match the texel-major baker in the mean within 2%, and few border
-/// texels are brighter than it by more than 4σ, σ the noise of one
-/// texel's difference pooled over its ring (from a second seed of each
-/// backend; a seed pair's difference has twice the variance of one
-/// estimate). Interior texels (ring 4) show the tail of that noise: 1 to 3
-/// of about 1 000 beyond 4σ. Returns, per ring 0, 1, 2, 4, the ratio of
-/// the means and the share of texels beyond 4σ.
-fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32, f32)> {
+/// ring match the texel-major baker in the mean within 2%, are no noisier
+/// than its interior, and hold no more texels brighter than it by more
+/// than 4σ than the interior does. σ is a texel's noise from a second seed
+/// of each backend (a seed pair's difference has twice the variance of
+/// one estimate), relative to its irradiance and pooled over its ring:
+/// relative, since a texel's noise grows with its light. Rings 0, 1, 2
+/// and 4 are printed.
+fn junctions_at(rays_per_texel: f32) {
     let scene = point_lit_room(&format!("junctions_{rays_per_texel}"));
     let texel = 1.0 / 16.0;
     let settings = BakeSettings {
@@ -121,44 +121,62 @@ fn junctions_at(rays_per_texel: f32) -> Vec<(u32, f32, f32, f32)> {
             .collect();
         let n = quads.len() as f32;
         let ratio = quads.iter().map(|q| q[0]).sum::<f32>() / quads.iter().map(|q| q[2]).sum::<f32>();
-        let sigma =
-            (quads.iter().map(|q| ((q[0] - q[1]).powi(2) + (q[2] - q[3]).powi(2)) / 2.0).sum::<f32>() / n).sqrt();
-        let z: Vec<f32> = quads.iter().map(|q| (q[0] - q[2]) / sigma).collect();
+        let relative = |a: usize, b: usize| {
+            (quads.iter().map(|q| ((q[a] - q[b]) / (q[2] + q[3])).powi(2) * 2.0).sum::<f32>() / n).sqrt()
+        };
+        let (noise, cpu_noise) = (relative(0, 1), relative(2, 3));
+        let sigma = (noise * noise + cpu_noise * cpu_noise).sqrt();
+        let z: Vec<f32> = quads.iter().map(|q| (q[0] - q[2]) / (0.5 * (q[2] + q[3]) * sigma)).collect();
         let beyond = z.iter().filter(|&&z| z > 4.0).count() as f32 / n;
         let worst = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         println!(
-            "{rays_per_texel} ray(s)/texel, ring {ring}: bundles/texel-major {ratio:.4} over {n} texels, σ {sigma:.2}, \
-             {:.2}% beyond 4σ, brightest {worst:.1}σ",
+            "{rays_per_texel} ray(s)/texel, ring {ring}: bundles/texel-major {ratio:.4} over {n} texels, relative noise \
+             {noise:.3} (texel-major {cpu_noise:.3}), {:.2}% beyond 4σ, brightest {worst:.1}σ",
             beyond * 100.0
         );
-        rings.push((ring, ratio, beyond, n));
+        rings.push(Ring { ring, ratio, beyond, texels: n, noise });
     }
-    for &(ring, ratio, _, _) in &rings[..2] {
-        assert!((ratio - 1.0).abs() < 0.02, "{rays_per_texel} rays/texel, ring {ring}: {ratio}");
+    let interior = rings[3];
+    for r in &rings[..2] {
+        let ring = r.ring;
+        assert!((r.ratio - 1.0).abs() < 0.02, "{rays_per_texel} rays/texel, ring {ring}: {r:?}");
+        assert!(
+            r.noise < 1.25 * interior.noise,
+            "{rays_per_texel} rays/texel, ring {ring} noisier than the interior: {r:?}"
+        );
+        // Texels beyond 4σ are a handful per ring: a ring may hold no more
+        // of them than the interior's rate predicts, within three Poisson
+        // standard deviations (and one texel).
+        let expected = interior.beyond.max(0.002) * r.texels;
+        assert!(
+            r.beyond * r.texels <= expected + 3.0 * expected.sqrt() + 1.0,
+            "{rays_per_texel} rays/texel, ring {ring}: {rings:?}"
+        );
     }
-    rings
+}
+
+/// One ring of texels in `junctions_at`.
+#[derive(Debug, Clone, Copy)]
+struct Ring {
+    ring: u32,
+    ratio: f32,
+    beyond: f32,
+    texels: f32,
+    noise: f32,
 }
 
 #[test]
 fn junctions_at_one_ray_per_texel() {
-    // Measured: 0.59% of the border texels beyond 4σ (the worst 7.1σ,
-    // against 4.4σ in the interior) and 0.09% of the second ring's (the
-    // interior's 0.30%); before the gather weighted the directions a
-    // crease sample keeps, 0.84% (7.8σ) and 0.53%: a crease texel's kept
-    // directions leaned toward steep ones.
-    let rings = junctions_at(1.0);
-    assert!(rings[0].2 < 0.01 && rings[1].2 < 0.005, "{rings:?}");
+    // Measured: border texels 1.0046× the texel-major baker, their relative
+    // noise 0.038 against the interior's 0.036; before the rays chose
+    // their crossing by the clearance in each direction (a disc of 3/4 of
+    // the nearest surface's distance, the directions outside it skipped
+    // and the kept ones weighted), 1.004× but 0.16 noise: a crease sample
+    // kept a tenth of its directions.
+    junctions_at(1.0);
 }
 
 #[test]
 fn junctions_at_four_rays_per_texel() {
-    // Texels beyond 4σ are a handful per ring (0.25% of 1184 is 3): a
-    // border ring may hold no more of them than the interior's rate
-    // predicts, within three Poisson standard deviations (and one texel).
-    let rings = junctions_at(4.0);
-    let interior = rings[3].2.max(0.002);
-    for &(ring, _, beyond, n) in &rings[..2] {
-        let expected = interior * n;
-        assert!(beyond * n <= expected + 3.0 * expected.sqrt() + 1.0, "ring {ring}: {rings:?}");
-    }
+    junctions_at(4.0);
 }

@@ -115,6 +115,8 @@ pub struct FragmentNode {
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TexelSample {
     pub position: [f32; 4],
+    /// xyz: the shading normal; w: the edge clearance's levels in each
+    /// measured direction (an integer, `src/bake/edge_clearance.rs`).
     pub shading_normal: [f32; 4],
     pub geometric_normal: [f32; 4],
     /// xyz: the unit direction along the tangent plane to the nearest other
