@@ -134,9 +134,16 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
 // TexelSample.shading_normal.w. Between two directions 45° apart a plane
 // wall comes nearer than both by at most 8%.
 float clearance_toward(vec3 crossing, vec3 ng, vec4 edge, float levels) {
-    float angle = atan(dot(crossing, cross(ng, edge.xyz)), dot(crossing, edge.xyz));
-    float turns = angle * (float(EDGE_DIRECTIONS) / 6.28318531);
-    uint k = uint(turns < 0.0 ? turns + float(EDGE_DIRECTIONS) : turns) % uint(EDGE_DIRECTIONS);
+    // The eighth of the turn from edge.xyz toward cross(ng, edge.xyz) that
+    // the crossing lies in, by comparisons rather than atan.
+    float x = dot(crossing, edge.xyz);
+    float y = dot(crossing, cross(ng, edge.xyz));
+    uint k;
+    if (y >= 0.0) {
+        k = x >= 0.0 ? (y < x ? 0u : 1u) : (y > -x ? 2u : 3u);
+    } else {
+        k = x < 0.0 ? (-y < -x ? 4u : 5u) : (-y > x ? 6u : 7u);
+    }
     uint code = uint(levels);
     uint mask = (1u << uint(EDGE_LEVEL_BITS)) - 1u;
     uint level = min((code >> (uint(EDGE_LEVEL_BITS) * k)) & mask,
@@ -152,29 +159,58 @@ bool clear_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     return edge.w <= 0.0 || length(crossing) <= 0.75 * clearance_toward(crossing, ng, edge, levels);
 }
 
+// Orthographic: where the ray of the pixel `dx`, `dy` from `virtual_pixel`
+// crosses the tangent plane through view-frame point `view`, as a vector
+// from it, and that pixel.
+vec3 ortho_crossing(vec3 view, uvec2 virtual_pixel, int dx, int dy, vec3 ng, float divisor, out uvec2 pixel) {
+    ivec2 q = clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u));
+    pixel = uvec2(q);
+    vec2 lateral = pixel_centre_ndc(pixel) * bundle.center_radius.w - view.xy;
+    vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
+    return offset - (dot(offset, ng) / divisor) * bundle.axis_d.xyz;
+}
+
 // Of the 3 × 3 pixels around `virtual_pixel`, the one whose ray crosses the
 // tangent plane through view-frame point `view` nearest to it, of those
 // that cross it clear of other surfaces (`clear_crossing`) if any: at a
 // crease the nearest crossing may lie beyond the other surface, a
-// neighbour's on the sample's side. `clear` says whether it does.
+// neighbour's on the sample's side. `clear` says whether it does. The
+// nearest is tested first: most samples have no surface near, or are
+// clear at the nearest crossing, and search no further (testing all nine,
+// with atan, made the Cornell box's gather 15% slower on lavapipe; this
+// way it is within the noise).
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
                              out bool clear) {
-    uvec2 best = virtual_pixel;
-    float best_distance = 1e30;
-    clear = false;
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
+    uvec2 best = virtual_pixel;
+    vec3 best_crossing = vec3(0.0);
+    float best_distance = 1e30;
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
-            ivec2 q = clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u));
-            vec2 lateral = pixel_centre_ndc(uvec2(q)) * bundle.center_radius.w - view.xy;
-            vec3 offset = lateral.x * bundle.axis_u.xyz + lateral.y * bundle.axis_v.xyz;
-            vec3 crossing = offset - (dot(offset, ng) / divisor) * bundle.axis_d.xyz;
+            uvec2 q;
+            vec3 crossing = ortho_crossing(view, virtual_pixel, dx, dy, ng, divisor, q);
             float distance = length(crossing);
-            bool q_clear = clear_crossing(crossing, ng, edge, levels);
-            if ((q_clear && !clear) || (q_clear == clear && distance < best_distance)) {
+            if (distance < best_distance) {
                 best_distance = distance;
-                best = uvec2(q);
-                clear = q_clear;
+                best = q;
+                best_crossing = crossing;
+            }
+        }
+    }
+    clear = clear_crossing(best_crossing, ng, edge, levels);
+    if (clear) {
+        return best;
+    }
+    best_distance = 1e30;
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            uvec2 q;
+            vec3 crossing = ortho_crossing(view, virtual_pixel, dx, dy, ng, divisor, q);
+            float distance = length(crossing);
+            if (distance < best_distance && clear_crossing(crossing, ng, edge, levels)) {
+                best_distance = distance;
+                best = q;
+                clear = true;
             }
         }
     }
