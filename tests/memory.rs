@@ -283,8 +283,8 @@ fn tile_passes_gather_the_listed_workgroups_to_the_same_light() {
     // whose receivers may lie in the tile; it traces the very rays of the
     // untiled bake at the same spacing, so every receiver's light is the
     // same to the bit: directions, the sun's tile passes, and the point
-    // light's faces (which run the workgroups that reach into the face)
-    // alike.
+    // light's faces (which run the workgroups that reach into the face
+    // and, projected from the light, near the tile) alike.
     let mut scene = point_lit_room("listed_workgroups");
     scene.lights.push(sun(Vec3::new(0.3, -1.0, 0.2), 5.0));
     let settings = BakeSettings {

@@ -38,6 +38,26 @@ pub fn ortho_screen_box(push: &BundlePush, lo: Vec3, hi: Vec3) -> (Vec2, Vec2) {
     })
 }
 
+/// The part of the [0, 1]² screen of the point-light face pass `push` that
+/// the world box `lo`..`hi` covers, from its eight corners as
+/// `point_face_screen` (glsl/projection.glsl) places points: a box whose
+/// corners all lie in front of the light projects into the hull of
+/// theirs. `None` where one does not, and the box may cover any of it.
+pub fn point_face_screen_box(push: &BundlePush, lo: Vec3, hi: Vec3) -> Option<(Vec2, Vec2)> {
+    let light = Vec3::from_slice(&push.center_radius[..3]);
+    let (u, v) = (Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3]));
+    let d = Vec3::from_slice(&push.axis_d[..3]);
+    (0..8).try_fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), corner| {
+        let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
+        let rel = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)) - light;
+        let depth = rel.dot(d);
+        (depth > 0.0).then(|| {
+            let screen = Vec2::new(rel.dot(u), rel.dot(v)) / depth * 0.5 + 0.5;
+            (min.min(screen), max.max(screen))
+        })
+    })
+}
+
 /// Tiles per side beyond which a density request is refused rather than
 /// silently costing hours.
 pub const MAX_DENSITY_TILES: u32 = 64;
@@ -180,6 +200,26 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_point_face_sees_a_box_in_front_of_the_light_within_its_corners() {
+        // The +z face of a light at the origin: screen x along +x, y along
+        // +y. A unit cube 2 to 3 in front, 1 to 2 right, 0 to 1 up: its
+        // near corners reach farthest out, its far ones stay nearest the
+        // axis.
+        let push = BundlePush {
+            axis_u: [1.0, 0.0, 0.0, 0.0],
+            axis_v: [0.0, 1.0, 0.0, 0.0],
+            axis_d: [0.0, 0.0, 1.0, 0.0],
+            ..bytemuck::Zeroable::zeroed()
+        };
+        let (min, max) = point_face_screen_box(&push, Vec3::new(1.0, 0.0, 2.0), Vec3::new(2.0, 1.0, 3.0)).unwrap();
+        let expected_min = Vec2::new(1.0 / 3.0, 0.0) * 0.5 + 0.5;
+        let expected_max = Vec2::new(2.0 / 2.0, 1.0 / 2.0) * 0.5 + 0.5;
+        assert!(min.abs_diff_eq(expected_min, 1e-6) && max.abs_diff_eq(expected_max, 1e-6), "{min} {max}");
+        // A box reaching behind the light bounds nothing.
+        assert_eq!(point_face_screen_box(&push, Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.0, 1.0, 1.0)), None);
+    }
 
     #[test]
     fn the_percentile_weighs_lightmaps_by_their_texels() {

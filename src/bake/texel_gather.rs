@@ -37,7 +37,9 @@
 //! lies in (on the Cornell box, whose emitter samples are point lights, the
 //! faces run 24% of the light passes' workgroups; every face's box test is
 //! exact but for float rounding, and the list holds every workgroup with a
-//! sample in the face).
+//! sample in the face); where the face is tiled too, of those, the ones
+//! whose box, projected from the light, reaches within two pixels of the
+//! tile (a box with a corner behind the light, always).
 //!
 //! Being glossy is data, so a pass that writes the transfer atlas would run
 //! its code, masked, for every receiver. In those passes the workgroups
@@ -53,7 +55,7 @@ use glam::Vec3;
 use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
-use crate::bake::screen::ortho_screen_box;
+use crate::bake::screen::{ortho_screen_box, point_face_screen_box};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::PassState;
 use crate::error::Result;
@@ -191,10 +193,17 @@ pub struct GatherWorkgroups {
     pub of: u64,
 }
 
-/// Whether a box seen by the orthographic tile pass `push` reaches within
-/// `margin` pixels of its tile.
+/// Whether a box seen by the tile pass `push` (orthographic or a
+/// point-light face) reaches within `margin` pixels of its tile.
 fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool {
-    let (first, last) = ortho_screen_box(push, lo, hi);
+    let screen_box = if push.mode & shared::MODE_MASK == shared::MODE_POINT_FACE {
+        point_face_screen_box(push, lo, hi)
+    } else {
+        Some(ortho_screen_box(push, lo, hi))
+    };
+    let Some((first, last)) = screen_box else {
+        return true;
+    };
     let resolution = push.virtual_resolution as f32;
     (0..2).all(|k| {
         let (start, end) = (push.tile_origin[k] as f32, (push.tile_origin[k] + push.tile_extent[k]) as f32);
@@ -335,7 +344,8 @@ impl TexelGather {
     /// Lists, for each of a submission's tile passes, the runs of
     /// workgroups its gather dispatches: in a tile pass of an orthographic
     /// screen, those that may gather from its tile; in a point light's
-    /// cube-face pass, those whose box reaches into the face; in a pass
+    /// cube-face pass, those whose box reaches into the face (and, tiled,
+    /// may gather from its tile); in a pass
     /// that writes the transfer atlas, those without a glossy receiver
     /// apart, with the pipeline built without the transfer.
     pub fn list_workgroups(&mut self, pushes: &[BundlePush]) -> Result<Vec<Vec<GroupRun>>> {
@@ -346,9 +356,8 @@ impl TexelGather {
         let splits_transfer = self.splits_transfer();
         for (slot, push) in pushes.iter().enumerate() {
             let mode = push.mode & shared::MODE_MASK;
-            let orthographic = mode == shared::MODE_SAMPLE || mode == shared::MODE_DIRECTIONAL;
             let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
-            let by_tile = self.list_workgroups && orthographic && tiled;
+            let by_tile = self.list_workgroups && tiled;
             let by_face = self.list_workgroups && mode == shared::MODE_POINT_FACE;
             let transfer = mode == shared::MODE_SAMPLE && push.mode & shared::MODE_FLAG_GLOSSY != 0;
             let by_lobe = splits_transfer && transfer;
