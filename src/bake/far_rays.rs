@@ -24,11 +24,11 @@
 //! one pass that every receiver gathers from. The receiver's class rides
 //! in `TexelSample.position.w`, the pass's in `BundlePush.mode`.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use serde::Serialize;
 
 use crate::bake::regions::LightmapRole;
-use crate::bake::screen::MIN_AUTO_RESOLUTION;
+use crate::bake::screen::{ortho_screen_box, MIN_AUTO_RESOLUTION};
 use crate::bake::texels::{Lightmap, ReceiverKind, Receivers, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::{BundlePush, TexelSample};
 use crate::gpu::shared;
@@ -135,18 +135,10 @@ impl FarRays {
     /// `push` with its window narrowed to the rays the fine box projects
     /// into (as `ortho_screen` maps points), with a margin.
     fn windowed(&mut self, push: BundlePush) -> BundlePush {
-        let [cx, cy, cz, half] = push.center_radius;
-        let (centre, u, v) =
-            (Vec3::new(cx, cy, cz), Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3]));
         let resolution = push.virtual_resolution as f32;
         let (lo, hi) = self.fine_bounds;
-        let (mut min, mut max) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
-        for corner in 0..8 {
-            let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
-            let p = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)) - centre;
-            let screen = (Vec2::new(p.dot(u), p.dot(v)) / half * 0.5 + 0.5) * resolution;
-            (min, max) = (min.min(screen), max.max(screen));
-        }
+        let (min, max) = ortho_screen_box(&push, lo, hi);
+        let (min, max) = (min * resolution, max * resolution);
         let clamp = |x: f32| x.clamp(0.0, resolution) as u32;
         let origin = [clamp((min.x - WINDOW_MARGIN).floor()), clamp((min.y - WINDOW_MARGIN).floor())];
         let end = [clamp((max.x + WINDOW_MARGIN).ceil()), clamp((max.y + WINDOW_MARGIN).ceil())];

@@ -22,6 +22,14 @@ use crate::error::{BakeError, Result};
 use crate::gpu::interface::BundlePush;
 use crate::scene::Scene;
 
+/// The eight corners of the world box `lo`..`hi`.
+fn box_corners(lo: Vec3, hi: Vec3) -> impl Iterator<Item = Vec3> {
+    (0..8u32).map(move |corner| {
+        let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
+        Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z))
+    })
+}
+
 /// The part of the [0, 1]² screen of the orthographic pass `push` that the
 /// world box `lo`..`hi` covers, from its eight corners as `ortho_screen`
 /// (glsl/projection.glsl) places points.
@@ -29,9 +37,7 @@ pub fn ortho_screen_box(push: &BundlePush, lo: Vec3, hi: Vec3) -> (Vec2, Vec2) {
     let [cx, cy, cz, half] = push.center_radius;
     let centre = Vec3::new(cx, cy, cz);
     let (u, v) = (Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3]));
-    (0..8).fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), corner| {
-        let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
-        let p = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+    box_corners(lo, hi).fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), p| {
         let rel = p - centre;
         let screen = Vec2::new(rel.dot(u), rel.dot(v)) / half * 0.5 + 0.5;
         (min.min(screen), max.max(screen))
@@ -47,9 +53,8 @@ pub fn point_face_screen_box(push: &BundlePush, lo: Vec3, hi: Vec3) -> Option<(V
     let light = Vec3::from_slice(&push.center_radius[..3]);
     let (u, v) = (Vec3::from_slice(&push.axis_u[..3]), Vec3::from_slice(&push.axis_v[..3]));
     let d = Vec3::from_slice(&push.axis_d[..3]);
-    (0..8).try_fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), corner| {
-        let pick = |bit: u32, a: f32, b: f32| if corner & bit != 0 { b } else { a };
-        let rel = Vec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)) - light;
+    box_corners(lo, hi).try_fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(min, max), p| {
+        let rel = p - light;
         let depth = rel.dot(d);
         (depth > 0.0).then(|| {
             let screen = Vec2::new(rel.dot(u), rel.dot(v)) / depth * 0.5 + 0.5;
