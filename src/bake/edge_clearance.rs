@@ -72,16 +72,16 @@ const MAX_LEVEL: u32 = shared::EDGE_LEVEL_CLEAR - 1;
 /// The clearance of one sample: `edge` as `TexelSample.edge` holds it, and
 /// the levels of every direction as `TexelSample.shading_normal.w` does.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Clearance {
-    pub edge: [f32; 4],
-    pub levels: f32,
+struct Clearance {
+    edge: [f32; 4],
+    levels: f32,
 }
 
 /// The clearance of a sample from the distances its tangent rays met a
 /// surface at, `None` where they met none, along `directions` (evenly
 /// spread about `normal`); `floor` is the least clearance. `None` where no
 /// direction met one.
-pub fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor: f32) -> Option<Clearance> {
+fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor: f32) -> Option<Clearance> {
     let (nearest, distance) =
         distances.iter().enumerate().filter_map(|(i, d)| d.map(|d| (i, d))).min_by(|a, b| a.1.total_cmp(&b.1))?;
     let clearance = distance.max(floor);
@@ -109,22 +109,17 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
         let (u, v) = n.any_orthonormal_pair();
         let origin = p + n * bvh.epsilon;
         let reach = REACH * texel;
-        let directions: Vec<Vec3> = (0..DIRECTIONS)
-            .map(|i| {
-                let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
-                u * cos + v * sin
-            })
-            .collect();
-        let distances: Vec<Option<f32>> = directions
-            .iter()
-            .map(|&direction| {
-                let hit = bvh.first_hit(origin, direction, reach)?;
-                // A facet of the same smooth surface bending up is not a
-                // junction.
-                let bend = bvh.face_normal(hit.triangle).dot(n).abs();
-                (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
-            })
-            .collect();
+        let directions: [Vec3; DIRECTIONS] = std::array::from_fn(|i| {
+            let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
+            u * cos + v * sin
+        });
+        let distances = directions.map(|direction| {
+            let hit = bvh.first_hit(origin, direction, reach)?;
+            // A facet of the same smooth surface bending up is not a
+            // junction.
+            let bend = bvh.face_normal(hit.triangle).dot(n).abs();
+            (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
+        });
         clearance(&directions, &distances, n, MIN_CLEARANCE * texel)
     });
     for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
