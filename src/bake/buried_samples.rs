@@ -114,6 +114,28 @@ fn is_buried(back_face_count: usize) -> bool {
     back_face_count as f32 > INVALID_BACK_FACE_FRACTION * TEST_RAYS as f32
 }
 
+/// [`is_buried`] of the back faces met along `directions` from `origin`,
+/// leaving as soon as the rays left cannot change the answer: a clear
+/// sample (nearly every one) is decided by the first half of its rays.
+fn meets_back_faces_mostly(bvh: &SceneBvh<'_>, origin: Vec3, directions: &[Vec3; TEST_RAYS], reach: f32) -> bool {
+    let (mut back, mut other) = (0, 0);
+    for &d in directions {
+        let back_face = bvh.first_hit(origin, d, reach).is_some_and(|hit| !bvh.meets_surface(hit.triangle, d));
+        if back_face {
+            back += 1;
+            if is_buried(back) {
+                return true;
+            }
+        } else {
+            other += 1;
+            if !is_buried(TEST_RAYS - other) {
+                return false;
+            }
+        }
+    }
+    is_buried(back)
+}
+
 /// Where a sample at `p` with geometric normal `n`, on texels of side
 /// `texel` metres, should be; `None` where it is not buried, `Some(None)`
 /// where it is and no way out was found.
@@ -121,10 +143,10 @@ fn way_out(bvh: &SceneBvh<'_>, p: Vec3, n: Vec3, texel: f32) -> Option<Option<Ve
     let origin = p + n * bvh.epsilon;
     let reach = 2.0 * bvh.texels.radius;
     let hemisphere = hemisphere_directions(n);
-    let mut exits = back_faces(bvh, origin, &hemisphere, reach);
-    if !is_buried(exits.len()) {
+    if !meets_back_faces_mostly(bvh, origin, &hemisphere, reach) {
         return None;
     }
+    let mut exits = back_faces(bvh, origin, &hemisphere, reach);
     let (u, v) = n.any_orthonormal_pair();
     let tangent: Vec<Vec3> = (0..TANGENT_RAYS)
         .map(|i| {
@@ -136,10 +158,13 @@ fn way_out(bvh: &SceneBvh<'_>, p: Vec3, n: Vec3, texel: f32) -> Option<Option<Ve
     exits.retain(|(distance, _)| *distance <= MAX_LIFT * texel);
     exits.sort_by(|a, b| a.0.total_cmp(&b.0));
     let landing = (LANDING * texel).max(16.0 * bvh.epsilon);
-    Some(exits.into_iter().take(TRIES).map(|(distance, d)| origin + d * (distance + landing)).find(|&q| {
-        let clear = back_faces(bvh, q + n * bvh.epsilon, &hemisphere, reach);
-        !is_buried(clear.len())
-    }))
+    Some(
+        exits
+            .into_iter()
+            .take(TRIES)
+            .map(|(distance, d)| origin + d * (distance + landing))
+            .find(|&q| !meets_back_faces_mostly(bvh, q + n * bvh.epsilon, &hemisphere, reach)),
+    )
 }
 
 /// The scene's geometry for [`triangle_burial`]: instances without
@@ -174,7 +199,7 @@ pub fn triangle_burial(bvh: &SceneBvh<'_>, instance: usize, triangles: &[[Vec3; 
                     .iter()
                     .map(|b| {
                         let q = p[0] * b[0] + p[1] * b[1] + p[2] * b[2] + n * bvh.epsilon;
-                        is_buried(back_faces(bvh, q, &hemisphere, reach).len())
+                        meets_back_faces_mostly(bvh, q, &hemisphere, reach)
                     })
                     .filter(|&b| b)
                     .count();

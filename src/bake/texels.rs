@@ -140,6 +140,31 @@ impl Receivers {
         self.kinds.is_empty()
     }
 
+    /// `other`'s receivers after this one's.
+    fn append(&mut self, other: Receivers) {
+        // Destructured, so that a field added to the struct must be added here.
+        let Receivers {
+            mut samples,
+            mut kinds,
+            mut cache_index,
+            mut albedo,
+            mut emission,
+            mut bundled_emission,
+            mut coverage,
+            mut buried,
+            mut specular,
+        } = other;
+        self.samples.append(&mut samples);
+        self.kinds.append(&mut kinds);
+        self.cache_index.append(&mut cache_index);
+        self.albedo.append(&mut albedo);
+        self.emission.append(&mut emission);
+        self.bundled_emission.append(&mut bundled_emission);
+        self.coverage.append(&mut coverage);
+        self.buried.append(&mut buried);
+        self.specular.append(&mut specular);
+    }
+
     fn push(
         &mut self,
         kind: ReceiverKind,
@@ -469,6 +494,50 @@ pub fn rasterize_texels(scene: &Scene, settings: &LayoutSettings, emitters: &Emi
     rasterize_split(scene, settings, emitters, LayoutSplit { roles: &roles, proxy_scale: 1.0, frozen: None })
 }
 
+/// The receivers of one lightmap's covered texels, in [`block_order`].
+fn lightmap_receivers(surface: &Surface<'_>, uv: &[Vec2], lightmap_index: u32, lightmap: &Lightmap) -> Receivers {
+    let (width, height) = (lightmap.width, lightmap.height);
+    let mut receivers = Receivers::default();
+    let grid = rasterize_lightmap(surface, uv, width, height);
+    // The cells sorted, not the footprints: a footprint is about 600 bytes.
+    let mut order: Vec<u32> = (0..width * height).collect();
+    order.sort_by_key(|&cell| block_order(cell, width));
+    for cell in order {
+        let cell = cell as usize;
+        let footprint = &grid[cell];
+        let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
+        let cache_index = lightmap.cache_offset + cell as u32;
+        let count = footprint.covered.count_ones();
+        if count > 0 {
+            // Quadrant centres keep samples a quarter texel from chart
+            // edges, where bundle rays are least likely to clip
+            // neighbouring geometry.
+            let samples: Vec<TexelSample> = footprint
+                .centres
+                .iter()
+                .zip(&footprint.quadrants)
+                .filter_map(|(centre, first)| centre.or(*first))
+                .collect();
+            let n = count as f32;
+            let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
+            let surface = ReceiverSurface {
+                albedo: footprint.albedo_sum / n,
+                emission: Emission { all: footprint.emission_sum / n, bundled: footprint.bundled_emission_sum / n },
+                specular: Specular {
+                    f0: footprint.f0_sum / n,
+                    roughness: footprint.roughness_sum / n,
+                    glossy_material: footprint.glossy_material,
+                },
+            };
+            receivers.push(kind, cache_index, &samples, surface, coverage);
+        } else if let Some(point) = &footprint.fallback {
+            let surface = ReceiverSurface { albedo: point.albedo, emission: point.emission, specular: point.specular };
+            receivers.push(kind, cache_index, &[point.sample], surface, 0.0);
+        }
+    }
+    receivers
+}
+
 /// [`rasterize_texels`] for a split bake: proxies and frozen lightmaps at
 /// `split.proxy_scale` per side, and frozen receivers emitting their
 /// previous light (`ρ/π·E`) with nothing more to reflect.
@@ -481,58 +550,47 @@ pub fn rasterize_split(
     let tessellator = Tessellator::new(scene);
     let cut_outs = CutOuts::new(scene);
     let mut lightmaps = Vec::new();
-    let mut receivers = Receivers::default();
     let mut cache_len = 0u32;
     for (index, instance) in scene.instances.iter().enumerate() {
-        let (Some(uv), Some(extent)) = (&instance.lightmap_uv, lightmap_extent(instance, settings)) else {
+        let Some(LightmapExtent { size: [mut width, mut height], uv_area, world_area }) =
+            lightmap_extent(instance, settings)
+        else {
             continue;
         };
-        let LightmapExtent { size: [mut width, mut height], uv_area, world_area } = extent;
         let role = split.roles[index];
         if matches!(role, LightmapRole::Proxy | LightmapRole::Frozen) {
             (width, height) = (proxy_side(width, split.proxy_scale), proxy_side(height, split.proxy_scale));
         }
-        let lightmap_index = lightmaps.len() as u32;
         lightmaps.push(Lightmap { instance: index, width, height, cache_offset: cache_len, uv_area, world_area, role });
-        let surface = Surface { scene, instance, index, emitters, tessellator: &tessellator, cut_outs: &cut_outs };
-        let mut grid: Vec<(usize, TexelFootprint)> =
-            rasterize_lightmap(&surface, uv, width, height).into_iter().enumerate().collect();
-        grid.sort_by_key(|&(cell, _)| block_order(cell as u32, width));
-        for (cell, footprint) in grid {
-            let kind = ReceiverKind::Texel { lightmap: lightmap_index, x: cell as u32 % width, y: cell as u32 / width };
-            let cache_index = cache_len + cell as u32;
-            let count = footprint.covered.count_ones();
-            if count > 0 {
-                // Quadrant centres keep samples a quarter texel from chart
-                // edges, where bundle rays are least likely to clip
-                // neighbouring geometry.
-                let samples: Vec<TexelSample> = footprint
-                    .centres
-                    .iter()
-                    .zip(&footprint.quadrants)
-                    .filter_map(|(centre, first)| centre.or(*first))
-                    .collect();
-                let n = count as f32;
-                let coverage = n / (SUBSAMPLES * SUBSAMPLES) as f32;
-                let surface = ReceiverSurface {
-                    albedo: footprint.albedo_sum / n,
-                    emission: Emission { all: footprint.emission_sum / n, bundled: footprint.bundled_emission_sum / n },
-                    specular: Specular {
-                        f0: footprint.f0_sum / n,
-                        roughness: footprint.roughness_sum / n,
-                        glossy_material: footprint.glossy_material,
-                    },
-                };
-                receivers.push(kind, cache_index, &samples, surface, coverage);
-            } else if let Some(point) = footprint.fallback {
-                let surface =
-                    ReceiverSurface { albedo: point.albedo, emission: point.emission, specular: point.specular };
-                receivers.push(kind, cache_index, &[point.sample], surface, 0.0);
-            }
-        }
         cache_len += width * height;
     }
-
+    // Each lightmap's texels are independent of the others': rasterized in
+    // parallel, then listed in the lightmaps' order, so the receivers are
+    // the same whatever the thread count.
+    let per_lightmap: Vec<Receivers> = {
+        use rayon::prelude::*;
+        lightmaps
+            .par_iter()
+            .enumerate()
+            .map(|(lightmap_index, lightmap)| {
+                let instance = &scene.instances[lightmap.instance];
+                let surface = Surface {
+                    scene,
+                    instance,
+                    index: lightmap.instance,
+                    emitters,
+                    tessellator: &tessellator,
+                    cut_outs: &cut_outs,
+                };
+                let uv = instance.lightmap_uv.as_deref().expect("a lightmap's instance has lightmap UVs");
+                lightmap_receivers(&surface, uv, lightmap_index as u32, lightmap)
+            })
+            .collect()
+    };
+    let mut receivers = Receivers::default();
+    for part in per_lightmap {
+        receivers.append(part);
+    }
     if let Some(frozen) = split.frozen {
         freeze(&mut receivers, &lightmaps, frozen);
     }
