@@ -9,6 +9,22 @@ layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) readonly buffer FragmentCounter {
     uint fragment_count;
 };
+// The pool's nodes as texels of three words (SPECIALIZATION_FRAGMENT_NODES):
+// lavapipe fetches texels with vector gathers where it reads memory by
+// device address lane by lane, one word at a time (the 0.34 M-texel
+// hall's gather: a fifth less time). Bound in either case; read only when
+// the device's texel buffers hold the whole pool.
+layout(constant_id = SPECIALIZATION_FRAGMENT_NODES) const uint NODES_AS_TEXELS = 0u;
+layout(set = 0, binding = BINDING_FRAGMENT_NODES) uniform usamplerBuffer fragment_node_texels;
+
+FragmentNode fragment_node(uint index) {
+    if (NODES_AS_TEXELS != 0u) {
+        uvec3 node = texelFetch(fragment_node_texels, int(index)).xyz;
+        return FragmentNode(node.x, node.y, node.z);
+    }
+    return FragmentPool(bundle.pool_address).nodes[index];
+}
+
 layout(std430, set = 0, binding = BINDING_SKY_RADIANCE) readonly buffer SkyRadiance {
     vec4 sky_radiance[]; // per direction: along +d, then along -d
 };
@@ -55,10 +71,9 @@ bool near_tile(uvec2 virtual_pixel) {
 // (non-deterministic) order in which fragments were appended.
 ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bound) {
     ListHit hit = ListHit(false, 0u, 0u);
-    FragmentPool pool = FragmentPool(bundle.pool_address);
     uint node_index = head;
     while (node_index != LIST_END) {
-        FragmentNode node = pool.nodes[node_index];
+        FragmentNode node = fragment_node(node_index);
         node_index = node.next;
         uint node_depth = node.key >> NODE_DEPTH_SHIFT;
         bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
@@ -97,10 +112,9 @@ vec3 hit_radiance(ListHit hit, bool along_d, inout float back_face_hits) {
 // Whether any fragment of the list lies at a quantized depth in (lo, hi):
 // the shadow test of direct light.
 bool any_between(uint head, uint lo, uint hi) {
-    FragmentPool pool = FragmentPool(bundle.pool_address);
     uint node_index = head;
     while (node_index != LIST_END) {
-        FragmentNode node = pool.nodes[node_index];
+        FragmentNode node = fragment_node(node_index);
         node_index = node.next;
         uint node_depth = node.key >> NODE_DEPTH_SHIFT;
         if (node_depth > lo && node_depth < hi) {

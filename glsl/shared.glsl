@@ -30,7 +30,8 @@
 #define BINDING_PASS_DIRECTIONS 23
 #define BINDING_GLOSSY_HISTORY 24
 #define BINDING_GATHER_GROUPS 25
-#define BINDING_COUNT 26
+#define BINDING_FRAGMENT_NODES 26
+#define BINDING_COUNT 27
 
 #define BUNDLE_VERTEX_BYTES 64
 #define TESSELLATION_PARAMS_BYTES 48
@@ -117,6 +118,10 @@
 #define SPECIALIZATION_BUNDLE_SURFACES 1
 #define SURFACES_CUT_OUTS 1
 #define SURFACES_GLOSSY 2
+// The gathers read the pool's nodes as texels of BINDING_FRAGMENT_NODES
+// where the device's texel buffers can hold the whole pool (1), else by
+// the pool's device address (0): src/bake/resources.rs.
+#define SPECIALIZATION_FRAGMENT_NODES 2
 
 // TexelSample.position.w: which of a split bake's passes a receiver
 // gathers from.

@@ -240,6 +240,12 @@ struct BakeArgs {
     /// `off`: one atomic per fragment. The lightmaps are the same.
     #[arg(long, value_enum, default_value_t = Switch::On)]
     subgroup_append: Switch,
+    /// `on`: the gathers read the fragment pool's nodes as texels, where
+    /// the device's texel buffers hold the whole pool (reported in
+    /// bake.json as `fragment_reads`); `off`: by the pool's device address.
+    /// The lightmaps are the same.
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    node_texels: Switch,
     /// `on`: every bundle's ray grid is turned about its direction and
     /// offset by a random fraction of a ray spacing, so its aliasing with
     /// the geometry averages out into noise; `off`: fixed grids, which
@@ -638,6 +644,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         fragment_pool_mib: args.fragment_pool_mib,
         predict_fragments: args.fragment_prediction == Switch::On,
         subgroup_append: args.subgroup_append == Switch::On,
+        node_texels: args.node_texels == Switch::On,
         jittered_grids: args.grid_jitter == Switch::On,
         list_workgroups: args.workgroup_lists == Switch::On,
         directions_per_submit: args.directions_per_submit,

@@ -163,6 +163,62 @@ fn one_atomic_per_subgroup_appends_what_one_per_fragment_does() {
     assert_eq!(worst, 0.0, "lightmaps differ by {worst}");
 }
 
+/// Reading the pool's nodes as texels (`glsl/lists.glsl`) changes only how
+/// the gathers load them: the same lightmaps and probes to the bit as by
+/// device address, through a pool small enough to overflow, with a point
+/// light's face passes and an irradiance volume.
+#[test]
+fn nodes_read_as_texels_gather_what_nodes_read_by_address_do() {
+    let scene = point_lit_room("node_texels");
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bundle_resolution = Some(384);
+    settings.bounces = Some(1);
+    settings.layout.fixed_resolution = Some(8);
+    settings.fragment_pool_mib = 1;
+    settings.predict_fragments = false;
+    settings.volume = Some(
+        bundlebake::volume::VolumeGrid::new(
+            Vec3::new(-1.0, 0.2, -1.5),
+            Vec3::new(1.0, 2.0, 1.5),
+            None,
+            Some([2, 2, 2]),
+        )
+        .unwrap(),
+    );
+
+    settings.node_texels = true;
+    let texels = bake_checked(&scene, &settings);
+    settings.node_texels = false;
+    let address = bake_checked(&scene, &settings);
+
+    let instance = bundlebake::gpu::Instance::new(false).unwrap();
+    let device = bundlebake::gpu::device::enumerate(&instance)
+        .unwrap()
+        .into_iter()
+        .find(|info| info.name == texels.stats.device)
+        .expect("the bake's device is listed");
+    use bundlebake::bake::stats::FragmentReads;
+    let expected = if device.uint3_texel_buffers { FragmentReads::Texels } else { FragmentReads::Address };
+    assert_eq!(texels.stats.bundles.fragment_reads, Some(expected));
+    assert_eq!(address.stats.bundles.fragment_reads, Some(FragmentReads::Address));
+    let b = &address.stats.bundles;
+    println!(
+        "{} passes, {} overflowed, peak {} fragments, {} tiles",
+        b.bundle_passes, b.overflowed_passes, b.peak_fragments_per_direction, b.tiles_per_direction
+    );
+    assert!(address.stats.bundles.overflowed_passes > 0, "the pool must be small enough to overflow");
+    assert_eq!(texels.stats.bundles.overflowed_passes, address.stats.bundles.overflowed_passes);
+    let worst = max_relative_difference(&texels, &address);
+    assert_eq!(worst, 0.0, "lightmaps differ by {worst}");
+    let (a, b) = (texels.volume.expect("volume"), address.volume.expect("volume"));
+    for p in [Vec3::new(-0.5, 0.5, -1.0), Vec3::new(0.5, 1.5, 1.0)] {
+        for n in [Vec3::X, Vec3::NEG_Y, Vec3::Z] {
+            assert_eq!(a.irradiance(p, n), b.irradiance(p, n), "probes differ at {p} facing {n}");
+        }
+    }
+}
+
 /// A closed room with walls 1 cm thick standing on open ground under a
 /// uniform sky: inside, the physics says darkness.
 fn thin_walled_room(dir: &std::path::Path) -> Scene {

@@ -70,12 +70,18 @@ pub trait Gather {
 }
 
 /// What each binding of the bake's set holds: the receivers' samples, the
-/// radiance cache and the pass's directions are read as texels
+/// radiance cache, the pass's directions and the pool's nodes are read as
+/// texels
 /// (glsl/gather.comp and glsl/radiance_cache.glsl say why), the glossy
 /// receivers' histories, which the gather also writes, as a storage texel
 /// buffer, the rest as storage buffers.
 fn bake_binding_kind(binding: u32) -> BindingKind {
-    let texels = [shared::BINDING_TEXEL_SAMPLES, shared::BINDING_RADIANCE_CACHE, shared::BINDING_PASS_DIRECTIONS];
+    let texels = [
+        shared::BINDING_TEXEL_SAMPLES,
+        shared::BINDING_RADIANCE_CACHE,
+        shared::BINDING_PASS_DIRECTIONS,
+        shared::BINDING_FRAGMENT_NODES,
+    ];
     if texels.contains(&binding) {
         BindingKind::UniformTexelBuffer
     } else if binding == shared::BINDING_GLOSSY_HISTORY {
@@ -346,6 +352,7 @@ impl<'a> BundleTracer<'a> {
             &light_params,
             virtual_resolution,
             settings.subgroup_append,
+            settings.node_texels,
         )?;
         let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes)?;
         let sample_mode = shared::MODE_SAMPLE
@@ -356,8 +363,14 @@ impl<'a> BundleTracer<'a> {
         let light_moments = settings.directional == Directional::Sh1 || transfer_atlas.is_active();
         let light_flags = if light_moments { shared::MODE_FLAG_DIRECTIONAL } else { 0 };
         let texel_gather = TexelGather::new(&device, &mut submitter, &memory.texels, texels, settings.list_workgroups)?;
-        let probe_gather =
-            ProbeGather::new(&device, &mut submitter, &pipeline_layout, &memory.probes, settings.volume.as_ref())?;
+        let probe_gather = ProbeGather::new(
+            &device,
+            &mut submitter,
+            &pipeline_layout,
+            &memory.probes,
+            settings.volume.as_ref(),
+            resources.node_reads_constant(),
+        )?;
         let tessellation_check =
             TessellationCheck::new(&device, &mut submitter, &pipeline_layout, &memory.tessellation_check, texels)?;
         let mut gpu = BundleGpu {
@@ -451,7 +464,8 @@ impl<'a> BundleTracer<'a> {
             })
             .collect::<Vec<BundlePush>>();
         let pass_modes = std::iter::once(template.mode).chain(light_templates.iter().map(|t| t.mode));
-        gpu.texel_gather.build_pipelines(&device, &gpu.pipeline_layout, pass_modes)?;
+        let node_reads = gpu.resources.node_reads_constant();
+        gpu.texel_gather.build_pipelines(&device, &gpu.pipeline_layout, pass_modes, node_reads)?;
         let queue = TileQueue {
             side: screen.resolution,
             passes_per_submit: settings.directions_per_submit,
@@ -663,6 +677,7 @@ impl Tracer for BundleTracer<'_> {
             (timings.gpu_bundle_raster, timings.gpu_gather) = (Some(gpu.gpu_seconds.0), Some(gpu.gpu_seconds.1));
         }
         let fragment_append = gpu.resources.fragment_append();
+        let fragment_reads = gpu.resources.fragment_reads();
         let gather_workgroups = gpu.texel_gather.workgroups_run();
         drop(gpu);
         let info = device.info.clone();
@@ -681,6 +696,7 @@ impl Tracer for BundleTracer<'_> {
                 fragment_pool_mib: settings.fragment_pool_mib,
                 fragment_pool_capacity: capacity,
                 fragment_append: Some(fragment_append),
+                fragment_reads: Some(fragment_reads),
                 peak_fragments_per_direction: fragments.peak,
                 mean_fragments_per_direction: fragments.sum as f64 / fragments.directions.max(1) as f64,
                 peak_pool_occupancy: queue.counts.peak_pass_fragments as f64 / capacity as f64,

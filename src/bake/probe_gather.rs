@@ -63,13 +63,15 @@ pub struct ProbeGather {
 
 impl ProbeGather {
     /// Allocates the buffers of `memory`, uploads the probe positions of
-    /// `grid` (none: nothing to gather) and builds the pipeline.
+    /// `grid` (none: nothing to gather) and builds the pipeline, reading
+    /// the lists' nodes as `node_reads` says.
     pub fn new(
         device: &Arc<Device>,
         submitter: &mut Submitter,
         layout: &PipelineLayout,
         memory: &ProbeGatherMemory,
         grid: Option<&VolumeGrid>,
+        node_reads: (u32, u32),
     ) -> Result<Self> {
         let probes: Vec<[f32; 4]> = grid
             .map(VolumeGrid::positions)
@@ -80,7 +82,13 @@ impl ProbeGather {
         let positions = Buffer::new(device, memory.positions.buffer_desc())?;
         submitter.upload(&positions, bytemuck::cast_slice(&probes))?;
         Ok(ProbeGather {
-            pipeline: ComputePipeline::new(device, layout, shaders::PROBE_COMP)?,
+            pipeline: ComputePipeline::specialized(
+                device,
+                layout,
+                shaders::PROBE_COMP,
+                shaders::PROBE_COMP.name,
+                &[node_reads],
+            )?,
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
             positions,
             grid: grid.cloned(),

@@ -27,7 +27,7 @@ use crate::bake::glossy::GLOSSY_WARM_UP;
 use crate::bake::memory::{BufferUse, MemoryEntry, MIB};
 use crate::bake::screen::BundleScreen;
 use crate::bake::settings::BakeSettings;
-use crate::bake::stats::FragmentAppend;
+use crate::bake::stats::{FragmentAppend, FragmentReads};
 use crate::bake::tessellation::{draw_ranges, IndexRange};
 use crate::bake::texels::TexelData;
 use crate::error::{BakeError, Result};
@@ -155,6 +155,7 @@ impl BundleMemory {
 /// The bundle raster: its pipeline and buffers.
 pub struct BundleResources {
     fragment_append: FragmentAppend,
+    fragment_reads: FragmentReads,
     /// The base meshes' triangles without a glossy lobe (all of them where
     /// there is no `glossy_raster`).
     raster: GraphicsPipeline,
@@ -162,6 +163,10 @@ pub struct BundleResources {
     glossy_raster: Option<GraphicsPipeline>,
     /// Only when some material tessellates.
     tessellated_raster: Option<GraphicsPipeline>,
+    /// `pool` as texels of one node each, the gathers' view of it where
+    /// `fragment_reads` is `Texels`; otherwise a view of its start that
+    /// stays bound but unread.
+    node_texels: TexelView,
     pool: Buffer,
     heads: Buffer,
     fragment_counter: Buffer,
@@ -199,7 +204,8 @@ impl BundleResources {
     /// Refuses what the device cannot rasterize, allocates the buffers of
     /// `memory`, uploads the geometry and lights, and builds the raster,
     /// appending one atomic per subgroup if `subgroup_append` asks and the
-    /// device can.
+    /// device can, and with a view of the pool's nodes as texels for the
+    /// gathers if `node_texels` asks and the device can hold them.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         device: &Arc<Device>,
@@ -210,6 +216,7 @@ impl BundleResources {
         lights: &[LightParams],
         virtual_resolution: u32,
         subgroup_append: bool,
+        node_texels: bool,
     ) -> Result<Self> {
         check_limits(device, memory, virtual_resolution)?;
         let with_data = |submitter: &mut Submitter, entry: &MemoryEntry, bytes: &[u8]| -> Result<Buffer> {
@@ -262,14 +269,28 @@ impl BundleResources {
             fragment_constants: &fragment_constants,
             ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, fragment_stage)
         };
+        let pool = Buffer::new(device, memory.pool.buffer_desc())?;
+        let texel_limit = u64::from(device.info.max_texel_buffer_elements);
+        let nodes = memory.node_capacity();
+        let fragment_reads = if node_texels && device.info.uint3_texel_buffers && nodes <= texel_limit {
+            FragmentReads::Texels
+        } else {
+            FragmentReads::Address
+        };
+        let node_texels = match fragment_reads {
+            FragmentReads::Texels => TexelView::uvec3s_prefix(device, &pool, nodes)?,
+            FragmentReads::Address => TexelView::uints_prefix(device, &pool, texel_limit)?,
+        };
         Ok(BundleResources {
             fragment_append,
+            fragment_reads,
+            node_texels,
             raster: GraphicsPipeline::new(device, layout, &desc)?,
             glossy_raster: glossy_split.then(|| GraphicsPipeline::new(device, layout, &glossy_desc)).transpose()?,
             tessellated_raster: (!texels.tessellated_draws.is_empty())
                 .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
                 .transpose()?,
-            pool: Buffer::new(device, memory.pool.buffer_desc())?,
+            pool,
             heads: Buffer::new(device, memory.heads.buffer_desc())?,
             fragment_counter: Buffer::new(device, memory.fragment_counter.buffer_desc())?,
             fragment_counts: Buffer::new(device, memory.fragment_counts.buffer_desc())?,
@@ -306,13 +327,27 @@ impl BundleResources {
         ]
     }
 
-    /// The texel views the raster binds, by binding number.
+    /// The texel views the raster and the gathers' lists bind, by binding
+    /// number.
     pub fn texel_views(&self) -> Vec<(u32, &TexelView)> {
-        vec![(shared::BINDING_RADIANCE_CACHE, &self.radiance_cache_texels)]
+        vec![
+            (shared::BINDING_RADIANCE_CACHE, &self.radiance_cache_texels),
+            (shared::BINDING_FRAGMENT_NODES, &self.node_texels),
+        ]
     }
 
     pub fn fragment_append(&self) -> FragmentAppend {
         self.fragment_append
+    }
+
+    pub fn fragment_reads(&self) -> FragmentReads {
+        self.fragment_reads
+    }
+
+    /// The specialization constant of every pipeline that walks the lists
+    /// (`glsl/lists.glsl`): how it reads the nodes.
+    pub fn node_reads_constant(&self) -> (u32, u32) {
+        (shared::SPECIALIZATION_FRAGMENT_NODES, u32::from(self.fragment_reads == FragmentReads::Texels))
     }
 
     pub fn pool_address(&self) -> [u32; 2] {

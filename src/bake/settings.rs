@@ -62,6 +62,10 @@ pub struct BakeSettings {
     /// Reserve pool nodes with one atomic per subgroup where the device
     /// can (`glsl/bundle_fragment.glsl`); off: one per fragment.
     pub subgroup_append: bool,
+    /// The gathers read the fragment pool's nodes as texels where the
+    /// device's texel buffers hold the whole pool (`glsl/lists.glsl`);
+    /// off: by its device address (the same lightmaps, for comparison).
+    pub node_texels: bool,
     /// Tile passes dispatch only the gather workgroups whose receivers may
     /// lie in their tile, and transfer passes those without a glossy
     /// receiver apart, without the transfer's code
@@ -145,6 +149,7 @@ impl Default for BakeSettings {
             fragment_pool_mib: 64,
             predict_fragments: true,
             subgroup_append: true,
+            node_texels: true,
             jittered_grids: true,
             list_workgroups: true,
             directions_per_submit: 16,

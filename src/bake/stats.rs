@@ -57,6 +57,17 @@ pub enum FragmentAppend {
     PerSubgroup,
 }
 
+/// How the gathers read the fragment pool's nodes (`glsl/lists.glsl`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FragmentReads {
+    /// As texels of a uniform texel buffer: vector gathers on lavapipe.
+    Texels,
+    /// By the pool's device address: where the device's texel buffers
+    /// cannot hold the whole pool, or `--node-texels off`.
+    Address,
+}
+
 /// What the ray-bundle tracer did; zero for the CPU backend.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct BundleStats {
@@ -70,6 +81,8 @@ pub struct BundleStats {
     /// How fragments reserve their pool nodes: one atomic per fragment, or
     /// one per subgroup (`glsl/bundle_fragment.glsl`).
     pub fragment_append: Option<FragmentAppend>,
+    /// How the gathers read the pool's nodes.
+    pub fragment_reads: Option<FragmentReads>,
     pub peak_fragments_per_direction: u64,
     pub mean_fragments_per_direction: f64,
     /// Most fragments one pass put in the pool, as a fraction of it.

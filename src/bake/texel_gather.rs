@@ -308,12 +308,14 @@ impl TexelGather {
     /// `pass_modes`, the `BundlePush::mode` of every pass the bake runs,
     /// specialized for its `SPECIALIZED_MODE_BITS`; and where transfer
     /// passes run the workgroups without a glossy receiver apart, one
-    /// without the transfer for those.
+    /// without the transfer for those; each reading the lists' nodes as
+    /// `node_reads` (`BundleResources::node_reads_constant`) says.
     pub fn build_pipelines(
         &mut self,
         device: &Arc<Device>,
         layout: &PipelineLayout,
         pass_modes: impl Iterator<Item = u32>,
+        node_reads: (u32, u32),
     ) -> Result<()> {
         let splits = self.splits_transfer();
         let plain = |bits: u32| bits & !shared::MODE_FLAG_GLOSSY;
@@ -322,7 +324,7 @@ impl TexelGather {
             kinds.flat_map(|bits| if splits { vec![bits, plain(bits)] } else { vec![bits] }).collect();
         for bits in kinds {
             if self.pipelines.iter().all(|p| p.0 != bits) {
-                let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits)];
+                let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits), node_reads];
                 let pipeline = ComputePipeline::specialized(
                     device,
                     layout,

@@ -58,10 +58,11 @@ impl BufferDesc {
         }
     }
 
-    /// A device-local buffer that shaders reach through its device address.
+    /// A device-local buffer that shaders reach through its device address,
+    /// or read as texels (through a [`TexelView`]).
     pub fn addressable(name: impl Into<String>, size: u64) -> Self {
         let mut desc = BufferDesc::storage(name, size);
-        desc.usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS;
+        desc.usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
         desc
     }
 
@@ -213,6 +214,20 @@ impl TexelView {
         Self::new(device, buffer, vk::Format::R32G32_UINT, 8, BindingKind::StorageTexelBuffer)
     }
 
+    /// The first `texels` texels of three 32-bit unsigned integers of
+    /// `buffer`, created `addressable`, that shaders read; at most the
+    /// device's limit, and the format only where the device has it
+    /// ([`DeviceInfo::uint3_texel_buffers`](crate::gpu::device::DeviceInfo)).
+    pub fn uvec3s_prefix(device: &Arc<Device>, buffer: &Buffer, texels: u64) -> Result<Self> {
+        Self::with_range(device, buffer, vk::Format::R32G32B32_UINT, 12, texels, BindingKind::UniformTexelBuffer)
+    }
+
+    /// The first `texels` single 32-bit unsigned integers of `buffer`,
+    /// created `addressable`, as above: a format every device has.
+    pub fn uints_prefix(device: &Arc<Device>, buffer: &Buffer, texels: u64) -> Result<Self> {
+        Self::with_range(device, buffer, vk::Format::R32_UINT, 4, texels, BindingKind::UniformTexelBuffer)
+    }
+
     /// `buffer`, created `storage_texels`, as texels of `format`
     /// (`texel_bytes` each); refused where the device's texel buffers hold
     /// fewer texels than that.
@@ -223,8 +238,22 @@ impl TexelView {
         texel_bytes: u64,
         kind: BindingKind,
     ) -> Result<Self> {
+        Self::with_range(device, buffer, format, texel_bytes, buffer.size().max(4) / texel_bytes, kind)
+    }
+
+    /// The first `texels` texels of `buffer` as texels of `format`
+    /// (`texel_bytes` each); refused where the device's texel buffers hold
+    /// fewer.
+    fn with_range(
+        device: &Arc<Device>,
+        buffer: &Buffer,
+        format: vk::Format,
+        texel_bytes: u64,
+        texels: u64,
+        kind: BindingKind,
+    ) -> Result<Self> {
         let name = format!("{} texels", buffer.desc.name);
-        let texels = buffer.size().max(4) / texel_bytes;
+        let texels = texels.min(buffer.size().max(4) / texel_bytes).max(1);
         let limit = u64::from(device.info.max_texel_buffer_elements);
         if texels > limit {
             return Err(BakeError::Gpu {
@@ -236,9 +265,11 @@ impl TexelView {
         }
         let create_info =
             vk::BufferViewCreateInfo::default().buffer(buffer.raw).format(format).offset(0).range(texels * texel_bytes);
-        // SAFETY: the buffer is live and was created with both texel
-        // buffer usages; the range lies within it and within
-        // the device's limit; the handle goes straight into `TexelView`.
+        // SAFETY: the buffer is live and was created with the texel buffer
+        // usage of `kind` (`storage_texels` has both, `addressable` the
+        // uniform one, which is all its views are); the range lies within
+        // it and within the device's limit; the handle goes straight into
+        // `TexelView`.
         let raw = unsafe { device.raw.create_buffer_view(&create_info, None) }
             .map_err(vulkan_error("vkCreateBufferView", &name))?;
         device.set_name(raw, &name);

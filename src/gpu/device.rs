@@ -64,6 +64,10 @@ pub struct DeviceInfo {
     /// Whether fragment shaders may ballot and shuffle within a subgroup,
     /// so that bundle fragments reserve pool nodes one atomic per subgroup.
     pub fragment_subgroup_ballot: bool,
+    /// Whether uniform texel buffers may have three 32-bit unsigned
+    /// components (R32G32B32_UINT, optional in Vulkan), the fragment
+    /// pool's nodes.
+    pub uint3_texel_buffers: bool,
     queue_family: Option<u32>,
     physical: vk::PhysicalDevice,
 }
@@ -101,14 +105,16 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
             vk::PhysicalDeviceFeatures2::default().push_next(&mut features12).push_next(&mut features13);
         // SAFETY: `physical` came from this instance; the output structs
         // are valid, correctly chained locals.
-        let (queue_families, memory) = unsafe {
+        let (queue_families, memory, uint3_format) = unsafe {
             instance.raw.get_physical_device_properties2(physical, &mut properties2);
             instance.raw.get_physical_device_features2(physical, &mut features2);
             (
                 instance.raw.get_physical_device_queue_family_properties(physical),
                 instance.raw.get_physical_device_memory_properties(physical),
+                instance.raw.get_physical_device_format_properties(physical, vk::Format::R32G32B32_UINT),
             )
         };
+        let uint3_texel_buffers = uint3_format.buffer_features.contains(vk::FormatFeatureFlags::UNIFORM_TEXEL_BUFFER);
         let properties = properties2.properties;
         let features = features2.features;
         let api = properties.api_version;
@@ -186,6 +192,7 @@ pub fn enumerate(instance: &Instance) -> Result<Vec<DeviceInfo>> {
                 && properties11
                     .subgroup_supported_operations
                     .contains(vk::SubgroupFeatureFlags::BALLOT | vk::SubgroupFeatureFlags::SHUFFLE),
+            uint3_texel_buffers,
             queue_family,
             physical,
         });

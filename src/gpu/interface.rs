@@ -489,13 +489,16 @@ mod tests {
         }
     }
 
-    /// The texel gather's pipelines and the bundle pass's fragment stage are
-    /// specialized by the constants the host sets (`TexelGather::build_pipelines`,
+    /// The texel gather's pipelines, the probe gather's and the bundle
+    /// pass's fragment stage are specialized by the constants the host sets
+    /// (`TexelGather::build_pipelines`, `ProbeGather::new`,
     /// `BundleResources::new`), and only by them.
     #[test]
     fn shaders_specialize_by_the_shared_constants_alone() {
         let specialized = [
             (shaders::GATHER_COMP.name, shared::SPECIALIZATION_BUNDLE_MODE),
+            (shaders::GATHER_COMP.name, shared::SPECIALIZATION_FRAGMENT_NODES),
+            (shaders::PROBE_COMP.name, shared::SPECIALIZATION_FRAGMENT_NODES),
             (shaders::BUNDLE_FRAG.name, shared::SPECIALIZATION_BUNDLE_SURFACES),
             (shaders::BUNDLE_SUBGROUP_APPEND_FRAG.name, shared::SPECIALIZATION_BUNDLE_SURFACES),
         ];
