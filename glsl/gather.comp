@@ -133,6 +133,21 @@ float luminance(vec3 rgb) {
     return dot(rgb, vec3(0.2126, 0.7152, 0.0722));
 }
 
+// Whether the receiver of sample `s` gathers from this pass: every
+// receiver does but in a split bake's passes, which serve one ray class
+// each. Every sample of a receiver carries its class, so this needs no
+// fetch of its own (one was a fifth of the samples' fetches).
+bool serves(TexelSample s) {
+    bool coarse = s.position.w == float(RAY_CLASS_COARSE);
+    if ((bundle_mode_word() & MODE_FLAG_FINE_RAYS) != 0u) {
+        return !coarse;
+    }
+    if ((bundle_mode_word() & MODE_FLAG_COARSE_RAYS) != 0u) {
+        return coarse;
+    }
+    return true;
+}
+
 // The transfer of a glossy receiver toward the next direction: the
 // radiance its sample `s` met along this direction (`radiance`) and the
 // last GLOSSY_HISTORY - 1 ones, each one uniform hemisphere sample,
@@ -184,6 +199,9 @@ void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
         + (bundle.direction_index + texel) % SAMPLES_PER_TEXEL;
     TexelSample s = texel_sample(sample_index);
+    if (!serves(s)) {
+        return;
+    }
     vec3 d = bundle.axis_d.xyz;
     vec3 ng = s.geometric_normal.xyz;
     float cos_geometric = dot(d, ng);
@@ -335,6 +353,9 @@ void gather_light(uint texel) {
     uint trusted_count = 0u;
     for (uint k = first; k < first + count; ++k) {
         TexelSample s = texel_sample(texel * SAMPLES_PER_TEXEL + k);
+        if (!serves(s)) {
+            return;
+        }
         vec3 e;
         Moments m;
         bool trusted = false;
@@ -374,24 +395,11 @@ void gather_light(uint texel) {
     }
 }
 
-// Whether the receiver gathers from this pass: every receiver does but in
-// a split bake's passes, which serve one ray class each.
-bool serves(uint texel) {
-    bool coarse = texel_sample(texel * SAMPLES_PER_TEXEL).position.w == float(RAY_CLASS_COARSE);
-    if ((bundle_mode_word() & MODE_FLAG_FINE_RAYS) != 0u) {
-        return !coarse;
-    }
-    if ((bundle_mode_word() & MODE_FLAG_COARSE_RAYS) != 0u) {
-        return coarse;
-    }
-    return true;
-}
-
 void main() {
     bool listed = (bundle_mode_word() & MODE_FLAG_LISTED_GROUPS) != 0u;
     uint group = listed ? gather_groups[gl_WorkGroupID.x] : gl_WorkGroupID.x;
     uint texel = group * GATHER_WORKGROUP_SIZE + gl_LocalInvocationID.x;
-    if (texel >= bundle.texel_count || pass_overflowed() || !serves(texel)) {
+    if (texel >= bundle.texel_count || pass_overflowed()) {
         return;
     }
     if (bundle_mode() == MODE_SAMPLE) {
