@@ -108,6 +108,16 @@ fn tiny_pool_with_retries_or_predicted_tiles_matches_a_pool_beyond_one_binding()
     assert!(worst <= 1e-6, "lightmaps differ by {worst}");
 }
 
+/// What the device that ran `output`'s bake offers.
+fn device_of(output: &bundlebake::bake::BakeOutput) -> bundlebake::gpu::device::DeviceInfo {
+    let instance = bundlebake::gpu::Instance::new(false).unwrap();
+    bundlebake::gpu::device::enumerate(&instance)
+        .unwrap()
+        .into_iter()
+        .find(|info| info.name == output.stats.device)
+        .expect("the bake's device is listed")
+}
+
 /// Reserving nodes one atomic per subgroup changes only which pool slots
 /// fragments take: the same fragments, the same overflows in a pool too
 /// small (where a subgroup's run straddles the pool's end), the same
@@ -129,13 +139,7 @@ fn one_atomic_per_subgroup_appends_what_one_per_fragment_does() {
     settings.subgroup_append = false;
     let per_fragment = bake_checked(&scene, &settings);
 
-    let instance = bundlebake::gpu::Instance::new(false).unwrap();
-    let device_can = bundlebake::gpu::device::enumerate(&instance)
-        .unwrap()
-        .into_iter()
-        .find(|info| info.name == per_subgroup.stats.device)
-        .expect("the bake's device is listed")
-        .fragment_subgroup_ballot;
+    let device_can = device_of(&per_subgroup).fragment_subgroup_ballot;
     use bundlebake::bake::stats::FragmentAppend;
     let expected = if device_can { FragmentAppend::PerSubgroup } else { FragmentAppend::PerFragment };
     assert_eq!(per_subgroup.stats.bundles.fragment_append, Some(expected));
@@ -192,14 +196,8 @@ fn nodes_read_as_texels_gather_what_nodes_read_by_address_do() {
     settings.node_texels = false;
     let address = bake_checked(&scene, &settings);
 
-    let instance = bundlebake::gpu::Instance::new(false).unwrap();
-    let device = bundlebake::gpu::device::enumerate(&instance)
-        .unwrap()
-        .into_iter()
-        .find(|info| info.name == texels.stats.device)
-        .expect("the bake's device is listed");
     use bundlebake::bake::stats::FragmentReads;
-    let expected = if device.uint3_texel_buffers { FragmentReads::Texels } else { FragmentReads::Address };
+    let expected = if device_of(&texels).uint3_texel_buffers { FragmentReads::Texels } else { FragmentReads::Address };
     assert_eq!(texels.stats.bundles.fragment_reads, Some(expected));
     assert_eq!(address.stats.bundles.fragment_reads, Some(FragmentReads::Address));
     let b = &address.stats.bundles;
