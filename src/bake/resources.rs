@@ -17,9 +17,13 @@
 //! depend on the order fragments arrive in, so the lightmaps are the same.
 //!
 //! The fragment pool is exactly the size the user chose and is reached by
-//! its device address, so it may exceed the largest storage binding. Each
-//! pass's fragment count is copied to a host-visible log slot so that the
-//! tile queue can see overflow.
+//! its device address, so it may exceed the largest storage binding. The
+//! raster writes it that way; the gathers read its nodes as texels, which
+//! lavapipe fetches with vector gathers where it reads by address lane by
+//! lane (`glsl/lists.glsl`), wherever the device's texel buffers hold the
+//! whole pool, and by address where they cannot. Each pass's fragment
+//! count is copied to a host-visible log slot so that the tile queue can
+//! see overflow.
 
 use std::sync::Arc;
 
