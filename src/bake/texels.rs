@@ -472,6 +472,10 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
     grid
 }
 
+/// The most lightmap cells rasterized at once (about 3 GB of footprint
+/// grids), where several lightmaps are rasterized in parallel.
+const PARALLEL_LAYOUT_CELLS: u64 = 4 << 20;
+
 /// The side of the square blocks receivers are listed in.
 const RECEIVER_BLOCK: u32 = 8;
 
@@ -499,7 +503,7 @@ fn lightmap_receivers(surface: &Surface<'_>, uv: &[Vec2], lightmap_index: u32, l
     let (width, height) = (lightmap.width, lightmap.height);
     let mut receivers = Receivers::default();
     let grid = rasterize_lightmap(surface, uv, width, height);
-    // The cells sorted, not the footprints: a footprint is about 600 bytes.
+    // The cells sorted, not the footprints: a footprint is 724 bytes.
     let mut order: Vec<u32> = (0..width * height).collect();
     order.sort_by_key(|&cell| block_order(cell, width));
     for cell in order {
@@ -566,30 +570,45 @@ pub fn rasterize_split(
     }
     // Each lightmap's texels are independent of the others': rasterized in
     // parallel, then listed in the lightmaps' order, so the receivers are
-    // the same whatever the thread count.
-    let per_lightmap: Vec<Receivers> = {
-        use rayon::prelude::*;
-        lightmaps
-            .par_iter()
-            .enumerate()
-            .map(|(lightmap_index, lightmap)| {
-                let instance = &scene.instances[lightmap.instance];
-                let surface = Surface {
-                    scene,
-                    instance,
-                    index: lightmap.instance,
-                    emitters,
-                    tessellator: &tessellator,
-                    cut_outs: &cut_outs,
-                };
-                let uv = instance.lightmap_uv.as_deref().expect("a lightmap's instance has lightmap UVs");
-                lightmap_receivers(&surface, uv, lightmap_index as u32, lightmap)
-            })
-            .collect()
+    // the same whatever the thread count. A lightmap's footprint grid is
+    // 724 bytes a cell while it is rasterized, so the lightmaps go
+    // in runs of at most PARALLEL_LAYOUT_CELLS cells (or one lightmap),
+    // not all at once: many threads must not hold many grids.
+    let rasterize = |lightmap_index: usize| {
+        let lightmap = &lightmaps[lightmap_index];
+        let instance = &scene.instances[lightmap.instance];
+        let surface = Surface {
+            scene,
+            instance,
+            index: lightmap.instance,
+            emitters,
+            tessellator: &tessellator,
+            cut_outs: &cut_outs,
+        };
+        let uv = instance.lightmap_uv.as_deref().expect("a lightmap's instance has lightmap UVs");
+        lightmap_receivers(&surface, uv, lightmap_index as u32, lightmap)
     };
     let mut receivers = Receivers::default();
-    for part in per_lightmap {
-        receivers.append(part);
+    let mut first = 0;
+    while first < lightmaps.len() {
+        let mut end = first + 1;
+        let mut cells = lightmaps[first].width as u64 * lightmaps[first].height as u64;
+        while end < lightmaps.len() {
+            let next = lightmaps[end].width as u64 * lightmaps[end].height as u64;
+            if cells + next > PARALLEL_LAYOUT_CELLS {
+                break;
+            }
+            cells += next;
+            end += 1;
+        }
+        let run: Vec<Receivers> = {
+            use rayon::prelude::*;
+            (first..end).into_par_iter().map(rasterize).collect()
+        };
+        for part in run {
+            receivers.append(part);
+        }
+        first = end;
     }
     if let Some(frozen) = split.frozen {
         freeze(&mut receivers, &lightmaps, frozen);
