@@ -4,7 +4,8 @@
 // its pixel's linked list (Yang et al. 2010), with the outgoing radiance of
 // the surface point read from the radiance cache (its lightmap, or its
 // vertices for meshes without one). No depth test, no culling, no
-// attachments. Fragments in the holes of alpha-tested materials are no
+// attachments. A light pass keeps no lists: its pixels' heads hold the
+// one occluder depth the shadow test needs (SURFACES_OCCLUDERS_ONLY). Fragments in the holes of alpha-tested materials are no
 // surface and are discarded (cut_outs.glsl). A fragment past the pool's
 // capacity is dropped, but still counted, so the host sees the overflow
 // and never accepts it silently.
@@ -106,6 +107,18 @@ void main() {
     if (cut_outs && in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
         discard;
     }
+    uvec2 pixel = uvec2(gl_FragCoord.xy) - bundle.tile_origin;
+    uint head = pixel.y * bundle.tile_extent.x + pixel.x;
+    if ((BUNDLE_SURFACES & SURFACES_OCCLUDERS_ONLY) != 0u) {
+        // The shadow test of a light pass asks only whether some fragment
+        // lies beyond a depth toward a sun (the farthest along axis_d
+        // answers, kept as its complement) or before one from a point
+        // light (the nearest above depth 0): lists.glsl.
+        uint depth = quantize_depth(in_depth);
+        bool toward_sun = (bundle.mode & MODE_MASK) == MODE_DIRECTIONAL;
+        atomicMin(heads[head], toward_sun ? ~depth : (depth == 0u ? LIST_END : depth));
+        return;
+    }
     // Both sides of a fragment take the atlas's transfer: receivers meet
     // the front of a surface along either orientation of a line.
     bool glossy = (BUNDLE_SURFACES & SURFACES_GLOSSY) != 0u && pass_uses_atlas() && (in_flags & VERTEX_FLAG_GLOSSY) != 0u;
@@ -120,9 +133,8 @@ void main() {
     if (index >= bundle.node_capacity) {
         return;
     }
-    uvec2 pixel = uvec2(gl_FragCoord.xy) - bundle.tile_origin;
     FragmentPool pool = FragmentPool(bundle.pool_address);
     pool.nodes[index].key = key;
     pool.nodes[index].radiance = pack_rgb9e5(radiance);
-    pool.nodes[index].next = atomicExchange(heads[pixel.y * bundle.tile_extent.x + pixel.x], index);
+    pool.nodes[index].next = atomicExchange(heads[head], index);
 }

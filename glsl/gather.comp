@@ -280,7 +280,7 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     }
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
-    bool shadowed = any_between(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)), uint(NODE_DEPTH_MAX) + 1u);
+    bool shadowed = occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)));
     if (shadowed) {
         return vec3(0.0);
     }
@@ -322,7 +322,7 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     // As concave_clearance: the rise of a curved surface over the tangent
     // plane where the ray crosses it, along the ray, at most `lateral`.
     float clearance = min(0.5 * s.geometric_normal.w * lateral * lateral / max(cos_geometric, 1e-4), lateral);
-    bool shadowed = any_between(head, 0u, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
+    bool shadowed = occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
     if (shadowed) {
         return vec3(0.0);
     }
@@ -336,11 +336,11 @@ void gather_light(uint texel) {
     // of a texel sees every fourth of them, in turn, as the direction
     // gather takes them. A patch with fewer lights all four, or the
     // turns would print its samples' pattern along it.
-    uint light = bundle.direction_index / 6u;
-    float share = lights[light].emitter_corner_weight.w;
+    LightParams light = light_params(bundle.direction_index / 6u);
+    float share = light.emitter_corner_weight.w;
     bool rotated = bundle_mode() == MODE_POINT_FACE && share > 0.0
         && share * float(ROTATED_EMITTER_SAMPLES) <= 1.0;
-    uint first = rotated ? (light + texel) % SAMPLES_PER_TEXEL : 0u;
+    uint first = rotated ? (bundle.direction_index / 6u + texel) % SAMPLES_PER_TEXEL : 0u;
     uint count = rotated ? 1u : SAMPLES_PER_TEXEL;
     // The texel's light is the mean over its samples; a sun's, over those
     // of this pass's tile whose test it can trust where any is
@@ -362,7 +362,7 @@ void gather_light(uint texel) {
         if (bundle_mode() == MODE_DIRECTIONAL) {
             e = directional_sample(s, m, trusted);
         } else {
-            e = point_face_sample(s, lights[light], bundle.direction_index % 6u, m);
+            e = point_face_sample(s, light, bundle.direction_index % 6u, m);
             e.rgb *= bundle.light.rgb;
             m = scaled_moments(m, bundle.light.rgb);
         }

@@ -1,8 +1,15 @@
 // Point and spot lights as the gathers read them.
 
-layout(std430, set = 0, binding = BINDING_LIGHTS) readonly buffer Lights {
-    LightParams lights[];
-};
+// As vec4 texels, LIGHT_BYTES / 16 per light: lavapipe fetches texels with
+// vector gathers, where it reads a storage buffer lane by lane, one word
+// at a time (BENCHMARKS round eight), even at an index every lane shares.
+layout(set = 0, binding = BINDING_LIGHTS) uniform samplerBuffer light_texels;
+
+LightParams light_params(uint light) {
+    int t = int(light) * (LIGHT_BYTES / 16);
+    return LightParams(texelFetch(light_texels, t), texelFetch(light_texels, t + 1), texelFetch(light_texels, t + 2),
+                       texelFetch(light_texels, t + 3), texelFetch(light_texels, t + 4), texelFetch(light_texels, t + 5));
+}
 
 // The glTF KHR_lights_punctual falloff at `to_point` from the light:
 // inverse square, the range window, and the spot cone. The probes see an
@@ -32,37 +39,54 @@ float point_light_falloff(LightParams light, vec3 to_point) {
     return window * cone / distance_squared;
 }
 
-// The irradiance vector Φ of a unit-radiance triangle seen from `x`, its
-// part in the hemisphere of `n`: ∫ ω cos θ_e / r² dA, by Lambert's formula
-// ½ Σ γ_k ĉ_k over the edges of the triangle clipped to the hemisphere,
-// exact however near; oriented so that n·Φ, the irradiance, is positive
-// (as `triangle_irradiance_vector` in src/bake/lights.rs).
-vec3 triangle_irradiance_vector(vec3 x, vec3 n, vec3 c0, vec3 c1, vec3 c2) {
-    vec3 corners[3] = vec3[3](c0 - x, c1 - x, c2 - x);
-    vec3 clipped[4];
-    uint count = 0u;
-    for (uint k = 0u; k < 3u; ++k) {
-        vec3 a = corners[k];
-        vec3 b = corners[(k + 1u) % 3u];
-        float da = dot(a, n);
-        float db = dot(b, n);
-        if (da >= 0.0) {
-            clipped[count++] = a;
-        }
-        if ((da >= 0.0) != (db >= 0.0)) {
-            clipped[count++] = a + (b - a) * (da / (da - db));
-        }
-    }
+// Lambert's term of the polygon edge a → b seen from the origin: the
+// angle it subtends, along the normal of the plane through it.
+vec3 edge_term(vec3 a, vec3 b) {
+    a = normalize(a);
+    b = normalize(b);
+    vec3 c = cross(a, b);
+    float len = length(c);
+    return len > 1e-7 ? atan(len, dot(a, b)) * (c / len) : vec3(0.0);
+}
+
+// The edge a → b of a convex polygon clipped to the hemisphere of `n`: its
+// part above the plane adds its term to `sum`; where it leaves (or enters)
+// the hemisphere, the crossing is kept, for the edge along the plane that
+// closes the clipped polygon.
+void clipped_edge(vec3 a, vec3 b, vec3 n, inout vec3 sum, inout vec3 exit_point, inout vec3 entry_point) {
+    float da = dot(a, n);
+    float db = dot(b, n);
+    bool above_a = da >= 0.0;
+    bool above_b = db >= 0.0;
+    vec3 crossing = a + (b - a) * (da / (da - db));
+    exit_point = above_a && !above_b ? crossing : exit_point;
+    entry_point = !above_a && above_b ? crossing : entry_point;
+    vec3 term = edge_term(above_a ? a : crossing, above_b ? b : crossing);
+    sum += above_a || above_b ? term : vec3(0.0);
+}
+
+// The irradiance vector Φ of a unit-radiance convex quad q0 q1 q2 q3 (a
+// triangle where two corners coincide) seen from `x`, its part in the
+// hemisphere of `n`: ∫ ω cos θ_e / r² dA, by Lambert's formula ½ Σ γ_k ĉ_k
+// over the edges of the quad clipped to the hemisphere, exact however near;
+// oriented so that n·Φ, the irradiance, is positive (as the sum over its
+// triangles of `triangle_irradiance_vector` in src/bake/lights.rs). Written
+// without arrays or branches: lavapipe keeps a local array indexed per
+// lane in memory, lane by lane, and runs both sides of a branch.
+vec3 quad_irradiance_vector(vec3 x, vec3 n, vec3 q0, vec3 q1, vec3 q2, vec3 q3) {
+    q0 -= x;
+    q1 -= x;
+    q2 -= x;
+    q3 -= x;
     vec3 sum = vec3(0.0);
-    for (uint k = 0u; k < count; ++k) {
-        vec3 a = normalize(clipped[k]);
-        vec3 b = normalize(clipped[(k + 1u) % count]);
-        vec3 c = cross(a, b);
-        float len = length(c);
-        if (len > 1e-7) {
-            sum += atan(len, dot(a, b)) * c / len;
-        }
-    }
+    // Unclipped, both stay at n and their edge adds nothing.
+    vec3 exit_point = n;
+    vec3 entry_point = n;
+    clipped_edge(q0, q1, n, sum, exit_point, entry_point);
+    clipped_edge(q1, q2, n, sum, exit_point, entry_point);
+    clipped_edge(q2, q3, n, sum, exit_point, entry_point);
+    clipped_edge(q3, q0, n, sum, exit_point, entry_point);
+    sum += edge_term(exit_point, entry_point);
     return dot(sum, n) < 0.0 ? -0.5 * sum : 0.5 * sum;
 }
 
@@ -83,12 +107,10 @@ vec3 light_irradiance_vector(LightParams light, vec3 x, vec3 n, vec3 rel) {
         vec3 c0 = light.emitter_corner_weight.xyz;
         vec3 c1 = light.emitter_corner_area.xyz;
         vec3 c2 = light.emitter_corner.xyz;
-        vec3 phi = triangle_irradiance_vector(x, n, c0, c1, c2);
-        if (light.emitter_corner.w > 0.0) {
-            // A parallelogram: its second triangle lies across c1–c2.
-            phi += triangle_irradiance_vector(x, n, c1, c1 + c2 - c0, c2);
-        }
-        return weight * phi;
+        // A parallelogram's fourth corner lies across c1–c2; a triangle's
+        // quad repeats c2.
+        vec3 c3 = light.emitter_corner.w > 0.0 ? c1 + c2 - c0 : c2;
+        return weight * quad_irradiance_vector(x, n, c0, c1, c3, c2);
     }
     return -normalize(rel) * point_light_falloff(light, rel);
 }

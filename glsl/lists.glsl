@@ -1,6 +1,7 @@
 // Reading a bundle pass's linked lists, for every gather: the pass's
 // overflow flag, the list of a virtual pixel in this pass's tile, the
-// nearest-fragment walk, the radiance a ray meets, and the shadow test.
+// nearest-fragment walk, the radiance a ray meets, and the shadow tests of
+// light passes, which keep one depth per pixel instead of a list.
 // Include after projection.glsl.
 
 layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
@@ -109,17 +110,17 @@ vec3 hit_radiance(ListHit hit, bool along_d, inout float back_face_hits) {
     return vec3(0.0);
 }
 
-// Whether any fragment of the list lies at a quantized depth in (lo, hi):
-// the shadow test of direct light.
-bool any_between(uint head, uint lo, uint hi) {
-    uint node_index = head;
-    while (node_index != LIST_END) {
-        FragmentNode node = fragment_node(node_index);
-        node_index = node.next;
-        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
-        if (node_depth > lo && node_depth < hi) {
-            return true;
-        }
-    }
-    return false;
+// The shadow tests of direct light. A light pass keeps no lists: each
+// pixel's head holds the one depth these read (bundle_fragment.glsl,
+// SURFACES_OCCLUDERS_ONLY), LIST_END where nothing was rasterized.
+// Toward a sun: whether some fragment lies farther along axis_d than
+// `depth` (the head holds the farthest's complement).
+bool occluded_toward_sun(uint head, uint depth) {
+    return ~head > depth;
+}
+
+// From a point light: whether some fragment lies nearer than `depth`, at a
+// depth above 0 (the head holds the nearest such).
+bool occluded_from_point(uint head, uint depth) {
+    return head < depth;
 }

@@ -41,7 +41,7 @@ void gather_directional(uint probe, vec3 view) {
     if (!tile_pixel(virtual_pixel_of(ortho_screen(view)), head)) {
         return;
     }
-    if (!any_between(head, quantize_depth(ortho_depth(view.z) + DEPTH_EPSILON), uint(NODE_DEPTH_MAX) + 1u)) {
+    if (!occluded_toward_sun(head, quantize_depth(ortho_depth(view.z) + DEPTH_EPSILON))) {
         add_light(probe, bundle.axis_d.xyz, bundle.light.rgb);
     }
 }
@@ -55,8 +55,8 @@ void gather_point_face(uint probe, vec3 view) {
     if (!tile_pixel(virtual_pixel_of(point_face_screen(view)), head)) {
         return;
     }
-    if (!any_between(head, 0u, quantize_depth(point_face_depth(view.z) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
-        LightParams light = lights[bundle.direction_index / 6u];
+    if (!occluded_from_point(head, quantize_depth(point_face_depth(view.z) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
+        LightParams light = light_params(bundle.direction_index / 6u);
         add_light(probe, -normalize(rel), light.intensity_cos_inner.rgb * bundle.light.rgb * point_light_falloff(light, rel));
     }
 }

@@ -118,6 +118,10 @@
 #define SPECIALIZATION_BUNDLE_SURFACES 1
 #define SURFACES_CUT_OUTS 1
 #define SURFACES_GLOSSY 2
+// A light pass's fragment stage: each pixel's head word keeps only the one
+// depth its shadow test reads (bundle_fragment.glsl), and no node is
+// appended.
+#define SURFACES_OCCLUDERS_ONLY 4
 // The gathers read the pool's nodes as texels of BINDING_FRAGMENT_NODES
 // where the device's texel buffers can hold the whole pool (1), else by
 // the pool's device address (0): src/bake/resources.rs.

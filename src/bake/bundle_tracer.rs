@@ -81,6 +81,7 @@ fn bake_binding_kind(binding: u32) -> BindingKind {
         shared::BINDING_RADIANCE_CACHE,
         shared::BINDING_PASS_DIRECTIONS,
         shared::BINDING_FRAGMENT_NODES,
+        shared::BINDING_LIGHTS,
     ];
     if texels.contains(&binding) {
         BindingKind::UniformTexelBuffer
@@ -353,6 +354,7 @@ impl<'a> BundleTracer<'a> {
             virtual_resolution,
             settings.subgroup_append,
             settings.node_texels,
+            !lights.is_empty(),
         )?;
         let transfer_atlas = TransferAtlas::new(&device, &mut submitter, &memory.atlas, lobes)?;
         let sample_mode = shared::MODE_SAMPLE

@@ -128,11 +128,11 @@ impl FragmentPredictor {
         FragmentPredictor { clusters: clusters.into_iter().map(|(_, c)| c).collect() }
     }
 
-    /// The prediction for the orthographic pass `push` describes (its axes,
-    /// centre and half-size as the raster uses them); `None` for a
-    /// point-light face, whose perspective the clusters do not model.
+    /// The prediction for the direction pass `push` describes (its axes,
+    /// centre and half-size as the raster uses them); `None` for a light
+    /// pass, which appends no nodes (its pixels keep one occluder depth).
     pub fn predict(&self, push: &BundlePush, tile_side: u32) -> Option<PredictionGrid> {
-        if push.mode & shared::MODE_MASK == shared::MODE_POINT_FACE {
+        if push.mode & shared::MODE_MASK != shared::MODE_SAMPLE {
             return None;
         }
         let resolution = push.virtual_resolution;

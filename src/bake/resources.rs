@@ -2,11 +2,14 @@
 //! (the bundle geometry with its lightmap infos and radiance cache), where
 //! it goes (the list heads, the fragment pool and its counter), what
 //! escaped rays see (the sky radiance per direction), the point lights the
-//! gathers read, and the raster pipelines themselves: one for base meshes,
-//! and one with the tessellation stages (`glsl/tessellation.glsl`) for the
-//! triangles of tessellated materials, which read the tessellation params
-//! and displacement texels, and the alpha tests of cut-out materials
-//! (`glsl/cut_outs.glsl`).
+//! gathers read (as texels: one fetch per vec4, where lavapipe reads a
+//! storage buffer a word at a time), and the raster pipelines themselves:
+//! one for base meshes, and one with the tessellation stages
+//! (`glsl/tessellation.glsl`) for the triangles of tessellated materials,
+//! which read the tessellation params and displacement texels, and the
+//! alpha tests of cut-out materials (`glsl/cut_outs.glsl`). Light passes
+//! have a raster of their own, which keeps one occluder depth per pixel
+//! and appends no nodes (`glsl/bundle_fragment.glsl`).
 //!
 //! lavapipe runs both sides of a branch (`crate::bake::texel_gather`), so
 //! a fragment stage that may read the transfer atlas pays for its taps in
@@ -95,7 +98,13 @@ impl BundleMemory {
                 u64::from(texels.cache_len) * u64::from(shared::RADIANCE_ENTRY_BYTES),
                 BufferUse::StorageTexels,
             ),
-            lights: storage("point lights", "lights", point_lights as u64 * u64::from(shared::LIGHT_BYTES)),
+            // At least one light's texels, so that the view is never empty.
+            lights: MemoryEntry::new(
+                "point lights",
+                "lights",
+                point_lights.max(1) as u64 * u64::from(shared::LIGHT_BYTES),
+                BufferUse::StorageTexels,
+            ),
             // A pass with the transfer atlas traces its warm-up directions
             // too.
             sky_radiance: storage(
@@ -167,6 +176,11 @@ pub struct BundleResources {
     glossy_raster: Option<GraphicsPipeline>,
     /// Only when some material tessellates.
     tessellated_raster: Option<GraphicsPipeline>,
+    /// The light passes' raster, which keeps one occluder depth per pixel
+    /// and no lists (base meshes, then tessellated ones); only when the
+    /// bake has light passes.
+    occluder_raster: Option<GraphicsPipeline>,
+    tessellated_occluder_raster: Option<GraphicsPipeline>,
     /// `pool` as texels of one node each, the gathers' view of it where
     /// `fragment_reads` is `Texels`; otherwise a view of its start that
     /// stays bound but unread.
@@ -181,7 +195,10 @@ pub struct BundleResources {
     /// `radiance_cache` as vec4 texels, the raster's view of it.
     radiance_cache_texels: TexelView,
     radiance_cache: Buffer,
-    lights: Buffer,
+    /// The point lights as vec4 texels, the gathers' view of them.
+    light_texels: TexelView,
+    /// The point lights, read only through `light_texels`.
+    _lights: Buffer,
     sky_radiance: Buffer,
     tessellation: Buffer,
     displacement: Buffer,
@@ -209,7 +226,8 @@ impl BundleResources {
     /// `memory`, uploads the geometry and lights, and builds the raster,
     /// appending one atomic per subgroup if `subgroup_append` asks and the
     /// device can, and with a view of the pool's nodes as texels for the
-    /// gathers if `node_texels` asks and the device can hold them.
+    /// gathers if `node_texels` asks and the device can hold them; with the
+    /// occluder raster of light passes where `light_passes`.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         device: &Arc<Device>,
@@ -221,6 +239,7 @@ impl BundleResources {
         virtual_resolution: u32,
         subgroup_append: bool,
         node_texels: bool,
+        light_passes: bool,
     ) -> Result<Self> {
         check_limits(device, memory, virtual_resolution)?;
         let with_data = |submitter: &mut Submitter, entry: &MemoryEntry, bytes: &[u8]| -> Result<Buffer> {
@@ -273,6 +292,22 @@ impl BundleResources {
             fragment_constants: &fragment_constants,
             ..GraphicsDesc::attachmentless("trace tessellated bundle", shaders::BUNDLE_PATCH_VERT, fragment_stage)
         };
+        // Light passes read no radiance, so no atlas; holes still let light through.
+        let occluder_constants = [(
+            shared::SPECIALIZATION_BUNDLE_SURFACES,
+            surfaces & shared::SURFACES_CUT_OUTS | shared::SURFACES_OCCLUDERS_ONLY,
+        )];
+        let occluder_desc = GraphicsDesc {
+            fragment_constants: &occluder_constants,
+            ..GraphicsDesc::attachmentless("trace light bundle", shaders::BUNDLE_VERT, shaders::BUNDLE_FRAG)
+        };
+        let tessellated_occluder_desc = GraphicsDesc {
+            fragment_constants: &occluder_constants,
+            fragment: shaders::BUNDLE_FRAG,
+            name: "trace tessellated light bundle",
+            ..tessellated_desc
+        };
+        let tessellates = !texels.tessellated_draws.is_empty();
         let pool = Buffer::new(device, memory.pool.buffer_desc())?;
         let texel_limit = u64::from(device.info.max_texel_buffer_elements);
         let nodes = memory.node_capacity();
@@ -291,8 +326,12 @@ impl BundleResources {
             node_texels,
             raster: GraphicsPipeline::new(device, layout, &desc)?,
             glossy_raster: glossy_split.then(|| GraphicsPipeline::new(device, layout, &glossy_desc)).transpose()?,
-            tessellated_raster: (!texels.tessellated_draws.is_empty())
+            tessellated_raster: tessellates
                 .then(|| GraphicsPipeline::new(device, layout, &tessellated_desc))
+                .transpose()?,
+            occluder_raster: light_passes.then(|| GraphicsPipeline::new(device, layout, &occluder_desc)).transpose()?,
+            tessellated_occluder_raster: (light_passes && tessellates)
+                .then(|| GraphicsPipeline::new(device, layout, &tessellated_occluder_desc))
                 .transpose()?,
             pool,
             heads: Buffer::new(device, memory.heads.buffer_desc())?,
@@ -303,7 +342,8 @@ impl BundleResources {
             lightmap_infos,
             radiance_cache_texels: TexelView::vec4s(device, &radiance_cache)?,
             radiance_cache,
-            lights,
+            light_texels: TexelView::vec4s(device, &lights)?,
+            _lights: lights,
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
             tessellation,
             displacement,
@@ -322,7 +362,6 @@ impl BundleResources {
             (shared::BINDING_LIGHTMAPS, &self.lightmap_infos),
             (shared::BINDING_HEADS, &self.heads),
             (shared::BINDING_FRAGMENT_COUNTER, &self.fragment_counter),
-            (shared::BINDING_LIGHTS, &self.lights),
             (shared::BINDING_SKY_RADIANCE, &self.sky_radiance),
             (shared::BINDING_TESSELLATION, &self.tessellation),
             (shared::BINDING_DISPLACEMENT, &self.displacement),
@@ -337,6 +376,7 @@ impl BundleResources {
         vec![
             (shared::BINDING_RADIANCE_CACHE, &self.radiance_cache_texels),
             (shared::BINDING_FRAGMENT_NODES, &self.node_texels),
+            (shared::BINDING_LIGHTS, &self.light_texels),
         ]
     }
 
@@ -387,6 +427,29 @@ impl BundleResources {
         set: &DescriptorSet,
         push: &BundlePush,
     ) {
+        let light_pass = push.mode & shared::MODE_MASK != shared::MODE_SAMPLE;
+        let ranges = match (&self.occluder_raster, light_pass) {
+            (Some(occluders), true) => draw_ranges(
+                self.tessellated_indices_start,
+                &self.tessellated_draws,
+                occluders,
+                self.tessellated_occluder_raster.as_ref(),
+            ),
+            _ => self.list_ranges(),
+        };
+        let draw = IndexedDraw {
+            layout,
+            set,
+            push_constants: bytemuck::bytes_of(push),
+            indices: &self.indices,
+            ranges: &ranges,
+        };
+        recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
+    }
+
+    /// What a direction pass draws with which pipeline: the matte base
+    /// meshes, the glossy ones with the atlas, the tessellated ones.
+    fn list_ranges(&self) -> Vec<DrawRange<'_>> {
         let mut ranges = draw_ranges(
             self.tessellated_indices_start,
             &self.tessellated_draws,
@@ -398,14 +461,7 @@ impl BundleResources {
             ranges[0].index_count = start;
             ranges.insert(1, DrawRange { pipeline, first_index: start, index_count: end - start });
         }
-        let draw = IndexedDraw {
-            layout,
-            set,
-            push_constants: bytemuck::bytes_of(push),
-            indices: &self.indices,
-            ranges: &ranges,
-        };
-        recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
+        ranges
     }
 
     /// Copies the fragment count of the pass just rasterized to log `slot`.
