@@ -434,7 +434,7 @@ mod tests {
 
     /// Structs that shaders read as consecutive vec4 texels of a texel
     /// buffer, one member per texel, rather than from a storage buffer.
-    const TEXEL_STRUCTS: [&str; 1] = ["TexelSample"];
+    const TEXEL_STRUCTS: [&str; 2] = ["TexelSample", "LightParams"];
 
     #[test]
     fn host_field_offsets_match_every_shader_that_declares_the_struct() {
