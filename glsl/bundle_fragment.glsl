@@ -5,8 +5,9 @@
 // the surface point read from the radiance cache (its lightmap, or its
 // vertices for meshes without one). No depth test, no culling, no
 // attachments. A light pass keeps no lists: its pixels' heads hold the
-// one occluder depth the shadow test needs (SURFACES_OCCLUDERS_ONLY). Fragments in the holes of alpha-tested materials are no
-// surface and are discarded (cut_outs.glsl). A fragment past the pool's
+// one occluder depth the shadow test needs (SURFACES_OCCLUDERS_ONLY).
+// Fragments in the holes of alpha-tested materials are no surface and are
+// discarded (cut_outs.glsl). A fragment past the pool's
 // capacity is dropped, but still counted, so the host sees the overflow
 // and never accepts it silently.
 #define GLSL_SIDE

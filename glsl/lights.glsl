@@ -71,8 +71,9 @@ void clipped_edge(vec3 a, vec3 b, vec3 n, inout vec3 sum, inout vec3 exit_point,
 // over the edges of the quad clipped to the hemisphere, exact however near;
 // oriented so that n·Φ, the irradiance, is positive (as the sum over its
 // triangles of `triangle_irradiance_vector` in src/bake/lights.rs). Written
-// without arrays or branches: lavapipe keeps a local array indexed per
-// lane in memory, lane by lane, and runs both sides of a branch.
+// without branches or arrays indexed per lane: lavapipe runs both sides of
+// a branch, and a loop over a triangle's clipped corners in an array made
+// the Cornell box's light passes gather 30% slower (BENCHMARKS round twelve).
 vec3 quad_irradiance_vector(vec3 x, vec3 n, vec3 q0, vec3 q1, vec3 q2, vec3 q3) {
     q0 -= x;
     q1 -= x;

@@ -217,6 +217,47 @@ fn nodes_read_as_texels_gather_what_nodes_read_by_address_do() {
     }
 }
 
+/// Light passes keep one occluder depth per pixel in the list heads and
+/// append nothing to the pool (`glsl/bundle_fragment.glsl`): through a pool
+/// too small for one direction pass of the room, a point light's faces and
+/// a sun's bundles each run once, untiled (the overflows and retries are
+/// the direction pass's alone, as in the room without lights), and light
+/// the room as through a pool that holds every fragment, to the bit.
+#[test]
+fn light_passes_need_no_pool() {
+    let scene = point_lit_room("light_passes_pool");
+    let mut settings = test_settings();
+    settings.directions = 1;
+    settings.bounces = Some(0);
+    settings.bundle_resolution = Some(384);
+    settings.layout.fixed_resolution = Some(8);
+    settings.predict_fragments = false;
+    settings.fragment_pool_mib = 1;
+    let unlit = bake_checked(&Scene { lights: Vec::new(), ..scene.clone() }, &settings);
+    settings.suns = vec![sun(Vec3::new(0.3, -1.0, 0.2), 3.0)];
+    let tiny = bake_checked(&scene, &settings);
+    settings.fragment_pool_mib = 64;
+    let roomy = bake_checked(&scene, &settings);
+    let (b, d) = (&tiny.stats.bundles, &unlit.stats.bundles);
+    println!(
+        "{} passes ({} of light), {} overflowed, {} retried, peak {} fragments; unlit: {} passes, {} overflowed",
+        b.bundle_passes,
+        b.light_passes,
+        b.overflowed_passes,
+        b.retried_passes,
+        b.peak_fragments_per_direction,
+        d.bundle_passes,
+        d.overflowed_passes
+    );
+    assert!(b.light_passes > 0 && d.light_passes == 0);
+    assert!(d.overflowed_passes > 0, "the pool must be too small for a direction pass");
+    assert_eq!((b.overflowed_passes, b.retried_passes), (d.overflowed_passes, d.retried_passes));
+    assert_eq!(b.bundle_passes, d.bundle_passes + u64::from(b.light_passes));
+    assert_eq!(roomy.stats.bundles.bundle_passes, 1 + u64::from(b.light_passes));
+    let worst = max_relative_difference(&tiny, &roomy);
+    assert_eq!(worst, 0.0, "lightmaps differ by {worst}");
+}
+
 /// A closed room with walls 1 cm thick standing on open ground under a
 /// uniform sky: inside, the physics says darkness.
 fn thin_walled_room(dir: &std::path::Path) -> Scene {
