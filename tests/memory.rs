@@ -167,6 +167,19 @@ fn one_atomic_per_subgroup_appends_what_one_per_fragment_does() {
     assert_eq!(worst, 0.0, "lightmaps differ by {worst}");
 }
 
+/// Settings for `point_lit_room` through a 1 MiB pool, which one of its
+/// direction passes overflows, with no prediction to split ahead.
+fn tiny_pool_room_settings(directions: u32, bounces: u32) -> BakeSettings {
+    let mut settings = test_settings();
+    settings.directions = directions;
+    settings.bundle_resolution = Some(384);
+    settings.bounces = Some(bounces);
+    settings.layout.fixed_resolution = Some(8);
+    settings.fragment_pool_mib = 1;
+    settings.predict_fragments = false;
+    settings
+}
+
 /// Reading the pool's nodes as texels (`glsl/lists.glsl`) changes only how
 /// the gathers load them: the same lightmaps and probes to the bit as by
 /// device address, through a pool small enough to overflow, with a point
@@ -174,13 +187,7 @@ fn one_atomic_per_subgroup_appends_what_one_per_fragment_does() {
 #[test]
 fn nodes_read_as_texels_gather_what_nodes_read_by_address_do() {
     let scene = point_lit_room("node_texels");
-    let mut settings = test_settings();
-    settings.directions = 16;
-    settings.bundle_resolution = Some(384);
-    settings.bounces = Some(1);
-    settings.layout.fixed_resolution = Some(8);
-    settings.fragment_pool_mib = 1;
-    settings.predict_fragments = false;
+    let mut settings = tiny_pool_room_settings(16, 1);
     settings.volume = Some(
         bundlebake::volume::VolumeGrid::new(
             Vec3::new(-1.0, 0.2, -1.5),
@@ -226,13 +233,7 @@ fn nodes_read_as_texels_gather_what_nodes_read_by_address_do() {
 #[test]
 fn light_passes_need_no_pool() {
     let scene = point_lit_room("light_passes_pool");
-    let mut settings = test_settings();
-    settings.directions = 1;
-    settings.bounces = Some(0);
-    settings.bundle_resolution = Some(384);
-    settings.layout.fixed_resolution = Some(8);
-    settings.predict_fragments = false;
-    settings.fragment_pool_mib = 1;
+    let mut settings = tiny_pool_room_settings(1, 0);
     let unlit = bake_checked(&Scene { lights: Vec::new(), ..scene.clone() }, &settings);
     settings.suns = vec![sun(Vec3::new(0.3, -1.0, 0.2), 3.0)];
     let tiny = bake_checked(&scene, &settings);
