@@ -6,7 +6,8 @@
 //! only thin out. Such emitters are sampled as lights instead. Points on
 //! them become one-sided lights of the emitter's radiance, each standing
 //! for a patch of its surface, traced as point lights are (cube faces from
-//! the point, skipping the faces behind its plane). Their emission leaves
+//! the point, skipping the faces behind its plane and, in the others, the
+//! window of rays behind it: `lights::light_templates`). Their emission leaves
 //! the radiance cache, so the direction bundles carry only the light that
 //! is not sampled and nothing is counted twice.
 //!

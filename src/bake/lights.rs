@@ -14,7 +14,7 @@
 //! ray-bundle tracer turns these into pass templates ([`light_templates`]);
 //! the CPU tracer casts shadow rays along the same cone directions.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
@@ -212,7 +212,7 @@ pub fn light_templates(
     for (index, light) in point_lights(lights).iter().enumerate() {
         let far = (light.position - texels.center).length() + texels.radius;
         for (face, &d) in CUBE_FACES.iter().enumerate().filter(|(_, &d)| face_lit(light, d)) {
-            templates.push(oriented(
+            let face = oriented(
                 d,
                 BundlePush {
                     center_radius: light.position.extend(far).to_array(),
@@ -221,10 +221,54 @@ pub fn light_templates(
                     mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
                     ..template
                 },
-            ));
+            );
+            templates.push(match light.kind {
+                LightKind::EmitterSample { .. } => in_front_window(light.direction, face),
+                _ => face,
+            });
         }
     }
     templates
+}
+
+/// Rays within this many of them beside the part of a face in front of an
+/// emitter sample stay in its window: the gather's 3 × 3 search may take a
+/// crossing one ray beside a sample's own.
+const WINDOW_MARGIN: f32 = 2.0;
+
+/// The cube face `face` (its whole virtual screen) narrowed to the window
+/// of the rays x·u + y·v + d, (x, y) ∈ [−1, 1]², that leave an emitter
+/// sample in front of its surface (normal · ray > 0), with a margin: the
+/// bounds of the square clipped by that half-plane. The others meet only
+/// what lies behind the sample's surface, which it does not light, so the
+/// face's raster and gather skip them and light every receiver as before.
+fn in_front_window(normal: Vec3, face: BundlePush) -> BundlePush {
+    let axis = |a: [f32; 4]| normal.dot(Vec3::from_slice(&a[..3]));
+    let (a, b, c) = (axis(face.axis_u), axis(face.axis_v), axis(face.axis_d));
+    let side = |p: Vec2| a * p.x + b * p.y + c;
+    let corners = [Vec2::new(-1.0, -1.0), Vec2::new(1.0, -1.0), Vec2::new(1.0, 1.0), Vec2::new(-1.0, 1.0)];
+    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    for k in 0..4 {
+        let (p, q) = (corners[k], corners[(k + 1) % 4]);
+        let (sp, sq) = (side(p), side(q));
+        let mut take = |x: Vec2| (lo, hi) = (lo.min(x), hi.max(x));
+        if sp > 0.0 {
+            take(p);
+        }
+        if (sp > 0.0) != (sq > 0.0) {
+            take(p + (q - p) * (sp / (sp - sq)));
+        }
+    }
+    if lo.x > hi.x {
+        return face;
+    }
+    // As point_face_screen (glsl/projection.glsl) maps a ray to the screen.
+    let resolution = face.virtual_resolution as f32;
+    let clamp = |x: f32| x.clamp(0.0, resolution) as u32;
+    let (lo, hi) = ((lo * 0.5 + 0.5) * resolution, (hi * 0.5 + 0.5) * resolution);
+    let origin = [clamp((lo.x - WINDOW_MARGIN).floor()), clamp((lo.y - WINDOW_MARGIN).floor())];
+    let end = [clamp((hi.x + WINDOW_MARGIN).ceil()), clamp((hi.y + WINDOW_MARGIN).ceil())];
+    BundlePush { tile_origin: origin, tile_extent: [(end[0] - origin[0]).max(1), (end[1] - origin[1]).max(1)], ..face }
 }
 
 #[cfg(test)]
@@ -236,6 +280,43 @@ mod tests {
     fn corner_rectangle(a: f32, b: f32, h: f32) -> f32 {
         let (ra, rb) = ((a * a + h * h).sqrt(), (b * b + h * h).sqrt());
         0.5 * (a / ra * (b / ra).atan() + b / rb * (a / rb).atan())
+    }
+
+    fn face(d: Vec3, resolution: u32) -> BundlePush {
+        let push = BundlePush {
+            virtual_resolution: resolution,
+            tile_extent: [resolution; 2],
+            mode: shared::MODE_POINT_FACE,
+            ..bytemuck::Zeroable::zeroed()
+        };
+        oriented(d, push)
+    }
+
+    #[test]
+    fn an_emitter_face_keeps_the_window_in_front_of_the_emitter() {
+        // A lamp facing down: its downward face whole, a side face's lower
+        // half with the margin.
+        let down = in_front_window(Vec3::NEG_Y, face(Vec3::NEG_Y, 400));
+        assert_eq!((down.tile_origin, down.tile_extent), ([0, 0], [400, 400]));
+        let side = in_front_window(Vec3::NEG_Y, face(Vec3::X, 400));
+        let extent = side.tile_extent;
+        assert!(extent.contains(&400) && extent.contains(&202), "{:?} {:?}", side.tile_origin, extent);
+        // Tilted: every ray in front of the surface lies in the window.
+        let normal = Vec3::new(0.3, -0.8, 0.52).normalize();
+        for d in CUBE_FACES {
+            let (whole, window) = (face(d, 256), in_front_window(normal, face(d, 256)));
+            let (u, v) = (Vec3::from_slice(&whole.axis_u[..3]), Vec3::from_slice(&whole.axis_v[..3]));
+            for (i, j) in (0..256).flat_map(|i| (0..256).map(move |j| (i, j))) {
+                let (x, y) = ((i as f32 + 0.5) / 128.0 - 1.0, (j as f32 + 0.5) / 128.0 - 1.0);
+                if normal.dot(x * u + y * v + d) > 0.0 {
+                    let inside = (0..2).all(|k| {
+                        let p = [i, j][k];
+                        p >= window.tile_origin[k] && p < window.tile_origin[k] + window.tile_extent[k]
+                    });
+                    assert!(inside, "face {d}: ray ({i}, {j}) in front of the surface, outside the window");
+                }
+            }
+        }
     }
 
     #[test]

@@ -428,14 +428,17 @@ impl BundleResources {
         push: &BundlePush,
     ) {
         let light_pass = push.mode & shared::MODE_MASK != shared::MODE_SAMPLE;
-        let ranges = match (&self.occluder_raster, light_pass) {
-            (Some(occluders), true) => draw_ranges(
+        let ranges = match &self.occluder_raster {
+            Some(occluders) if light_pass => draw_ranges(
                 self.tessellated_indices_start,
                 &self.tessellated_draws,
                 occluders,
                 self.tessellated_occluder_raster.as_ref(),
             ),
-            _ => self.list_ranges(),
+            _ => {
+                debug_assert!(!light_pass, "a light pass in a bake built without light passes");
+                self.list_ranges()
+            }
         };
         let draw = IndexedDraw {
             layout,
