@@ -304,6 +304,12 @@ struct BakeArgs {
     /// direction bundles).
     #[arg(long, default_value_t = bake_defaults().emitter_samples)]
     emitter_samples: u32,
+    /// Light samples on the brightest directly lit surfaces (a cove lit by
+    /// the strip inside it), for the first bounce of their light, which the
+    /// direction bundles would meet as they meet a small emitter, in
+    /// streaks (0: leave it to the direction bundles).
+    #[arg(long, default_value_t = bake_defaults().bounce_light_samples)]
+    bounce_light_samples: u32,
     /// Generate lightmap UVs for the meshes that lack the --uv-set set
     /// (charts at --texels-per-meter with padding, cached under
     /// DIR/lightmap-uvs/), so that they get lightmaps too.
@@ -697,6 +703,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         sun_angle: args.sun_angle,
         sun_samples: args.sun_samples,
         emitter_samples: args.emitter_samples,
+        bounce_light_samples: args.bounce_light_samples,
         split_direct: args.split_direct,
         directional: match args.directional {
             Directional::None => bundlebake::bake::Directional::None,

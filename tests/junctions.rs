@@ -104,6 +104,14 @@ fn junctions_at(rays_per_texel: f32) {
         bundle_resolution: None,
         ray_spacing: Some(texel / rays_per_texel),
         layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
+        // The direction bundles' junctions, at the noise they were
+        // measured against: the ceiling the light lights 30 cm above it
+        // reflects 37% of the room's light from 2.5% of its area, and
+        // sampled as lights (tests/lit_surfaces.rs) it halves the room's
+        // noise (0.018 relative at one ray per texel), against which the
+        // handful of corner texels that read up to 14% bright in the
+        // bundles' indirect light stand at 4.4–7σ.
+        bounce_light_samples: 0,
         ..test_settings()
     };
     let cpu = BakeSettings { backend: Backend::Cpu, directions: 1024, ..settings.clone() };

@@ -55,6 +55,9 @@ fn split_settings() -> BakeSettings {
         bounces: None,
         bundle_resolution: Some(192),
         layout: fixed_layout(16),
+        // Region bakes leave every bounce to the bundles (a region's cache
+        // is partly frozen): the whole bakes they are held to do too.
+        bounce_light_samples: 0,
         ..test_settings()
     }
 }

@@ -24,17 +24,25 @@
 //! cache's own noise reaching it only averaged over N directions. A scene
 //! without emission or sky skips pass 0 (emitters sampled as lights do not
 //! count: their light comes with the direct light).
+//!
+//! **Lit surfaces sampled as lights** (`bounce_lights.rs`): the pass whose
+//! gather is the result (Jacobi's last, the final gather) first picks the
+//! brightest texels of its cache; their reflected light leaves its cache
+//! and their light passes' irradiance comes with its result
+//! (`BounceResult::lit_surface_light`).
 
 use glam::Vec3;
 use serde::Serialize;
 
+use crate::bake::bounce_lights::{self, BounceLightRecord};
 use crate::bake::checkpoint::Checkpoint;
-use crate::bake::resolve::{radiance_cache, reflected_cache, Resolved};
+use crate::bake::resolve::{radiance_cache, reflected_cache, DirectLight, Resolved};
 use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{BakeEvent, BakeProgress, StageTimings};
 use crate::bake::texels::TexelData;
 use crate::bake::tracer::{NoCheckpoints, PassCheckpoints, PassRequest, Tracer};
 use crate::error::Result;
+use crate::scene::PunctualLight;
 use crate::sky::Sky;
 
 /// The converged cache's passes get this share of a pass's directions, times
@@ -83,19 +91,37 @@ pub struct BounceReport {
     pub extrapolated_tail: f64,
     /// Converged bakes: each bounce, emission and sky first.
     pub per_bounce: Vec<BounceRecord>,
+    /// The brightest lit surfaces of the last pass's cache, and whether
+    /// they were sampled as lights; absent where the bake could not sample
+    /// them (no lights, `--bounces 0`, a region).
+    pub lit_surfaces: Option<BounceLightRecord>,
 }
 
 /// The gathered light (without the punctual lights' direct light) and what
 /// it took.
 pub struct BounceResult {
     pub light: Resolved,
+    /// The light of the lit surfaces sampled as lights, which `light`
+    /// lacks: exact per texel as the direct light is, for the denoiser to
+    /// leave alone.
+    pub lit_surface_light: Option<DirectLight>,
     pub report: BounceReport,
+}
+
+/// What the pass that gives the result gathered.
+struct Gathered {
+    light: Resolved,
+    lit_surface_light: Option<DirectLight>,
+    lit_surfaces: Option<BounceLightRecord>,
 }
 
 /// The passes of one bake, with progress.
 struct Passes<'a, 'e> {
     tracer: &'a mut dyn Tracer,
     texels: &'a TexelData,
+    /// The bake's lights, for the rule of the lit surfaces sampled.
+    lights: &'a [PunctualLight],
+    settings: &'a BakeSettings,
     sky: Sky,
     /// What rays that leave the scene see in passes that carry only light
     /// reflected once more: nothing, or each such pass would add the sky
@@ -164,6 +190,32 @@ impl Passes<'_, '_> {
         Ok(sums.resolve())
     }
 
+    /// The pass that gives the result, over the cache `Le + ρ/π·E` with
+    /// `irradiance` as E: its brightest lit surfaces sampled as lights
+    /// where the rule of `bounce_lights.rs` picks them.
+    fn run_result(
+        &mut self,
+        pass: Pass,
+        irradiance: &Resolved,
+        expected_total: u64,
+        known: Option<u32>,
+    ) -> Result<Gathered> {
+        let chosen = bounce_lights::select(self.texels, self.lights, irradiance, self.settings);
+        let Some(sampled) = chosen.as_ref().filter(|c| !c.lights.is_empty()) else {
+            let cache = self.cache(|| radiance_cache(self.texels, Some(irradiance)));
+            let light = self.run(pass, &cache, expected_total, known)?;
+            return Ok(Gathered { light, lit_surface_light: None, lit_surfaces: chosen.map(|c| c.record) });
+        };
+        let lit_surface_light = self.tracer.add_lights(self.texels, &sampled.lights, self.timings)?;
+        let mut kept = irradiance.clone();
+        for (e, _) in kept.irradiance.iter_mut().zip(&sampled.sampled).filter(|(_, &s)| s) {
+            *e = Vec3::ZERO;
+        }
+        let cache = self.cache(|| radiance_cache(self.texels, Some(&kept)));
+        let light = self.run(pass, &cache, expected_total, known)?;
+        Ok(Gathered { light, lit_surface_light: Some(lit_surface_light), lit_surfaces: chosen.map(|c| c.record) })
+    }
+
     fn cache(&mut self, make: impl FnOnce() -> Vec<[f32; 4]>) -> Vec<[f32; 4]> {
         let start = std::time::Instant::now();
         let cache = make();
@@ -173,9 +225,11 @@ impl Passes<'_, '_> {
 }
 
 /// Runs the bounce scheme `settings` asks for.
+#[allow(clippy::too_many_arguments)]
 pub fn bounce_passes<'e>(
     tracer: &mut dyn Tracer,
     texels: &TexelData,
+    lights: &[PunctualLight],
     direct: &[Vec3],
     settings: &BakeSettings,
     timings: &mut StageTimings,
@@ -184,7 +238,8 @@ pub fn bounce_passes<'e>(
 ) -> Result<BounceResult> {
     let sky = settings.sky_map.clone().map_or(Sky::Uniform(settings.sky), Sky::Map);
     let black = Sky::Uniform(Vec3::ZERO);
-    let mut passes = Passes { tracer, texels, sky, black, timings, events, checkpoint, traced: 0, passes: 0 };
+    let mut passes =
+        Passes { tracer, texels, lights, settings, sky, black, timings, events, checkpoint, traced: 0, passes: 0 };
     match settings.bounces {
         Some(bounces) => jacobi(&mut passes, direct, settings, bounces),
         None => converged(&mut passes, direct, settings),
@@ -202,15 +257,18 @@ fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings,
         total,
         known,
     )?;
+    let (mut lit_surfaces, mut lit_surface_light) = (None, None);
     for pass in 1..=bounces {
         let previous = light.with_direct(direct);
-        let cache = passes.cache(|| radiance_cache(texels, Some(&previous)));
-        light = passes.run(
-            Pass { index: pass, directions: n, escape: Escape::Sky, probes: pass == bounces },
-            &cache,
-            total,
-            known,
-        )?;
+        let this = Pass { index: pass, directions: n, escape: Escape::Sky, probes: pass == bounces };
+        if pass == bounces {
+            let gathered = passes.run_result(this, &previous, total, known)?;
+            (light, lit_surface_light, lit_surfaces) =
+                (gathered.light, gathered.lit_surface_light, gathered.lit_surfaces);
+        } else {
+            let cache = passes.cache(|| radiance_cache(texels, Some(&previous)));
+            light = passes.run(this, &cache, total, known)?;
+        }
     }
     let report = BounceReport {
         scheme: "jacobi",
@@ -220,8 +278,9 @@ fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings,
         estimated_truncation: 0.0,
         extrapolated_tail: 0.0,
         per_bounce: Vec::new(),
+        lit_surfaces,
     };
-    Ok(BounceResult { light, report })
+    Ok(BounceResult { light, lit_surface_light, report })
 }
 
 /// Mean of R, G and B over the receivers that baked validly.
@@ -324,15 +383,13 @@ fn expected_remaining(last: f32, ratio: f32, total: f32, settings: &BakeSettings
 
 fn converged(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings) -> Result<BounceResult> {
     let n = settings.directions;
-    let texels = passes.texels;
     let cache = converged_cache(passes, direct, settings)?;
     let expected = passes.traced + u64::from(n);
     let final_pass = cache.per_bounce.len() as u32;
     let cache_light = cache.light.with_direct(direct);
-    let radiance = passes.cache(|| radiance_cache(texels, Some(&cache_light)));
-    let light = passes.run(
+    let Gathered { light, lit_surface_light, lit_surfaces } = passes.run_result(
         Pass { index: final_pass, directions: n, escape: Escape::Sky, probes: settings.volume.is_some() },
-        &radiance,
+        &cache_light,
         expected,
         None,
     )?;
@@ -344,8 +401,9 @@ fn converged(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettin
         estimated_truncation: f64::from(cache.truncation),
         extrapolated_tail: f64::from(cache.extrapolated_tail),
         per_bounce: cache.per_bounce,
+        lit_surfaces,
     };
-    Ok(BounceResult { light, report })
+    Ok(BounceResult { light, lit_surface_light, report })
 }
 
 /// The light of a converged cache: its bounces, what each took, and the

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use glam::Vec3;
 
+use crate::bake::bounce_lights::reserved_samples;
 use crate::bake::far_rays::FarRays;
 use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
@@ -295,7 +296,11 @@ pub struct BundleTracer<'a> {
     queue: TileQueue,
     /// What every direction pass starts from.
     template: BundlePush,
+    /// What every light pass starts from.
+    light_template: BundlePush,
     light_templates: Vec<BundlePush>,
+    /// The point lights in the lights buffer, those added included.
+    light_params: Vec<LightParams>,
     /// A split bake's fine and coarse passes per direction.
     far_rays: Option<FarRays>,
     memory: MemoryPlan,
@@ -306,6 +311,12 @@ pub struct BundleTracer<'a> {
     settings: &'a BakeSettings,
 }
 
+/// The point lights the lights buffer has room for: the bake's, and the
+/// samples of lit surfaces it may add (`bounce_lights.rs`).
+fn light_room(texels: &TexelData, lights: &[PunctualLight], settings: &BakeSettings) -> usize {
+    point_lights(lights).len() + reserved_samples(settings, lights, texels) as usize
+}
+
 /// The memory plan of a bundle bake of `texels`, without touching a device.
 pub fn memory_plan(
     texels: &TexelData,
@@ -313,8 +324,8 @@ pub fn memory_plan(
     screen: &BundleScreen,
     settings: &BakeSettings,
 ) -> MemoryPlan {
-    let point_light_count = point_lights(lights).len();
-    BundleBakeMemory::new(texels, point_light_count, screen, settings, texels.glossy_lobes.as_deref()).plan()
+    let light_room = light_room(texels, lights, settings);
+    BundleBakeMemory::new(texels, light_room, screen, settings, texels.glossy_lobes.as_deref()).plan()
 }
 
 impl<'a> BundleTracer<'a> {
@@ -328,7 +339,7 @@ impl<'a> BundleTracer<'a> {
     ) -> Result<Self> {
         let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
         let lobes = texels.glossy_lobes.as_deref();
-        let memory = BundleBakeMemory::new(texels, light_params.len(), &screen, settings, lobes);
+        let memory = BundleBakeMemory::new(texels, light_room(texels, lights, settings), &screen, settings, lobes);
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
@@ -482,7 +493,9 @@ impl<'a> BundleTracer<'a> {
             instance,
             queue,
             template,
+            light_template,
             light_templates,
+            light_params,
             far_rays,
             memory: plan,
             fragments: FragmentTally::default(),
@@ -500,10 +513,22 @@ impl<'a> BundleTracer<'a> {
     /// The light passes, gathered by `texel_count` receivers and
     /// `probe_count` probes.
     fn trace_lights(&mut self, texel_count: u32, probe_count: u32) -> Result<()> {
+        let all = std::mem::take(&mut self.light_templates);
+        let traced = self.trace_light_templates(&all, texel_count, probe_count);
+        self.light_templates = all;
+        traced
+    }
+
+    /// The light passes of `light_templates`, as [`Self::trace_lights`].
+    fn trace_light_templates(
+        &mut self,
+        light_templates: &[BundlePush],
+        texel_count: u32,
+        probe_count: u32,
+    ) -> Result<()> {
         // Coarse passes serve texels only.
         let coarse = |t: &BundlePush| t.mode & shared::MODE_FLAG_COARSE_RAYS != 0;
-        let templates: Vec<BundlePush> = self
-            .light_templates
+        let templates: Vec<BundlePush> = light_templates
             .iter()
             .filter(|t| texel_count > 0 || !coarse(t))
             .map(|t| BundlePush { texel_count, probe_count: if coarse(t) { 0 } else { probe_count }, ..*t })
@@ -533,6 +558,40 @@ impl Tracer for BundleTracer<'_> {
         let direct = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
         timings.trace_and_gather += start.elapsed().as_secs_f64();
         Ok(direct)
+    }
+
+    fn add_lights(
+        &mut self,
+        texels: &TexelData,
+        lights: &[PunctualLight],
+        timings: &mut StageTimings,
+    ) -> Result<DirectLight> {
+        let receivers = self.gpu.texel_gather.receivers();
+        let start = Instant::now();
+        let before = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
+        let first = self.light_params.len();
+        self.light_params.extend(point_lights(lights).into_iter().map(light_params));
+        self.gpu.resources.upload_lights(&mut self.gpu.submitter, &self.light_params)?;
+        // Point-light faces name their light by index: these follow the
+        // bake's own.
+        let added: Vec<BundlePush> = light_templates(lights, texels, self.settings, self.light_template)
+            .into_iter()
+            .map(|t| BundlePush { direction_index: t.direction_index + 6 * first as u32, ..t })
+            .collect();
+        let node_reads = self.gpu.resources.node_reads_constant();
+        self.gpu.texel_gather.build_pipelines(
+            &self.device,
+            &self.gpu.pipeline_layout,
+            added.iter().map(|t| t.mode),
+            node_reads,
+        )?;
+        if receivers > 0 {
+            self.trace_light_templates(&added, receivers, 0)?;
+        }
+        self.light_templates.extend(added);
+        let after = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        Ok(after.since(&before))
     }
 
     fn trace_pass(

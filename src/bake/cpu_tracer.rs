@@ -142,7 +142,7 @@ const GLOSSY_DEPTH: u32 = 32;
 /// The Vulkan-free backend.
 pub struct CpuTracer<'a> {
     bvh: SceneBvh<'a>,
-    lights: &'a [PunctualLight],
+    lights: Vec<PunctualLight>,
     settings: &'a BakeSettings,
     glossy: Option<GlossySurfaces<'a>>,
 }
@@ -160,7 +160,7 @@ impl<'a> CpuTracer<'a> {
             }
             GlossySurfaces { lobes, entry_receiver, direct: vec![RadianceMoments::default(); texels.receivers.len()] }
         });
-        CpuTracer { bvh: SceneBvh::new(texels), lights, settings, glossy }
+        CpuTracer { bvh: SceneBvh::new(texels), lights: lights.to_vec(), settings, glossy }
     }
 
     /// The receiver whose texel (nearest) or vertex (nearest corner) a hit
@@ -222,21 +222,15 @@ impl<'a> CpuTracer<'a> {
         Some(diffuse + transfer)
     }
 
-    fn samples_of(&self, receiver: usize) -> &'a [TexelSample] {
-        &self.bvh.texels.receivers.samples[receiver * 4..receiver * 4 + 4]
-    }
-}
-
-impl Tracer for CpuTracer<'_> {
-    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
-        let start = Instant::now();
-        // As in the ray-bundle gather: an emitter sample that carries at
-        // most 1/ROTATED_EMITTER_SAMPLES of its patch lights one
-        // footprint sample of each receiver, in turn by its index among
-        // the point lights; every other light lights all four.
-        let mut point_index = 0usize;
-        let rotation: Vec<Option<usize>> = self
-            .lights
+    /// The light of `lights` at every receiver, the first of their point
+    /// lights the `first`-th of the bake's (which sets its turn among a
+    /// texel's footprint samples). As in the ray-bundle gather: an emitter
+    /// sample that carries at most 1/ROTATED_EMITTER_SAMPLES of its patch
+    /// lights one footprint sample of each receiver, in turn by its index
+    /// among the point lights; every other light lights all four.
+    fn light_at_receivers(&self, lights: &[PunctualLight], first: usize) -> Vec<(Vec3, RadianceMoments)> {
+        let mut point_index = first;
+        let rotation: Vec<Option<usize>> = lights
             .iter()
             .map(|light| {
                 let index = point_index;
@@ -246,12 +240,12 @@ impl Tracer for CpuTracer<'_> {
                 rotated.then_some(index)
             })
             .collect();
-        let direct: Vec<(Vec3, RadianceMoments)> = (0..self.bvh.texels.receivers.len())
+        (0..self.bvh.texels.receivers.len())
             .into_par_iter()
             .map(|r| {
                 let samples = self.samples_of(r);
                 let mut sum = (Vec3::ZERO, RadianceMoments::default());
-                for (light, rotation) in self.lights.iter().zip(&rotation) {
+                for (light, rotation) in lights.iter().zip(&rotation) {
                     let (e, m) = match rotation {
                         Some(index) => direct_at(&self.bvh, &samples[(index + r) % 4], light, self.settings),
                         None => samples
@@ -265,15 +259,52 @@ impl Tracer for CpuTracer<'_> {
                 }
                 sum
             })
-            .collect();
-        timings.trace_and_gather += start.elapsed().as_secs_f64();
+            .collect()
+    }
+
+    /// `direct` as the stage returns it; glossy surfaces keep its moments
+    /// to reflect (added to those they have, where `adds`).
+    fn keep_direct(&mut self, direct: Vec<(Vec3, RadianceMoments)>, adds: bool) -> DirectLight {
         if let Some(glossy) = &mut self.glossy {
-            glossy.direct = direct.iter().map(|d| d.1).collect();
+            if adds {
+                for (kept, d) in glossy.direct.iter_mut().zip(&direct) {
+                    *kept = *kept + d.1;
+                }
+            } else {
+                glossy.direct = direct.iter().map(|d| d.1).collect();
+            }
         }
-        Ok(DirectLight {
+        DirectLight {
             irradiance: direct.iter().map(|d| d.0).collect(),
             moments: (self.settings.directional == Directional::Sh1).then(|| direct.iter().map(|d| d.1).collect()),
-        })
+        }
+    }
+
+    fn samples_of(&self, receiver: usize) -> &'a [TexelSample] {
+        &self.bvh.texels.receivers.samples[receiver * 4..receiver * 4 + 4]
+    }
+}
+
+impl Tracer for CpuTracer<'_> {
+    fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight> {
+        let start = Instant::now();
+        let direct = self.light_at_receivers(&self.lights, 0);
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        Ok(self.keep_direct(direct, false))
+    }
+
+    fn add_lights(
+        &mut self,
+        _texels: &TexelData,
+        lights: &[PunctualLight],
+        timings: &mut StageTimings,
+    ) -> Result<DirectLight> {
+        let start = Instant::now();
+        let first = self.lights.iter().filter(|l| l.kind != LightKind::Directional).count();
+        let added = self.light_at_receivers(lights, first);
+        self.lights.extend_from_slice(lights);
+        timings.trace_and_gather += start.elapsed().as_secs_f64();
+        Ok(self.keep_direct(added, true))
     }
 
     fn trace_pass(

@@ -29,9 +29,13 @@
 //! element is a patch. Where it has more (the LED strips of a texture mask:
 //! a quarter of a million elements a few millimetres across in
 //! `vr-gallery`), its elements are merged, per plane, into as many patches
-//! as it has samples: the patch with the most power × length is split in
-//! two at the power median of its elements along its longer side, until
-//! there are enough. A merged patch is the least-area rectangle around its
+//! as it has samples: the patch with the most power × length over the
+//! share of its rectangle its elements fill is split in two at the power
+//! median of its elements along the side or diagonal of its rectangle that
+//! leaves the halves the least area, until there are enough
+//! (a plane's strips along four walls, a ring, first become single
+//! strips, not rectangles across the room that spread their light over
+//! it). A merged patch is the least-area rectangle around its
 //! elements brighter than [`BRIGHT_SHARE`] of its brightest, and it emits
 //! their power evenly over it: the mask's detail within a patch is blurred, its power kept, and a
 //! receiver beside a strip still gets the exact light of a strip. (Isolated
@@ -106,6 +110,10 @@ const MERGED: &str = "sampled: small and bright, its elements merged into patche
 /// A merged patch bounds the elements at least this share as bright as
 /// its brightest: the faint halo of a soft mask does not widen it.
 pub const BRIGHT_SHARE: f32 = 0.01;
+
+/// A merged patch's share of its rectangle that its elements fill counts
+/// down to this in choosing the next to split.
+const MIN_FILL: f32 = 1e-3;
 
 /// Elements whose normals agree to this and whose planes lie within this
 /// share of the scene's radius of each other lie in one plane.
@@ -188,7 +196,8 @@ pub struct EmitterSelection {
     emitters: Vec<Emitter>,
 }
 
-fn luminance(c: Vec3) -> f32 {
+/// Rec. 709 luminance, by which power is measured.
+pub fn luminance(c: Vec3) -> f32 {
     c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
 }
 
@@ -406,30 +415,136 @@ impl EmitterSelection {
                     total * (useful + USEFULNESS_FLOOR)
                 })
                 .collect();
-            for (k, (chosen, weight, r1)) in
-                allocate(&weights, emitter.record.samples, &mut rng).into_iter().enumerate()
-            {
-                let patch = &emitter.patches[chosen];
-                let (member, u) = match patch.members[..] {
-                    [only] => (only, r1),
-                    _ => member_by_power(&emitter.elements, &patch.members, r1),
-                };
-                let element = &emitter.elements[member];
-                let s = u.sqrt();
-                let r2: f32 = rng.random();
-                let point = mix(element.corners, [1.0 - s, s * (1.0 - r2), s * r2]);
-                lights.push(PunctualLight {
-                    name: format!("{} emitter sample {k}", emitter.record.node),
-                    kind: LightKind::EmitterSample { patch: patch.shape, weight },
-                    intensity: patch.radiance,
-                    range: None,
-                    position: point + patch.normal * (texels.radius * 1e-4),
-                    direction: patch.normal,
-                });
-            }
+            let name = format!("{} emitter sample", emitter.record.node);
+            let offset = texels.radius * 1e-4;
+            lights.extend(patch_lights(
+                &emitter.elements,
+                &emitter.patches,
+                &weights,
+                emitter.record.samples,
+                (&name, offset),
+                &uniform_on_triangle,
+                &mut rng,
+            ));
         }
         lights
     }
+}
+
+/// `count` samples on `patches` (of `elements`), shared by `weights`: the
+/// lights, named `name` and their number, each at the point `place` puts
+/// on its element for two uniform numbers, lifted `offset` off its patch's
+/// plane.
+fn patch_lights(
+    elements: &[Element],
+    patches: &[Patch],
+    weights: &[f32],
+    count: u32,
+    (name, offset): (&str, f32),
+    place: &dyn Fn(&Element, f32, f32) -> Vec3,
+    rng: &mut Pcg64,
+) -> Vec<PunctualLight> {
+    let samples = allocate(weights, count, rng);
+    samples
+        .into_iter()
+        .enumerate()
+        .map(|(k, (chosen, weight, r1))| {
+            let patch = &patches[chosen];
+            let (member, u) = match patch.members[..] {
+                [only] => (only, r1),
+                _ => member_by_power(elements, &patch.members, r1),
+            };
+            let r2: f32 = rng.random();
+            let point = place(&elements[member], u, r2);
+            PunctualLight {
+                name: format!("{name} {k}"),
+                kind: LightKind::EmitterSample { patch: patch.shape, weight },
+                intensity: patch.radiance,
+                range: None,
+                position: point + patch.normal * offset,
+                direction: patch.normal,
+            }
+        })
+        .collect()
+}
+
+/// A uniform point on `element`'s triangle for the numbers `u` and `v`.
+fn uniform_on_triangle(element: &Element, u: f32, v: f32) -> Vec3 {
+    let s = u.sqrt();
+    mix(element.corners, [1.0 - s, s * (1.0 - v), s * v])
+}
+
+/// A square of a lit surface, its front: what [`sample_squares`] samples.
+#[derive(Debug, Clone)]
+pub struct SurfaceSquare {
+    pub center: Vec3,
+    pub normal: Vec3,
+    pub side: f32,
+    /// Its outgoing radiance, even over it.
+    pub radiance: Vec3,
+    /// Points on the surface it stands for, where its samples go: a square
+    /// turned in its plane may reach past the surface into a wall beside
+    /// it.
+    pub points: Vec<Vec3>,
+}
+
+/// Two elements per square, numbered (as `triangle`) by their square.
+fn square_elements(squares: &[SurfaceSquare]) -> Vec<Element> {
+    squares
+        .iter()
+        .enumerate()
+        .flat_map(|(i, square)| {
+            let (t, b) = square.normal.any_orthonormal_pair();
+            let (t, b) = (t * (0.5 * square.side), b * (0.5 * square.side));
+            let c = square.center;
+            let (p00, p10, p11, p01) = (c - t - b, c + t - b, c + t + b, c - t + b);
+            let area = 0.5 * square.side * square.side;
+            [[p00, p10, p11], [p00, p11, p01]].map(|corners| Element {
+                corners,
+                normal: square.normal,
+                radiance: square.radiance,
+                area,
+                triangle: i,
+            })
+        })
+        .collect()
+}
+
+/// The samples of a surface made of `squares`, `count` of them, as an
+/// emitter's (module doc: planes, merged patches, samples by power, no
+/// usefulness rays) in a scene of bounding radius `radius`: the lights,
+/// named `name` and their number; per square, whether they stand for it
+/// (those in planes too dim to sample are left out); and the patches.
+pub fn sample_squares(
+    squares: &[SurfaceSquare],
+    count: u32,
+    radius: f32,
+    name: &str,
+    rng: &mut Pcg64,
+) -> (Vec<PunctualLight>, Vec<bool>, usize) {
+    let elements = square_elements(squares);
+    let count_usize = count as usize;
+    let patches = if elements.len() <= count_usize {
+        elements.iter().enumerate().map(|(i, element)| element_patch(element, i)).collect()
+    } else {
+        let planes = plane_groups(&elements, PLANE_TOLERANCE * radius);
+        merged_patches(&elements, sampled_planes(&elements, &planes, count_usize), count_usize)
+    };
+    let mut sampled = vec![false; squares.len()];
+    for &member in patches.iter().flat_map(|p| &p.members) {
+        sampled[elements[member].triangle] = true;
+    }
+    let weights: Vec<f32> =
+        patches.iter().map(|p| p.members.iter().map(|&i| element_power(&elements[i])).sum()).collect();
+    if patches.is_empty() {
+        return (Vec::new(), sampled, 0);
+    }
+    let on_surface = |element: &Element, _: f32, v: f32| {
+        let points = &squares[element.triangle].points;
+        points[((v * points.len() as f32) as usize).min(points.len() - 1)]
+    };
+    let lights = patch_lights(&elements, &patches, &weights, count, (name, radius * 1e-4), &on_surface, rng);
+    (lights, sampled, patches.len())
 }
 
 fn element_power(element: &Element) -> f32 {
@@ -494,7 +609,8 @@ fn member_by_power(elements: &[Element], members: &[usize], r: f32) -> (usize, f
 }
 
 /// A merged patch over `members`, all in one plane, and its power ×
-/// length, by which the next one to split is chosen: see the module doc.
+/// length over the share of its rectangle they fill, by which the next one
+/// to split is chosen: see the module doc.
 fn fit_patch(elements: &[Element], members: Vec<usize>) -> (Patch, f32) {
     let normal = elements[members[0]].normal;
     let (t, b) = normal.any_orthonormal_pair();
@@ -516,7 +632,8 @@ fn fit_patch(elements: &[Element], members: Vec<usize>) -> (Patch, f32) {
     };
     let emitted: Vec3 = members.iter().map(|&i| elements[i].radiance * elements[i].area).sum();
     let radiance = emitted / shape.area().max(f32::MIN_POSITIVE);
-    (Patch { shape, normal, radiance, members }, power * size.max_element())
+    let filled = members.iter().map(|&i| elements[i].area).sum::<f32>() / shape.area().max(f32::MIN_POSITIVE);
+    (Patch { shape, normal, radiance, members }, power * size.max_element() / filled.clamp(MIN_FILL, 1.0))
 }
 
 /// The rectangle of least area around `points`: its corner, the unit
@@ -571,8 +688,10 @@ fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
 }
 
 /// The elements of each plane merged into `count` patches in all (at least
-/// one per plane), by splitting the one of most power × length in two at
-/// the power median of its elements along its longer side.
+/// one per plane), by splitting the one of most power × length over its
+/// fill in two at the power median of its elements along the side or the
+/// diagonal of its rectangle that leaves the two halves' rectangles the
+/// least area.
 fn merged_patches(elements: &[Element], planes: Vec<Vec<usize>>, count: usize) -> Vec<Patch> {
     let mut patches: Vec<(Patch, f32)> = planes.into_iter().map(|members| fit_patch(elements, members)).collect();
     while patches.len() < count {
@@ -587,25 +706,37 @@ fn merged_patches(elements: &[Element], planes: Vec<Vec<usize>>, count: usize) -
         };
         let (patch, _) = patches.swap_remove(widest);
         let [corner, a, b] = patch.shape.corners;
-        let long = if (a - corner).length() >= (b - corner).length() { a - corner } else { b - corner };
-        let position = |i: usize| (elements[i].corners.iter().sum::<Vec3>() / 3.0).dot(long);
-        let mut members = patch.members;
-        members.sort_by(|&x, &y| position(x).total_cmp(&position(y)));
-        let half = 0.5 * members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
-        let mut cumulative = 0.0;
-        let cut = members
-            .iter()
-            .position(|&i| {
-                cumulative += element_power(&elements[i]);
-                cumulative >= half
-            })
-            .map_or(1, |k| k + 1)
-            .clamp(1, members.len() - 1);
-        let second = members.split_off(cut);
-        patches.push(fit_patch(elements, members));
-        patches.push(fit_patch(elements, second));
+        // Along either side, or either diagonal: an L-shaped piece's
+        // least rectangle lies along its hypotenuse, and its arms along
+        // the rectangle's diagonals.
+        let (a, b) = (a - corner, b - corner);
+        let halves = [a, b, a + b, a - b].map(|side| split_at_median(elements, &patch.members, side));
+        let area = |h: &[(Patch, f32); 2]| h[0].0.shape.area() + h[1].0.shape.area();
+        let [first, second] = halves.into_iter().min_by(|x, y| area(x).total_cmp(&area(y))).expect("two sides");
+        patches.push(first);
+        patches.push(second);
     }
     patches.into_iter().map(|(patch, _)| patch).collect()
+}
+
+/// `members` cut in two at the power median of their elements along
+/// `side`, each half a patch.
+fn split_at_median(elements: &[Element], members: &[usize], side: Vec3) -> [(Patch, f32); 2] {
+    let position = |i: usize| (elements[i].corners.iter().sum::<Vec3>() / 3.0).dot(side);
+    let mut members = members.to_vec();
+    members.sort_by(|&x, &y| position(x).total_cmp(&position(y)));
+    let half = 0.5 * members.iter().map(|&i| element_power(&elements[i])).sum::<f32>();
+    let mut cumulative = 0.0;
+    let cut = members
+        .iter()
+        .position(|&i| {
+            cumulative += element_power(&elements[i]);
+            cumulative >= half
+        })
+        .map_or(1, |k| k + 1)
+        .clamp(1, members.len() - 1);
+    let second = members.split_off(cut);
+    [fit_patch(elements, members), fit_patch(elements, second)]
 }
 
 /// The samples of one emitter, `count` of them, no fewer than its
@@ -768,6 +899,49 @@ mod tests {
             };
             let total: f32 = parts.iter().map(area).sum();
             assert!((total - 0.5).abs() < 1e-5);
+        }
+    }
+
+    /// `n` squares of side `side` along `along` from `start`, facing down.
+    fn row(start: Vec3, along: Vec3, n: usize, side: f32) -> Vec<SurfaceSquare> {
+        (0..n)
+            .map(|i| {
+                let center = start + along * (side * (i as f32 + 0.5));
+                SurfaceSquare { center, normal: Vec3::NEG_Y, side, radiance: Vec3::ONE, points: vec![center] }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_ring_of_squares_becomes_strips_whose_samples_carry_its_power() {
+        // A 10 cm strip along the four sides of a 4 m square, in one plane.
+        let side = 0.1;
+        let mut squares = row(Vec3::new(0.0, 2.0, 0.05), Vec3::X, 40, side);
+        squares.extend(row(Vec3::new(0.0, 2.0, 3.95), Vec3::X, 40, side));
+        squares.extend(row(Vec3::new(0.05, 2.0, 0.1), Vec3::Z, 38, side));
+        squares.extend(row(Vec3::new(3.95, 2.0, 0.1), Vec3::Z, 38, side));
+        let elements = square_elements(&squares);
+        let planes = sampled_planes(&elements, &plane_groups(&elements, 1e-3), 8);
+        for patch in merged_patches(&elements, planes, 8) {
+            let filled: f32 = patch.members.iter().map(|&i| elements[i].area).sum::<f32>() / patch.shape.area();
+            assert!(filled > 0.5, "a patch of {} m² is {filled} filled", patch.shape.area());
+        }
+        let mut rng = Pcg64::seed_from_u64(5);
+        let (lights, sampled, patches) = sample_squares(&squares, 8, 4.0, "ring", &mut rng);
+        assert_eq!((lights.len(), patches), (8, 8));
+        assert!(sampled.iter().all(|&s| s));
+        let carried: f32 = lights
+            .iter()
+            .map(|l| match l.kind {
+                LightKind::EmitterSample { patch, weight } => weight * luminance(l.intensity) * patch.area(),
+                _ => 0.0,
+            })
+            .sum();
+        let power = squares.len() as f32 * side * side;
+        assert!((carried - power).abs() < 1e-3 * power, "the samples carry {carried} of {power}");
+        for light in &lights {
+            let on = squares.iter().any(|s| (light.position - s.points[0] - Vec3::NEG_Y * 4e-4).length() < 1e-5);
+            assert!(on, "{} lies on no square's point", light.position);
         }
     }
 }

@@ -25,6 +25,7 @@
 //! the result.
 
 pub mod bilinear;
+pub mod bounce_lights;
 pub mod bounces;
 pub mod bundle_tracer;
 pub mod buried_samples;
@@ -277,16 +278,21 @@ fn run(
     let bounces = bounces::bounce_passes(
         tracer.as_mut(),
         &texels,
+        &lights,
         &direct.irradiance,
         settings,
         &mut timings,
         events,
         checkpoint.as_mut(),
     )?;
-    // The filter takes the light the bundles gathered; the punctual and
-    // sampled-emitter light is exact per texel and stays as it is.
+    // The filter takes the light the bundles gathered; the punctual,
+    // sampled-emitter and sampled lit-surface light is exact per texel and
+    // stays as it is.
     let mut bundle_light = bounces.light;
     let denoised = settings.denoise.then(|| denoise::denoise(&texels, &mut bundle_light));
+    if let Some(lit_surface_light) = &bounces.lit_surface_light {
+        bundle_light = bundle_light.with_direct_light(lit_surface_light);
+    }
     let volume = tracer.volume()?;
     let report = tracer.finish(&mut timings)?;
 

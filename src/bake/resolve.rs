@@ -95,6 +95,18 @@ impl DirectLight {
             moments: (directional == Directional::Sh1).then(|| vec![RadianceMoments::default(); receivers]),
         }
     }
+
+    /// This light less `before`, the part of it that came after.
+    pub fn since(&self, before: &DirectLight) -> DirectLight {
+        DirectLight {
+            irradiance: self.irradiance.iter().zip(&before.irradiance).map(|(a, b)| *a - *b).collect(),
+            moments: self
+                .moments
+                .as_ref()
+                .zip(before.moments.as_ref())
+                .map(|(a, b)| a.iter().zip(b).map(|(a, b)| *a + *b * -1.0).collect()),
+        }
+    }
 }
 
 impl Resolved {

@@ -197,8 +197,9 @@ pub struct BundleResources {
     radiance_cache: Buffer,
     /// The point lights as vec4 texels, the gathers' view of them.
     light_texels: TexelView,
-    /// The point lights, read only through `light_texels`.
-    _lights: Buffer,
+    /// The point lights, read only through `light_texels`; room for those
+    /// a bake adds after its direct light.
+    lights: Buffer,
     sky_radiance: Buffer,
     tessellation: Buffer,
     displacement: Buffer,
@@ -343,7 +344,7 @@ impl BundleResources {
             radiance_cache_texels: TexelView::vec4s(device, &radiance_cache)?,
             radiance_cache,
             light_texels: TexelView::vec4s(device, &lights)?,
-            _lights: lights,
+            lights,
             sky_radiance: Buffer::new(device, memory.sky_radiance.buffer_desc())?,
             tessellation,
             displacement,
@@ -378,6 +379,19 @@ impl BundleResources {
             (shared::BINDING_FRAGMENT_NODES, &self.node_texels),
             (shared::BINDING_LIGHTS, &self.light_texels),
         ]
+    }
+
+    /// Writes `lights`, the bake's point lights so far, over the lights
+    /// buffer (which has room for them: the memory plan's).
+    pub fn upload_lights(&self, submitter: &mut Submitter, lights: &[LightParams]) -> Result<()> {
+        let bytes: &[u8] = bytemuck::cast_slice(lights);
+        if bytes.len() as u64 > self.lights.size() {
+            return Err(BakeError::Gpu {
+                resource: "point lights".into(),
+                problem: format!("{} lights do not fit the buffer planned for them", lights.len()),
+            });
+        }
+        submitter.upload(&self.lights, bytes)
     }
 
     pub fn fragment_append(&self) -> FragmentAppend {

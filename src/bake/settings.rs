@@ -102,6 +102,10 @@ pub struct BakeSettings {
     /// Light samples on small emissive surfaces, in all (see
     /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.
     pub emitter_samples: u32,
+    /// Light samples on the brightest directly lit surfaces, for their
+    /// first bounce (see [`crate::bake::bounce_lights`]); 0 leaves it to
+    /// the bundles.
+    pub bounce_light_samples: u32,
     /// Also keep direct (punctual-light) and bundle-gathered light apart.
     pub split_direct: bool,
     /// Directional lightmaps (`--directional sh1`).
@@ -163,6 +167,7 @@ impl Default for BakeSettings {
             sun_angle: 0.0,
             sun_samples: 16,
             emitter_samples: 48,
+            bounce_light_samples: 64,
             split_direct: false,
             directional: Directional::None,
             glossy: crate::bake::glossy::GlossyMode::On,

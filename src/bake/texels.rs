@@ -105,6 +105,10 @@ pub struct Receivers {
     pub bundled_emission: Vec<Vec3>,
     /// Fraction of the texel's square inside its triangles (1 for vertices).
     pub coverage: Vec<f32>,
+    /// World area of the surface a texel's covered subsamples stand for,
+    /// from each one's triangle (0 for vertices, and for a texel that no
+    /// subsample covers).
+    pub world_area: Vec<f32>,
     /// Every footprint sample lies inside other geometry, too deep to move
     /// out ([`crate::bake::buried_samples`]): the texel is never seen.
     pub buried: Vec<bool>,
@@ -151,6 +155,7 @@ impl Receivers {
             mut emission,
             mut bundled_emission,
             mut coverage,
+            mut world_area,
             mut buried,
             mut specular,
         } = other;
@@ -161,6 +166,7 @@ impl Receivers {
         self.emission.append(&mut emission);
         self.bundled_emission.append(&mut bundled_emission);
         self.coverage.append(&mut coverage);
+        self.world_area.append(&mut world_area);
         self.buried.append(&mut buried);
         self.specular.append(&mut specular);
     }
@@ -171,7 +177,7 @@ impl Receivers {
         cache_index: u32,
         samples: &[TexelSample],
         surface: ReceiverSurface,
-        coverage: f32,
+        (coverage, world_area): (f32, f32),
     ) {
         for k in 0..SAMPLES_PER_TEXEL {
             self.samples.push(samples[k % samples.len()]);
@@ -183,6 +189,7 @@ impl Receivers {
         self.bundled_emission.push(surface.emission.bundled);
         self.specular.push(surface.specular);
         self.coverage.push(coverage);
+        self.world_area.push(world_area);
         self.buried.push(false);
     }
 }
@@ -386,6 +393,8 @@ fn closest_on_triangle(p: [Vec2; 3], double_area: f32, q: Vec2) -> Vec2 {
 #[derive(Default)]
 struct TexelFootprint {
     covered: u16,
+    /// World area of the covered subsamples.
+    world_area: f32,
     /// The surface at each quadrant's centre, where a triangle covers it.
     centres: [Option<TexelSample>; SAMPLES_PER_TEXEL],
     /// Otherwise the first covered subsample of the quadrant.
@@ -408,6 +417,10 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
         if double_area.abs() < 1e-12 {
             continue;
         }
+        let world = t.map(|i| surface.instance.positions[i as usize]);
+        let subsample_area = 0.5 * (world[1] - world[0]).cross(world[2] - world[0]).length()
+            / (0.5 * double_area.abs())
+            / (SUBSAMPLES * SUBSAMPLES) as f32;
         let min = p[0].min(p[1]).min(p[2]).floor().max(Vec2::ZERO);
         let max = p[0].max(p[1]).max(p[2]).ceil().min(size);
         for y in min.y as u32..max.y as u32 {
@@ -444,6 +457,7 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                             continue;
                         }
                         footprint.covered |= bit;
+                        footprint.world_area += subsample_area;
                         footprint.albedo_sum += point.albedo;
                         footprint.emission_sum += point.emission.all;
                         footprint.bundled_emission_sum += point.emission.bundled;
@@ -533,10 +547,10 @@ fn lightmap_receivers(surface: &Surface<'_>, uv: &[Vec2], lightmap_index: u32, l
                     glossy_material: footprint.glossy_material,
                 },
             };
-            receivers.push(kind, cache_index, &samples, surface, coverage);
+            receivers.push(kind, cache_index, &samples, surface, (coverage, footprint.world_area));
         } else if let Some(point) = &footprint.fallback {
             let surface = ReceiverSurface { albedo: point.albedo, emission: point.emission, specular: point.specular };
-            receivers.push(kind, cache_index, &[point.sample], surface, 0.0);
+            receivers.push(kind, cache_index, &[point.sample], surface, (0.0, 0.0));
         }
     }
     receivers
@@ -719,7 +733,7 @@ fn bundle_vertices(
                         .is_some_and(|t| emitters.is_sampled(index, instance.triangle_materials[t], t));
                     let bundled = if sampled { Vec3::ZERO } else { emission };
                     let surface = ReceiverSurface { albedo, emission: Emission { all: emission, bundled }, specular };
-                    receivers.push(kind, entry, &[sample], surface, 1.0);
+                    receivers.push(kind, entry, &[sample], surface, (1.0, 0.0));
                     (entry, [0.0, 0.0])
                 }
             };

@@ -19,7 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::bake::resolve::{DirectLight, PassSums};
 use crate::bake::stats::{StageTimings, TracerReport};
+use crate::bake::texels::TexelData;
 use crate::error::Result;
+use crate::scene::PunctualLight;
 use crate::sky::Sky;
 use crate::volume::IrradianceVolume;
 
@@ -117,6 +119,17 @@ impl PassCheckpoints for NoCheckpoints {
 pub trait Tracer {
     /// The direct light of every punctual light at every receiver.
     fn direct_light(&mut self, timings: &mut StageTimings) -> Result<DirectLight>;
+
+    /// Adds point lights after the direct light (the lit surfaces sampled
+    /// for their first bounce, `bounce_lights.rs`): their light at every
+    /// receiver. The passes that gather probes light them too, and glossy
+    /// surfaces reflect it with the direct light.
+    fn add_lights(
+        &mut self,
+        texels: &TexelData,
+        lights: &[PunctualLight],
+        timings: &mut StageTimings,
+    ) -> Result<DirectLight>;
 
     /// One pass: every receiver gathers the radiance its rays meet on
     /// surfaces that emit and reflect `request.cache`. `progress` hears
