@@ -122,7 +122,7 @@ pub fn select(
     let bright: Vec<usize> = (0..receivers.len())
         .filter(|&r| texel_area(r) > 0.0 && diffuse(r) && luminance(reflected[r]) >= threshold)
         .collect();
-    let share = |f: &dyn Fn(usize) -> f64, total: f64| (bright.iter().map(|&r| f(r)).sum::<f64>() / total) as f32;
+    let share = |f: &dyn Fn(usize) -> f64, total: f64| (bright.iter().fold(0.0, |sum, &r| sum + f(r)) / total) as f32;
     let mut record = BounceLightRecord {
         bright_texels: bright.len(),
         area_share: share(&|r| f64::from(texel_area(r)), area),
