@@ -167,7 +167,7 @@ impl Default for BakeSettings {
             sun_angle: 0.0,
             sun_samples: 16,
             emitter_samples: 48,
-            bounce_light_samples: 64,
+            bounce_light_samples: 128,
             split_direct: false,
             directional: Directional::None,
             glossy: crate::bake::glossy::GlossyMode::On,
