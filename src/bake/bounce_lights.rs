@@ -27,7 +27,7 @@
 //! [`MIN_POWER_SHARE`] of all the light the texels reflect: otherwise the
 //! bright spots are few and the bundles meet them well enough (the Cornell
 //! box's lamp surround is not sampled; `vr-gallery`'s cove is: 3% of the
-//! area, four fifths of the reflected light). A bake with `--bounces 0`
+//! area, two thirds of the reflected light). A bake with `--bounces 0`
 //! has no reflected light in its result; a region bake's cache is partly
 //! frozen and keeps its light in the bundles; a bake without lights (sky
 //! and bundled emitters only) has its light spread and builds no light
