@@ -24,7 +24,7 @@ use rand_pcg::Pcg64;
 use rayon::prelude::*;
 
 use crate::bake::glossy::{direct_light_direction, glossy_brdf, sample_lobe};
-use crate::bake::lights::{light_irradiance_vector, sun_directions};
+use crate::bake::lights::{light_irradiance_vector, point_lights, sun_directions};
 use crate::bake::memory::MemoryPlan;
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
 use crate::bake::scene_bvh::{cosine_direction, uniform_hemisphere_direction, Hit, SceneBvh};
@@ -262,16 +262,12 @@ impl<'a> CpuTracer<'a> {
             .collect()
     }
 
-    /// `direct` as the stage returns it; glossy surfaces keep its moments
-    /// to reflect (added to those they have, where `adds`).
-    fn keep_direct(&mut self, direct: Vec<(Vec3, RadianceMoments)>, adds: bool) -> DirectLight {
+    /// `direct` as the stage returns it; glossy surfaces add its moments
+    /// to those they reflect (from none, before the first light stage).
+    fn keep_direct(&mut self, direct: Vec<(Vec3, RadianceMoments)>) -> DirectLight {
         if let Some(glossy) = &mut self.glossy {
-            if adds {
-                for (kept, d) in glossy.direct.iter_mut().zip(&direct) {
-                    *kept = *kept + d.1;
-                }
-            } else {
-                glossy.direct = direct.iter().map(|d| d.1).collect();
+            for (kept, d) in glossy.direct.iter_mut().zip(&direct) {
+                *kept = *kept + d.1;
             }
         }
         DirectLight {
@@ -290,7 +286,7 @@ impl Tracer for CpuTracer<'_> {
         let start = Instant::now();
         let direct = self.light_at_receivers(&self.lights, 0);
         timings.trace_and_gather += start.elapsed().as_secs_f64();
-        Ok(self.keep_direct(direct, false))
+        Ok(self.keep_direct(direct))
     }
 
     fn add_lights(
@@ -300,11 +296,11 @@ impl Tracer for CpuTracer<'_> {
         timings: &mut StageTimings,
     ) -> Result<DirectLight> {
         let start = Instant::now();
-        let first = self.lights.iter().filter(|l| l.kind != LightKind::Directional).count();
+        let first = point_lights(&self.lights).len();
         let added = self.light_at_receivers(lights, first);
         self.lights.extend_from_slice(lights);
         timings.trace_and_gather += start.elapsed().as_secs_f64();
-        Ok(self.keep_direct(added, true))
+        Ok(self.keep_direct(added))
     }
 
     fn trace_pass(
