@@ -28,15 +28,10 @@ use glam::Vec3;
 use serde::Serialize;
 
 use crate::bake::regions::LightmapRole;
-use crate::bake::screen::{ortho_screen_box, MIN_AUTO_RESOLUTION};
+use crate::bake::screen::{ortho_screen_box, windowed_to, MIN_AUTO_RESOLUTION};
 use crate::bake::texels::{Lightmap, ReceiverKind, Receivers, SAMPLES_PER_TEXEL};
 use crate::gpu::interface::{BundlePush, TexelSample};
 use crate::gpu::shared;
-
-/// Rays of margin around a fine window: a receiver takes the best of the
-/// 3 × 3 pixels around its own (`nearest_crossing_pixel`), and the corners
-/// round outward.
-const WINDOW_MARGIN: f32 = 2.0;
 
 /// Marks each receiver fine or coarse, when the layout has proxies or
 /// frozen lightmaps, and returns the box around the fine receivers (`None`
@@ -135,17 +130,13 @@ impl FarRays {
     /// `push` with its window narrowed to the rays the fine box projects
     /// into (as `ortho_screen` maps points), with a margin.
     fn windowed(&mut self, push: BundlePush) -> BundlePush {
-        let resolution = push.virtual_resolution as f32;
         let (lo, hi) = self.fine_bounds;
         let (min, max) = ortho_screen_box(&push, lo, hi);
-        let (min, max) = (min * resolution, max * resolution);
-        let clamp = |x: f32| x.clamp(0.0, resolution) as u32;
-        let origin = [clamp((min.x - WINDOW_MARGIN).floor()), clamp((min.y - WINDOW_MARGIN).floor())];
-        let end = [clamp((max.x + WINDOW_MARGIN).ceil()), clamp((max.y + WINDOW_MARGIN).ceil())];
-        let extent = [(end[0] - origin[0]).max(1), (end[1] - origin[1]).max(1)];
-        self.window_fraction_sum += f64::from(extent[0] * extent[1]) / f64::from(resolution * resolution);
+        let window = windowed_to(push, min, max);
+        let [width, height] = window.tile_extent;
+        self.window_fraction_sum += f64::from(width * height) / f64::from(push.virtual_resolution).powi(2);
         self.fine_passes += 1;
-        BundlePush { tile_origin: origin, tile_extent: extent, ..push }
+        window
     }
 
     pub fn stats(&self) -> FarRayStats {

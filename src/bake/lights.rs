@@ -16,6 +16,7 @@
 
 use glam::{Vec2, Vec3};
 
+use crate::bake::screen::windowed_to;
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
 use crate::directions::{cone_directions, screen_basis};
@@ -231,17 +232,13 @@ pub fn light_templates(
     templates
 }
 
-/// Rays within this many of them beside the part of a face in front of an
-/// emitter sample stay in its window: the gather's 3 × 3 search may take a
-/// crossing one ray beside a sample's own.
-const WINDOW_MARGIN: f32 = 2.0;
-
 /// The cube face `face` (its whole virtual screen) narrowed to the window
 /// of the rays x·u + y·v + d, (x, y) ∈ [−1, 1]², that leave an emitter
 /// sample in front of its surface (normal · ray > 0), with a margin: the
-/// bounds of the square clipped by that half-plane. The others meet only
-/// what lies behind the sample's surface, which it does not light, so the
-/// face's raster and gather skip them and light every receiver as before.
+/// bounds of the square clipped by that half-plane (`windowed_to`). The
+/// others meet only what lies behind the sample's surface, which it does
+/// not light, so the face's raster and gather skip them and light every
+/// receiver as before.
 fn in_front_window(normal: Vec3, face: BundlePush) -> BundlePush {
     let axis = |a: [f32; 4]| normal.dot(Vec3::from_slice(&a[..3]));
     let (a, b, c) = (axis(face.axis_u), axis(face.axis_v), axis(face.axis_d));
@@ -263,12 +260,7 @@ fn in_front_window(normal: Vec3, face: BundlePush) -> BundlePush {
         return face;
     }
     // As point_face_screen (glsl/projection.glsl) maps a ray to the screen.
-    let resolution = face.virtual_resolution as f32;
-    let clamp = |x: f32| x.clamp(0.0, resolution) as u32;
-    let (lo, hi) = ((lo * 0.5 + 0.5) * resolution, (hi * 0.5 + 0.5) * resolution);
-    let origin = [clamp((lo.x - WINDOW_MARGIN).floor()), clamp((lo.y - WINDOW_MARGIN).floor())];
-    let end = [clamp((hi.x + WINDOW_MARGIN).ceil()), clamp((hi.y + WINDOW_MARGIN).ceil())];
-    BundlePush { tile_origin: origin, tile_extent: [(end[0] - origin[0]).max(1), (end[1] - origin[1]).max(1)], ..face }
+    windowed_to(face, lo * 0.5 + 0.5, hi * 0.5 + 0.5)
 }
 
 #[cfg(test)]

@@ -30,6 +30,23 @@ fn box_corners(lo: Vec3, hi: Vec3) -> impl Iterator<Item = Vec3> {
     })
 }
 
+/// Rays of margin around a window of a pass's screen: a receiver takes the
+/// best of the 3 × 3 pixels around its own (`nearest_crossing_pixel`), and
+/// the corners round outward.
+const WINDOW_MARGIN: f32 = 2.0;
+
+/// `push` with its window narrowed to the rays of the part `min`..`max` of
+/// its [0, 1]² screen, with a margin of [`WINDOW_MARGIN`] rays, inside its
+/// screen and at least one ray across.
+pub fn windowed_to(push: BundlePush, min: Vec2, max: Vec2) -> BundlePush {
+    let resolution = push.virtual_resolution as f32;
+    let (min, max) = (min * resolution, max * resolution);
+    let clamp = |x: f32| x.clamp(0.0, resolution) as u32;
+    let origin = [clamp((min.x - WINDOW_MARGIN).floor()), clamp((min.y - WINDOW_MARGIN).floor())];
+    let end = [clamp((max.x + WINDOW_MARGIN).ceil()), clamp((max.y + WINDOW_MARGIN).ceil())];
+    BundlePush { tile_origin: origin, tile_extent: [(end[0] - origin[0]).max(1), (end[1] - origin[1]).max(1)], ..push }
+}
+
 /// The part of the [0, 1]² screen of the orthographic pass `push` that the
 /// world box `lo`..`hi` covers, from its eight corners as `ortho_screen`
 /// (glsl/projection.glsl) places points.
