@@ -16,6 +16,7 @@ scene_by_backend_matrix!(
     furnace_of_albedo_nine_tenths_converges_within_one_percent_for_four_passes,
     closed_room_matches_sixty_four_jacobi_bounces_within_noise,
     converged_noise_is_within_a_fifth_of_one_pass,
+    a_bright_first_bounce_leaves_the_second_its_directions,
 );
 
 /// Converged bounces (no `--bounces`) on the test settings.
@@ -136,4 +137,48 @@ fn converged_noise_is_within_a_fifth_of_one_pass(backend: Backend) {
         100.0 * one_pass_noise
     );
     assert!(converged_noise <= 1.2 * one_pass_noise, "{converged_noise} against {one_pass_noise}");
+}
+
+/// A point light just under the ceiling lights a few texels brightly: the
+/// first bounce's mean over the receivers exceeds the direct light's. The
+/// second bounce, which carries most of the rest, must still get its share
+/// of directions (no fewer than any fainter bounce after it), and the
+/// progress the bake reports must expect about the directions it traces.
+/// Predicted from the first's share of what lit it, above 1, the series
+/// had looked endless: the second bounce got the fewest directions (4 of
+/// 128, against 32 for the third) and the progress bar expected 2 240
+/// directions of a bake that traced 292.
+fn a_bright_first_bounce_leaves_the_second_its_directions(backend: Backend) {
+    let scene = hot_spot_room(&format!("bounces_hot_spot_{backend:?}"));
+    let settings = BakeSettings {
+        bundle_resolution: None,
+        bounce_light_samples: 0,
+        layout: fixed_layout(16),
+        ..converged(backend, 128)
+    };
+    let mut expected = 0u64;
+    let output = bundlebake::bake::bake(&scene, &settings, &mut |event| {
+        if let bundlebake::bake::BakeEvent::Progress(p) = event {
+            expected = expected.max(p.directions_total);
+        }
+    })
+    .expect("bake");
+    let bounces = &output.stats.bounce.per_bounce;
+    let directions: Vec<u32> = bounces.iter().map(|b| b.directions).collect();
+    let traced = output.stats.bounce.directions_traced;
+    println!(
+        "{backend:?}: directions per bounce {directions:?}, means {:?}; progress expected at most {expected} of \
+         {traced} traced",
+        bounces.iter().map(|b| (b.mean_irradiance * 1e3).round() / 1e3).collect::<Vec<_>>()
+    );
+    assert!(bounces[1].mean_irradiance > 0.0 && bounces[2].mean_irradiance > 0.5 * bounces[1].mean_irradiance);
+    for (k, bounce) in bounces.iter().enumerate().skip(1) {
+        for later in &bounces[k + 1..] {
+            assert!(
+                later.mean_irradiance > bounce.mean_irradiance || later.directions <= bounce.directions,
+                "bounce {k} got fewer directions than a fainter later one: {directions:?}"
+            );
+        }
+    }
+    assert!(expected <= 2 * traced, "the progress expected {expected} directions of {traced}");
 }

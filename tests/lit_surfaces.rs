@@ -11,22 +11,8 @@ use bundlebake::bake::texels::ReceiverKind;
 use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
 use bundlebake::scene::Scene;
 use common::*;
-use glam::Vec3;
-use serde_json::json;
 
 const SURFACES: [&str; 5] = ["floor", "wall_x0", "wall_x1", "wall_z0", "wall_z1"];
-
-fn hot_spot_room(name: &str) -> Scene {
-    let dir = test_dir(name);
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.6, 0.0, -0.6), Vec3::new(0.4, 0.9, 0.4), MaterialSpec::diffuse(0.5)));
-    let light = LightSpec {
-        light: json!({"type": "point", "intensity": 20.0}),
-        translation: Vec3::new(0.3, 2.45, 0.4),
-        rotation: glam::Quat::IDENTITY,
-    };
-    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
-}
 
 fn settings(backend: Backend, directions: u32, bounce_light_samples: u32) -> BakeSettings {
     BakeSettings {

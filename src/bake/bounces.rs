@@ -328,25 +328,25 @@ fn tail_residual(tail: f32, ratio: f32) -> f32 {
 }
 
 /// The light bounce `k` ≥ 1 is predicted to add, and the ratio of
-/// successive bounces: for the first, the receivers' albedo times the light
-/// they received (as if every reflected ray met a surface); for the
-/// second, the first's share of what lit it; after that, the measured ratio
-/// of the last bounces.
+/// successive bounces: for the first two, the receivers' albedo times the
+/// light they last received (as if every reflected ray met a surface), over
+/// that light; after that, the measured ratio of the last bounces.
+///
+/// The second bounce is predicted as the first is, not by the first's
+/// share of what lit it: a light that lights a few texels brightly (a
+/// point light just under a ceiling) can give a first bounce whose mean
+/// over the receivers exceeds the direct light's, and that "share" above 1
+/// predicted an endless series, and so the fewest directions, for the
+/// bounce that carries most of the rest.
 fn predict_bounce(k: u32, magnitudes: &[f32], direct_mean: f32, texels: &TexelData, bounce: &Resolved) -> (f32, f32) {
-    let lit = direct_mean + magnitudes[0];
-    match (k, bounce_ratio(magnitudes)) {
-        (1, _) => {
-            let reflected: Vec<Vec3> =
-                bounce.irradiance.iter().zip(&texels.receivers.albedo).map(|(e, albedo)| *e * *albedo).collect();
-            let predicted = mean_irradiance(&reflected, bounce);
-            (predicted, clamp_ratio(predicted / lit))
-        }
-        (_, Some(ratio)) => (magnitudes[magnitudes.len() - 1] * ratio, ratio),
-        (_, None) => {
-            let ratio = clamp_ratio(magnitudes[1] / lit);
-            (magnitudes[1] * ratio, ratio)
-        }
+    if let (3.., Some(ratio)) = (k, bounce_ratio(magnitudes)) {
+        return (magnitudes[magnitudes.len() - 1] * ratio, ratio);
     }
+    let lit = if k == 1 { direct_mean + magnitudes[0] } else { magnitudes[magnitudes.len() - 1] };
+    let reflected: Vec<Vec3> =
+        bounce.irradiance.iter().zip(&texels.receivers.albedo).map(|(e, albedo)| *e * *albedo).collect();
+    let predicted = mean_irradiance(&reflected, bounce);
+    (predicted, clamp_ratio(predicted / lit))
 }
 
 /// Directions for a bounce predicted to add `predicted` of a total

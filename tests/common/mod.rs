@@ -258,6 +258,22 @@ pub fn point_lit_room(name: &str) -> Scene {
     Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
 }
 
+/// A closed room like [`point_lit_room`]'s whose ceiling a point light 5 cm
+/// below it lights in one bright spot: the spot reflects two fifths of the
+/// room's light (tests/lit_surfaces.rs), and the first bounce's mean over
+/// the receivers exceeds the direct light's (tests/bounces.rs).
+pub fn hot_spot_room(name: &str) -> Scene {
+    let dir = test_dir(name);
+    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
+    meshes.extend(solid_box("box_", Vec3::new(-0.6, 0.0, -0.6), Vec3::new(0.4, 0.9, 0.4), MaterialSpec::diffuse(0.5)));
+    let light = LightSpec {
+        light: json!({"type": "point", "intensity": 20.0}),
+        translation: Vec3::new(0.3, 2.45, 0.4),
+        rotation: glam::Quat::IDENTITY,
+    };
+    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+}
+
 /// A directional light travelling along `direction`, of `lux` illuminance.
 pub fn sun(direction: Vec3, lux: f32) -> PunctualLight {
     PunctualLight {
