@@ -17,6 +17,7 @@ scene_by_backend_matrix!(
     closed_room_matches_sixty_four_jacobi_bounces_within_noise,
     converged_noise_is_within_a_fifth_of_one_pass,
     a_bright_first_bounce_leaves_the_second_its_directions,
+    exact_bounces_without_emission_or_sky_skip_the_pass_that_would_gather_nothing,
 );
 
 /// Converged bounces (no `--bounces`) on the test settings.
@@ -181,4 +182,33 @@ fn a_bright_first_bounce_leaves_the_second_its_directions(backend: Backend) {
         }
     }
     assert!(expected <= 2 * traced, "the progress expected {expected} directions of {traced}");
+}
+
+/// `--bounces B` in a scene lit by punctual lights alone: pass 0 would
+/// rasterize a cache with no emission under a black sky, so the bake runs
+/// B passes, not B + 1. A sky too faint to add any light makes the bake
+/// trace pass 0 again, and the lightmaps must come out the same.
+fn exact_bounces_without_emission_or_sky_skip_the_pass_that_would_gather_nothing(backend: Backend) {
+    let scene = room(backend, "skipped_pass");
+    let settings = BakeSettings {
+        backend,
+        directions: 64,
+        bounces: Some(2),
+        sky: Vec3::ZERO,
+        bundle_resolution: Some(128),
+        layout: fixed_layout(8),
+        ..test_settings()
+    };
+    let skipped = bake_checked(&scene, &settings);
+    let traced = bake_checked(&scene, &BakeSettings { sky: Vec3::splat(1e-30), ..settings.clone() });
+    let (passes, all_passes) = (skipped.stats.bounce.passes, traced.stats.bounce.passes);
+    let (difference, mean) = relative_rms(&texel_values(&skipped), &texel_values(&traced));
+    println!(
+        "{backend:?}: {passes} passes ({} directions) against {all_passes} ({}); lightmaps differ by {difference:e} \
+         of the mean {mean}",
+        skipped.stats.bounce.directions_traced, traced.stats.bounce.directions_traced
+    );
+    assert_eq!((passes, skipped.stats.bounce.directions_traced), (2, 128));
+    assert_eq!((all_passes, traced.stats.bounce.directions_traced), (3, 192));
+    assert!(difference < 1e-5, "the skipped pass changed the lightmaps by {difference} of their mean");
 }

@@ -33,12 +33,14 @@ fn a_bake_killed_at_half_and_resumed_writes_the_same_bytes() {
     let dir = test_dir("resume_out");
     let scene_path = scene.path.display().to_string();
     let (whole, killed) = (dir.join("whole"), dir.join("killed"));
-    // Three passes of 512 directions, saved every 64.
+    // Three passes of 512 directions, saved every 64: bounces 1 to 3 (the
+    // room is lit by its point light alone, so pass 0, which would gather
+    // nothing, is skipped).
     let options = [
         "--directions",
         "512",
         "--bounces",
-        "2",
+        "3",
         "--resolution",
         "32",
         "--bundle-resolution",

@@ -3,6 +3,8 @@
 //! **Jacobi** (`--bounces B`): B + 1 passes of N directions; pass k
 //! rasterizes `Le + ρ/π·E` of pass k − 1, so the result has exactly B
 //! indirect bounces. The last pass gathers the irradiance volume's probes.
+//! Where pass 0 would gather nothing (no sky, no emission left to the
+//! bundles, no glossy surface), it is skipped.
 //!
 //! **Converged** (the default): first a radiance cache is converged bounce
 //! by bounce, a Neumann series. Its pass 0 gathers emission and sky; pass
@@ -166,6 +168,9 @@ impl Passes<'_, '_> {
         let whole_light = matches!(pass.escape, Escape::Sky);
         let request = PassRequest { pass: index, directions, cache, sky, probes: pass.probes, whole_light };
         let (events, traced) = (&mut *self.events, self.traced);
+        // A bake of known passes counts those it runs (Jacobi's pass 0 may
+        // be skipped); a converged one names the bounce.
+        let shown = if known.is_some() { self.passes } else { index };
         let mut none = NoCheckpoints;
         let mut checkpointer;
         let checkpoints: &mut dyn PassCheckpoints = match self.checkpoint.as_deref_mut() {
@@ -178,7 +183,7 @@ impl Passes<'_, '_> {
         let sums = self.tracer.trace_pass(&request, self.timings, checkpoints, &mut |done| {
             let directions_done = traced + done;
             let progress = BakeProgress {
-                pass: index,
+                pass: shown,
                 passes: known,
                 directions_done,
                 directions_total: expected_total.max(directions_done),
@@ -248,15 +253,21 @@ pub fn bounce_passes<'e>(
 
 fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings, bounces: u32) -> Result<BounceResult> {
     let (n, texels) = (settings.directions, passes.texels);
-    let total = u64::from(bounces + 1) * u64::from(n);
-    let known = Some(bounces + 1);
-    let cache = passes.cache(|| radiance_cache(texels, None));
-    let mut light = passes.run(
-        Pass { index: 0, directions: n, escape: Escape::Sky, probes: bounces == 0 },
-        &cache,
-        total,
-        known,
-    )?;
+    // Pass 0 rasterizes the emission under the sky; where there is neither
+    // (and no glossy surface reflects the direct light in it), it would
+    // gather nothing, and the bounces start from pass 1. `--bounces 0`
+    // still traces it: its pass is the result, and says which receivers
+    // lie inside geometry.
+    let skips_first = bounces > 0 && !emits_light(texels, settings) && texels.glossy_lobes.is_none();
+    let first = if skips_first { 1 } else { 0 };
+    let total = u64::from(bounces + 1 - first) * u64::from(n);
+    let known = Some(bounces + 1 - first);
+    let mut light = if skips_first {
+        Resolved::dark(texels.receivers.len())
+    } else {
+        let cache = passes.cache(|| radiance_cache(texels, None));
+        passes.run(Pass { index: 0, directions: n, escape: Escape::Sky, probes: bounces == 0 }, &cache, total, known)?
+    };
     let (mut lit_surfaces, mut lit_surface_light) = (None, None);
     for pass in 1..=bounces {
         let previous = light.with_direct(direct);
@@ -416,6 +427,15 @@ struct ConvergedCache {
     extrapolated_tail: f32,
 }
 
+/// Whether the direction bundles meet any light of their own: a sky, or
+/// emission not sampled as lights (whose light comes with the direct
+/// light).
+fn emits_light(texels: &TexelData, settings: &BakeSettings) -> bool {
+    settings.sky_map.is_some()
+        || settings.sky.max_element() > 0.0
+        || texels.receivers.bundled_emission.iter().any(|e| e.max_element() > 0.0)
+}
+
 /// Sums bounces into a cache until the rest is below the tolerance, each
 /// bounce with `PRELIMINARY_SHARE` times its predicted share of a pass's
 /// directions (emission and sky with half a pass).
@@ -426,9 +446,7 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
     let first_directions = directions_for(0.5, 1.0, settings);
     // A scene lit by punctual lights alone has neither emission nor sky,
     // and skips gathering them.
-    let emits = settings.sky_map.is_some()
-        || settings.sky.max_element() > 0.0
-        || texels.receivers.bundled_emission.iter().any(|e| e.max_element() > 0.0);
+    let emits = emits_light(texels, settings);
     let emitted = if emits {
         let cache = passes.cache(|| radiance_cache(texels, None));
         let expected = u64::from(first_directions) + 2 * u64::from(settings.directions);

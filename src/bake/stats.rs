@@ -20,6 +20,8 @@ pub enum BakeEvent<'a> {
 /// How far a bake has come.
 #[derive(Debug, Clone, Copy)]
 pub struct BakeProgress {
+    /// Where `passes` is known, how many passes ran before this one;
+    /// otherwise the bounce this pass gathers (converged bakes).
     pub pass: u32,
     /// The passes in all, where they are known in advance (`--bounces`).
     pub passes: Option<u32>,
