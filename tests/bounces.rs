@@ -18,6 +18,7 @@ scene_by_backend_matrix!(
     converged_noise_is_within_a_fifth_of_one_pass,
     a_bright_first_bounce_leaves_the_second_its_directions,
     exact_bounces_without_emission_or_sky_skip_the_pass_that_would_gather_nothing,
+    a_metal_box_s_reflection_of_the_point_light_bounces_in_the_converged_cache,
 );
 
 /// Converged bounces (no `--bounces`) on the test settings.
@@ -211,4 +212,56 @@ fn exact_bounces_without_emission_or_sky_skip_the_pass_that_would_gather_nothing
     assert_eq!((passes, skipped.stats.bounce.directions_traced), (2, 128));
     assert_eq!((all_passes, traced.stats.bounce.directions_traced), (3, 192));
     assert!(difference < 1e-5, "the skipped pass changed the lightmaps by {difference} of their mean");
+}
+
+/// The point-lit room with its box of smooth metal: the box reflects the
+/// point light's direct light onto the ceiling, and that light bounces on
+/// through the room. The scene has no sky and no emission, so the
+/// converged bake has no pass 0; its first bounce must carry the box's
+/// reflection of the direct light into the cache, or the cache never holds
+/// it nor its bounces (only the final gather sees it once), and the room
+/// reads dark against as many Jacobi bounces as matter, whose every pass
+/// holds it.
+fn a_metal_box_s_reflection_of_the_point_light_bounces_in_the_converged_cache(backend: Backend) {
+    let dir = test_dir(&format!("bounces_metal_box_{backend:?}"));
+    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
+    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.9)));
+    let light = LightSpec {
+        light: serde_json::json!({"type": "point", "intensity": 100.0}),
+        translation: Vec3::new(0.4, 2.2, 0.8),
+        rotation: glam::Quat::IDENTITY,
+    };
+    let mut scene = Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap();
+    assert_eq!(scene.materials.len(), meshes.len());
+    for (material, mesh) in scene.materials.iter_mut().zip(&meshes) {
+        if mesh.name.starts_with("box_") {
+            material.metallic_factor = 1.0;
+            material.roughness_factor = 0.3;
+        }
+    }
+    let base = BakeSettings { bundle_resolution: Some(128), layout: fixed_layout(8), ..converged(backend, 256) };
+    let room_mean = |output: &BakeOutput| {
+        let means: Vec<f32> = ["floor", "ceiling", "wall_x0", "wall_x1", "wall_z0", "wall_z1"]
+            .iter()
+            .map(|name| mean_texel_irradiance(output, lightmap_of(&scene, output, name)).x)
+            .collect();
+        means.iter().sum::<f32>() / means.len() as f32
+    };
+    let converged_bake = bake_checked(&scene, &base);
+    let other_seed = bake_checked(&scene, &BakeSettings { seed: 2, ..base.clone() });
+    let jacobi = bake_checked(&scene, &BakeSettings { bounces: Some(24), seed: 3, ..base.clone() });
+    let (c, c2, j) = (room_mean(&converged_bake), room_mean(&other_seed), room_mean(&jacobi));
+    let (error, noise) = ((c - j).abs() / j, (c - c2).abs() / j);
+    println!(
+        "{backend:?}: room mean E {c} converged ({} bounces), {c2} at another seed, {j} for 24 Jacobi bounces: \
+         {:.2}% apart (seed pair {:.2}%)",
+        converged_bake.stats.bounce.bounces,
+        100.0 * error,
+        100.0 * noise
+    );
+    // Measured: CPU 0.04% apart (1.83% dark before the first bounce took
+    // the reflection), Vulkan 1.13% (3.00%): the bundles' short bounce
+    // passes start their glossy chains cold (src/bake/glossy.rs), which
+    // Jacobi's long passes do not.
+    assert!(error < 0.015f32.max(3.0 * noise), "the converged room is {:.2}% off 24 Jacobi bounces", 100.0 * error);
 }

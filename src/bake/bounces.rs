@@ -478,8 +478,12 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
             + expected_remaining(predicted, ratio, predicted_total, settings)
             + u64::from(settings.directions);
         let cache = passes.cache(|| reflected_cache(texels, &bounce));
-        let mut gathered =
-            passes.run(Pass { index: k, directions, escape: Escape::Black, probes: false }, &cache, expected, None)?;
+        // Without pass 0 (so under a black sky), the first bounce's cache is
+        // the whole outgoing light: the glossy surfaces' reflection of the
+        // direct light belongs to it, or the cache would never hold that
+        // light nor its bounces (only the final gather would see it).
+        let escape = if k == 1 && !emits { Escape::Sky } else { Escape::Black };
+        let mut gathered = passes.run(Pass { index: k, directions, escape, probes: false }, &cache, expected, None)?;
         // Which receivers lie inside geometry comes from the first pass.
         if k == 1 && !emits {
             light.invalid.clone_from(&gathered.invalid);
