@@ -224,13 +224,8 @@ fn exact_bounces_without_emission_or_sky_skip_the_pass_that_would_gather_nothing
 /// holds it.
 fn a_metal_box_s_reflection_of_the_point_light_bounces_in_the_converged_cache(backend: Backend) {
     let dir = test_dir(&format!("bounces_metal_box_{backend:?}"));
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.9)));
-    let light = LightSpec {
-        light: serde_json::json!({"type": "point", "intensity": 100.0}),
-        translation: Vec3::new(0.4, 2.2, 0.8),
-        rotation: glam::Quat::IDENTITY,
-    };
+    let meshes = room_meshes(Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.9));
+    let light = point_light(100.0, Vec3::new(0.4, 2.2, 0.8));
     let mut scene = Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap();
     assert_eq!(scene.materials.len(), meshes.len());
     for (material, mesh) in scene.materials.iter_mut().zip(&meshes) {

@@ -487,9 +487,8 @@ fn flat_tessellation_at_level_one_is_bit_identical_to_the_base_mesh() {
     // A room with a box, a mesh without lightmap UVs (per-vertex radiance)
     // and sky through an opening, sun and bounces: every path of the raster.
     let dir = test_dir("tessellated_flat_regression");
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
+    let mut meshes = room_meshes(Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.6));
     meshes.retain(|m| m.name != "ceiling");
-    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.6)));
     meshes.push(
         MeshSpec::quad(
             "panel",

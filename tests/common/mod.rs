@@ -244,34 +244,39 @@ pub fn write_gltf_with_lights(dir: &Path, name: &str, meshes: &[MeshSpec], light
     path
 }
 
-/// A closed 3 × 2.5 × 4 m room of albedo 0.7 with a box on its floor, lit
-/// only by a 100 cd point light under the ceiling, written to `test_dir(name)`.
-pub fn point_lit_room(name: &str) -> Scene {
-    let dir = test_dir(name);
+/// The meshes of a closed 3 × 2.5 × 4 m room of albedo 0.7 (`floor`,
+/// `ceiling`, `wall_*`) with a box (`box_*`) from `lo` to `hi` on its floor.
+pub fn room_meshes(lo: Vec3, hi: Vec3, box_material: MaterialSpec) -> Vec<MeshSpec> {
     let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7)));
-    let light = LightSpec {
-        light: json!({"type": "point", "intensity": 100.0}),
-        translation: Vec3::new(0.4, 2.2, 0.8),
-        rotation: glam::Quat::IDENTITY,
-    };
-    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+    meshes.extend(solid_box("box_", lo, hi, box_material));
+    meshes
 }
 
-/// A closed room like [`point_lit_room`]'s whose ceiling a point light 5 cm
-/// below it lights in one bright spot: the spot reflects two fifths of the
-/// room's light (tests/lit_surfaces.rs), and the first bounce's mean over
-/// the receivers exceeds the direct light's (tests/bounces.rs).
-pub fn hot_spot_room(name: &str) -> Scene {
-    let dir = test_dir(name);
-    let mut meshes = closed_box("", Vec3::new(-1.5, 0.0, -2.0), Vec3::new(1.5, 2.5, 2.0), MaterialSpec::diffuse(0.7));
-    meshes.extend(solid_box("box_", Vec3::new(-0.6, 0.0, -0.6), Vec3::new(0.4, 0.9, 0.4), MaterialSpec::diffuse(0.5)));
-    let light = LightSpec {
-        light: json!({"type": "point", "intensity": 20.0}),
-        translation: Vec3::new(0.3, 2.45, 0.4),
+/// A point light of `candela` at `position`.
+pub fn point_light(candela: f32, position: Vec3) -> LightSpec {
+    LightSpec {
+        light: json!({"type": "point", "intensity": candela}),
+        translation: position,
         rotation: glam::Quat::IDENTITY,
-    };
-    Scene::load(&write_gltf_with_lights(&dir, "room", &meshes, &[light]), 1).unwrap()
+    }
+}
+
+/// The room of [`room_meshes`] with a box of albedo 0.7, lit only by a
+/// 100 cd point light under the ceiling, written to `test_dir(name)`.
+pub fn point_lit_room(name: &str) -> Scene {
+    let meshes = room_meshes(Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.8, 0.5), MaterialSpec::diffuse(0.7));
+    let light = point_light(100.0, Vec3::new(0.4, 2.2, 0.8));
+    Scene::load(&write_gltf_with_lights(&test_dir(name), "room", &meshes, &[light]), 1).unwrap()
+}
+
+/// The room of [`room_meshes`] whose ceiling a point light 5 cm below it
+/// lights in one bright spot: the spot reflects two fifths of the room's
+/// light (tests/lit_surfaces.rs), and the first bounce's mean over the
+/// receivers exceeds the direct light's (tests/bounces.rs).
+pub fn hot_spot_room(name: &str) -> Scene {
+    let meshes = room_meshes(Vec3::new(-0.6, 0.0, -0.6), Vec3::new(0.4, 0.9, 0.4), MaterialSpec::diffuse(0.5));
+    let light = point_light(20.0, Vec3::new(0.3, 2.45, 0.4));
+    Scene::load(&write_gltf_with_lights(&test_dir(name), "room", &meshes, &[light]), 1).unwrap()
 }
 
 /// A directional light travelling along `direction`, of `lux` illuminance.
