@@ -159,12 +159,11 @@ fn a_bright_first_bounce_leaves_the_second_its_directions(backend: Backend) {
         ..converged(backend, 128)
     };
     let mut expected = 0u64;
-    let output = bundlebake::bake::bake(&scene, &settings, &mut |event| {
+    let output = bake_checked_with_events(&scene, &settings, &mut |event| {
         if let bundlebake::bake::BakeEvent::Progress(p) = event {
             expected = expected.max(p.directions_total);
         }
-    })
-    .expect("bake");
+    });
     let bounces = &output.stats.bounce.per_bounce;
     let directions: Vec<u32> = bounces.iter().map(|b| b.directions).collect();
     let traced = output.stats.bounce.directions_traced;

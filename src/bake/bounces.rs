@@ -259,9 +259,9 @@ fn jacobi(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &BakeSettings,
     // still traces it: its pass is the result, and says which receivers
     // lie inside geometry.
     let skips_first = bounces > 0 && !emits_light(texels, settings) && texels.glossy_lobes.is_none();
-    let first = if skips_first { 1 } else { 0 };
-    let total = u64::from(bounces + 1 - first) * u64::from(n);
-    let known = Some(bounces + 1 - first);
+    let pass_count = bounces + u32::from(!skips_first);
+    let total = u64::from(pass_count) * u64::from(n);
+    let known = Some(pass_count);
     let mut light = if skips_first {
         Resolved::dark(texels.receivers.len())
     } else {
@@ -482,10 +482,11 @@ fn converged_cache(passes: &mut Passes<'_, '_>, direct: &[Vec3], settings: &Bake
         // the whole outgoing light: the glossy surfaces' reflection of the
         // direct light belongs to it, or the cache would never hold that
         // light nor its bounces (only the final gather would see it).
-        let escape = if k == 1 && !emits { Escape::Sky } else { Escape::Black };
+        let first_pass = k == 1 && !emits;
+        let escape = if first_pass { Escape::Sky } else { Escape::Black };
         let mut gathered = passes.run(Pass { index: k, directions, escape, probes: false }, &cache, expected, None)?;
         // Which receivers lie inside geometry comes from the first pass.
-        if k == 1 && !emits {
+        if first_pass {
             light.invalid.clone_from(&gathered.invalid);
             light.back_face_fraction.clone_from(&gathered.back_face_fraction);
         }

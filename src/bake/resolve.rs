@@ -66,6 +66,13 @@ impl std::ops::Add for RadianceMoments {
     }
 }
 
+impl std::ops::Sub for RadianceMoments {
+    type Output = Self;
+    fn sub(self, o: Self) -> Self {
+        RadianceMoments { total: self.total - o.total, x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
+    }
+}
+
 impl std::ops::Mul<f32> for RadianceMoments {
     type Output = Self;
     fn mul(self, k: f32) -> Self {
@@ -104,7 +111,7 @@ impl DirectLight {
                 .moments
                 .as_ref()
                 .zip(before.moments.as_ref())
-                .map(|(a, b)| a.iter().zip(b).map(|(a, b)| *a + *b * -1.0).collect()),
+                .map(|(a, b)| a.iter().zip(b).map(|(a, b)| *a - *b).collect()),
         }
     }
 }

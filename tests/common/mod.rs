@@ -322,7 +322,16 @@ pub fn test_settings() -> BakeSettings {
 
 /// Bakes a scene and asserts that the validation layer stayed silent.
 pub fn bake_checked(scene: &Scene, settings: &BakeSettings) -> BakeOutput {
-    let output = bake(scene, settings, &mut |_| {}).expect("bake");
+    bake_checked_with_events(scene, settings, &mut |_| {})
+}
+
+/// [`bake_checked`], telling `events` what the bake reports as it goes.
+pub fn bake_checked_with_events(
+    scene: &Scene,
+    settings: &BakeSettings,
+    events: &mut dyn FnMut(bundlebake::bake::BakeEvent<'_>),
+) -> BakeOutput {
+    let output = bake(scene, settings, events).expect("bake");
     assert_eq!(output.stats.validation_messages, 0, "validation messages: {:#?}", output.validation_messages);
     output
 }
