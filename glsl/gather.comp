@@ -218,13 +218,32 @@ void gather_sample(uint texel) {
     // surfaces near the sample (a grazing direction toward a wall), this
     // direction is skipped for it, cosine weight and all, so that its
     // estimate stays normalized (src/bake/edge_clearance.rs).
-    bool clear;
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, clear);
+    bool clear, nearest_clear;
+    uvec2 virtual_pixel =
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, clear, nearest_clear);
+    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
+    if (!nearest_clear) {
+        // The nearest crossing lies past a surface near the sample, so a
+        // neighbour's crossing, further out on the sample's side, stands
+        // in: a start moved away from the junction, into the light a
+        // corner's neighbours shade less (the junctions' texels read
+        // bright). Where the sample's own ray passes above its surface
+        // and clear of the others beside it, that ray is started level
+        // with the sample instead (at most 0.71 ray spacings beside it),
+        // rising away from its surface, so it cannot meet it.
+        vec3 offset;
+        crossing_along(view, own_pixel, ng, cos_geometric, offset);
+        float height = dot(offset, ng);
+        if (height > 0.0 && clear_crossing(offset - height * ng, ng, s.edge, s.shading_normal.w)) {
+            virtual_pixel = own_pixel;
+            origin_depth = ortho_depth(view.z);
+            clear = true;
+        }
+    }
     uint head;
     if (!clear || !tile_pixel(virtual_pixel, head)) {
         return;
     }
-    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
     // Back faces within a quarter ray spacing are the texel's own surface
     // curving away from its tangent plane.
     float back_epsilon = DEPTH_EPSILON + 0.25 / float(bundle.virtual_resolution);
@@ -273,7 +292,9 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     if (!near_tile(own_pixel)) {
         return vec3(-1.0);
     }
-    uvec2 virtual_pixel = nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, trusted);
+    bool nearest_trusted;
+    uvec2 virtual_pixel =
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, trusted, nearest_trusted);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);

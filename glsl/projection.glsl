@@ -174,13 +174,14 @@ vec3 ortho_crossing(vec3 view, uvec2 virtual_pixel, int dx, int dy, vec3 ng, flo
 // tangent plane through view-frame point `view` nearest to it, of those
 // that cross it clear of other surfaces (`clear_crossing`) if any: at a
 // crease the nearest crossing may lie beyond the other surface, a
-// neighbour's on the sample's side. `clear` says whether it does. The
-// nearest is tested first: most samples have no surface near, or are
-// clear at the nearest crossing, and search no further (testing all nine,
-// with atan, made the Cornell box's gather 15% slower on lavapipe; this
-// way it is within the noise).
+// neighbour's on the sample's side. `clear` says whether it does,
+// `nearest_clear` whether the nearest one does. The nearest is tested
+// first: most samples have no surface near, or are clear at the nearest
+// crossing, and search no further (testing all nine, with atan, made the
+// Cornell box's gather 15% slower on lavapipe; this way it is within the
+// noise).
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
-                             out bool clear) {
+                             out bool clear, out bool nearest_clear) {
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
     uvec2 best = virtual_pixel;
     vec3 best_crossing = vec3(0.0);
@@ -198,6 +199,7 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
         }
     }
     clear = clear_crossing(best_crossing, ng, edge, levels);
+    nearest_clear = clear;
     if (clear) {
         return best;
     }

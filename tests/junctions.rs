@@ -93,7 +93,11 @@ fn wall_texels(scene: &Scene, output: &BakeOutput) -> Vec<(usize, u32, f32)> {
 /// of each backend (a seed pair's difference has twice the variance of
 /// one estimate), relative to its irradiance and pooled over its ring:
 /// relative, since a texel's noise grows with its light. Rings 0, 1, 2
-/// and 4 are printed.
+/// and 4 are printed. The bakes sample the lit surfaces as lights, as
+/// bakes do by default: the ceiling the light lights 30 cm below it
+/// reflects 37% of the room's light from 2.5% of its area, and sampled
+/// (tests/lit_surfaces.rs) it halves the room's noise, so that the
+/// junctions are held to a σ of about 0.018 at one ray per texel.
 fn junctions_at(rays_per_texel: f32) {
     let scene = point_lit_room(&format!("junctions_{rays_per_texel}"));
     let texel = 1.0 / 16.0;
@@ -104,14 +108,6 @@ fn junctions_at(rays_per_texel: f32) {
         bundle_resolution: None,
         ray_spacing: Some(texel / rays_per_texel),
         layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
-        // The direction bundles' junctions, at the noise they were
-        // measured against: the ceiling the light lights 30 cm above it
-        // reflects 37% of the room's light from 2.5% of its area, and
-        // sampled as lights (tests/lit_surfaces.rs) it halves the room's
-        // noise (0.018 relative at one ray per texel), against which the
-        // handful of corner texels that read up to 14% bright in the
-        // bundles' indirect light stand at 4.4–7σ.
-        bounce_light_samples: 0,
         ..test_settings()
     };
     let cpu = BakeSettings { backend: Backend::Cpu, directions: 1024, ..settings.clone() };
