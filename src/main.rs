@@ -298,10 +298,11 @@ struct BakeArgs {
     /// that shadow edges are antialiased.
     #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
-    /// Light samples on small emissive surfaces, split over them by power:
-    /// their direct light then comes from light bundles instead of the
-    /// directions that happen to meet them (0: leave every emitter to the
-    /// direction bundles).
+    /// Light samples on small emissive surfaces, split over them by power
+    /// and at least four per patch (an emitter merged into patches takes
+    /// four times its share): their direct light then comes from light
+    /// bundles instead of the directions that happen to meet them (0: leave
+    /// every emitter to the direction bundles).
     #[arg(long, default_value_t = bake_defaults().emitter_samples)]
     emitter_samples: u32,
     /// Light samples on the brightest directly lit surfaces (a cove lit by

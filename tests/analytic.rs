@@ -22,6 +22,7 @@ scene_by_backend_matrix!(
     point_light_gives_i_cos_over_d_squared,
     small_square_emitter_gives_its_view_factor,
     strip_of_many_emitting_triangles_gives_its_view_factor,
+    strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part,
 );
 
 fn settings_for(backend: Backend) -> BakeSettings {
@@ -228,6 +229,24 @@ fn rectangle_irradiance(le: f32, (px, pz): (f32, f32), (x0, z0): (f32, f32), (a,
     le * std::f32::consts::PI * (f(x1, z1) - f(x0, z1) - f(x1, z0) + f(x0, z0))
 }
 
+/// The radiance, length and width of the strip of [`strip_over_a_floor`].
+const STRIP_LE: f32 = 3.0;
+const STRIP_LENGTH: f32 = 2.0;
+const STRIP_WIDTH: f32 = 0.04;
+
+/// An emitting strip along x (`STRIP_LENGTH` × `STRIP_WIDTH`, radiance
+/// `STRIP_LE`, facing down, 400 triangles, no lightmap) at height `h` over
+/// the 3 m × 1.5 m floor under it: the strip's corner, the floor, the strip.
+fn strip_over_a_floor(h: f32) -> (Vec3, MeshSpec, MeshSpec) {
+    let corner = Vec3::new(-0.5 * STRIP_LENGTH, h, -0.5 * STRIP_WIDTH);
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-1.5, 0.0, 0.75), Vec3::X * 3.0, Vec3::Z * -1.5, MaterialSpec::diffuse(0.5));
+    let emitter = MaterialSpec::emitter(0.0, STRIP_LE);
+    let strip = MeshSpec::strip("strip", corner, Vec3::X * STRIP_LENGTH, Vec3::Z * STRIP_WIDTH, 200, emitter)
+        .without_lightmap();
+    (corner, floor, strip)
+}
+
 /// A 2 m × 4 cm emitting strip (Le = 3, facing down) 25 cm above a floor,
 /// made of 400 triangles, more than its 48 samples: its triangles are
 /// merged into patches that tile it, and the floor receives the strip's
@@ -236,13 +255,8 @@ fn rectangle_irradiance(le: f32, (px, pz): (f32, f32), (x0, z0): (f32, f32), (a,
 /// middle) and streak. Unmerged, it would stay with the bundles.
 fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
     let dir = test_dir(&format!("strip_emitter_{backend:?}"));
-    let (le, h, length, width) = (3.0f32, 0.25f32, 2.0f32, 0.04f32);
-    let corner = Vec3::new(-1.0, h, -0.02);
-    let floor =
-        MeshSpec::quad("floor", Vec3::new(-1.5, 0.0, 0.75), Vec3::X * 3.0, Vec3::Z * -1.5, MaterialSpec::diffuse(0.5));
-    let strip =
-        MeshSpec::strip("strip", corner, Vec3::X * length, Vec3::Z * width, 200, MaterialSpec::emitter(0.0, le))
-            .without_lightmap();
+    let (le, h, length, width) = (STRIP_LE, 0.25f32, STRIP_LENGTH, STRIP_WIDTH);
+    let (corner, floor, strip) = strip_over_a_floor(h);
     let scene = Scene::load(&write_gltf(&dir, "strip_emitter", &[floor, strip]), 1).unwrap();
     let output = bake_checked(&scene, &settings_for(backend));
     let record = &output.stats.emitters[0];
@@ -254,6 +268,91 @@ fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
         record.samples, record.patches
     );
     assert!(worst < 0.01);
+}
+
+/// A 2 m × 4 cm emitting strip (Le = 3, facing down, 400 triangles) 0.5 m
+/// above a floor, and halfway up a plate over x > 0 whose edge runs across
+/// the strip: a floor point at x sees the strip's part x_s ≤ −x, so the
+/// penumbra spans 2 m of floor, where the strip lights the floor past the
+/// edge as `vr-gallery`'s strips light the next wall past a cove's.
+/// Merged into patches, each sample of a patch carries its share of the
+/// patch's light where its one point is visible: with a sample per patch
+/// the penumbra is a staircase of the patches' shadow edges (a fan of
+/// lines in a corner), with four per patch, four times as fine. Over the
+/// penumbra (a tenth to nine tenths of the unshadowed light) of four bakes
+/// the RMS relative error against the visible part's view factor: 0.042
+/// (Vulkan) and 0.043 (CPU) with one sample per patch (0.023–0.057 per
+/// bake), 0.019 and 0.018 with four (0.014–0.023).
+fn strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part(backend: Backend) {
+    let dir = test_dir(&format!("strip_past_an_edge_{backend:?}"));
+    let (le, h, length, width) = (STRIP_LE, 0.5f32, STRIP_LENGTH, STRIP_WIDTH);
+    let (corner, floor, strip) = strip_over_a_floor(h);
+    let plate = MeshSpec::quad(
+        "plate",
+        Vec3::new(0.0, 0.5 * h, 1.0),
+        Vec3::X * 2.0,
+        Vec3::Z * -2.0,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    let scene = Scene::load(&write_gltf(&dir, "strip_past_an_edge", &[floor, plate, strip]), 1).unwrap();
+    // One bake's samples fall luckily or not along the whole penumbra:
+    // the error is pooled over four seeds.
+    let (mut squared, mut count) = (0f64, 0usize);
+    for seed in 1..=4 {
+        let output = bake_checked(&scene, &BakeSettings { layout: fixed_layout(64), seed, ..settings_for(backend) });
+        let record = &output.stats.emitters[0];
+        assert!(record.patches > 1 && record.elements == 400, "merged: {record:?}");
+        let (seed_squared, seed_count) = penumbra_squared_errors(
+            &output,
+            |x, z, seen| rectangle_irradiance(le, (x, z), (corner.x, corner.z), (seen, width), h),
+            |x| (-x - corner.x).clamp(0.0, length),
+            length,
+        );
+        let seed_rms = (seed_squared / seed_count as f64).sqrt();
+        println!(
+            "{backend:?} strip past an edge, seed {seed}, {} samples on {} patches: RMS error {seed_rms:.4}",
+            record.samples, record.patches
+        );
+        (squared, count) = (squared + seed_squared, count + seed_count);
+    }
+    let rms = (squared / count as f64).sqrt();
+    println!("{backend:?} strip past an edge: RMS error {rms:.4} over {count} penumbra texels of four bakes");
+    assert!(count > 800, "the penumbra holds {count} texels");
+    assert!(rms < 0.03, "RMS error {rms:.4} in the penumbra");
+}
+
+/// Over the valid texels of `output` in the penumbra of the strip of
+/// [`strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part`]
+/// (a tenth to nine tenths of its unshadowed light), the sum of the squared
+/// relative errors of the red irradiance against `exact(x, z, seen)` at
+/// the mean of each texel's footprint samples, `seen(x)` being the length
+/// of the strip seen from x (`length` unshadowed), and their number.
+fn penumbra_squared_errors(
+    output: &BakeOutput,
+    exact: impl Fn(f32, f32, f32) -> f32,
+    seen: impl Fn(f32) -> f32,
+    length: f32,
+) -> (f64, usize) {
+    let (mut squared, mut count) = (0f64, 0usize);
+    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+            continue;
+        }
+        let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
+        let mean = |seen: &dyn Fn(f32) -> f32| {
+            samples.iter().map(|s| exact(s.position[0], s.position[2], seen(s.position[0]))).sum::<f32>() / 4.0
+        };
+        let analytic = mean(&seen);
+        let unshadowed = mean(&|_| length);
+        if analytic < 0.1 * unshadowed || analytic > 0.9 * unshadowed {
+            continue;
+        }
+        let error = (output.resolved.irradiance[r].x - analytic) / analytic;
+        squared += f64::from(error * error);
+        count += 1;
+    }
+    (squared, count)
 }
 
 /// Over the valid texels of `output`, the worst relative error of the red

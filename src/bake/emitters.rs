@@ -49,10 +49,12 @@
 //! **Samples.** `--emitter-samples` are split over the sampled emitters in
 //! proportion to power, at least [`MIN_SAMPLES`] each. Within an emitter
 //! every patch gets its share by weight, power × (u + [`USEFULNESS_FLOOR`]),
-//! and at least one, u being the power-weighted share of
+//! and at least [`PATCH_SAMPLES`], u being the power-weighted share of
 //! [`USEFULNESS_RAYS`] cosine rays from its elements' triangles that meet
 //! the front of a surface (the top of a ceiling lamp, flush with the
-//! ceiling, lights nothing); the floor keeps every patch in. A patch's
+//! ceiling, lights nothing); the floor keeps every patch in. An emitter
+//! merged into as many patches as its share of samples so takes four times
+//! its share (`vr-gallery`'s strips: 48 patches, 192 samples). A patch's
 //! points are stratified by power over its elements, uniform in each.
 //!
 //! **What a sample carries.** A sample is a light that stands for a share
@@ -62,7 +64,8 @@
 //! or two triangles), where the sample's point is visible. That is exact
 //! where the whole patch is visible, however near (a 1 cm strip beside the
 //! ceiling it lights), and its shadows are the average of the samples'
-//! hard shadows. A patch with four samples or more lights each footprint
+//! hard shadows. A patch with four samples or more (every emitter's; a lit
+//! surface's may have fewer, `bounce_lights.rs`) lights each footprint
 //! sample of a texel with every fourth of them in turn, as the direction
 //! gather does, a quarter of the work; one with fewer lights all four, so
 //! that its few samples do not print a pattern along it.
@@ -77,6 +80,7 @@ use serde::Serialize;
 use crate::bake::scene_bvh::{cosine_direction, SceneBvh};
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::{bounding_sphere, TexelData};
+use crate::gpu::shared;
 use crate::scene::{EmitterPatch, LightKind, MeshInstance, PunctualLight, Scene};
 
 /// Emitters that subtend more of the hemisphere than this, seen from the
@@ -89,6 +93,14 @@ pub const MIN_POWER_SHARE: f32 = 0.01;
 
 /// Every sampled emitter gets at least this many samples.
 pub const MIN_SAMPLES: u32 = 4;
+
+/// Every patch of an emitter gets at least this many samples, the most a
+/// receiver's footprint samples see in turn, one each (`gather.comp`): its
+/// shadows are then the average of four points' at about the gather of
+/// one. A strip merged into patches of one sample each printed a fan of
+/// its points' shadow lines where it lights the next wall past a cove's
+/// edge (`vr-gallery`'s corners).
+pub const PATCH_SAMPLES: u32 = shared::ROTATED_EMITTER_SAMPLES;
 
 /// Textured emission is measured on sub-triangles about this many texels of
 /// the emissive texture across.
@@ -138,7 +150,8 @@ pub struct EmitterRecord {
     /// `A / (2π r²)`: the share of the hemisphere it subtends from across
     /// the scene.
     pub hemisphere_share: f32,
-    /// Light samples on it; 0 when the direction bundles carry it.
+    /// Light samples on it, at least [`PATCH_SAMPLES`] per patch; 0 when
+    /// the direction bundles carry it.
     pub samples: u32,
     /// The pieces its emission was measured in.
     pub elements: usize,
@@ -372,6 +385,7 @@ impl EmitterSelection {
             let all: f32 = e.elements.iter().map(element_power).sum();
             e.record.sampled_power_share = sampled / all;
             e.record.patches = e.patches.len();
+            e.record.samples = e.record.samples.max(PATCH_SAMPLES * e.patches.len() as u32);
         }
         EmitterSelection { emitters }
     }
@@ -421,7 +435,7 @@ impl EmitterSelection {
                 &emitter.elements,
                 &emitter.patches,
                 &weights,
-                emitter.record.samples,
+                (emitter.record.samples, PATCH_SAMPLES),
                 (&name, offset),
                 &uniform_on_triangle,
                 &mut rng,
@@ -431,20 +445,20 @@ impl EmitterSelection {
     }
 }
 
-/// `count` samples on `patches` (of `elements`), shared by `weights`: the
-/// lights, named `name` and their number, each at the point `place` puts
-/// on its element for two uniform numbers, lifted `offset` off its patch's
-/// plane.
+/// `count` samples on `patches` (of `elements`), at least `least` each,
+/// shared by `weights`: the lights, named `name` and their number, each at
+/// the point `place` puts on its element for two uniform numbers, lifted
+/// `offset` off its patch's plane.
 fn patch_lights(
     elements: &[Element],
     patches: &[Patch],
     weights: &[f32],
-    count: u32,
+    (count, least): (u32, u32),
     (name, offset): (&str, f32),
     place: &dyn Fn(&Element, f32, f32) -> Vec3,
     rng: &mut Pcg64,
 ) -> Vec<PunctualLight> {
-    let samples = allocate(weights, count, rng);
+    let samples = allocate(weights, count, least, rng);
     samples
         .into_iter()
         .enumerate()
@@ -543,7 +557,7 @@ pub fn sample_squares(
         let points = &squares[element.triangle].points;
         points[((v * points.len() as f32) as usize).min(points.len() - 1)]
     };
-    let lights = patch_lights(&elements, &patches, &weights, count, (name, radius * 1e-4), &on_surface, rng);
+    let lights = patch_lights(&elements, &patches, &weights, (count, 1), (name, radius * 1e-4), &on_surface, rng);
     (lights, sampled, patches.len())
 }
 
@@ -739,18 +753,19 @@ fn split_at_median(elements: &[Element], members: &[usize], side: Vec3) -> [(Pat
     [fit_patch(elements, members), fit_patch(elements, second)]
 }
 
-/// The samples of one emitter, `count` of them, no fewer than its
-/// patches: for each, its patch, the share of the patch's light it
+/// The samples of one emitter, `count` of them, or `least` per patch where
+/// that is more: for each, its patch, the share of the patch's light it
 /// carries, and a stratified first coordinate of its point. Every patch
-/// gets its share of `count` by weight and at least one, so that no
-/// patch is missed by the receivers beside it.
-fn allocate(weights: &[f32], count: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
+/// gets its share of `count` by weight and at least `least` (at least one,
+/// so that no patch is missed by the receivers beside it).
+fn allocate(weights: &[f32], count: u32, least: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
+    let count = count.max(least * weights.len() as u32);
     let total: f32 = weights.iter().sum();
     let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
-    let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(1)).collect();
+    let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(least)).collect();
     // The ones the minimum added come off the elements with most.
     while per_element.iter().sum::<u32>() > count {
-        if let Some(most) = per_element.iter_mut().filter(|k| **k > 1).max_by_key(|k| **k) {
+        if let Some(most) = per_element.iter_mut().filter(|k| **k > least).max_by_key(|k| **k) {
             *most -= 1;
         }
     }
@@ -799,16 +814,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_element_gets_its_share_and_at_least_one_sample() {
+    fn every_element_gets_its_share_and_at_least_the_least() {
         let mut rng = Pcg64::seed_from_u64(7);
         let weights = [10.0, 0.01, 5.0, 0.2];
-        let samples = allocate(&weights, 16, &mut rng);
-        assert_eq!(samples.len(), 16);
-        for element in 0..weights.len() {
-            let carried: f32 = samples.iter().filter(|s| s.0 == element).map(|s| s.1).sum();
-            assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
+        for (count, least, expected) in [(16, 1, 16), (16, 4, 16), (8, 4, 16), (16, 3, 16)] {
+            let samples = allocate(&weights, count, least, &mut rng);
+            assert_eq!(samples.len(), expected, "{count} samples, at least {least} each");
+            for element in 0..weights.len() {
+                let on_it = samples.iter().filter(|s| s.0 == element);
+                let carried: f32 = on_it.clone().map(|s| s.1).sum();
+                assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
+                assert!(on_it.count() >= least as usize, "element {element}: fewer than {least} samples");
+            }
+            assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
         }
-        assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
     }
 
     /// A strip of `n` unit-radiance squares along x at height y, facing

@@ -99,7 +99,8 @@ pub struct BakeSettings {
     /// Bundles per directional light: over its disc when it has an angle,
     /// all toward it otherwise, each with its own ray-grid frame.
     pub sun_samples: u32,
-    /// Light samples on small emissive surfaces, in all (see
+    /// Light samples on small emissive surfaces, split over them by power
+    /// and at least [`crate::bake::emitters::PATCH_SAMPLES`] per patch (see
     /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.
     pub emitter_samples: u32,
     /// Light samples on the brightest directly lit surfaces, for their
