@@ -340,8 +340,8 @@ fn penumbra_squared_errors(
             continue;
         }
         let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
-        let mean = |seen: &dyn Fn(f32) -> f32| {
-            samples.iter().map(|s| exact(s.position[0], s.position[2], seen(s.position[0]))).sum::<f32>() / 4.0
+        let mean = |visible: &dyn Fn(f32) -> f32| {
+            samples.iter().map(|s| exact(s.position[0], s.position[2], visible(s.position[0]))).sum::<f32>() / 4.0
         };
         let analytic = mean(&seen);
         let unshadowed = mean(&|_| length);

@@ -385,7 +385,7 @@ impl EmitterSelection {
             let all: f32 = e.elements.iter().map(element_power).sum();
             e.record.sampled_power_share = sampled / all;
             e.record.patches = e.patches.len();
-            e.record.samples = e.record.samples.max(PATCH_SAMPLES * e.patches.len() as u32);
+            e.record.samples = sample_total(e.record.samples, PATCH_SAMPLES, e.patches.len());
         }
         EmitterSelection { emitters }
     }
@@ -753,13 +753,19 @@ fn split_at_median(elements: &[Element], members: &[usize], side: Vec3) -> [(Pat
     [fit_patch(elements, members), fit_patch(elements, second)]
 }
 
+/// How many samples `allocate` places for `count` asked of `patches` at
+/// least `least` each: what `bake.json` reports is what is traced.
+fn sample_total(count: u32, least: u32, patches: usize) -> u32 {
+    count.max(least * patches as u32)
+}
+
 /// The samples of one emitter, `count` of them, or `least` per patch where
 /// that is more: for each, its patch, the share of the patch's light it
 /// carries, and a stratified first coordinate of its point. Every patch
 /// gets its share of `count` by weight and at least `least` (at least one,
 /// so that no patch is missed by the receivers beside it).
 fn allocate(weights: &[f32], count: u32, least: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
-    let count = count.max(least * weights.len() as u32);
+    let count = sample_total(count, least, weights.len());
     let total: f32 = weights.iter().sum();
     let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
     let mut per_element: Vec<u32> = shares.iter().map(|s| (s.floor() as u32).max(least)).collect();
