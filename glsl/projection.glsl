@@ -221,13 +221,20 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
 
 // Point-light face: the view-axis distance at which the ray from the light
 // through `virtual_pixel` crosses the tangent plane through the point at
-// `rel` from the light (view-axis distance view_z), clamped to within a
-// factor of two of the point's own.
+// `rel` from the light (view-axis distance view_z), at least half the
+// point's own: where the shadow test along it ends. Where it crosses
+// beyond twice the point's distance, or never (light grazing the plane,
+// within a pixel's angle of it), the ray stays on the light's side of the
+// plane past the point, and the test ends at the point's own distance:
+// what lies beyond is behind the point. (It ended at twice that, where a
+// room's far wall shadowed the ceiling beside the Cornell lamp's 1 cm
+// sides.)
 float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng) {
     vec2 centre = pixel_centre_ndc(virtual_pixel);
     vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
-    float t = dot(rel, ng) / min(dot(ray, ng), -1e-6);
-    return clamp(t, 0.5 * view_z, 2.0 * view_z);
+    float toward = dot(ray, ng);
+    float t = toward < 0.0 ? dot(rel, ng) / toward : 1e30;
+    return t > 2.0 * view_z ? view_z : max(t, 0.5 * view_z);
 }
 
 // Of the 3 × 3 pixels around `virtual_pixel` of a point-light face, the

@@ -6,6 +6,7 @@
 #[macro_use]
 mod common;
 
+use bundlebake::bake::lights::triangle_irradiance;
 use bundlebake::bake::texels::ReceiverKind;
 use bundlebake::bake::{Backend, BakeOutput, BakeSettings};
 use bundlebake::scene::Scene;
@@ -23,6 +24,7 @@ scene_by_backend_matrix!(
     small_square_emitter_gives_its_view_factor,
     strip_of_many_emitting_triangles_gives_its_view_factor,
     strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part,
+    ceiling_beside_a_strip_hung_from_it_gives_its_view_factor,
 );
 
 fn settings_for(backend: Backend) -> BakeSettings {
@@ -374,6 +376,76 @@ fn rectangle_errors(output: &BakeOutput, le: f32, corner: (f32, f32), size: (f32
         (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
     }
     (worst, sum / analytic_sum)
+}
+
+/// A 1 cm emitting strip hung from a ceiling (Le = 2, 1 m long, facing
+/// along the ceiling), a wall 1 m beyond it: the ceiling beside the strip
+/// receives its view factor. The strip's samples lie a centimetre or less
+/// below the ceiling, so their rays reach most of it within a degree of
+/// its plane, less than a light bundle's pixel: the shadow test along a
+/// pixel's ray that never met the ceiling ran on past the point to the
+/// wall, and read the ceiling in shadow (the Cornell lamp's 1 cm sides
+/// shadowed the ceiling beside them so, to 0.39 of its light at 8 texels
+/// per metre). Over the texels the strip lights, of three seeds' bakes,
+/// the RMS relative error against the view factor: 0.0235 before (Vulkan;
+/// 0.016–0.027 by seed), 0.0096 after, as the CPU's (0.007–0.013: the
+/// emitter's samples).
+fn ceiling_beside_a_strip_hung_from_it_gives_its_view_factor(backend: Backend) {
+    let dir = test_dir(&format!("ceiling_beside_a_strip_{backend:?}"));
+    let (le, height, drop) = (2.0f32, 2.5f32, 0.01f32);
+    let ceiling = MeshSpec::quad(
+        "ceiling",
+        Vec3::new(-0.25, height, -0.75),
+        Vec3::X * 1.25,
+        Vec3::Z * 1.5,
+        MaterialSpec::diffuse(0.5),
+    );
+    let strip_corner = Vec3::new(0.0, height - drop, 0.5);
+    let (strip_u, strip_v) = (Vec3::NEG_Z, Vec3::Y * drop);
+    let strip =
+        MeshSpec::quad("strip", strip_corner, strip_u, strip_v, MaterialSpec::emitter(0.0, le)).without_lightmap();
+    let wall =
+        MeshSpec::quad("wall", Vec3::new(1.0, 0.0, -0.75), Vec3::Z * 1.5, Vec3::Y * height, MaterialSpec::diffuse(0.5))
+            .without_lightmap();
+    let scene = Scene::load(&write_gltf(&dir, "ceiling_beside_a_strip", &[ceiling, strip, wall]), 1).unwrap();
+    let c = [strip_corner, strip_corner + strip_u, strip_corner + strip_u + strip_v, strip_corner + strip_v];
+    // The strip lights only what lies in front of it (x > 0).
+    let view_factor = |p: Vec3| {
+        let e = triangle_irradiance(p, Vec3::NEG_Y, [c[0], c[1], c[2]])
+            + triangle_irradiance(p, Vec3::NEG_Y, [c[0], c[2], c[3]]);
+        if p.x > 0.0 {
+            le * e
+        } else {
+            0.0
+        }
+    };
+    let (mut squared, mut lit) = (0f64, 0usize);
+    for seed in 1..=3 {
+        let output = bake_checked(&scene, &BakeSettings { layout: fixed_layout(32), seed, ..settings_for(backend) });
+        assert!(output.stats.emitters[0].samples > 0, "the strip is sampled: {:?}", output.stats.emitters[0]);
+        let (mut sum, mut analytic_sum) = (0f64, 0f64);
+        for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
+            if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+                continue;
+            }
+            let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
+            let analytic = samples.iter().map(|s| view_factor(Vec3::from_slice(&s.position[..3]))).sum::<f32>() / 4.0;
+            if analytic <= 1e-3 {
+                continue;
+            }
+            let e = output.resolved.irradiance[r].x;
+            (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
+            squared += f64::from((e - analytic) / analytic).powi(2);
+            lit += 1;
+        }
+        let ratio = sum / analytic_sum;
+        println!("{backend:?} ceiling beside a strip, seed {seed}: mean ratio {ratio:.4}");
+        assert!((ratio - 1.0).abs() < 0.01, "seed {seed}: mean ratio {ratio}");
+    }
+    let rms = (squared / lit as f64).sqrt();
+    println!("{backend:?} ceiling beside a strip: {lit} lit texels, RMS relative error {rms:.4}");
+    assert!(lit > 500, "{lit} texels lit");
+    assert!(rms < 0.015, "RMS relative error {rms}");
 }
 
 /// A 0.5 m square emitter (Le = 2, one-sided, facing down) 1 m above a
