@@ -226,9 +226,12 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
 // beyond twice the point's distance, or never (light grazing the plane,
 // within a pixel's angle of it), the ray stays on the light's side of the
 // plane past the point, and the test ends at the point's own distance:
-// what lies beyond is behind the point. (It ended at twice that, where a
-// room's far wall shadowed the ceiling beside the Cornell lamp's 1 cm
-// sides.)
+// what lies beyond is behind the point. Such a ray used to count as
+// crossing at twice the distance, so of the 3 × 3 pixels a ray that met
+// the plane well short of the point (clamped to half the distance)
+// looked nearer, was taken, and the point's own surface shadowed it: the
+// ceiling beside the Cornell lamp's 1 cm sides, lit from a degree below
+// its plane.
 float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng) {
     vec2 centre = pixel_centre_ndc(virtual_pixel);
     vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;

@@ -382,11 +382,12 @@ fn rectangle_errors(output: &BakeOutput, le: f32, corner: (f32, f32), size: (f32
 /// along the ceiling), a wall 1 m beyond it: the ceiling beside the strip
 /// receives its view factor. The strip's samples lie a centimetre or less
 /// below the ceiling, so their rays reach most of it within a degree of
-/// its plane, less than a light bundle's pixel: the shadow test along a
-/// pixel's ray that never met the ceiling ran on past the point to the
-/// wall, and read the ceiling in shadow (the Cornell lamp's 1 cm sides
-/// shadowed the ceiling beside them so, to 0.39 of its light at 8 texels
-/// per metre). Over the texels the strip lights, of three seeds' bakes,
+/// its plane, less than a light bundle's pixel. Of the 3 × 3 pixels, one
+/// whose ray met the ceiling a fifth of the way to the point was taken,
+/// its crossing clamped to half the point's distance, and the ceiling
+/// itself shadowed the point (the Cornell lamp's 1 cm sides shadowed the
+/// ceiling beside them so, to 0.39 of its light at 8 texels per metre).
+/// Over the texels the strip lights, of three seeds' bakes,
 /// the RMS relative error against the view factor: 0.0235 before (Vulkan;
 /// 0.016–0.027 by seed), 0.0096 after, as the CPU's (0.007–0.013: the
 /// emitter's samples).
