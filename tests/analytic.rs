@@ -183,6 +183,25 @@ fn patch_under_parallel_square_occluder_matches_view_factor(backend: Backend) {
     assert!(error < 0.01);
 }
 
+/// The valid lightmap texels of `output`: each one's irradiance and the
+/// points of its four footprint samples, over which a closed form is
+/// averaged as the texel averages the light.
+fn valid_texels(output: &BakeOutput) -> impl Iterator<Item = (Vec3, [Vec3; 4])> + '_ {
+    let receivers = &output.texels.receivers;
+    receivers.kinds.iter().enumerate().filter_map(move |(r, kind)| {
+        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
+            return None;
+        }
+        let points = std::array::from_fn(|k| Vec3::from_slice(&receivers.samples[r * 4 + k].position[..3]));
+        Some((output.resolved.irradiance[r], points))
+    })
+}
+
+/// The mean of `f` over a texel's footprint points.
+fn footprint_mean(points: &[Vec3; 4], f: impl Fn(Vec3) -> f32) -> f32 {
+    points.iter().map(|&p| f(p)).sum::<f32>() / 4.0
+}
+
 fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
     let dir = test_dir(&format!("point_{backend:?}"));
     let (intensity, h) = (50.0f32, 1.0f32);
@@ -200,19 +219,11 @@ fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
     settings.directions = 8;
     let output = bake_checked(&scene, &settings);
     let mut worst = 0f32;
-    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
-            continue;
-        }
-        let e = output.resolved.irradiance[r];
-        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
-            .iter()
-            .map(|s| {
-                let to_point = Vec3::from_slice(&s.position[..3]) - light_position;
-                intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
-            })
-            .sum::<f32>()
-            / 4.0;
+    for (e, points) in valid_texels(&output) {
+        let analytic = footprint_mean(&points, |p| {
+            let to_point = p - light_position;
+            intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
+        });
         worst = worst.max((e.x - analytic).abs() / analytic);
         assert!((e.y / e.x - 0.5).abs() < 1e-3, "light colour: {e} vs analytic {analytic}");
     }
@@ -337,20 +348,13 @@ fn penumbra_squared_errors(
     length: f32,
 ) -> (f64, usize) {
     let (mut squared, mut count) = (0f64, 0usize);
-    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
-            continue;
-        }
-        let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
-        let mean = |visible: &dyn Fn(f32) -> f32| {
-            samples.iter().map(|s| exact(s.position[0], s.position[2], visible(s.position[0]))).sum::<f32>() / 4.0
-        };
-        let analytic = mean(&seen);
-        let unshadowed = mean(&|_| length);
+    for (e, points) in valid_texels(output) {
+        let analytic = footprint_mean(&points, |p| exact(p.x, p.z, seen(p.x)));
+        let unshadowed = footprint_mean(&points, |p| exact(p.x, p.z, length));
         if analytic < 0.1 * unshadowed || analytic > 0.9 * unshadowed {
             continue;
         }
-        let error = (output.resolved.irradiance[r].x - analytic) / analytic;
+        let error = (e.x - analytic) / analytic;
         squared += f64::from(error * error);
         count += 1;
     }
@@ -362,16 +366,9 @@ fn penumbra_squared_errors(
 /// mean of each texel's footprint samples, and the ratio of the means.
 fn rectangle_errors(output: &BakeOutput, le: f32, corner: (f32, f32), size: (f32, f32), h: f32) -> (f32, f64) {
     let (mut worst, mut sum, mut analytic_sum) = (0f32, 0f64, 0f64);
-    for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-        if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
-            continue;
-        }
-        let analytic: f32 = output.texels.receivers.samples[r * 4..r * 4 + 4]
-            .iter()
-            .map(|s| rectangle_irradiance(le, (s.position[0], s.position[2]), corner, size, h))
-            .sum::<f32>()
-            / 4.0;
-        let e = output.resolved.irradiance[r].x;
+    for (e, points) in valid_texels(output) {
+        let analytic = footprint_mean(&points, |p| rectangle_irradiance(le, (p.x, p.z), corner, size, h));
+        let e = e.x;
         worst = worst.max((e - analytic).abs() / analytic);
         (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
     }
@@ -425,16 +422,12 @@ fn ceiling_beside_a_strip_hung_from_it_gives_its_view_factor(backend: Backend) {
         let output = bake_checked(&scene, &BakeSettings { layout: fixed_layout(32), seed, ..settings_for(backend) });
         assert!(output.stats.emitters[0].samples > 0, "the strip is sampled: {:?}", output.stats.emitters[0]);
         let (mut sum, mut analytic_sum) = (0f64, 0f64);
-        for (r, kind) in output.texels.receivers.kinds.iter().enumerate() {
-            if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
-                continue;
-            }
-            let samples = &output.texels.receivers.samples[r * 4..r * 4 + 4];
-            let analytic = samples.iter().map(|s| view_factor(Vec3::from_slice(&s.position[..3]))).sum::<f32>() / 4.0;
+        for (e, points) in valid_texels(&output) {
+            let analytic = footprint_mean(&points, view_factor);
             if analytic <= 1e-3 {
                 continue;
             }
-            let e = output.resolved.irradiance[r].x;
+            let e = e.x;
             (sum, analytic_sum) = (sum + f64::from(e), analytic_sum + f64::from(analytic));
             squared += f64::from((e - analytic) / analytic).powi(2);
             lit += 1;
