@@ -65,11 +65,12 @@ bool near_tile(uvec2 virtual_pixel) {
 }
 
 // The nearest fragment of a list ahead of a ray origin. The ray runs along
-// +axis_d (along_d) or against it; a fragment that faces the ray must lie
-// beyond front_bound, one that faces away beyond back_bound (quantized
-// depths). Lists are unsorted, so this is a full search; ties in depth are
-// broken by the radiance word, so the result does not depend on the
-// (non-deterministic) order in which fragments were appended.
+// +axis_d (along_d) or against it; a fragment that faces the ray, or is
+// two-sided (an occluder from either side), must lie beyond front_bound,
+// one that faces away beyond back_bound (quantized depths). Lists are
+// unsorted, so this is a full search; ties in depth are broken by the
+// radiance word, so the result does not depend on the (non-deterministic)
+// order in which fragments were appended.
 ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bound) {
     ListHit hit = ListHit(false, 0u, 0u);
     uint node_index = head;
@@ -79,7 +80,7 @@ ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bo
         uint node_depth = node.key >> NODE_DEPTH_SHIFT;
         bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
         bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
-        uint bound = front_to_ray ? front_bound : back_bound;
+        uint bound = front_to_ray || (node.key & NODE_TWO_SIDED_BIT) != 0u ? front_bound : back_bound;
         bool ahead = along_d ? node_depth > bound : node_depth < bound;
         if (!ahead) {
             continue;

@@ -107,6 +107,27 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
+// How far along the ray, in depth units, the back faces met after the
+// tangent-plane crossing of `virtual_pixel` are the sample's own surface
+// rising over the crossing rather than an occluder's back: those whose
+// point lies no higher above the tangent plane than the crossing lies from
+// the sample, a surface rising at up to 45° between the two. The edge
+// clearance lets a crossing lie past facets bending up by less than that
+// (src/bake/edge_clearance.rs, SMOOTH_BEND_COS), so the ray may start
+// under them and leave them through their backs: on the Cornell box's
+// Suzanne such back faces ended 5% of her texels' directions with no
+// light. At least a quarter ray spacing (a surface curving away from its
+// plane), at most 64 (the crossing's own bound). Only one-sided back
+// faces: a front face or a two-sided one so near is an occluder that the
+// ray meets as it leaves the crossing.
+float own_surface_back_reach(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+    vec3 offset;
+    float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
+    float ray_spacing = ortho_ray_spacing();
+    float rise = length(offset + along * bundle.axis_d.xyz) / max(abs(cos_geometric), 1e-4);
+    return clamp(rise, 0.25 * ray_spacing, 64.0 * ray_spacing) * (0.5 / bundle.center_radius.w);
+}
+
 // A curved surface (tessellated, with concavity κ > 0: TexelSample's
 // geometric_normal.w) rises above its tangent plane by ½·κ·s² at s from
 // the point, so a ray that starts on the plane s away may start under it

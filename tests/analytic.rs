@@ -25,6 +25,7 @@ scene_by_backend_matrix!(
     strip_of_many_emitting_triangles_gives_its_view_factor,
     strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part,
     ceiling_beside_a_strip_hung_from_it_gives_its_view_factor,
+    floor_meeting_a_ramp_sees_the_sky_past_it,
 );
 
 fn settings_for(backend: Backend) -> BakeSettings {
@@ -185,15 +186,17 @@ fn patch_under_parallel_square_occluder_matches_view_factor(backend: Backend) {
 
 /// The valid lightmap texels of `output`: each one's irradiance and the
 /// points of its four footprint samples, over which a closed form is
-/// averaged as the texel averages the light.
-fn valid_texels(output: &BakeOutput) -> impl Iterator<Item = (Vec3, [Vec3; 4])> + '_ {
+/// averaged as the texel averages the light, with their geometric normals.
+fn valid_texels(output: &BakeOutput) -> impl Iterator<Item = (Vec3, [Vec3; 4], [Vec3; 4])> + '_ {
     let receivers = &output.texels.receivers;
     receivers.kinds.iter().enumerate().filter_map(move |(r, kind)| {
         if !matches!(kind, ReceiverKind::Texel { .. }) || output.resolved.invalid[r] {
             return None;
         }
-        let points = std::array::from_fn(|k| Vec3::from_slice(&receivers.samples[r * 4 + k].position[..3]));
-        Some((output.resolved.irradiance[r], points))
+        let sample = |k: usize| &receivers.samples[r * 4 + k];
+        let points = std::array::from_fn(|k| Vec3::from_slice(&sample(k).position[..3]));
+        let normals = std::array::from_fn(|k| Vec3::from_slice(&sample(k).geometric_normal[..3]));
+        Some((output.resolved.irradiance[r], points, normals))
     })
 }
 
@@ -219,7 +222,7 @@ fn point_light_gives_i_cos_over_d_squared(backend: Backend) {
     settings.directions = 8;
     let output = bake_checked(&scene, &settings);
     let mut worst = 0f32;
-    for (e, points) in valid_texels(&output) {
+    for (e, points, _) in valid_texels(&output) {
         let analytic = footprint_mean(&points, |p| {
             let to_point = p - light_position;
             intensity * (-to_point.normalize()).dot(Vec3::Y) / to_point.length_squared()
@@ -348,7 +351,7 @@ fn penumbra_squared_errors(
     length: f32,
 ) -> (f64, usize) {
     let (mut squared, mut count) = (0f64, 0usize);
-    for (e, points) in valid_texels(output) {
+    for (e, points, _) in valid_texels(output) {
         let analytic = footprint_mean(&points, |p| exact(p.x, p.z, seen(p.x)));
         let unshadowed = footprint_mean(&points, |p| exact(p.x, p.z, length));
         if analytic < 0.1 * unshadowed || analytic > 0.9 * unshadowed {
@@ -366,7 +369,7 @@ fn penumbra_squared_errors(
 /// mean of each texel's footprint samples, and the ratio of the means.
 fn rectangle_errors(output: &BakeOutput, le: f32, corner: (f32, f32), size: (f32, f32), h: f32) -> (f32, f64) {
     let (mut worst, mut sum, mut analytic_sum) = (0f32, 0f64, 0f64);
-    for (e, points) in valid_texels(output) {
+    for (e, points, _) in valid_texels(output) {
         let analytic = footprint_mean(&points, |p| rectangle_irradiance(le, (p.x, p.z), corner, size, h));
         let e = e.x;
         worst = worst.max((e - analytic).abs() / analytic);
@@ -422,7 +425,7 @@ fn ceiling_beside_a_strip_hung_from_it_gives_its_view_factor(backend: Backend) {
         let output = bake_checked(&scene, &BakeSettings { layout: fixed_layout(32), seed, ..settings_for(backend) });
         assert!(output.stats.emitters[0].samples > 0, "the strip is sampled: {:?}", output.stats.emitters[0]);
         let (mut sum, mut analytic_sum) = (0f64, 0f64);
-        for (e, points) in valid_texels(&output) {
+        for (e, points, _) in valid_texels(&output) {
             let analytic = footprint_mean(&points, view_factor);
             if analytic <= 1e-3 {
                 continue;
@@ -461,4 +464,52 @@ fn small_square_emitter_gives_its_view_factor(backend: Backend) {
     let (worst, _) = rectangle_errors(&output, le, (corner.x, corner.z), (side, side), h);
     println!("{backend:?} square emitter, {} samples: worst texel error {worst:.6}", record.samples);
     assert!(worst < 0.01);
+}
+
+/// A floor meeting a ramp that rises from it at 30°, both one-sided and
+/// black, under a uniform sky: each sees the sky everywhere but where the
+/// other lies, E = L·(π − ∫ cos θ_e cos θ_r / r² over the other), checked
+/// on the two texels either side of the kink. The kink is concave and
+/// gentler than a junction (src/bake/edge_clearance.rs lets rays start
+/// past facets bending up by less than 45°), so a bundle ray may start
+/// under the ramp and leave it through its back, which the gather passes
+/// as the texel's own surface (own_surface_back_reach in
+/// glsl/projection.glsl): this checks that no light leaks past the kink
+/// so. These texels read 0.45% bright on Vulkan (0.21% while such a back
+/// face read as a hit, no light).
+fn floor_meeting_a_ramp_sees_the_sky_past_it(backend: Backend) {
+    let dir = test_dir(&format!("ramp_{backend:?}"));
+    let rise = 30f32.to_radians();
+    let (floor_corner, floor_u, floor_v) = (Vec3::new(-1.0, 0.0, 1.0), Vec3::X, Vec3::NEG_Z * 2.0);
+    let (ramp_corner, ramp_u, ramp_v) =
+        (Vec3::new(0.0, 0.0, 1.0), Vec3::new(rise.cos(), rise.sin(), 0.0), Vec3::NEG_Z * 2.0);
+    let floor = MeshSpec::quad("floor", floor_corner, floor_u, floor_v, MaterialSpec::diffuse(0.0));
+    let ramp = MeshSpec::quad("ramp", ramp_corner, ramp_u, ramp_v, MaterialSpec::diffuse(0.0));
+    let scene = Scene::load(&write_gltf(&dir, "ramp", &[floor, ramp]), 1).unwrap();
+    let quad_irradiance = |p: Vec3, n: Vec3, (c, u, v): (Vec3, Vec3, Vec3)| {
+        triangle_irradiance(p, n, [c, c + u, c + u + v]) + triangle_irradiance(p, n, [c, c + u + v, c + v])
+    };
+    let mut settings = BakeSettings { layout: fixed_layout(32), ..settings_for(backend) };
+    settings.sky = Vec3::ONE;
+    let output = bake_checked(&scene, &settings);
+    // The two texels either side of the kink, where rays start past it.
+    let (mut sum, mut analytic_sum, mut squared, mut texels) = (0f64, 0f64, 0f64, 0usize);
+    for (e, points, normals) in valid_texels(&output) {
+        let on_floor = normals[0].y > 0.999;
+        let kink_distance = if on_floor { -points[0].x } else { points[0].x };
+        if kink_distance > 2.0 / 32.0 {
+            continue;
+        }
+        let other = if on_floor { (ramp_corner, ramp_u, ramp_v) } else { (floor_corner, floor_u, floor_v) };
+        let analytic =
+            (0..4).map(|k| std::f32::consts::PI - quad_irradiance(points[k], normals[k], other)).sum::<f32>() / 4.0;
+        (sum, analytic_sum) = (sum + f64::from(e.x), analytic_sum + f64::from(analytic));
+        squared += f64::from((e.x - analytic) / analytic).powi(2);
+        texels += 1;
+    }
+    let (ratio, rms) = (sum / analytic_sum, (squared / texels as f64).sqrt());
+    println!("{backend:?} floor meeting a ramp: {texels} texels by the kink, mean ratio {ratio:.4}, RMS relative error {rms:.4}");
+    assert!(texels >= 150, "{texels} texels");
+    assert!((ratio - 1.0).abs() < 0.01, "mean ratio {ratio}");
+    assert!(rms < 0.03, "RMS relative error {rms}");
 }

@@ -66,6 +66,17 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let room = &report.lightmaps[2];
     assert!(room.coverage > 0.95, "room coverage {}", room.coverage);
 
+    // Suzanne is a closed surface seen from outside: rays from her texels
+    // meet the back of a face in 0.04% of their directions on the
+    // texel-major backend. A bundle ray that starts on a texel's tangent
+    // plane under the next facets of her concave and saddle-shaped parts
+    // and leaves them through their backs must not count as one.
+    let suzanne = 1u32;
+    let fractions: Vec<f32> = receivers_of(&output, suzanne).map(|r| output.resolved.back_face_fraction[r]).collect();
+    let back_faces = fractions.iter().sum::<f32>() / fractions.len() as f32;
+    println!("suzanne: back faces in {:.3}% of her texels' directions", 100.0 * back_faces);
+    assert!(back_faces < 0.015, "suzanne's texels meet back faces in {back_faces} of their directions");
+
     // Texels of the room with their world position and normal.
     let room_index = 2u32;
     let receivers = &output.texels.receivers;
@@ -107,6 +118,14 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     let ceiling_far = mean_where(&|p, n| n.y < -0.9 && p.y > 2.9 && p.x.abs().max(p.z.abs()) > 1.4);
     println!("ceiling near the lamp {ceiling_near}, far from it {ceiling_far}");
     assert!(ceiling_near.length() > 1.5 * ceiling_far.length());
+}
+
+/// The valid texels of lightmap `lightmap`, as receiver indices.
+fn receivers_of(output: &BakeOutput, lightmap: u32) -> impl Iterator<Item = usize> + '_ {
+    output.texels.receivers.kinds.iter().enumerate().filter_map(move |(r, kind)| {
+        matches!(kind, ReceiverKind::Texel { lightmap: l, .. } if *l == lightmap && !output.resolved.invalid[r])
+            .then_some(r)
+    })
 }
 
 /// Mean irradiance ratio of `bundles` over `reference` in lightmap
