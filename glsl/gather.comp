@@ -221,8 +221,8 @@ void gather_sample(uint texel) {
     bool clear, nearest_clear;
     uvec2 virtual_pixel =
         nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, clear, nearest_clear);
-    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
-    float back_reach = own_surface_back_reach(view, virtual_pixel, ng, cos_geometric);
+    vec3 crossing;
+    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     if (!nearest_clear) {
         // The nearest crossing lies past a surface near the sample, so a
         // neighbour's crossing, further out on the sample's side, stands
@@ -238,9 +238,7 @@ void gather_sample(uint texel) {
         if (height > 0.0 && clear_crossing(offset - height * ng, ng, s.edge, s.shading_normal.w)) {
             virtual_pixel = own_pixel;
             origin_depth = ortho_depth(view.z);
-            // Above its surface, so no rise to leave: a quarter spacing,
-            // for a surface curving away.
-            back_reach = 0.25 / float(bundle.virtual_resolution);
+            crossing = vec3(0.0);
             clear = true;
         }
     }
@@ -248,8 +246,8 @@ void gather_sample(uint texel) {
     if (!clear || !tile_pixel(virtual_pixel, head)) {
         return;
     }
-    // Back faces so near are the texel's own surface (own_surface_back_reach).
-    float back_epsilon = DEPTH_EPSILON + back_reach;
+    // Back faces so near are the texel's own surface.
+    float back_epsilon = DEPTH_EPSILON + own_surface_back_reach(crossing, cos_geometric);
     float side = along_d ? 1.0 : -1.0;
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
     uint front_bound = quantize_depth(origin_depth + side * (DEPTH_EPSILON + clearance));
@@ -302,7 +300,8 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
-    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric);
+    vec3 crossing;
+    float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
     bool shadowed = occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)));
     if (shadowed) {

@@ -100,15 +100,18 @@ float crossing_along(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometri
 // tangent plane through `view`. The pixel's ray runs through the pixel
 // centre, up to 0.71 ray spacings beside the point; starting it on the
 // point's own plane puts the surface itself at the origin's depth, so any
-// layer behind it (the far side of a thin wall) stays behind.
-float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
+// layer behind it (the far side of a thin wall) stays behind. `crossing`:
+// where it crosses, from the point (world).
+float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, out vec3 crossing) {
     vec3 offset;
     float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
+    crossing = offset + along * bundle.axis_d.xyz;
     return ortho_depth(view.z) + along * (1.0 / bundle.center_radius.w) * 0.5;
 }
 
-// How far along the ray, in depth units, the back faces met after the
-// tangent-plane crossing of `virtual_pixel` are the sample's own surface
+// How far along the ray, in depth units, the back faces met after a ray
+// starts at `crossing` from the sample (tangent_plane_depth; zero for a
+// ray started level with the sample, above its surface) are its own surface
 // rising over the crossing rather than an occluder's back: those whose
 // point lies no higher above the tangent plane than the crossing lies from
 // the sample, a surface rising at up to 45° between the two. The edge
@@ -120,11 +123,9 @@ float tangent_plane_depth(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geo
 // plane), at most 64 (the crossing's own bound). Only one-sided back
 // faces: a front face or a two-sided one so near is an occluder that the
 // ray meets as it leaves the crossing.
-float own_surface_back_reach(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric) {
-    vec3 offset;
-    float along = crossing_along(view, virtual_pixel, ng, cos_geometric, offset);
+float own_surface_back_reach(vec3 crossing, float cos_geometric) {
     float ray_spacing = ortho_ray_spacing();
-    float rise = length(offset + along * bundle.axis_d.xyz) / max(abs(cos_geometric), 1e-4);
+    float rise = length(crossing) / max(abs(cos_geometric), 1e-4);
     return clamp(rise, 0.25 * ray_spacing, 64.0 * ray_spacing) * (0.5 / bundle.center_radius.w);
 }
 

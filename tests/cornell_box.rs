@@ -71,23 +71,17 @@ fn cornell_box_bakes_with_physically_sensible_light() {
     // texel-major backend. A bundle ray that starts on a texel's tangent
     // plane under the next facets of her concave and saddle-shaped parts
     // and leaves them through their backs must not count as one.
-    let suzanne = 1u32;
+    let suzanne = lightmap_of(&scene, &output, "suzanne.000");
     let fractions: Vec<f32> = receivers_of(&output, suzanne).map(|r| output.resolved.back_face_fraction[r]).collect();
     let back_faces = fractions.iter().sum::<f32>() / fractions.len() as f32;
     println!("suzanne: back faces in {:.3}% of her texels' directions", 100.0 * back_faces);
     assert!(back_faces < 0.015, "suzanne's texels meet back faces in {back_faces} of their directions");
 
     // Texels of the room with their world position and normal.
-    let room_index = 2u32;
+    let room_index = lightmap_of(&scene, &output, "cornellBox.000");
     let receivers = &output.texels.receivers;
-    let texels: Vec<(Vec3, Vec3, Vec3)> = receivers
-        .kinds
-        .iter()
-        .enumerate()
-        .filter(|(r, k)| {
-            matches!(k, ReceiverKind::Texel { lightmap, .. } if *lightmap == room_index) && !output.resolved.invalid[*r]
-        })
-        .map(|(r, _)| {
+    let texels: Vec<(Vec3, Vec3, Vec3)> = receivers_of(&output, room_index)
+        .map(|r| {
             let s = &receivers.samples[r * 4];
             (
                 Vec3::from_slice(&s.position[..3]),
