@@ -55,7 +55,9 @@
 //! ceiling, lights nothing); the floor keeps every patch in. An emitter
 //! merged into as many patches as its share of samples so takes four times
 //! its share (`vr-gallery`'s strips: 48 patches, 192 samples). A patch's
-//! points are stratified by power over its elements, uniform in each.
+//! points are a randomly shifted lattice over the two coordinates of its
+//! elements' triangles, spread over both (the first, on a merged patch,
+//! stratified by power over its elements).
 //!
 //! **What a sample carries.** A sample is a light that stands for a share
 //! w = 1/k of its patch's light, one of k samples on it. A receiver adds w
@@ -109,6 +111,10 @@ pub const ELEMENT_TEXELS: f32 = 2.0;
 /// A textured triangle whose sub-triangles' luminance stays within this
 /// share of their mean is taken as one element of the mean radiance.
 const UNIFORM_EMISSION: f32 = 0.1;
+
+/// 1/φ: the second coordinate's step in a patch's lattice of points
+/// ([`allocate`]), the most evenly spread of such steps.
+const INVERSE_GOLDEN_RATIO: f32 = 0.618_034;
 
 /// Sub-triangles of one triangle stop at 4^this.
 const MAX_SUBDIVISION: u32 = 7;
@@ -462,13 +468,12 @@ fn patch_lights(
     samples
         .into_iter()
         .enumerate()
-        .map(|(k, (chosen, weight, r1))| {
+        .map(|(k, (chosen, weight, [r1, r2]))| {
             let patch = &patches[chosen];
             let (member, u) = match patch.members[..] {
                 [only] => (only, r1),
                 _ => member_by_power(elements, &patch.members, r1),
             };
-            let r2: f32 = rng.random();
             let point = place(&elements[member], u, r2);
             PunctualLight {
                 name: format!("{name} {k}"),
@@ -761,10 +766,18 @@ fn sample_total(count: u32, least: u32, patches: usize) -> u32 {
 
 /// The samples of one emitter, `count` of them, or `least` per patch where
 /// that is more: for each, its patch, the share of the patch's light it
-/// carries, and a stratified first coordinate of its point. Every patch
+/// carries, and the two coordinates of its point in [0, 1)². Every patch
 /// gets its share of `count` by weight and at least `least` (at least one,
 /// so that no patch is missed by the receivers beside it).
-fn allocate(weights: &[f32], count: u32, least: u32, rng: &mut Pcg64) -> Vec<(usize, f32, f32)> {
+///
+/// A patch's k points are a randomly shifted lattice, (j/k, j/φ) for
+/// j < k, shifted mod 1 by one random pair per patch: each point is
+/// uniform, so a patch's light stays unbiased, and together they are
+/// spread over both coordinates, where points stratified in the first
+/// alone could fall in a line along the second: a shadow edge across
+/// the patch then met them all at once (the samples' hard shadows average
+/// into the penumbra).
+fn allocate(weights: &[f32], count: u32, least: u32, rng: &mut Pcg64) -> Vec<(usize, f32, [f32; 2])> {
     let count = sample_total(count, least, weights.len());
     let total: f32 = weights.iter().sum();
     let shares: Vec<f32> = weights.iter().map(|w| w / total * count as f32).collect();
@@ -781,12 +794,15 @@ fn allocate(weights: &[f32], count: u32, least: u32, rng: &mut Pcg64) -> Vec<(us
     for &e in by_remainder.iter().cycle().take(left as usize) {
         per_element[e] += 1;
     }
-    per_element
-        .iter()
-        .enumerate()
-        .flat_map(|(e, &k)| (0..k).map(move |j| (e, k, j)))
-        .map(|(e, k, j)| (e, 1.0 / k as f32, (j as f32 + rng.random::<f32>()) / k as f32))
-        .collect()
+    let mut samples = Vec::with_capacity(count as usize);
+    for (e, &k) in per_element.iter().enumerate() {
+        let shift: [f32; 2] = [rng.random(), rng.random()];
+        samples.extend((0..k).map(|j| {
+            let lattice = [j as f32 / k as f32, (j as f32 * INVERSE_GOLDEN_RATIO).fract()];
+            (e, 1.0 / k as f32, [0, 1].map(|c| (lattice[c] + shift[c]).fract()))
+        }));
+    }
+    samples
 }
 
 /// Per element, the share of cosine rays from its triangle's centre, on its
@@ -832,7 +848,29 @@ mod tests {
                 assert!((carried - 1.0).abs() < 1e-5, "element {element} carries {carried} of its light");
                 assert!(on_it.count() >= least as usize, "element {element}: fewer than {least} samples");
             }
-            assert!(samples.iter().all(|s| (0.0..1.0).contains(&s.2)));
+            assert!(samples.iter().all(|s| s.2.iter().all(|x| (0.0..1.0).contains(x))));
+        }
+    }
+
+    #[test]
+    fn a_patch_s_points_spread_over_both_coordinates() {
+        let mut rng = Pcg64::seed_from_u64(11);
+        let weights = [1.0, 2.0, 4.0, 8.0];
+        let samples = allocate(&weights, 60, 4, &mut rng);
+        for patch in 0..weights.len() {
+            let points: Vec<[f32; 2]> = samples.iter().filter(|s| s.0 == patch).map(|s| s.2).collect();
+            let k = points.len();
+            // The first coordinate: one point in each of k strata.
+            let mut strata: Vec<usize> = points.iter().map(|p| (p[0] * k as f32) as usize).collect();
+            strata.sort_unstable();
+            strata.dedup();
+            assert_eq!(strata.len(), k, "patch {patch}: {k} points share first-coordinate strata");
+            // The second: no gap (around the circle) of 2/k or more, where
+            // k uniform points leave one of about ln(k)/k.
+            let mut v: Vec<f32> = points.iter().map(|p| p[1]).collect();
+            v.sort_by(f32::total_cmp);
+            let widest = v.windows(2).map(|w| w[1] - w[0]).fold(1.0 - v[k - 1] + v[0], f32::max);
+            assert!(widest < 2.0 / k as f32, "patch {patch}: a gap of {widest} among {k} points");
         }
     }
 
