@@ -129,10 +129,11 @@ float own_surface_back_reach(vec3 crossing, float cos_geometric) {
     return clamp(rise, 0.25 * ray_spacing, 64.0 * ray_spacing) * (0.5 / bundle.center_radius.w);
 }
 
-// A curved surface (tessellated, with concavity κ > 0: TexelSample's
-// geometric_normal.w) rises above its tangent plane by ½·κ·s² at s from
-// the point, so a ray that starts on the plane s away may start under it
-// and shadow the point by its own surface. The distance along the ray, in
+// A curved surface (with concavity κ > 0, TexelSample's
+// geometric_normal.w: a tessellated patch's, or the rise of a low-poly
+// mesh's next facets, src/bake/facet_concavity.rs) rises above its tangent
+// plane by ½·κ·s² at s from the point, so a ray that starts on the plane s
+// away may start under it and shadow the point by its own surface. The distance along the ray, in
 // depth units, that clears that rise: ½·κ·s² over the ray's cosine to the
 // normal, at most two ray spacings. Zero for κ = 0.
 float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, float concavity) {

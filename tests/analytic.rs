@@ -298,7 +298,8 @@ fn strip_of_many_emitting_triangles_gives_its_view_factor(backend: Backend) {
 /// penumbra (a tenth to nine tenths of the unshadowed light) of four bakes
 /// the RMS relative error against the visible part's view factor: 0.042
 /// (Vulkan) and 0.043 (CPU) with one sample per patch (0.023–0.057 per
-/// bake), 0.019 and 0.018 with four (0.014–0.023).
+/// bake), 0.019 and 0.018 with four (0.014–0.023), 0.013 and 0.016 with
+/// the four as a lattice over the patch (0.010–0.021).
 fn strip_seen_past_an_edge_gives_the_view_factor_of_its_visible_part(backend: Backend) {
     let dir = test_dir(&format!("strip_past_an_edge_{backend:?}"));
     let (le, h, length, width) = (STRIP_LE, 0.5f32, STRIP_LENGTH, STRIP_WIDTH);

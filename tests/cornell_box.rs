@@ -179,4 +179,21 @@ fn the_lamps_direct_light_does_not_darken_the_creases() {
     for (ring, ratio) in ratios.iter().enumerate() {
         assert!((ratio - 1.0).abs() < 0.015, "ring {ring}: {ratio}");
     }
+    // Suzanne, a low-poly smooth mesh: where a face's pixel crosses her
+    // tangent plane past the edge of her facet, the next facets rise over
+    // it and shadowed her own sample, unless the test starts above their
+    // rise (src/bake/facet_concavity.rs). Her mean, bundles over
+    // texel-major: here 0.9906 with no lift and 0.9966 with it; at seeds
+    // 1 to 4 of the default bake's settings, 0.9926–0.9947 and
+    // 0.9967–0.9982.
+    let suzanne = lightmap_of(&scene, &bundles, "suzanne.000");
+    let sum = |output: &BakeOutput| -> f64 {
+        receivers_of(&bundles, suzanne)
+            .filter(|&r| !reference.resolved.invalid[r])
+            .map(|r| f64::from(output.resolved.irradiance[r].length()))
+            .sum()
+    };
+    let suzanne_ratio = sum(&bundles) / sum(&reference);
+    println!("Suzanne's direct light, bundles over texel-major: {suzanne_ratio:.4}");
+    assert!((suzanne_ratio - 1.0).abs() < 0.005, "Suzanne: {suzanne_ratio}");
 }

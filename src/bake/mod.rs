@@ -35,6 +35,7 @@ pub mod cut_outs;
 pub mod denoise;
 pub mod edge_clearance;
 pub mod emitters;
+pub mod facet_concavity;
 pub mod far_rays;
 pub mod fragment_prediction;
 pub mod glossy;

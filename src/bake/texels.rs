@@ -25,6 +25,7 @@ use glam::{Vec2, Vec3, Vec4};
 
 use crate::bake::cut_outs::CutOuts;
 use crate::bake::emitters::EmitterSelection;
+use crate::bake::facet_concavity::FacetRings;
 use crate::bake::regions::{FrozenCache, LightmapRole, MIN_PROXY_RESOLUTION};
 use crate::bake::settings::BakeSettings;
 use crate::bake::tessellation::{IndexRange, Tessellator};
@@ -321,6 +322,7 @@ struct Surface<'a> {
     emitters: &'a EmitterSelection,
     tessellator: &'a Tessellator,
     cut_outs: &'a CutOuts,
+    facets: &'a FacetRings,
 }
 
 fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> SurfacePoint {
@@ -335,7 +337,7 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
     let mut shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
-    let (mut position, mut concavity) = (position, 0.0);
+    let (mut position, mut concavity) = (position, surface.facets.concavity(triangle, position));
     // On a tessellated surface the receiver is the surface's own point,
     // with the surface's normal for both.
     if let Some((point, curvature)) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
@@ -591,6 +593,7 @@ pub fn rasterize_split(
     let rasterize = |lightmap_index: usize| {
         let lightmap = &lightmaps[lightmap_index];
         let instance = &scene.instances[lightmap.instance];
+        let facets = FacetRings::new(instance);
         let surface = Surface {
             scene,
             instance,
@@ -598,6 +601,7 @@ pub fn rasterize_split(
             emitters,
             tessellator: &tessellator,
             cut_outs: &cut_outs,
+            facets: &facets,
         };
         let uv = instance.lightmap_uv.as_deref().expect("a lightmap's instance has lightmap UVs");
         lightmap_receivers(&surface, uv, lightmap_index as u32, lightmap)

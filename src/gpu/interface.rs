@@ -118,6 +118,9 @@ pub struct TexelSample {
     /// xyz: the shading normal; w: the edge clearance's levels in each
     /// measured direction (an integer, `src/bake/edge_clearance.rs`).
     pub shading_normal: [f32; 4],
+    /// xyz: the geometric normal; w: the concavity κ (1/m) of the surface
+    /// around the point (`src/bake/facet_concavity.rs`, or a tessellated
+    /// patch's, `src/bake/tessellation.rs`).
     pub geometric_normal: [f32; 4],
     /// xyz: the unit direction along the tangent plane to the nearest other
     /// surface; w: its distance, the edge clearance (0: none).
