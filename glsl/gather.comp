@@ -133,12 +133,18 @@ float luminance(vec3 rgb) {
     return dot(rgb, vec3(0.2126, 0.7152, 0.0722));
 }
 
+// How high the sample's own smooth surface rises over its tangent plane
+// around it, the cap on its concavity's lift (TexelSample::set_ray_class).
+float own_surface_rise(TexelSample s) {
+    return s.position.w < 0.0 ? -1.0 - s.position.w : s.position.w;
+}
+
 // Whether the receiver of sample `s` gathers from this pass: every
 // receiver does but in a split bake's passes, which serve one ray class
 // each. Every sample of a receiver carries its class, so this needs no
 // fetch of its own (one was a fifth of the samples' fetches).
 bool serves(TexelSample s) {
-    bool coarse = s.position.w == float(RAY_CLASS_COARSE);
+    bool coarse = s.position.w < 0.0;
     if ((bundle_mode_word() & MODE_FLAG_FINE_RAYS) != 0u) {
         return !coarse;
     }
@@ -249,7 +255,7 @@ void gather_sample(uint texel) {
     // Back faces so near are the texel's own surface.
     float back_epsilon = DEPTH_EPSILON + own_surface_back_reach(crossing, cos_geometric);
     float side = along_d ? 1.0 : -1.0;
-    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
+    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
     uint front_bound = quantize_depth(origin_depth + side * (DEPTH_EPSILON + clearance));
     uint back_bound = quantize_depth(origin_depth + side * (back_epsilon + clearance));
 
@@ -302,7 +308,7 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     }
     vec3 crossing;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
-    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w);
+    float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
     bool shadowed = occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)));
     if (shadowed) {
         return vec3(0.0);
@@ -344,7 +350,8 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     float z = point_face_tangent_distance(rel, view.z, virtual_pixel, ng);
     // As concave_clearance: the rise of a curved surface over the tangent
     // plane where the ray crosses it, along the ray, at most `lateral`.
-    float clearance = min(0.5 * s.geometric_normal.w * lateral * lateral / max(cos_geometric, 1e-4), lateral);
+    float rise = min(0.5 * s.geometric_normal.w * lateral * lateral, own_surface_rise(s));
+    float clearance = min(rise / max(cos_geometric, 1e-4), lateral);
     bool shadowed = occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
     if (shadowed) {
         return vec3(0.0);

@@ -133,10 +133,12 @@ float own_surface_back_reach(vec3 crossing, float cos_geometric) {
 // geometric_normal.w: a tessellated patch's, or the rise of a low-poly
 // mesh's next facets, src/bake/facet_concavity.rs) rises above its tangent
 // plane by ½·κ·s² at s from the point, so a ray that starts on the plane s
-// away may start under it and shadow the point by its own surface. The distance along the ray, in
-// depth units, that clears that rise: ½·κ·s² over the ray's cosine to the
-// normal, at most two ray spacings. Zero for κ = 0.
-float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, float concavity) {
+// away may start under it and shadow the point by its own surface. The
+// distance along the ray, in depth units, that clears that rise: ½·κ·s²,
+// at most `highest` (how high the surface around the point rises at all),
+// over the ray's cosine to the normal, at most two ray spacings. Zero for
+// κ = 0.
+float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, float concavity, float highest) {
     if (concavity <= 0.0) {
         return 0.0;
     }
@@ -146,7 +148,7 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
     float ray_spacing = ortho_ray_spacing();
     float along = clamp(-dot(offset, ng) / (cos_geometric >= 0.0 ? cosine : -cosine), -64.0 * ray_spacing, 64.0 * ray_spacing);
     float s = length(offset + along * bundle.axis_d.xyz);
-    float distance = min(0.5 * concavity * s * s / cosine, 2.0 * ray_spacing);
+    float distance = min(min(0.5 * concavity * s * s, highest) / cosine, 2.0 * ray_spacing);
     return distance * (0.5 / bundle.center_radius.w);
 }
 

@@ -127,8 +127,9 @@
 // the pool's device address (0): src/bake/resources.rs.
 #define SPECIALIZATION_FRAGMENT_NODES 2
 
-// TexelSample.position.w: which of a split bake's passes a receiver
-// gathers from.
+// Which of a split bake's passes a receiver gathers from: with its
+// own-surface rise R, TexelSample.position.w is R for RAY_CLASS_FINE and
+// -1 - R for RAY_CLASS_COARSE (TexelSample::set_ray_class).
 #define RAY_CLASS_FINE 0
 #define RAY_CLASS_COARSE 1
 
@@ -295,9 +296,9 @@ struct LightParams {
 };
 
 struct TexelSample {
-    vec4 position;          // xyz world position; w: RAY_CLASS_FINE or RAY_CLASS_COARSE
+    vec4 position;          // xyz world position; w: ray class and own-surface rise (see RAY_CLASS_FINE)
     vec4 shading_normal;    // xyz; w: the edge clearance's levels (an integer; src/bake/edge_clearance.rs)
-    vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see gather.comp)
+    vec4 geometric_normal;  // xyz; the hemisphere never goes below it; w: concavity (1/m, see concave_clearance)
     vec4 edge;              // xyz: unit direction along the tangent plane to the nearest other surface;
                             // w: its distance, the edge clearance (m, 0: none; src/bake/edge_clearance.rs)
 };

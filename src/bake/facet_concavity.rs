@@ -20,7 +20,12 @@
 //! across UV and normal seams) that bend from it by less than 45°, each
 //! `rise` above its plane and d along it from the sample: one-sided (a
 //! surface that only falls away has κ = 0), and zero on flat surfaces and
-//! across creases, which the edge clearance keeps apart.
+//! across creases, which the edge clearance keeps apart. The lift is at
+//! most the highest of those corners' rises (the sample's own-surface rise,
+//! `TexelSample::own_surface_rise`): beyond its ring the parabola would
+//! go on rising where the surface need not. A groove of millimetre facets
+//! in a flat wall (Sponza's mouldings) has a large κ, and lifted by it
+//! alone a ray's start passed real occluders up to two ray spacings away.
 
 use std::collections::HashMap;
 
@@ -103,22 +108,21 @@ impl FacetRings {
         FacetRings { normals, rings, corners }
     }
 
-    /// κ at `point` on `triangle` (1/world units): see the module doc.
-    pub fn concavity(&self, triangle: usize, point: Vec3) -> f32 {
+    /// κ at `point` on `triangle` (1/world units), and the highest its
+    /// ring's corners rise over the point's plane, which caps the lift:
+    /// see the module doc.
+    pub fn concavity(&self, triangle: usize, point: Vec3) -> (f32, f32) {
         let normal = self.normals[triangle];
-        self.corners[self.rings[triangle].clone()]
-            .iter()
-            .map(|&corner| {
-                let offset = corner - point;
-                let rise = offset.dot(normal);
-                let lateral = offset.length_squared() - rise * rise;
-                if rise > 0.0 && lateral > 0.0 {
-                    2.0 * rise / lateral
-                } else {
-                    0.0
-                }
-            })
-            .fold(0.0, f32::max)
+        self.corners[self.rings[triangle].clone()].iter().fold((0.0, 0.0), |(concavity, highest), &corner| {
+            let offset = corner - point;
+            let rise = offset.dot(normal);
+            let lateral = offset.length_squared() - rise * rise;
+            if rise > 0.0 && lateral > 0.0 {
+                (concavity.max(2.0 * rise / lateral), highest.max(rise))
+            } else {
+                (concavity, highest)
+            }
+        })
     }
 }
 
@@ -151,17 +155,20 @@ mod tests {
         let (positions, triangles) = fan(12, 0.2);
         let rings = FacetRings::of_mesh(&positions, &triangles);
         let centroid = (positions[0] + positions[1] + positions[2]) / 3.0;
-        let bowl = rings.concavity(0, centroid);
+        let (bowl, rise) = rings.concavity(0, centroid);
         assert!(bowl > 0.05, "a bowl's concavity {bowl}");
+        // Its rim is 0.2 over its centre, so no corner rises 0.4 over a
+        // facet's plane through the centre.
+        assert!(rise > 0.0 && rise < 0.4, "the bowl's rim rises {rise} over the facet");
         // The same fan upside down (a cone's tip) falls away: zero.
         let (positions, triangles) = fan(12, -0.2);
         let rings = FacetRings::of_mesh(&positions, &triangles);
         let centroid = (positions[0] + positions[1] + positions[2]) / 3.0;
-        assert_eq!(rings.concavity(0, centroid), 0.0);
+        assert_eq!(rings.concavity(0, centroid), (0.0, 0.0));
         // A plane: zero.
         let (positions, triangles) = fan(12, 0.0);
         let rings = FacetRings::of_mesh(&positions, &triangles);
-        assert_eq!(rings.concavity(0, (positions[0] + positions[1] + positions[2]) / 3.0), 0.0);
+        assert_eq!(rings.concavity(0, (positions[0] + positions[1] + positions[2]) / 3.0), (0.0, 0.0));
         // A fan so steep that its facets bend by more than 45° from each
         // other is a crease, the edge clearance's to keep apart: zero.
         let (positions, triangles) = fan(4, 3.0);
@@ -171,6 +178,6 @@ mod tests {
             (b - a).cross(c - a).normalize()
         };
         assert!(n(triangles[0]).dot(n(triangles[1])) < SMOOTH_BEND_COS);
-        assert_eq!(rings.concavity(0, (positions[0] + positions[1] + positions[2]) / 3.0), 0.0);
+        assert_eq!(rings.concavity(0, (positions[0] + positions[1] + positions[2]) / 3.0), (0.0, 0.0));
     }
 }

@@ -61,7 +61,7 @@ pub fn classify(receivers: &mut Receivers, lightmaps: &[Lightmap]) -> Option<(Ve
         };
         let class = if coarse { shared::RAY_CLASS_COARSE } else { shared::RAY_CLASS_FINE };
         for sample in samples {
-            sample.position[3] = class as f32;
+            sample.set_ray_class(class);
         }
     }
     Some((lo, hi))

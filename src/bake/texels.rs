@@ -325,6 +325,11 @@ struct Surface<'a> {
     facets: &'a FacetRings,
 }
 
+/// The own-surface rise of a tessellated patch's samples: their concavity
+/// is measured over the patch at up to four steps, not extrapolated from
+/// a ring of facets, and is not capped.
+const UNCAPPED_RISE: f32 = 1e30;
+
 fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> SurfacePoint {
     let (scene, instance) = (surface.scene, surface.instance);
     let t = instance.triangles[triangle];
@@ -337,11 +342,13 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
     let mut shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
-    let (mut position, mut concavity) = (position, surface.facets.concavity(triangle, position));
+    let (facet_concavity, own_surface_rise) = surface.facets.concavity(triangle, position);
+    let (mut position, mut concavity, mut rise) = (position, facet_concavity, own_surface_rise);
     // On a tessellated surface the receiver is the surface's own point,
     // with the surface's normal for both.
     if let Some((point, curvature)) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
         (position, geometric, shading, concavity) = (point.position, point.normal, point.normal, curvature);
+        rise = UNCAPPED_RISE;
     }
     let texcoords: Vec<Vec2> =
         instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
@@ -351,13 +358,16 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     let emission = material.emission(&texcoords);
     let sampled = surface.emitters.is_sampled(surface.index, material_index, triangle);
     let reflectance = material.reflectance(&texcoords, color);
+    let mut sample = TexelSample {
+        position: position.extend(0.0).to_array(),
+        shading_normal: shading.extend(0.0).to_array(),
+        geometric_normal: geometric.extend(concavity).to_array(),
+        edge: [0.0; 4],
+    };
+    sample.set_ray_class(shared::RAY_CLASS_FINE);
+    sample.set_own_surface_rise(rise);
     SurfacePoint {
-        sample: TexelSample {
-            position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
-            shading_normal: shading.extend(0.0).to_array(),
-            geometric_normal: geometric.extend(concavity).to_array(),
-            edge: [0.0; 4],
-        },
+        sample,
         albedo: reflectance.albedo,
         emission: Emission { all: emission, bundled: if sampled { Vec3::ZERO } else { emission } },
         cut_away: surface.cut_outs.is_triangle_point_cut_away(scene, surface.index, triangle, b),

@@ -10,6 +10,8 @@
 //! glslang wrote into the compiled SPIR-V, in every shader that declares the
 //! struct. A field added, removed or reordered on one side fails it.
 
+use super::shared;
+
 /// A vertex of the bundle geometry, as `bundle.vert` pulls it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -114,6 +116,8 @@ pub struct FragmentNode {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct TexelSample {
+    /// xyz: the point; w: its ray class and own-surface rise together
+    /// ([`TexelSample::set_ray_class`], [`TexelSample::set_own_surface_rise`]).
     pub position: [f32; 4],
     /// xyz: the shading normal; w: the edge clearance's levels in each
     /// measured direction (an integer, `src/bake/edge_clearance.rs`).
@@ -125,6 +129,40 @@ pub struct TexelSample {
     /// xyz: the unit direction along the tangent plane to the nearest other
     /// surface; w: its distance, the edge clearance (0: none).
     pub edge: [f32; 4],
+}
+
+impl TexelSample {
+    /// `position.w` holds the sample's own-surface rise R ≥ 0 (how high its
+    /// own smooth surface around it rises over its tangent plane, the cap
+    /// on the concavity's lift: `src/bake/facet_concavity.rs`) as R for
+    /// [`shared::RAY_CLASS_FINE`] and −1 − R for
+    /// [`shared::RAY_CLASS_COARSE`], as `glsl/gather.comp` reads it.
+    pub fn set_ray_class(&mut self, class: u32) {
+        let rise = self.own_surface_rise();
+        self.position[3] = if class == shared::RAY_CLASS_COARSE { -1.0 - rise } else { rise };
+    }
+
+    /// See [`TexelSample::set_ray_class`].
+    pub fn set_own_surface_rise(&mut self, rise: f32) {
+        let coarse = self.ray_class() == shared::RAY_CLASS_COARSE;
+        self.position[3] = if coarse { -1.0 - rise } else { rise };
+    }
+
+    pub fn ray_class(&self) -> u32 {
+        if self.position[3] < 0.0 {
+            shared::RAY_CLASS_COARSE
+        } else {
+            shared::RAY_CLASS_FINE
+        }
+    }
+
+    pub fn own_surface_rise(&self) -> f32 {
+        if self.position[3] < 0.0 {
+            -1.0 - self.position[3]
+        } else {
+            self.position[3]
+        }
+    }
 }
 
 /// A point or spot light as the gathers read it.
@@ -433,6 +471,20 @@ mod tests {
         assert_eq!(size_of::<[f32; 4]>() as u32, shared::TRANSFER_ENTRY_BYTES);
         assert_eq!(size_of::<[f32; 4]>() as u32, shared::PASS_DIRECTION_BYTES);
         assert_eq!(size_of::<[[f32; 4]; 9]>() as u32, shared::PROBE_ACCUMULATOR_BYTES);
+    }
+
+    #[test]
+    fn a_sample_keeps_its_ray_class_and_its_own_surface_rise_apart() {
+        let mut s: TexelSample = bytemuck::Zeroable::zeroed();
+        for (class, rise) in
+            [(shared::RAY_CLASS_FINE, 0.0), (shared::RAY_CLASS_COARSE, 0.0), (shared::RAY_CLASS_COARSE, 0.25)]
+        {
+            s.set_own_surface_rise(rise);
+            s.set_ray_class(class);
+            assert_eq!((s.ray_class(), s.own_surface_rise()), (class, rise));
+            s.set_own_surface_rise(0.5);
+            assert_eq!((s.ray_class(), s.own_surface_rise()), (class, 0.5));
+        }
     }
 
     /// Structs that shaders read as consecutive vec4 texels of a texel
