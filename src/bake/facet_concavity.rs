@@ -58,7 +58,9 @@ impl FacetRings {
         let (lo, hi) =
             positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         let weld = (WELD_SHARE * (hi - lo).length()).max(f32::MIN_POSITIVE);
-        let key = |p: Vec3| (p / weld).round().as_ivec3().to_array();
+        // From the mesh's corner, so the key stays within about 10⁶ steps
+        // however far from the origin the mesh lies.
+        let key = |p: Vec3| ((p - lo) / weld).round().as_ivec3().to_array();
         let mut welded: HashMap<[i32; 3], u32> = HashMap::new();
         let ids: Vec<u32> = positions
             .iter()
