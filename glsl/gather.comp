@@ -350,7 +350,7 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     float z = point_face_tangent_distance(rel, view.z, virtual_pixel, ng);
     // As concave_clearance: the rise of a curved surface over the tangent
     // plane where the ray crosses it, along the ray, at most `lateral`.
-    float rise = min(0.5 * s.geometric_normal.w * lateral * lateral, own_surface_rise(s));
+    float rise = concave_rise(s.geometric_normal.w, own_surface_rise(s), lateral);
     float clearance = min(rise / max(cos_geometric, 1e-4), lateral);
     bool shadowed = occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
     if (shadowed) {

@@ -129,6 +129,13 @@ float own_surface_back_reach(vec3 crossing, float cos_geometric) {
     return clamp(rise, 0.25 * ray_spacing, 64.0 * ray_spacing) * (0.5 / bundle.center_radius.w);
 }
 
+// How high a surface of concavity κ rises over its tangent plane at s from
+// the point: ½·κ·s², at most `highest`, how high it rises around the
+// point at all (src/bake/facet_concavity.rs).
+float concave_rise(float concavity, float highest, float s) {
+    return min(0.5 * concavity * s * s, highest);
+}
+
 // A curved surface (with concavity κ > 0, TexelSample's
 // geometric_normal.w: a tessellated patch's, or the rise of a low-poly
 // mesh's next facets, src/bake/facet_concavity.rs) rises above its tangent
@@ -148,7 +155,7 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
     float ray_spacing = ortho_ray_spacing();
     float along = clamp(-dot(offset, ng) / (cos_geometric >= 0.0 ? cosine : -cosine), -64.0 * ray_spacing, 64.0 * ray_spacing);
     float s = length(offset + along * bundle.axis_d.xyz);
-    float distance = min(min(0.5 * concavity * s * s, highest) / cosine, 2.0 * ray_spacing);
+    float distance = min(concave_rise(concavity, highest, s) / cosine, 2.0 * ray_spacing);
     return distance * (0.5 / bundle.center_radius.w);
 }
 

@@ -342,14 +342,18 @@ fn surface_point(surface: &Surface<'_>, triangle: usize, b: [f32; 3]) -> Surface
     // A shading normal on the wrong side of its face would put the cosine
     // lobe under the surface: fall back to the face normal there.
     let mut shading = interpolated.try_normalize().filter(|n| n.dot(geometric) > 0.0).unwrap_or(geometric);
-    let (facet_concavity, own_surface_rise) = surface.facets.concavity(triangle, position);
-    let (mut position, mut concavity, mut rise) = (position, facet_concavity, own_surface_rise);
     // On a tessellated surface the receiver is the surface's own point,
     // with the surface's normal for both.
-    if let Some((point, curvature)) = surface.tessellator.surface_point(scene, surface.index, triangle, b) {
-        (position, geometric, shading, concavity) = (point.position, point.normal, point.normal, curvature);
-        rise = UNCAPPED_RISE;
-    }
+    let (position, concavity, rise) = match surface.tessellator.surface_point(scene, surface.index, triangle, b) {
+        Some((point, curvature)) => {
+            (geometric, shading) = (point.normal, point.normal);
+            (point.position, curvature, UNCAPPED_RISE)
+        }
+        None => {
+            let (concavity, rise) = surface.facets.concavity(triangle, position);
+            (position, concavity, rise)
+        }
+    };
     let texcoords: Vec<Vec2> =
         instance.texcoords.iter().map(|set| corners.iter().zip(b).map(|(&i, w)| set[i] * w).sum()).collect();
     let color: Vec4 = corners.iter().zip(b).map(|(&i, w)| instance.colors[i] * w).sum();
@@ -736,12 +740,13 @@ fn bundle_vertices(
                             (position, normal) = (point.position, point.normal);
                         }
                     }
-                    let sample = TexelSample {
-                        position: position.extend(shared::RAY_CLASS_FINE as f32).to_array(),
+                    let mut sample = TexelSample {
+                        position: position.extend(0.0).to_array(),
                         shading_normal: normal.extend(0.0).to_array(),
                         geometric_normal: normal.extend(0.0).to_array(),
                         edge: [0.0; 4],
                     };
+                    sample.set_ray_class(shared::RAY_CLASS_FINE);
                     let kind = ReceiverKind::Vertex { instance: index as u32, vertex: v as u32 };
                     let sampled = vertex_triangle[v]
                         .is_some_and(|t| emitters.is_sampled(index, instance.triangle_materials[t], t));
