@@ -306,6 +306,10 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
     }
+    if (limiting_surface_shadows(bundle.axis_d.xyz, false, ng, s.edge)) {
+        trusted = true;
+        return vec3(0.0);
+    }
     vec3 crossing;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
@@ -346,6 +350,9 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
+    }
+    if (limiting_surface_shadows(-rel, true, ng, s.edge)) {
+        return vec3(0.0);
     }
     float z = point_face_tangent_distance(rel, view.z, virtual_pixel, ng);
     // As concave_clearance: the rise of a curved surface over the tangent

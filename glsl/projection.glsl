@@ -183,6 +183,64 @@ float clearance_toward(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     return level == uint(EDGE_LEVEL_CLEAR) ? 1e30 : edge.w * exp2(float(level) / float(EDGE_LEVELS_PER_OCTAVE));
 }
 
+// The unit direction along a sample's tangent plane toward the surface
+// that limits its clearance (`edge`: TexelSample.edge, edge.w > 0, at
+// geometric normal `ng`): edge.xyz less its part along ng, which is that
+// surface's tilt (src/bake/edge_clearance.rs, with_limiting_surface).
+vec3 limit_direction(vec4 edge, vec3 ng) {
+    vec3 along = edge.xyz - dot(edge.xyz, ng) * ng;
+    return along / max(length(along), 1e-30);
+}
+
+// Whether the surface that limits a sample's clearance shadows it from a
+// light along `to_light`: a point light's offset from the sample
+// (`point` true), or a sun's direction. The surface is taken as the plane
+// through its foot (where the clearance ray met it, edge.w along
+// limit_direction) at its tilt, square to that direction
+// (LimitingSurface in src/bake/edge_clearance.rs). The light lies behind
+// it where the line to it crosses that plane before reaching it; the
+// surface shadows the sample where that crossing lies no further up it
+// and aside than it is known to run. The light passes ask this first: of
+// a sample near a junction, the nearest crossing may lie past it, and the
+// neighbour's crossing that stands in lies further out, where its line to
+// the light may pass the surface's top edge (the Cornell box's bloc,
+// whose bevelled foot hangs 2 cm over the floor, left a bright rim on it).
+bool limiting_surface_shadows(vec3 to_light, bool point, vec3 ng, vec4 edge) {
+    if (edge.w <= 0.0) {
+        return false;
+    }
+    // edge.xyz's part along ng is the tilt plus twice the levels of its
+    // runs aside (edge_clearance::with_limiting_surface).
+    float normal_part = dot(edge.xyz, ng);
+    float levels = round(0.5 * normal_part);
+    float tilt = normal_part - 2.0 * levels;
+    float other_level = floor(levels / float(EDGE_ASIDE_LEVELS));
+    vec2 aside_levels = vec2(levels - float(EDGE_ASIDE_LEVELS) * other_level, other_level);
+    vec3 along = edge.xyz - normal_part * ng;
+    float scale = length(along);
+    float extent = (scale - 1.0) * edge.w;
+    if (extent <= 0.0) {
+        return false;
+    }
+    vec3 toward = along / scale;
+    float across = sqrt(max(1.0 - tilt * tilt, 0.0));
+    vec3 normal = tilt * ng - across * toward;
+    vec3 up = tilt * toward + across * ng;
+    // The sample lies edge.w·across in front of the plane; the light
+    // behind it where its offset's part along the normal takes it past.
+    float in_front = edge.w * across;
+    float approach = dot(to_light, normal);
+    if (approach >= (point ? -in_front : 0.0)) {
+        return false;
+    }
+    vec3 from_foot = (in_front / -approach) * to_light - edge.w * toward;
+    float up_it = dot(from_foot, up);
+    float aside = dot(from_foot, cross(normal, up));
+    float aside_level = aside >= 0.0 ? aside_levels.x : aside_levels.y;
+    float aside_extent = aside_level < 1.0 ? -1.0 : edge.w * exp2((aside_level - 1.0) / float(EDGE_ASIDE_LEVELS_PER_OCTAVE));
+    return up_it >= 0.0 && up_it <= extent && abs(aside) <= aside_extent;
+}
+
 // Whether a ray that starts at `crossing` from a sample (along its tangent
 // plane) starts on the sample's side of every surface near it: within 3/4
 // of the clearance that way (with the whole of it, a ray that starts right
@@ -287,6 +345,7 @@ uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pi
     uvec2 best = virtual_pixel;
     float best_distance = 1e30;
     bool best_clear = false;
+    vec3 toward_edge = limit_direction(edge, ng);
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             uvec2 q = uvec2(clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u)));
@@ -294,7 +353,7 @@ uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pi
             vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
             vec3 offset = ray * point_face_tangent_distance(rel, view_z, q, ng) - rel;
             float distance = length(offset);
-            bool clear = edge.w <= 0.0 || dot(offset, edge.xyz) <= 0.25 * edge.w;
+            bool clear = edge.w <= 0.0 || dot(offset, toward_edge) <= 0.25 * edge.w;
             if ((clear && !best_clear) || (clear == best_clear && distance < best_distance)) {
                 best_distance = distance;
                 best = q;

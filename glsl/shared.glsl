@@ -149,6 +149,12 @@
 #define EDGE_LEVEL_BITS 3
 #define EDGE_LEVELS_PER_OCTAVE 2
 #define EDGE_LEVEL_CLEAR 7
+// How far the surface that limits the clearance runs along its foot
+// either way, in the levels of the clearance its level k stands for:
+// 2^((k − 1) / EDGE_ASIDE_LEVELS_PER_OCTAVE) clearances (k ≥ 1), each
+// side's below EDGE_ASIDE_LEVELS (src/bake/edge_clearance.rs).
+#define EDGE_ASIDE_LEVELS_PER_OCTAVE 4
+#define EDGE_ASIDE_LEVELS 64
 
 #define GATHER_WORKGROUP_SIZE 64
 

@@ -184,3 +184,47 @@ fn junctions_at_one_ray_per_texel() {
 fn junctions_at_four_rays_per_texel() {
     junctions_at(4.0);
 }
+
+/// A light behind a surface that stands on the texel's own: the point
+/// light of [`point_lit_room`] hangs 10 cm inside the plane of the box's
+/// +x wall, 2.2 m up, so the box's top edge casts its shadow 5.7 cm out
+/// on the floor at the wall's foot. At one ray per texel the floor
+/// texels there, whose nearest rays cross the floor past the foot, took
+/// the neighbour's crossing further out, whose line to the light passed
+/// over the box's top edge: their direct light read 2.33× the
+/// texel-major baker's. The light passes now ask first whether the
+/// light lies behind the surface that limits the sample's clearance,
+/// across it where it is known to stand (edge_clearance's
+/// LimitingSurface): 1.10×.
+#[test]
+fn the_floor_at_a_box_s_foot_keeps_the_shadow_of_a_light_behind_it() {
+    let scene = point_lit_room("junctions_box_foot");
+    let texel = 1.0 / 16.0;
+    let settings = BakeSettings {
+        directions: 16,
+        bounces: Some(0),
+        sky: Vec3::ZERO,
+        bundle_resolution: None,
+        ray_spacing: Some(texel),
+        layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
+        ..test_settings()
+    };
+    let foot = |output: &BakeOutput| -> f32 {
+        let floor = lightmap_of(&scene, output, "floor");
+        let receivers = &output.texels.receivers;
+        (0..receivers.kinds.len())
+            .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == floor))
+            .filter(|&r| !output.resolved.invalid[r])
+            .filter(|&r| {
+                let p = receivers.samples[r * 4].position;
+                p[0] > 0.5 && p[0] < 0.5 + texel && p[2].abs() < 0.45
+            })
+            .map(|r| output.resolved.irradiance[r].x)
+            .sum()
+    };
+    let bundles = foot(&bake_checked(&scene, &settings));
+    let texel_major = foot(&bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() }));
+    let ratio = bundles / texel_major;
+    println!("the floor along the box's +x foot: bundles {bundles:.2}, texel-major {texel_major:.2}, ratio {ratio:.3}");
+    assert!(texel_major > 0.0 && (ratio - 1.0).abs() < 0.2, "ratio {ratio}");
+}

@@ -45,6 +45,23 @@
 //! directions; vertex receivers, which sit on their mesh's corners, keep
 //! no limit. It travels in `TexelSample.edge.w` (0: no limit), the
 //! direction of the surface that limits it in `edge.xyz`.
+//!
+//! The surface that limits the clearance is measured too
+//! ([`LimitingSurface`]): its tilt against the sample's plane, and how far
+//! it runs up from its foot, by short rays toward it from just in front of
+//! it at [`EXTENT_PROBES`] texels up. Both travel in `edge.xyz`: the unit
+//! direction scaled to 1 + the extent in clearances, plus the tilt times
+//! the sample's normal ([`with_limiting_surface`]), which the clearance's
+//! own readings, along the plane, do not see (`limiting_surface` in
+//! `glsl/projection.glsl` reads them). The light passes need it where a
+//! light lies behind that surface: seen from the sample across it where it
+//! is known to stand, the light is shadowed by it
+//! (`limiting_surface_shadows`). Before, the crossing that stood in for a
+//! sample whose nearest lay past the junction lay further out, where its
+//! line to the light could pass the surface's top edge or the lip of a
+//! chamfer hanging over the floor: the Cornell box's bloc, whose bevelled
+//! foot leaves a 2 cm wedge under it, printed a bright rim on the floor
+//! along its lit sides.
 
 use crate::bake::scene_bvh::per_texel_sample;
 use crate::bake::texels::TexelData;
@@ -102,6 +119,150 @@ fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor
     Some(Clearance { edge: first.extend(clearance).to_array(), levels: levels as f32 })
 }
 
+/// Where along the surface that limits a sample it is probed, in texels
+/// from its foot up: [`limiting_surface_extent`].
+pub const EXTENT_PROBES: [f32; 14] = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
+
+/// The least cosine between the direction a clearance ray met the
+/// limiting surface along and that surface's normal, along the sample's
+/// plane, for the surface to be measured (30°: the clearance's directions
+/// are 45° apart, so a wall is met within 22.5° of square by one of them).
+pub const SQUARE_ENOUGH_COS: f32 = 0.866;
+
+/// A probe meets the limiting surface where it meets a face turned from
+/// the surface's normal by less than this cosine's angle (26°), at the
+/// standoff within half of it: the next face of a box past a chamfer's
+/// lip is no part of the chamfer's plane.
+const PROBE_SAME_PLANE_COS: f32 = 0.9;
+
+/// How far in front of the limiting surface its probes start, in texels.
+pub const PROBE_STANDOFF: f32 = 0.1;
+
+/// The surface that limits a sample, as the light passes read it: the
+/// plane through where the clearance ray met it (`foot`), of normal
+/// `normal` (facing the sample), and how far it runs up from there, away
+/// from the sample's plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitingSurface {
+    /// The cosine between its normal and the sample's.
+    pub tilt: f32,
+    /// How far it is known to run up from its foot (0: not a quarter
+    /// texel).
+    pub extent: f32,
+    /// How far it is known to run along its foot, toward normal × up and
+    /// the other way.
+    pub aside: [f32; 2],
+}
+
+/// Levels per octave of the clearance in which [`LimitingSurface::aside`]
+/// travels, rounded down: level k ≥ 1 stands for 2^((k − 1)/4)
+/// clearances, 0 for less than one (`glsl/shared.glsl`).
+const ASIDE_LEVELS_PER_OCTAVE: f32 = shared::EDGE_ASIDE_LEVELS_PER_OCTAVE as f32;
+
+/// The levels of one side of [`LimitingSurface::aside`]: the other side's
+/// count in multiples of it.
+const ASIDE_LEVELS: f32 = shared::EDGE_ASIDE_LEVELS as f32;
+
+/// The level of a run `aside` from the foot, for a clearance `clearance`.
+fn aside_level(aside: f32, clearance: f32) -> f32 {
+    if aside < clearance {
+        return 0.0;
+    }
+    ((aside / clearance).log2() * ASIDE_LEVELS_PER_OCTAVE).floor().min(ASIDE_LEVELS - 2.0) + 1.0
+}
+
+/// The run aside that level `level` stands for.
+fn aside_of_level(level: f32, clearance: f32) -> f32 {
+    if level < 1.0 {
+        0.0
+    } else {
+        clearance * ((level - 1.0) / ASIDE_LEVELS_PER_OCTAVE).exp2()
+    }
+}
+
+/// The surface that limits a sample at normal `n`, met by the clearance
+/// ray along `toward` at `foot` on triangle `triangle`: its tilt, and how
+/// far it runs up and aside, by short rays toward it from just in front of
+/// it at each of [`EXTENT_PROBES`] texels from the foot, up it and along
+/// the foot either way, to the first that does not meet it there
+/// ([`PROBE_SAME_PLANE_COS`]).
+fn limiting_surface(
+    bvh: &crate::bake::scene_bvh::SceneBvh<'_>,
+    n: Vec3,
+    toward: Vec3,
+    foot: Vec3,
+    triangle: usize,
+    texel: f32,
+) -> LimitingSurface {
+    let face = bvh.face_normal(triangle);
+    let normal = if face.dot(toward) > 0.0 { -face } else { face };
+    let tilt = normal.dot(n).clamp(-SMOOTH_BEND_COS, SMOOTH_BEND_COS);
+    // The gathers take the surface square to `toward`: one met aslant
+    // (a box's corner, met along the diagonal) is not measured.
+    if (-normal).reject_from(n).normalize_or_zero().dot(toward) < SQUARE_ENOUGH_COS {
+        return LimitingSurface { tilt, extent: 0.0, aside: [0.0; 2] };
+    }
+    // Probed in the face's own frame.
+    let up = n.reject_from(normal).normalize_or_zero();
+    let aside = normal.cross(up);
+    let standoff = PROBE_STANDOFF * texel;
+    let on_plane = |at: Vec3| {
+        let origin = at + normal * standoff;
+        bvh.first_hit(origin, -normal, 1.5 * standoff).is_some_and(|hit| {
+            (hit.point - origin).length() >= 0.5 * standoff
+                && bvh.face_normal(hit.triangle).dot(normal).abs() > PROBE_SAME_PLANE_COS
+        })
+    };
+    // Up from the foot, and along it either way at the first probe's
+    // height up it (at the foot, in front of a chamfer hanging over the
+    // sample's plane, a probe would start on that plane).
+    let base = foot + up * (EXTENT_PROBES[0] * texel);
+    let reach = |probe: &dyn Fn(f32) -> Vec3| {
+        EXTENT_PROBES.iter().map(|k| k * texel).take_while(|&d| on_plane(probe(d))).last().unwrap_or(0.0)
+    };
+    LimitingSurface {
+        tilt,
+        extent: reach(&|d| foot + up * d),
+        aside: [reach(&|d| base + aside * d), reach(&|d| base - aside * d)],
+    }
+}
+
+/// `edge` (as [`clearance`] gives it: a unit direction and the clearance)
+/// with the surface that limits it: the direction scaled to 1 + its extent
+/// in clearances, plus, times the sample's normal `n` (which the
+/// clearance's own reading, along the plane, does not see), its tilt
+/// (|tilt| < 0.71) plus twice the levels of its runs aside, the first
+/// plus [`ASIDE_LEVELS`] times the second.
+pub fn with_limiting_surface(edge: [f32; 4], n: Vec3, surface: LimitingSurface) -> [f32; 4] {
+    let clearance = edge[3];
+    if clearance <= 0.0 {
+        return edge;
+    }
+    let [first, second] = surface.aside.map(|aside| aside_level(aside, clearance));
+    let normal_part = surface.tilt + 2.0 * (first + ASIDE_LEVELS * second);
+    let toward = Vec3::from_slice(&edge[..3]) * (1.0 + surface.extent / clearance) + n * normal_part;
+    toward.extend(clearance).to_array()
+}
+
+/// The direction toward the limiting surface and the surface that
+/// [`with_limiting_surface`] put in `edge`, as the gathers read them
+/// (`limiting_surface_shadows` in `glsl/projection.glsl`): its runs aside
+/// rounded down to their levels.
+pub fn limiting_surface_of(edge: [f32; 4], n: Vec3) -> (Vec3, LimitingSurface) {
+    let stored = Vec3::from_slice(&edge[..3]);
+    let normal_part = stored.dot(n);
+    let levels = (normal_part / 2.0).round();
+    let second = (levels / ASIDE_LEVELS).floor();
+    let first = levels - ASIDE_LEVELS * second;
+    let along = stored - n * normal_part;
+    let surface = LimitingSurface {
+        tilt: normal_part - 2.0 * levels,
+        extent: (along.length() - 1.0) * edge[3],
+        aside: [aside_of_level(first, edge[3]), aside_of_level(second, edge[3])],
+    };
+    (along.normalize_or_zero(), surface)
+}
+
 /// Measures every texel sample's clearance and stores it in the sample.
 pub fn measure_edge_clearance(texels: &mut TexelData) {
     let clearances = per_texel_sample(texels, |bvh, sample| {
@@ -113,14 +274,20 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
             let (sin, cos) = (std::f32::consts::TAU * i as f32 / DIRECTIONS as f32).sin_cos();
             u * cos + v * sin
         });
-        let distances = directions.map(|direction| {
+        let hits = directions.map(|direction| {
             let hit = bvh.first_hit(origin, direction, reach)?;
             // A facet of the same smooth surface bending up is not a
             // junction.
             let bend = bvh.face_normal(hit.triangle).dot(n).abs();
-            (bend < SMOOTH_BEND_COS).then(|| (hit.point - origin).length())
+            (bend < SMOOTH_BEND_COS).then_some(hit)
         });
-        clearance(&directions, &distances, n, MIN_CLEARANCE * texel)
+        let distances = hits.each_ref().map(|hit| hit.as_ref().map(|h| (h.point - origin).length()));
+        let found = clearance(&directions, &distances, n, MIN_CLEARANCE * texel)?;
+        let nearest =
+            hits.iter().flatten().min_by(|a, b| (a.point - origin).length().total_cmp(&(b.point - origin).length()))?;
+        let toward = Vec3::from_slice(&found.edge[..3]);
+        let surface = limiting_surface(bvh, n, toward, nearest.point, nearest.triangle, texel);
+        Some(Clearance { edge: with_limiting_surface(found.edge, n, surface), ..found })
     });
     for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
         let Clearance { edge, levels } = clearance.unwrap_or(Clearance { edge: [0.0; 4], levels: 0.0 });
@@ -177,6 +344,28 @@ mod tests {
         let c = clearance(&directions, &distances, Vec3::Y, 0.5).unwrap();
         assert_eq!(c.edge[3], 0.5);
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 0, 0, 7, 7, 1, 7, 0]);
+    }
+
+    #[test]
+    fn the_limiting_surface_travels_in_the_direction_s_length_and_tilt() {
+        let n = Vec3::Y;
+        let edge = [0.0, 0.0, -1.0, 0.04];
+        let surface = LimitingSurface { tilt: -0.5, extent: 0.3, aside: [0.5, 0.03] };
+        let stored = with_limiting_surface(edge, n, surface);
+        let (toward, read) = limiting_surface_of(stored, n);
+        assert!(toward.abs_diff_eq(Vec3::NEG_Z, 1e-6) && stored[3] == 0.04);
+        assert!((read.tilt + 0.5).abs() < 1e-4 && (read.extent - 0.3).abs() < 1e-5, "{read:?}");
+        // 0.5 m is 12.5 clearances, 14.6 quarter-octaves: read as 2^3.5 of
+        // them; 0.03 m is less than one, read as none.
+        assert!((read.aside[0] - 0.04 * 2f32.powf(3.5)).abs() < 1e-5 && read.aside[1] == 0.0, "{read:?}");
+        let other_way = with_limiting_surface(edge, n, LimitingSurface { tilt: 0.7, extent: 0.1, aside: [0.04, 4.0] });
+        let (_, read) = limiting_surface_of(other_way, n);
+        assert!((read.tilt - 0.7).abs() < 1e-4 && read.aside[0] == 0.04, "{read:?}");
+        assert!(read.aside[1] <= 4.0 && read.aside[1] > 4.0 / 2f32.powf(0.25), "{read:?}");
+        // The clearance's own reading along the plane sees neither.
+        let along_plane = |e: [f32; 4]| Vec3::from_slice(&e[..3]).reject_from(n).normalize();
+        assert!(along_plane(stored).abs_diff_eq(Vec3::from_slice(&edge[..3]), 1e-6));
+        assert_eq!(with_limiting_surface([0.0; 4], n, surface), [0.0; 4]);
     }
 
     #[test]

@@ -126,8 +126,11 @@ pub struct TexelSample {
     /// around the point (`src/bake/facet_concavity.rs`, or a tessellated
     /// patch's, `src/bake/tessellation.rs`).
     pub geometric_normal: [f32; 4],
-    /// xyz: the unit direction along the tangent plane to the nearest other
-    /// surface; w: its distance, the edge clearance (0: none).
+    /// xyz: the direction along the tangent plane to the nearest other
+    /// surface, of length 1 + how far that surface runs up in clearances,
+    /// plus its tilt along the geometric normal
+    /// (`edge_clearance::with_limiting_surface`); w: its distance, the edge
+    /// clearance (0: none).
     pub edge: [f32; 4],
 }
 
