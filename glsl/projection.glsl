@@ -227,13 +227,20 @@ bool limiting_surface_shadows(vec3 to_light, bool point, vec3 ng, vec4 edge) {
     vec3 normal = tilt * ng - across * toward;
     vec3 up = tilt * toward + across * ng;
     // The sample lies edge.w·across in front of the plane; the light
-    // behind it where its offset's part along the normal takes it past.
+    // behind it where its offset's part along the normal takes it past,
+    // the crossing at `reach` of the way to it: a point light no nearer
+    // it than a tenth of the way (a lit surface's sample on that surface
+    // lies on the plane: it lights the sample, as its patch does).
     float in_front = edge.w * across;
     float approach = dot(to_light, normal);
-    if (approach >= (point ? -in_front : 0.0)) {
+    if (approach >= 0.0) {
         return false;
     }
-    vec3 from_foot = (in_front / -approach) * to_light - edge.w * toward;
+    float reach = in_front / -approach;
+    if (point && reach > 0.9) {
+        return false;
+    }
+    vec3 from_foot = reach * to_light - edge.w * toward;
     float up_it = dot(from_foot, up);
     float aside = dot(from_foot, cross(normal, up));
     float aside_level = aside >= 0.0 ? aside_levels.x : aside_levels.y;
