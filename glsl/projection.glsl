@@ -226,11 +226,12 @@ bool limiting_surface_shadows(vec3 to_light, bool point, vec3 ng, vec4 edge) {
     float across = sqrt(max(1.0 - tilt * tilt, 0.0));
     vec3 normal = tilt * ng - across * toward;
     vec3 up = tilt * toward + across * ng;
-    // The sample lies edge.w·across in front of the plane; the light
-    // behind it where its offset's part along the normal takes it past,
-    // the crossing at `reach` of the way to it: a point light no nearer
-    // it than a tenth of the way (a lit surface's sample on that surface
-    // lies on the plane: it lights the sample, as its patch does).
+    // The sample lies edge.w·across in front of the plane, the light
+    // behind it where its offset's part along the normal takes it past;
+    // the line to it crosses the plane `reach` of the way. Not a point
+    // light crossed in the last tenth of the way: a lit surface's sample
+    // on that very surface lies on its plane, and lights the sample, as
+    // its patch does.
     float in_front = edge.w * across;
     float approach = dot(to_light, normal);
     if (approach >= 0.0) {

@@ -48,11 +48,12 @@
 //!
 //! The surface that limits the clearance is measured too
 //! ([`LimitingSurface`]): its tilt against the sample's plane, and how far
-//! it runs up from its foot, by short rays toward it from just in front of
-//! it at [`EXTENT_PROBES`] texels up. Both travel in `edge.xyz`: the unit
-//! direction scaled to 1 + the extent in clearances, plus the tilt times
-//! the sample's normal ([`with_limiting_surface`]), which the clearance's
-//! own readings, along the plane, do not see (`limiting_surface` in
+//! it runs up from its foot and along the foot either way, by short rays
+//! toward it from just in front of it at [`EXTENT_PROBES`] texels. They
+//! travel in `edge.xyz`: the unit direction scaled to 1 + the run up in
+//! clearances, plus, times the sample's normal, the tilt and the levels of
+//! the runs aside ([`with_limiting_surface`]), which the clearance's own
+//! readings, along the plane, do not see (`limiting_surface_shadows` in
 //! `glsl/projection.glsl` reads them). The light passes need it where a
 //! light lies behind that surface: seen from the sample across it where it
 //! is known to stand, the light is shadowed by it
@@ -119,15 +120,15 @@ fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor
     Some(Clearance { edge: first.extend(clearance).to_array(), levels: levels as f32 })
 }
 
-/// Where along the surface that limits a sample it is probed, in texels
-/// from its foot up: [`limiting_surface_extent`].
+/// Where the surface that limits a sample is probed, in texels from its
+/// foot: up it, and along the foot either way (`limiting_surface`).
 pub const EXTENT_PROBES: [f32; 14] = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
 
 /// The least cosine between the direction a clearance ray met the
 /// limiting surface along and that surface's normal, along the sample's
 /// plane, for the surface to be measured (30°: the clearance's directions
 /// are 45° apart, so a wall is met within 22.5° of square by one of them).
-pub const SQUARE_ENOUGH_COS: f32 = 0.866;
+const SQUARE_ENOUGH_COS: f32 = 0.866;
 
 /// A probe meets the limiting surface where it meets a face turned from
 /// the surface's normal by less than this cosine's angle (26°), at the
@@ -136,12 +137,12 @@ pub const SQUARE_ENOUGH_COS: f32 = 0.866;
 const PROBE_SAME_PLANE_COS: f32 = 0.9;
 
 /// How far in front of the limiting surface its probes start, in texels.
-pub const PROBE_STANDOFF: f32 = 0.1;
+const PROBE_STANDOFF: f32 = 0.1;
 
-/// The surface that limits a sample, as the light passes read it: the
-/// plane through where the clearance ray met it (`foot`), of normal
-/// `normal` (facing the sample), and how far it runs up from there, away
-/// from the sample's plane.
+/// The surface that limits a sample, as the light passes read it: a plane
+/// through where the clearance ray met it (its foot), and how far it is
+/// known to run from there, up it (away from the sample's plane) and
+/// along the foot either way.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LimitingSurface {
     /// The cosine between its normal and the sample's.
@@ -169,15 +170,6 @@ fn aside_level(aside: f32, clearance: f32) -> f32 {
         return 0.0;
     }
     ((aside / clearance).log2() * ASIDE_LEVELS_PER_OCTAVE).floor().min(ASIDE_LEVELS - 2.0) + 1.0
-}
-
-/// The run aside that level `level` stands for.
-fn aside_of_level(level: f32, clearance: f32) -> f32 {
-    if level < 1.0 {
-        0.0
-    } else {
-        clearance * ((level - 1.0) / ASIDE_LEVELS_PER_OCTAVE).exp2()
-    }
 }
 
 /// The surface that limits a sample at normal `n`, met by the clearance
@@ -227,12 +219,12 @@ fn limiting_surface(
     }
 }
 
-/// `edge` (as [`clearance`] gives it: a unit direction and the clearance)
+/// `edge` (as `clearance` gives it: a unit direction and the clearance)
 /// with the surface that limits it: the direction scaled to 1 + its extent
 /// in clearances, plus, times the sample's normal `n` (which the
 /// clearance's own reading, along the plane, does not see), its tilt
 /// (|tilt| < 0.71) plus twice the levels of its runs aside, the first
-/// plus [`ASIDE_LEVELS`] times the second.
+/// plus `EDGE_ASIDE_LEVELS` times the second.
 pub fn with_limiting_surface(edge: [f32; 4], n: Vec3, surface: LimitingSurface) -> [f32; 4] {
     let clearance = edge[3];
     if clearance <= 0.0 {
@@ -242,25 +234,6 @@ pub fn with_limiting_surface(edge: [f32; 4], n: Vec3, surface: LimitingSurface) 
     let normal_part = surface.tilt + 2.0 * (first + ASIDE_LEVELS * second);
     let toward = Vec3::from_slice(&edge[..3]) * (1.0 + surface.extent / clearance) + n * normal_part;
     toward.extend(clearance).to_array()
-}
-
-/// The direction toward the limiting surface and the surface that
-/// [`with_limiting_surface`] put in `edge`, as the gathers read them
-/// (`limiting_surface_shadows` in `glsl/projection.glsl`): its runs aside
-/// rounded down to their levels.
-pub fn limiting_surface_of(edge: [f32; 4], n: Vec3) -> (Vec3, LimitingSurface) {
-    let stored = Vec3::from_slice(&edge[..3]);
-    let normal_part = stored.dot(n);
-    let levels = (normal_part / 2.0).round();
-    let second = (levels / ASIDE_LEVELS).floor();
-    let first = levels - ASIDE_LEVELS * second;
-    let along = stored - n * normal_part;
-    let surface = LimitingSurface {
-        tilt: normal_part - 2.0 * levels,
-        extent: (along.length() - 1.0) * edge[3],
-        aside: [aside_of_level(first, edge[3]), aside_of_level(second, edge[3])],
-    };
-    (along.normalize_or_zero(), surface)
 }
 
 /// Measures every texel sample's clearance and stores it in the sample.
@@ -344,6 +317,34 @@ mod tests {
         let c = clearance(&directions, &distances, Vec3::Y, 0.5).unwrap();
         assert_eq!(c.edge[3], 0.5);
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 0, 0, 7, 7, 1, 7, 0]);
+    }
+
+    /// The run aside that level `level` stands for.
+    fn aside_of_level(level: f32, clearance: f32) -> f32 {
+        if level < 1.0 {
+            0.0
+        } else {
+            clearance * ((level - 1.0) / ASIDE_LEVELS_PER_OCTAVE).exp2()
+        }
+    }
+
+    /// The direction toward the limiting surface and the surface that
+    /// [`with_limiting_surface`] put in `edge`, as the gathers read them
+    /// (`limiting_surface_shadows` in `glsl/projection.glsl`): its runs aside
+    /// rounded down to their levels.
+    fn limiting_surface_of(edge: [f32; 4], n: Vec3) -> (Vec3, LimitingSurface) {
+        let stored = Vec3::from_slice(&edge[..3]);
+        let normal_part = stored.dot(n);
+        let levels = (normal_part / 2.0).round();
+        let second = (levels / ASIDE_LEVELS).floor();
+        let first = levels - ASIDE_LEVELS * second;
+        let along = stored - n * normal_part;
+        let surface = LimitingSurface {
+            tilt: normal_part - 2.0 * levels,
+            extent: (along.length() - 1.0) * edge[3],
+            aside: [aside_of_level(first, edge[3]), aside_of_level(second, edge[3])],
+        };
+        (along.normalize_or_zero(), surface)
     }
 
     #[test]

@@ -128,9 +128,9 @@ pub struct TexelSample {
     pub geometric_normal: [f32; 4],
     /// xyz: the direction along the tangent plane to the nearest other
     /// surface, of length 1 + how far that surface runs up in clearances,
-    /// plus its tilt along the geometric normal
-    /// (`edge_clearance::with_limiting_surface`); w: its distance, the edge
-    /// clearance (0: none).
+    /// plus, along the geometric normal, its tilt and the levels of its
+    /// runs along its foot (`edge_clearance::with_limiting_surface`); w:
+    /// its distance, the edge clearance (0: none).
     pub edge: [f32; 4],
 }
 
