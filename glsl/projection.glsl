@@ -192,6 +192,15 @@ vec3 limit_direction(vec4 edge, vec3 ng) {
     return along / max(length(along), 1e-30);
 }
 
+// The unit normal, toward the sample, of the plane the surface that limits
+// a sample's clearance is taken as (limiting_surface_shadows), from its
+// tilt (`edge`: TexelSample.edge, edge.w > 0, at geometric normal `ng`).
+vec3 limiting_plane_normal(vec4 edge, vec3 ng) {
+    float normal_part = dot(edge.xyz, ng);
+    float tilt = normal_part - 2.0 * round(0.5 * normal_part);
+    return tilt * ng - sqrt(max(1.0 - tilt * tilt, 0.0)) * limit_direction(edge, ng);
+}
+
 // Whether the surface that limits a sample's clearance shadows it from a
 // light along `to_light`: a point light's offset from the sample
 // (`point` true), or a sun's direction. The surface is taken as the plane
@@ -301,12 +310,26 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
     if (clear) {
         return best;
     }
+    // A neighbour's ray that heads into the surface that limits the
+    // sample meets it displaced from where the sample's own ray would, by
+    // its crossing's offset carried along the ray onto that surface's
+    // plane: the clear crossing displaced least there stands in. Nearest
+    // along the sample's own plane, it lay further up a wall than a sample
+    // at the wall's foot, and its ray met the floor further out by the
+    // cotangent (tests/junctions.rs, a_wall_s_lowest_texels_see_the_floor_
+    // at_its_foot: 0.846 -> 0.884 of the texel-major baker). The choice is
+    // among clear crossings only, so a plane taken up to 22.5° from the
+    // surface's own changes which, not whether, a ray starts clear of it.
+    vec3 ray = cos_geometric >= 0.0 ? bundle.axis_d.xyz : -bundle.axis_d.xyz;
+    vec3 limiting_normal = limiting_plane_normal(edge, ng);
+    float into = min(dot(ray, limiting_normal), 0.0);
     best_distance = 1e30;
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             uvec2 q;
             vec3 crossing = ortho_crossing(view, virtual_pixel, dx, dy, ng, divisor, q);
-            float distance = length(crossing);
+            vec3 displacement = into < 0.0 ? crossing - ray * (dot(crossing, limiting_normal) / min(into, -1e-3)) : crossing;
+            float distance = length(displacement);
             if (distance < best_distance && clear_crossing(crossing, ng, edge, levels)) {
                 best_distance = distance;
                 best = q;

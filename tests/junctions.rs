@@ -228,3 +228,71 @@ fn the_floor_at_a_box_s_foot_keeps_the_shadow_of_a_light_behind_it() {
     println!("the floor along the box's +x foot: bundles {bundles:.2}, texel-major {texel_major:.2}, ratio {ratio:.3}");
     assert!(texel_major > 0.0 && (ratio - 1.0).abs() < 0.2, "ratio {ratio}");
 }
+
+/// What a wall's lowest texels see of the floor at its foot: a 6 cm
+/// emissive strip along a box's +x foot on a black floor, seen by the
+/// direction bundles alone (not sampled as a light), the rays 1/32 m
+/// apart. The box's charts get 32 texels per metre, so its lowest texels'
+/// samples lie 0.8 and 2.3 cm up the wall, where for a quarter of their
+/// (cosine-weighted) directions the nearest ray crosses the wall's plane
+/// past the floor, and for most of those a neighbour's crossing stands in. Taken by its distance along the wall,
+/// it lay further up the wall than the sample, and its ray met the floor
+/// further out by the cotangent, past the strip: 0.846 of the texel-major
+/// baker. Taken by how far its ray meets the floor from where the
+/// sample's own would, 0.884 (nearest_crossing_pixel).
+#[test]
+fn a_wall_s_lowest_texels_see_the_floor_at_its_foot() {
+    let mut meshes = vec![MeshSpec::quad(
+        "floor",
+        Vec3::new(-2.0, 0.0, 2.0),
+        Vec3::X * 4.0,
+        Vec3::Z * -4.0,
+        MaterialSpec::diffuse(0.0),
+    )];
+    meshes.extend(solid_box(
+        "box_",
+        Vec3::new(-0.25, 0.0, -0.25),
+        Vec3::new(0.25, 0.5, 0.25),
+        MaterialSpec::diffuse(0.5),
+    ));
+    meshes.push(MeshSpec::quad(
+        "strip",
+        Vec3::new(0.25, 0.001, 0.25),
+        Vec3::X * 0.06,
+        Vec3::Z * -0.5,
+        MaterialSpec::emitter(0.0, 10.0),
+    ));
+    let scene = Scene::load(&write_gltf(&test_dir("junctions_strip"), "strip", &meshes), 1).unwrap();
+    let texel = 1.0 / 16.0;
+    let settings = BakeSettings {
+        directions: 512,
+        bounces: Some(0),
+        sky: Vec3::ZERO,
+        emitter_samples: 0,
+        bundle_resolution: None,
+        ray_spacing: Some(texel / 2.0),
+        layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
+        ..test_settings()
+    };
+    let lowest = |output: &BakeOutput| -> f32 {
+        let wall = lightmap_of(&scene, output, "box_wall_x1");
+        let receivers = &output.texels.receivers;
+        (0..receivers.kinds.len())
+            .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == wall))
+            .filter(|&r| !output.resolved.invalid[r])
+            .filter(|&r| {
+                let p = receivers.samples[r * 4].position;
+                p[1] < texel / 4.0 && p[2].abs() < 0.2
+            })
+            .map(|r| output.resolved.irradiance[r].x)
+            .sum()
+    };
+    let cpu = BakeSettings { backend: Backend::Cpu, directions: 2048, ..settings.clone() };
+    let total = |s: &BakeSettings| -> f32 {
+        [1, 2].into_iter().map(|seed| lowest(&bake_checked(&scene, &BakeSettings { seed, ..s.clone() }))).sum()
+    };
+    let (bundles, texel_major) = (total(&settings), total(&cpu));
+    let ratio = bundles / texel_major;
+    println!("the box wall's lowest texels: bundles {bundles:.3}, texel-major {texel_major:.3}, ratio {ratio:.3}");
+    assert!(texel_major > 0.0 && (ratio - 1.0).abs() < 0.13, "ratio {ratio}");
+}
