@@ -23,6 +23,7 @@ layout(std430, set = 0, binding = BINDING_HEADS) buffer Heads {
 };
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) buffer FragmentCounter {
     uint fragment_count;
+    uint apron_fragment_count; // of them, those beside the tile (MODE_FLAG_APRON_*)
 };
 
 layout(constant_id = SPECIALIZATION_BUNDLE_SURFACES) const uint BUNDLE_SURFACES = SURFACES_CUT_OUTS | SURFACES_GLOSSY;
@@ -108,8 +109,8 @@ void main() {
     if (cut_outs && in_cut_out != NO_CUT_OUT && is_cut_away(in_cut_out, in_material_uv)) {
         discard;
     }
-    uvec2 pixel = uvec2(gl_FragCoord.xy) - bundle.tile_origin;
-    uint head = pixel.y * bundle.tile_extent.x + pixel.x;
+    uvec2 pixel = uvec2(gl_FragCoord.xy) - raster_origin();
+    uint head = pixel.y * raster_extent().x + pixel.x;
     if ((BUNDLE_SURFACES & SURFACES_OCCLUDERS_ONLY) != 0u) {
         // The shadow test of a light pass asks only whether some fragment
         // lies beyond a depth toward a sun (the farthest along axis_d
@@ -131,6 +132,10 @@ void main() {
         | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);
 
     uint index = reserve_node();
+    if (any(lessThan(uvec2(gl_FragCoord.xy), bundle.tile_origin))
+        || any(greaterThanEqual(uvec2(gl_FragCoord.xy), bundle.tile_origin + bundle.tile_extent))) {
+        atomicAdd(apron_fragment_count, 1u);
+    }
     if (index >= bundle.node_capacity) {
         return;
     }

@@ -49,6 +49,11 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
+// The least cosine between a ray and the limiting surface's normal for
+// limiting_surface_hit: nearer grazing, the lines meet the plane too far
+// apart to stand for each other.
+const float LIMITING_PLANE_MIN_COS = 0.05;
+
 // The receivers' footprint samples, four vec4 texels each (TexelSample's
 // members in order): lavapipe fetches a texel buffer's texels with vector
 // gathers, where it reads a storage buffer lane by lane, one component at
@@ -93,6 +98,12 @@ TexelSample texel_sample(uint index) {
     int first = int(index) * TEXELS_PER_SAMPLE;
     return TexelSample(texelFetch(sample_texels, first), texelFetch(sample_texels, first + 1),
                        texelFetch(sample_texels, first + 2), texelFetch(sample_texels, first + 3));
+}
+
+// Whether the pass's workgroups may hold a receiver with a surface near
+// (MODE_FLAG_NO_JUNCTIONS): without, the pipeline keeps no junction code.
+bool gathers_junctions() {
+    return (bundle_mode_word() & MODE_FLAG_NO_JUNCTIONS) == 0u;
 }
 
 bool gathers_directional() {
@@ -201,6 +212,92 @@ void write_transfer(uint texel, TexelSample s, vec3 radiance) {
     write_atlas_transfer(g.cache_entry, k + 1u, transfer);
 }
 
+// A ray that meets the surface that limits its sample's clearance, where
+// that surface is known to stand, started from a crossing on the sample's
+// plane clear of it (nearest_crossing_pixel): mostly further from the
+// surface's foot than the sample, so that it meets the surface displaced
+// from where the sample's own ray would, away from the foot by the
+// cotangent (a wall's lowest texels see the floor beyond the contact
+// shadow at its foot). Its occlusion stands; the light of the surface is
+// read instead from the line, of the 3 × 3 around the ray's, that meets
+// the surface's plane nearest where the sample's own ray does: its
+// fragment at the plane's depth, facing the ray. The lines meet the plane
+// a ray spacing apart across the ray, over the cosine along it, all round
+// that point; their lists lie in this tile pass or its apron.
+ListHit limiting_surface_hit(ListHit hit, vec3 view, uvec2 hit_pixel, vec3 ng, vec3 ray, bool along_d, vec4 edge) {
+    LimitingPlane plane = limiting_plane(edge, ng);
+    float into = dot(ray, plane.normal);
+    if (plane.extent <= 0.0 || into > -LIMITING_PLANE_MIN_COS) {
+        return hit;
+    }
+    float reach = plane.in_front / -into;
+    if (!on_limiting_surface(plane, reach * ray)) {
+        return hit;
+    }
+    // Depth along the ray per world unit, and where each line meets the
+    // plane: along the ray from its offset beside the sample.
+    float depth_scale = (along_d ? 0.5 : -0.5) / bundle.center_radius.w;
+    float sample_depth = ortho_depth(view.z);
+    float tolerance = (0.5 * ortho_ray_spacing() + 0.25 * reach) * abs(depth_scale);
+    // The hit is the surface's only where it lies at the plane's depth.
+    vec2 hit_lateral = pixel_centre_ndc(hit_pixel) * bundle.center_radius.w - view.xy;
+    vec3 hit_offset = hit_lateral.x * bundle.axis_u.xyz + hit_lateral.y * bundle.axis_v.xyz;
+    float hit_along = reach + dot(hit_offset, plane.normal) / -into;
+    float hit_depth = float(hit.key >> NODE_DEPTH_SHIFT) / float(NODE_DEPTH_MAX);
+    if (abs(hit_depth - (sample_depth + hit_along * depth_scale)) > tolerance) {
+        return hit;
+    }
+    // Each line meets the plane displaced from the sample's own ray's
+    // meeting by its offset carried along the ray onto the plane: linear
+    // in the offset, so across the 3 × 3 by two steps of one ray spacing.
+    vec3 carry = ray / -into;
+    vec3 step_u = (bundle.axis_u.xyz + carry * dot(bundle.axis_u.xyz, plane.normal)) * ortho_ray_spacing();
+    vec3 step_v = (bundle.axis_v.xyz + carry * dot(bundle.axis_v.xyz, plane.normal)) * ortho_ray_spacing();
+    vec3 hit_met = hit_offset + (hit_along - reach) * ray;
+    uvec2 best = hit_pixel;
+    vec3 best_met = hit_met;
+    float best_distance = 1e30;
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            vec3 met = hit_met + float(dx) * step_u + float(dy) * step_v;
+            float distance = dot(met, met);
+            if (distance < best_distance && on_limiting_surface(plane, reach * ray + met)) {
+                best_distance = distance;
+                best = uvec2(ivec2(hit_pixel) + ivec2(dx, dy));
+                best_met = met;
+            }
+        }
+    }
+    float best_along = reach + dot(best_met, ray);
+    uint head;
+    if (best == hit_pixel || !raster_pixel(best, head)) {
+        return hit;
+    }
+    float expected = sample_depth + best_along * depth_scale;
+    uint low = quantize_depth(expected - tolerance);
+    uint high = quantize_depth(expected + tolerance);
+    uint target = quantize_depth(expected);
+    ListHit found = ListHit(false, 0u, 0u);
+    uint found_gap = 0xffffffffu;
+    uint node_index = head;
+    while (node_index != LIST_END) {
+        FragmentNode node = fragment_node(node_index);
+        node_index = node.next;
+        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
+        bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
+        bool faces_ray = (along_d ? !back_facing_along_d : back_facing_along_d) || (node.key & NODE_TWO_SIDED_BIT) != 0u;
+        if (!faces_ray || node_depth < low || node_depth > high) {
+            continue;
+        }
+        uint gap = node_depth > target ? node_depth - target : target - node_depth;
+        if (gap < found_gap || (gap == found_gap && node.radiance < found.radiance)) {
+            found_gap = gap;
+            found = ListHit(true, node.key, node.radiance);
+        }
+    }
+    return found.found ? found : hit;
+}
+
 void gather_sample(uint texel) {
     uint sample_index = texel * SAMPLES_PER_TEXEL
         + (bundle.direction_index + texel) % SAMPLES_PER_TEXEL;
@@ -226,7 +323,8 @@ void gather_sample(uint texel) {
     // estimate stays normalized (src/bake/edge_clearance.rs).
     bool clear, nearest_clear;
     uvec2 virtual_pixel =
-        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, clear, nearest_clear);
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), clear,
+                               nearest_clear);
     vec3 crossing;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     if (!nearest_clear) {
@@ -259,8 +357,12 @@ void gather_sample(uint texel) {
     uint front_bound = quantize_depth(origin_depth + side * (DEPTH_EPSILON + clearance));
     uint back_bound = quantize_depth(origin_depth + side * (back_epsilon + clearance));
 
+    ListHit hit = nearest_fragment(head, along_d, front_bound, back_bound);
+    if (gathers_junctions() && s.edge.w > 0.0 && hit.found) {
+        hit = limiting_surface_hit(hit, view, virtual_pixel, ng, ray, along_d, s.edge);
+    }
     float back_face_hits = 0.0;
-    vec3 radiance = hit_radiance(nearest_fragment(head, along_d, front_bound, back_bound), along_d, back_face_hits);
+    vec3 radiance = hit_radiance(hit, along_d, back_face_hits);
     accumulators[texel] += vec4(radiance * cos_shading, back_face_hits);
     if (pass_uses_atlas()) {
         write_transfer(texel, s, radiance);
@@ -301,7 +403,8 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     }
     bool nearest_trusted;
     uvec2 virtual_pixel =
-        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, trusted, nearest_trusted);
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), trusted,
+                               nearest_trusted);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);

@@ -9,6 +9,7 @@ layout(std430, set = 0, binding = BINDING_HEADS) readonly buffer Heads {
 };
 layout(std430, set = 0, binding = BINDING_FRAGMENT_COUNTER) readonly buffer FragmentCounter {
     uint fragment_count;
+    uint apron_fragment_count;
 };
 // The pool's nodes as texels of three words (SPECIALIZATION_FRAGMENT_NODES):
 // lavapipe fetches texels with vector gathers where it reads memory by
@@ -43,8 +44,22 @@ bool tile_pixel(uvec2 virtual_pixel, out uint head) {
         || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
         return false;
     }
-    uvec2 pixel = virtual_pixel - bundle.tile_origin;
-    head = heads[pixel.y * bundle.tile_extent.x + pixel.x];
+    uvec2 pixel = virtual_pixel - raster_origin();
+    head = heads[pixel.y * raster_extent().x + pixel.x];
+    return true;
+}
+
+// The list head of `virtual_pixel` in this pass's tile or its apron, or
+// false beyond them: for a receiver the tile gathers, the rays around the
+// one it takes (shared.glsl, MODE_FLAG_APRON_*).
+bool raster_pixel(uvec2 virtual_pixel, out uint head) {
+    uvec2 origin = raster_origin();
+    uvec2 extent = raster_extent();
+    if (any(lessThan(virtual_pixel, origin)) || any(greaterThanEqual(virtual_pixel, origin + extent))) {
+        return false;
+    }
+    uvec2 pixel = virtual_pixel - origin;
+    head = heads[pixel.y * extent.x + pixel.x];
     return true;
 }
 

@@ -192,13 +192,54 @@ vec3 limit_direction(vec4 edge, vec3 ng) {
     return along / max(length(along), 1e-30);
 }
 
-// The unit normal, toward the sample, of the plane the surface that limits
-// a sample's clearance is taken as (limiting_surface_shadows), from its
-// tilt (`edge`: TexelSample.edge, edge.w > 0, at geometric normal `ng`).
-vec3 limiting_plane_normal(vec4 edge, vec3 ng) {
+// The surface that limits a sample's clearance, as a plane through its
+// foot (where the clearance ray met it, edge.w along limit_direction) at
+// its tilt, square to that direction, and how far it is known to run up
+// from the foot and along it either way (LimitingSurface in
+// src/bake/edge_clearance.rs, with_limiting_surface; `edge`:
+// TexelSample.edge, edge.w > 0, at geometric normal `ng`).
+struct LimitingPlane {
+    vec3 normal;     // toward the sample
+    vec3 up;         // along it, away from the sample's plane
+    vec3 foot;       // from the sample
+    float in_front;  // the sample's distance from it
+    float extent;    // up from the foot; 0 where not measured
+    vec2 aside;      // along the foot, toward cross(normal, up) and away; < 0: none
+};
+
+LimitingPlane limiting_plane(vec4 edge, vec3 ng) {
+    // edge.xyz's part along ng is the tilt plus twice the levels of its
+    // runs aside.
     float normal_part = dot(edge.xyz, ng);
-    float tilt = normal_part - 2.0 * round(0.5 * normal_part);
-    return tilt * ng - sqrt(max(1.0 - tilt * tilt, 0.0)) * limit_direction(edge, ng);
+    float levels = round(0.5 * normal_part);
+    float tilt = normal_part - 2.0 * levels;
+    float other_level = floor(levels / float(EDGE_ASIDE_LEVELS));
+    vec2 aside_levels = vec2(levels - float(EDGE_ASIDE_LEVELS) * other_level, other_level);
+    vec3 along = edge.xyz - normal_part * ng;
+    float scale = length(along);
+    vec3 toward = along / max(scale, 1e-30);
+    float across = sqrt(max(1.0 - tilt * tilt, 0.0));
+    LimitingPlane plane;
+    plane.normal = tilt * ng - across * toward;
+    plane.up = tilt * toward + across * ng;
+    plane.foot = edge.w * toward;
+    plane.in_front = edge.w * across;
+    plane.extent = (scale - 1.0) * edge.w;
+    for (int k = 0; k < 2; ++k) {
+        plane.aside[k] = aside_levels[k] < 1.0
+            ? -1.0 : edge.w * exp2((aside_levels[k] - 1.0) / float(EDGE_ASIDE_LEVELS_PER_OCTAVE));
+    }
+    return plane;
+}
+
+// Whether a point on the plane, `from_sample` from the sample, lies where
+// the limiting surface is known to stand.
+bool on_limiting_surface(LimitingPlane plane, vec3 from_sample) {
+    vec3 from_foot = from_sample - plane.foot;
+    float up_it = dot(from_foot, plane.up);
+    float aside = dot(from_foot, cross(plane.normal, plane.up));
+    float aside_extent = aside >= 0.0 ? plane.aside.x : plane.aside.y;
+    return up_it >= 0.0 && up_it <= plane.extent && abs(aside) <= aside_extent;
 }
 
 // Whether the surface that limits a sample's clearance shadows it from a
@@ -218,44 +259,24 @@ bool limiting_surface_shadows(vec3 to_light, bool point, vec3 ng, vec4 edge) {
     if (edge.w <= 0.0) {
         return false;
     }
-    // edge.xyz's part along ng is the tilt plus twice the levels of its
-    // runs aside (edge_clearance::with_limiting_surface).
-    float normal_part = dot(edge.xyz, ng);
-    float levels = round(0.5 * normal_part);
-    float tilt = normal_part - 2.0 * levels;
-    float other_level = floor(levels / float(EDGE_ASIDE_LEVELS));
-    vec2 aside_levels = vec2(levels - float(EDGE_ASIDE_LEVELS) * other_level, other_level);
-    vec3 along = edge.xyz - normal_part * ng;
-    float scale = length(along);
-    float extent = (scale - 1.0) * edge.w;
-    if (extent <= 0.0) {
+    LimitingPlane plane = limiting_plane(edge, ng);
+    if (plane.extent <= 0.0) {
         return false;
     }
-    vec3 toward = along / scale;
-    float across = sqrt(max(1.0 - tilt * tilt, 0.0));
-    vec3 normal = tilt * ng - across * toward;
-    vec3 up = tilt * toward + across * ng;
-    // The sample lies edge.w·across in front of the plane, the light
-    // behind it where its offset's part along the normal takes it past;
-    // the line to it crosses the plane `reach` of the way. Not a point
-    // light crossed in the last tenth of the way: a lit surface's sample
-    // on that very surface lies on its plane, and lights the sample, as
-    // its patch does.
-    float in_front = edge.w * across;
-    float approach = dot(to_light, normal);
+    // The sample lies `in_front` of the plane, the light behind it where
+    // its offset's part along the normal takes it past; the line to it
+    // crosses the plane `reach` of the way. Not a point light crossed in
+    // the last tenth of the way: a lit surface's sample on that very
+    // surface lies on its plane, and lights the sample, as its patch does.
+    float approach = dot(to_light, plane.normal);
     if (approach >= 0.0) {
         return false;
     }
-    float reach = in_front / -approach;
+    float reach = plane.in_front / -approach;
     if (point && reach > 0.9) {
         return false;
     }
-    vec3 from_foot = reach * to_light - edge.w * toward;
-    float up_it = dot(from_foot, up);
-    float aside = dot(from_foot, cross(normal, up));
-    float aside_level = aside >= 0.0 ? aside_levels.x : aside_levels.y;
-    float aside_extent = aside_level < 1.0 ? -1.0 : edge.w * exp2((aside_level - 1.0) / float(EDGE_ASIDE_LEVELS_PER_OCTAVE));
-    return up_it >= 0.0 && up_it <= extent && abs(aside) <= aside_extent;
+    return on_limiting_surface(plane, reach * to_light);
 }
 
 // Whether a ray that starts at `crossing` from a sample (along its tangent
@@ -286,9 +307,11 @@ vec3 ortho_crossing(vec3 view, uvec2 virtual_pixel, int dx, int dy, vec3 ng, flo
 // first: most samples have no surface near, or are clear at the nearest
 // crossing, and search no further (testing all nine, with atan, made the
 // Cornell box's gather 15% slower on lavapipe; this way it is within the
-// noise).
+// noise). `junctions` false (a pipeline for workgroups whose samples have
+// no surface near, gather.comp's gathers_junctions): every crossing is
+// clear, and the search is compiled out.
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
-                             out bool clear, out bool nearest_clear) {
+                             bool junctions, out bool clear, out bool nearest_clear) {
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
     uvec2 best = virtual_pixel;
     vec3 best_crossing = vec3(0.0);
@@ -305,7 +328,7 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
             }
         }
     }
-    clear = clear_crossing(best_crossing, ng, edge, levels);
+    clear = !junctions || clear_crossing(best_crossing, ng, edge, levels);
     nearest_clear = clear;
     if (clear) {
         return best;
@@ -317,11 +340,13 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
     // along the sample's own plane, it lay further up a wall than a sample
     // at the wall's foot, and its ray met the floor further out by the
     // cotangent (tests/junctions.rs, a_wall_s_lowest_texels_see_the_floor_
-    // at_its_foot: 0.846 -> 0.884 of the texel-major baker). The choice is
-    // among clear crossings only, so a plane taken up to 22.5° from the
-    // surface's own changes which, not whether, a ray starts clear of it.
+    // at_its_foot: 0.846 -> 0.884 of the texel-major baker; the gather then
+    // reads the surface's light nearer still, limiting_surface_hit). The
+    // choice is among clear crossings only, so a plane taken up to 22.5°
+    // from the surface's own changes which, not whether, a ray starts clear
+    // of it.
     vec3 ray = cos_geometric >= 0.0 ? bundle.axis_d.xyz : -bundle.axis_d.xyz;
-    vec3 limiting_normal = limiting_plane_normal(edge, ng);
+    vec3 limiting_normal = limiting_plane(edge, ng).normal;
     float into = min(dot(ray, limiting_normal), 0.0);
     best_distance = 1e30;
     for (int dy = -1; dy <= 1; ++dy) {

@@ -96,6 +96,20 @@
 // the pass's tile, listed by the host (src/bake/texel_gather.rs): workgroup
 // k of the dispatch gathers receiver group gather_groups[k].
 #define MODE_FLAG_LISTED_GROUPS 8192
+// A tile pass rasterizes its tile and, beside each of its edges that is not
+// its window's, one ray more (MODE_FLAG_APRON_*): a receiver that the tile
+// gathers may read the lists of the rays around the one it takes
+// (limiting_surface_hit in gather.comp) as the untiled pass would, so that
+// the result does not depend on the tiling. The heads cover the whole
+// rectangle (raster_origin, raster_extent).
+#define MODE_FLAG_APRON_LOW_X 16384
+#define MODE_FLAG_APRON_HIGH_X 32768
+#define MODE_FLAG_APRON_LOW_Y 65536
+#define MODE_FLAG_APRON_HIGH_Y 131072
+// The pass's workgroups hold no receiver with a surface near (no sample's
+// edge clearance, TexelSample.edge.w, above 0): the gather is built
+// without the code of junctions (src/bake/texel_gather.rs).
+#define MODE_FLAG_NO_JUNCTIONS 262144
 // Sample: a global direction; receivers gather radiance from both
 // orientations of its lines (escaped rays see the sky buffer).
 #define MODE_SAMPLE 0
@@ -106,11 +120,11 @@
 // center_radius.xyz along axis_d; direction_index = light * 6 + face.
 #define MODE_POINT_FACE 2
 // The bits of BundlePush.mode a gather pipeline is built for (MODE_MASK,
-// MODE_FLAG_DIRECTIONAL and MODE_FLAG_GLOSSY, fixed for a bake): its
+// MODE_FLAG_DIRECTIONAL, MODE_FLAG_GLOSSY and MODE_FLAG_NO_JUNCTIONS): its
 // specialization constant SPECIALIZATION_BUNDLE_MODE holds them, so that
 // each pipeline keeps only its own mode's code (lavapipe runs both sides
 // of a branch, masked, however uniform the condition: src/bake/texel_gather.rs).
-#define SPECIALIZED_MODE_BITS 1023
+#define SPECIALIZED_MODE_BITS 263167
 #define SPECIALIZATION_BUNDLE_MODE 0
 // The bundle pass's fragment stage is specialized, for the same reason, by
 // what the bake's surfaces need (SPECIALIZATION_BUNDLE_SURFACES): alpha
@@ -329,6 +343,21 @@ layout(push_constant) uniform BundlePush {
     uint probe_count;
     uint mode;
 } bundle;
+
+// The rectangle of the virtual screen a tile pass rasterizes and keeps
+// lists for: its tile with its apron (MODE_FLAG_APRON_*).
+uvec2 raster_origin() {
+    uint mode = bundle.mode;
+    return bundle.tile_origin - uvec2((mode & MODE_FLAG_APRON_LOW_X) != 0u ? 1u : 0u,
+                                      (mode & MODE_FLAG_APRON_LOW_Y) != 0u ? 1u : 0u);
+}
+
+uvec2 raster_extent() {
+    uint mode = bundle.mode;
+    uvec2 low = uvec2((mode & MODE_FLAG_APRON_LOW_X) != 0u ? 1u : 0u, (mode & MODE_FLAG_APRON_LOW_Y) != 0u ? 1u : 0u);
+    uvec2 high = uvec2((mode & MODE_FLAG_APRON_HIGH_X) != 0u ? 1u : 0u, (mode & MODE_FLAG_APRON_HIGH_Y) != 0u ? 1u : 0u);
+    return bundle.tile_extent + low + high;
+}
 
 #ifdef SPECIALIZED_BUNDLE_MODE
 layout(constant_id = SPECIALIZATION_BUNDLE_MODE) const uint BUNDLE_MODE_BITS = 0u;

@@ -185,6 +185,18 @@ fn junctions_at_four_rays_per_texel() {
     junctions_at(4.0);
 }
 
+/// The summed irradiance of the valid texels of lightmap `name` whose first
+/// footprint sample lies where `selected` says.
+fn texels_light(scene: &Scene, output: &BakeOutput, name: &str, selected: impl Fn([f32; 4]) -> bool) -> f32 {
+    let map = lightmap_of(scene, output, name);
+    let receivers = &output.texels.receivers;
+    (0..receivers.kinds.len())
+        .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == map))
+        .filter(|&r| !output.resolved.invalid[r] && selected(receivers.samples[r * 4].position))
+        .map(|r| output.resolved.irradiance[r].x)
+        .sum()
+}
+
 /// A light behind a surface that stands on the texel's own: the point
 /// light of [`point_lit_room`] hangs 10 cm inside the plane of the box's
 /// +x wall, 2.2 m up, so the box's top edge casts its shadow 5.7 cm out
@@ -209,18 +221,8 @@ fn the_floor_at_a_box_s_foot_keeps_the_shadow_of_a_light_behind_it() {
         layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
         ..test_settings()
     };
-    let foot = |output: &BakeOutput| -> f32 {
-        let floor = lightmap_of(&scene, output, "floor");
-        let receivers = &output.texels.receivers;
-        (0..receivers.kinds.len())
-            .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == floor))
-            .filter(|&r| !output.resolved.invalid[r])
-            .filter(|&r| {
-                let p = receivers.samples[r * 4].position;
-                p[0] > 0.5 && p[0] < 0.5 + texel && p[2].abs() < 0.45
-            })
-            .map(|r| output.resolved.irradiance[r].x)
-            .sum()
+    let foot = |output: &BakeOutput| {
+        texels_light(&scene, output, "floor", |p| p[0] > 0.5 && p[0] < 0.5 + texel && p[2].abs() < 0.45)
     };
     let bundles = foot(&bake_checked(&scene, &settings));
     let texel_major = foot(&bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() }));
@@ -235,11 +237,14 @@ fn the_floor_at_a_box_s_foot_keeps_the_shadow_of_a_light_behind_it() {
 /// apart. The box's charts get 32 texels per metre, so its lowest texels'
 /// samples lie 0.8 and 2.3 cm up the wall, where for a quarter of their
 /// (cosine-weighted) directions the nearest ray crosses the wall's plane
-/// past the floor, and for most of those a neighbour's crossing stands in. Taken by its distance along the wall,
-/// it lay further up the wall than the sample, and its ray met the floor
-/// further out by the cotangent, past the strip: 0.846 of the texel-major
-/// baker. Taken by how far its ray meets the floor from where the
-/// sample's own would, 0.884 (nearest_crossing_pixel).
+/// past the floor, and for most of those a neighbour's crossing stands in.
+/// Taken by its distance along the wall, it lay further up the wall than
+/// the sample, and its ray met the floor further out by the cotangent,
+/// past the strip: 0.846 of the texel-major baker. Taken by how far its
+/// ray meets the floor from where the sample's own would
+/// (nearest_crossing_pixel), 0.884. With the floor's light read from the
+/// line that meets it nearest where the sample's own ray would
+/// (limiting_surface_hit in glsl/gather.comp), 0.946.
 #[test]
 fn a_wall_s_lowest_texels_see_the_floor_at_its_foot() {
     let mut meshes = vec![MeshSpec::quad(
@@ -274,19 +279,8 @@ fn a_wall_s_lowest_texels_see_the_floor_at_its_foot() {
         layout: bundlebake::bake::texels::LayoutSettings { texels_per_meter: 16.0, ..Default::default() },
         ..test_settings()
     };
-    let lowest = |output: &BakeOutput| -> f32 {
-        let wall = lightmap_of(&scene, output, "box_wall_x1");
-        let receivers = &output.texels.receivers;
-        (0..receivers.kinds.len())
-            .filter(|&r| matches!(receivers.kinds[r], ReceiverKind::Texel { lightmap, .. } if lightmap == wall))
-            .filter(|&r| !output.resolved.invalid[r])
-            .filter(|&r| {
-                let p = receivers.samples[r * 4].position;
-                p[1] < texel / 4.0 && p[2].abs() < 0.2
-            })
-            .map(|r| output.resolved.irradiance[r].x)
-            .sum()
-    };
+    let lowest =
+        |output: &BakeOutput| texels_light(&scene, output, "box_wall_x1", |p| p[1] < texel / 4.0 && p[2].abs() < 0.2);
     let cpu = BakeSettings { backend: Backend::Cpu, directions: 2048, ..settings.clone() };
     let total = |s: &BakeSettings| -> f32 {
         [1, 2].into_iter().map(|seed| lowest(&bake_checked(&scene, &BakeSettings { seed, ..s.clone() }))).sum()
@@ -294,5 +288,5 @@ fn a_wall_s_lowest_texels_see_the_floor_at_its_foot() {
     let (bundles, texel_major) = (total(&settings), total(&cpu));
     let ratio = bundles / texel_major;
     println!("the box wall's lowest texels: bundles {bundles:.3}, texel-major {texel_major:.3}, ratio {ratio:.3}");
-    assert!(texel_major > 0.0 && (ratio - 1.0).abs() < 0.13, "ratio {ratio}");
+    assert!(texel_major > 0.0 && (ratio - 1.0).abs() < 0.08, "ratio {ratio}");
 }

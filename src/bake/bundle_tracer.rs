@@ -32,7 +32,7 @@ use crate::bake::stats::{BundleStats, StageTimings, TracerReport};
 use crate::bake::tessellation_check::{TessellationCheck, TessellationCheckMemory};
 use crate::bake::texel_gather::{TexelGather, TexelGatherMemory};
 use crate::bake::texels::TexelData;
-use crate::bake::tile_queue::{PassCounts, TileQueue};
+use crate::bake::tile_queue::{PassCounts, PassFragments, TileQueue};
 use crate::bake::tracer::{PassCheckpoints, PassRequest, PassState, Tracer, CHECKPOINT_GRANULE};
 use crate::bake::transfer_atlas::{TransferAtlas, TransferAtlasMemory};
 use crate::directions::{bundle_directions, bundle_frames, fixed_frames, BundleFrame};
@@ -225,9 +225,9 @@ impl BundleGpu {
     }
 
     /// Records "trace a bundle" and every gather for each tile pass of a
-    /// batch, submits, and returns each pass's fragment count (more than
-    /// the pool's capacity: the pass overflowed and gathered nothing).
-    fn trace_batch(&mut self, pushes: &[BundlePush]) -> Result<Vec<u64>> {
+    /// batch, submits, and returns what each pass appended (more than the
+    /// pool's capacity: the pass overflowed and gathered nothing).
+    fn trace_batch(&mut self, pushes: &[BundlePush]) -> Result<Vec<PassFragments>> {
         let Self {
             timestamps,
             gpu_seconds,

@@ -37,6 +37,7 @@ use crate::bake::settings::BakeSettings;
 use crate::bake::stats::{FragmentAppend, FragmentReads};
 use crate::bake::tessellation::{draw_ranges, IndexRange};
 use crate::bake::texels::TexelData;
+use crate::bake::tile_queue::PassFragments;
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::{
@@ -74,8 +75,10 @@ impl BundleMemory {
                 settings.fragment_pool_mib * MIB,
                 BufferUse::Addressed,
             ),
-            heads: storage("list heads", "fragment pool", side * side * 4),
-            fragment_counter: storage("fragment counter", "fragment pool", 4),
+            // A tile of side × side rays and its apron.
+            heads: storage("list heads", "fragment pool", (side + 2) * (side + 2) * 4),
+            // Every fragment (the nodes reserved), and the apron's.
+            fragment_counter: storage("fragment counter", "fragment pool", 8),
             vertices: storage(
                 "bundle vertices",
                 "geometry",
@@ -131,7 +134,7 @@ impl BundleMemory {
             fragment_counts: MemoryEntry::new(
                 "fragment counts per pass",
                 "readback",
-                u64::from(settings.directions_per_submit) * 4,
+                u64::from(settings.directions_per_submit) * 8,
                 BufferUse::Readback,
             ),
         }
@@ -426,7 +429,8 @@ impl BundleResources {
     /// Records clearing the lists of the tile `push` names (only its own
     /// heads: a small tile clears little).
     pub fn record_clear_lists(&self, recorder: &mut CommandRecorder<'_>, push: &BundlePush) {
-        let heads = u64::from(push.tile_extent[0]) * u64::from(push.tile_extent[1]);
+        let (_, extent) = push.raster_rect();
+        let heads = u64::from(extent[0]) * u64::from(extent[1]);
         recorder.fill_words(&self.heads, heads, shared::LIST_END);
         recorder.fill(&self.fragment_counter, 0);
         recorder.barrier();
@@ -461,7 +465,8 @@ impl BundleResources {
             indices: &self.indices,
             ranges: &ranges,
         };
-        recorder.draw_attachmentless(&draw, push.virtual_resolution, push.tile_origin, push.tile_extent);
+        let (origin, extent) = push.raster_rect();
+        recorder.draw_attachmentless(&draw, push.virtual_resolution, origin, extent);
     }
 
     /// What a direction pass draws with which pipeline: the matte base
@@ -481,15 +486,15 @@ impl BundleResources {
         ranges
     }
 
-    /// Copies the fragment count of the pass just rasterized to log `slot`.
+    /// Copies the fragment counts of the pass just rasterized to log `slot`.
     pub fn record_count(&self, recorder: &mut CommandRecorder<'_>, slot: usize) {
-        recorder.copy(&self.fragment_counter, 0, &self.fragment_counts, slot as u64 * 4, 4);
+        recorder.copy(&self.fragment_counter, 0, &self.fragment_counts, slot as u64 * 8, 8);
     }
 
     /// The fragment counts of the first `passes` log slots.
-    pub fn fragment_counts(&self, passes: usize) -> Result<Vec<u64>> {
-        let counts: &[u32] = bytemuck::cast_slice(&self.fragment_counts.read()?[..passes * 4]);
-        Ok(counts.iter().map(|&c| u64::from(c)).collect())
+    pub fn fragment_counts(&self, passes: usize) -> Result<Vec<PassFragments>> {
+        let counts: &[u32] = bytemuck::cast_slice(&self.fragment_counts.read()?[..passes * 8]);
+        Ok(counts.chunks_exact(2).map(|c| PassFragments { all: u64::from(c[0]), apron: u64::from(c[1]) }).collect())
     }
 }
 

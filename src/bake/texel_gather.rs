@@ -47,6 +47,15 @@
 //! pipeline built without the transfer (on the Cornell box, 3 498 glossy
 //! receivers of 79 473), the others with the transfer's: the same
 //! lightmaps to the bit.
+//!
+//! The same again for junctions: a direction pass's workgroups none of
+//! whose samples has a surface near (no edge clearance,
+//! `crate::bake::edge_clearance`) are listed apart and dispatched with a
+//! pipeline built without the junctions' code (`MODE_FLAG_NO_JUNCTIONS`:
+//! the search for a clear crossing, and the limiting surface's light read
+//! from a second list). On the indoor suite's hall, 28% of the workgroups
+//! hold a junction; without the split, reading that light made its
+//! direction gathers 25% slower, with it 9%.
 
 use std::sync::Arc;
 
@@ -56,7 +65,7 @@ use crate::bake::bundle_tracer::Gather;
 use crate::bake::memory::{BufferUse, MemoryEntry};
 use crate::bake::resolve::{DirectLight, PassSums, RadianceMoments};
 use crate::bake::screen::{ortho_screen_box, point_face_screen_box};
-use crate::bake::texels::TexelData;
+use crate::bake::texels::{TexelData, SAMPLES_PER_TEXEL};
 use crate::bake::tracer::PassState;
 use crate::error::Result;
 use crate::gpu::interface::{BundlePush, GlossyReceiver, TexelSample};
@@ -172,6 +181,14 @@ fn glossy_workgroups(texels: &TexelData) -> Vec<bool> {
     lobes[..texels.receivers.len()].chunks(shared::GATHER_WORKGROUP_SIZE as usize).map(glossy).collect()
 }
 
+/// Per workgroup, whether any of its receivers' samples has a surface
+/// near (an edge clearance, `TexelSample::edge`).
+fn junction_workgroups(texels: &TexelData) -> Vec<bool> {
+    let samples = &texels.receivers.samples[..texels.receivers.len() * SAMPLES_PER_TEXEL];
+    let near = |group: &[TexelSample]| group.iter().any(|s| s.edge[3] > 0.0);
+    samples.chunks(shared::GATHER_WORKGROUP_SIZE as usize * SAMPLES_PER_TEXEL).map(near).collect()
+}
+
 /// The workgroups a tile pass's gather dispatches at once: a region of
 /// the list (first entry, count), or all of them.
 #[derive(Debug, Clone, Copy)]
@@ -180,6 +197,9 @@ pub struct GroupRun {
     /// Dispatched with the pipeline built without the transfer: none of
     /// its workgroups has a glossy receiver.
     pub plain: bool,
+    /// Dispatched with the pipeline built without the junctions' code:
+    /// none of its workgroups' samples has a surface near.
+    pub no_junctions: bool,
 }
 
 /// Texel-gather workgroups the passes ran.
@@ -257,6 +277,9 @@ pub struct TexelGather {
     boxes: Vec<(Vec3, Vec3)>,
     /// Per workgroup, whether any of its receivers has a glossy lobe.
     glossy_groups: Vec<bool>,
+    /// Per workgroup, whether any of its receivers' samples has a surface
+    /// near.
+    junction_groups: Vec<bool>,
     list_workgroups: bool,
     workgroups_run: GatherWorkgroups,
     receivers: usize,
@@ -292,6 +315,7 @@ impl TexelGather {
             groups: Buffer::new(device, memory.groups.buffer_desc())?,
             boxes: workgroup_boxes(&texels.receivers.samples, texels.receivers.len()),
             glossy_groups: glossy_workgroups(texels),
+            junction_groups: junction_workgroups(texels),
             list_workgroups,
             workgroups_run: GatherWorkgroups::default(),
             receivers: texels.receivers.len(),
@@ -318,10 +342,19 @@ impl TexelGather {
         node_reads: (u32, u32),
     ) -> Result<()> {
         let splits = self.splits_transfer();
+        let splits_junctions = self.splits_junctions();
         let plain = |bits: u32| bits & !shared::MODE_FLAG_GLOSSY;
         let kinds = pass_modes.map(|mode| mode & shared::SPECIALIZED_MODE_BITS);
-        let kinds: Vec<u32> =
-            kinds.flat_map(|bits| if splits { vec![bits, plain(bits)] } else { vec![bits] }).collect();
+        let kinds = kinds.flat_map(|bits| if splits { vec![bits, plain(bits)] } else { vec![bits] });
+        let kinds: Vec<u32> = kinds
+            .flat_map(|bits| {
+                if splits_junctions && bits & shared::MODE_MASK == shared::MODE_SAMPLE {
+                    vec![bits, bits | shared::MODE_FLAG_NO_JUNCTIONS]
+                } else {
+                    vec![bits]
+                }
+            })
+            .collect();
         for bits in kinds {
             if self.pipelines.iter().all(|p| p.0 != bits) {
                 let constants = [(shared::SPECIALIZATION_BUNDLE_MODE, bits), node_reads];
@@ -356,6 +389,7 @@ impl TexelGather {
         let mut list = Vec::new();
         let mut runs = Vec::with_capacity(pushes.len());
         let splits_transfer = self.splits_transfer();
+        let splits_junctions = self.splits_junctions();
         for (slot, push) in pushes.iter().enumerate() {
             let mode = push.mode & shared::MODE_MASK;
             let tiled = push.tile_extent.iter().any(|&e| e < push.virtual_resolution);
@@ -363,9 +397,10 @@ impl TexelGather {
             let by_face = self.list_workgroups && mode == shared::MODE_POINT_FACE;
             let transfer = mode == shared::MODE_SAMPLE && push.mode & shared::MODE_FLAG_GLOSSY != 0;
             let by_lobe = splits_transfer && transfer;
+            let by_junction = splits_junctions && mode == shared::MODE_SAMPLE;
             let first = slot as u32 * all;
-            let pass_runs = if !(by_tile || by_face || by_lobe) || first + all > capacity {
-                vec![GroupRun { region: None, plain: false }]
+            let pass_runs = if !(by_tile || by_face || by_lobe || by_junction) || first + all > capacity {
+                vec![GroupRun { region: None, plain: false, no_junctions: false }]
             } else {
                 list.resize(first as usize, 0);
                 // Two pixels: the search's one, and one for rounding.
@@ -373,14 +408,19 @@ impl TexelGather {
                     let group_box = self.boxes[g as usize];
                     (!by_tile || box_near_tile(push, group_box, 2.0)) && (!by_face || box_in_cube_face(push, group_box))
                 };
-                let kinds: &[bool] = if by_lobe { &[true, false] } else { &[false] };
+                let lobes: &[bool] = if by_lobe { &[true, false] } else { &[false] };
+                let junctions: &[bool] = if by_junction { &[true, false] } else { &[false] };
+                let kinds =
+                    lobes.iter().flat_map(|&plain| junctions.iter().map(move |&no_junctions| (plain, no_junctions)));
                 kinds
-                    .iter()
-                    .map(|&plain| {
+                    .map(|(plain, no_junctions)| {
                         let start = list.len() as u32;
-                        let kind = |g: u32| !by_lobe || self.glossy_groups[g as usize] != plain;
+                        let kind = |g: u32| {
+                            (!by_lobe || self.glossy_groups[g as usize] != plain)
+                                && (!by_junction || self.junction_groups[g as usize] != no_junctions)
+                        };
                         list.extend((0..all).filter(|&g| near(g) && kind(g)));
-                        GroupRun { region: Some((start, list.len() as u32 - start)), plain }
+                        GroupRun { region: Some((start, list.len() as u32 - start)), plain, no_junctions }
                     })
                     .collect()
             };
@@ -406,6 +446,13 @@ impl TexelGather {
         self.list_workgroups && self.glossy_groups.contains(&false) && self.glossy_groups.contains(&true)
     }
 
+    /// Whether direction passes run the workgroups without a sample that
+    /// has a surface near apart, with the pipeline built without the
+    /// junctions' code.
+    fn splits_junctions(&self) -> bool {
+        self.list_workgroups && self.junction_groups.contains(&false) && self.junction_groups.contains(&true)
+    }
+
     /// Workgroups the passes so far ran.
     pub fn workgroups_run(&self) -> GatherWorkgroups {
         self.workgroups_run
@@ -423,6 +470,7 @@ impl TexelGather {
     ) {
         for run in runs {
             let mode = if run.plain { push.mode & !shared::MODE_FLAG_GLOSSY } else { push.mode };
+            let mode = if run.no_junctions { mode | shared::MODE_FLAG_NO_JUNCTIONS } else { mode };
             match run.region {
                 Some((_, 0)) => {}
                 Some((first, count)) => {

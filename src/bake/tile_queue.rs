@@ -9,9 +9,13 @@
 //! nodes than the pool holds gathered nothing (the shaders check), so it is
 //! split into smaller tiles of the same screen and put back at the front
 //! of the queue. Tiles keep the whole-screen viewport, so they rasterize
-//! exactly the rays the untiled pass would: the result does not depend on
-//! the pool size or the tiling. Only a single ray that overflows the pool
-//! is an error.
+//! exactly the rays the untiled pass would, and each also the rays one
+//! beside its edges that are not its window's (its apron,
+//! [`BundlePush::with_apron_within`]), so that a receiver the tile gathers
+//! reads every list around the ray it takes: the result does not depend on
+//! the pool size or the tiling. A pass's fragments per direction count its
+//! tile's alone; the pool holds the apron's too. Only a single ray that
+//! overflows the pool is an error.
 //!
 //! With a [`FragmentPredictor`], tiles are split before they are rendered
 //! where their predicted fragments exceed
@@ -75,6 +79,15 @@ impl TilePass {
     }
 }
 
+/// What one tile pass appended to the pool: every fragment, and of them
+/// those of its apron (duplicates of the rays beside its edges, which the
+/// passes of the tiles there append too).
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct PassFragments {
+    pub all: u64,
+    pub apron: u64,
+}
+
 /// Counts over every bundle pass of a bake.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct PassCounts {
@@ -125,14 +138,14 @@ pub struct TileQueue {
 
 impl TileQueue {
     /// Runs every template as the tile passes of its window, `trace`
-    /// recording and submitting a batch and returning each pass's fragment
-    /// count, and redoes overflowed tiles split smaller;
+    /// recording and submitting a batch and returning what each pass
+    /// appended, and redoes overflowed tiles split smaller;
     /// `done(template, fragments)` hears when all of a template's tiles
     /// have gathered.
     pub fn run(
         &mut self,
         templates: &[BundlePush],
-        trace: &mut dyn FnMut(&[BundlePush]) -> Result<Vec<u64>>,
+        trace: &mut dyn FnMut(&[BundlePush]) -> Result<Vec<PassFragments>>,
         done: &mut dyn FnMut(usize, u64),
     ) -> Result<()> {
         let side = self.side;
@@ -161,15 +174,15 @@ impl TileQueue {
             let batch: Vec<TilePass> = queue.drain(..take).collect();
             let pushes: Vec<BundlePush> = batch
                 .iter()
-                .map(|tile| BundlePush {
-                    tile_origin: tile.origin,
-                    tile_extent: tile.extent,
-                    ..templates[tile.template]
+                .map(|tile| {
+                    let template = &templates[tile.template];
+                    BundlePush { tile_origin: tile.origin, tile_extent: tile.extent, ..*template }
+                        .with_apron_within(template)
                 })
                 .collect();
             let pass_counts = trace(&pushes)?;
             self.counts.bundle_passes += batch.len() as u64;
-            for (tile, &count) in batch.iter().zip(&pass_counts).rev() {
+            for (tile, &PassFragments { all: count, apron }) in batch.iter().zip(&pass_counts).rev() {
                 if count > self.capacity {
                     self.counts.overflowed_passes += 1;
                     if tile.extent == [1, 1] {
@@ -192,7 +205,7 @@ impl TileQueue {
                     continue;
                 }
                 self.counts.peak_pass_fragments = self.counts.peak_pass_fragments.max(count);
-                fragments[tile.template] += count;
+                fragments[tile.template] += count - apron;
                 pending[tile.template] -= 1;
                 if pending[tile.template] == 0 {
                     if let Some(grid) = &predictions[tile.template] {

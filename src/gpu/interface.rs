@@ -201,6 +201,36 @@ pub struct BundlePush {
     pub mode: u32,
 }
 
+impl BundlePush {
+    /// This pass's tile with one ray of apron beside each of its edges
+    /// that is not the edge of `window` (its template's tile: the whole
+    /// screen, or a split bake's window), flagged in `mode`
+    /// (`MODE_FLAG_APRON_*` in `glsl/shared.glsl`).
+    pub fn with_apron_within(self, window: &BundlePush) -> BundlePush {
+        let (origin, extent) = (self.tile_origin, self.tile_extent);
+        let end = |o: [u32; 2], e: [u32; 2], k: usize| o[k] + e[k];
+        let flags = [
+            (origin[0] > window.tile_origin[0], shared::MODE_FLAG_APRON_LOW_X),
+            (end(origin, extent, 0) < end(window.tile_origin, window.tile_extent, 0), shared::MODE_FLAG_APRON_HIGH_X),
+            (origin[1] > window.tile_origin[1], shared::MODE_FLAG_APRON_LOW_Y),
+            (end(origin, extent, 1) < end(window.tile_origin, window.tile_extent, 1), shared::MODE_FLAG_APRON_HIGH_Y),
+        ];
+        let apron = flags.iter().filter(|f| f.0).fold(0, |bits, f| bits | f.1);
+        BundlePush { mode: self.mode | apron, ..self }
+    }
+
+    /// The rectangle this pass rasterizes and keeps lists for: its tile
+    /// and apron (`raster_origin`, `raster_extent` in `glsl/shared.glsl`).
+    pub fn raster_rect(&self) -> ([u32; 2], [u32; 2]) {
+        let flag = |bit: u32| u32::from(self.mode & bit != 0);
+        let low = [flag(shared::MODE_FLAG_APRON_LOW_X), flag(shared::MODE_FLAG_APRON_LOW_Y)];
+        let high = [flag(shared::MODE_FLAG_APRON_HIGH_X), flag(shared::MODE_FLAG_APRON_HIGH_Y)];
+        let origin = [self.tile_origin[0] - low[0], self.tile_origin[1] - low[1]];
+        let extent = [self.tile_extent[0] + low[0] + high[0], self.tile_extent[1] + low[1] + high[1]];
+        (origin, extent)
+    }
+}
+
 /// A vertex of the preview renderer.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -566,7 +596,10 @@ mod tests {
         }
         assert_eq!(
             shared::SPECIALIZED_MODE_BITS,
-            shared::MODE_MASK | shared::MODE_FLAG_DIRECTIONAL | shared::MODE_FLAG_GLOSSY
+            shared::MODE_MASK
+                | shared::MODE_FLAG_DIRECTIONAL
+                | shared::MODE_FLAG_GLOSSY
+                | shared::MODE_FLAG_NO_JUNCTIONS
         );
     }
 }
