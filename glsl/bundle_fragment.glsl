@@ -132,8 +132,7 @@ void main() {
         | (gl_FrontFacing ? 0u : NODE_BACK_FACING_BIT);
 
     uint index = reserve_node();
-    if (any(lessThan(uvec2(gl_FragCoord.xy), bundle.tile_origin))
-        || any(greaterThanEqual(uvec2(gl_FragCoord.xy), bundle.tile_origin + bundle.tile_extent))) {
+    if (!in_tile(uvec2(gl_FragCoord.xy))) {
         atomicAdd(apron_fragment_count, 1u);
     }
     if (index >= bundle.node_capacity) {

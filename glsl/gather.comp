@@ -274,27 +274,8 @@ ListHit limiting_surface_hit(ListHit hit, vec3 view, uvec2 hit_pixel, vec3 ng, v
         return hit;
     }
     float expected = sample_depth + best_along * depth_scale;
-    uint low = quantize_depth(expected - tolerance);
-    uint high = quantize_depth(expected + tolerance);
-    uint target = quantize_depth(expected);
-    ListHit found = ListHit(false, 0u, 0u);
-    uint found_gap = 0xffffffffu;
-    uint node_index = head;
-    while (node_index != LIST_END) {
-        FragmentNode node = fragment_node(node_index);
-        node_index = node.next;
-        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
-        bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
-        bool faces_ray = (along_d ? !back_facing_along_d : back_facing_along_d) || (node.key & NODE_TWO_SIDED_BIT) != 0u;
-        if (!faces_ray || node_depth < low || node_depth > high) {
-            continue;
-        }
-        uint gap = node_depth > target ? node_depth - target : target - node_depth;
-        if (gap < found_gap || (gap == found_gap && node.radiance < found.radiance)) {
-            found_gap = gap;
-            found = ListHit(true, node.key, node.radiance);
-        }
-    }
+    ListHit found = fragment_at_depth(head, along_d, quantize_depth(expected), quantize_depth(expected - tolerance),
+                                      quantize_depth(expected + tolerance));
     return found.found ? found : hit;
 }
 

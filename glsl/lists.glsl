@@ -40,8 +40,7 @@ bool pass_overflowed() {
 // The list head of `virtual_pixel` in this pass's tile, or false when the
 // pixel belongs to another tile's pass.
 bool tile_pixel(uvec2 virtual_pixel, out uint head) {
-    if (any(lessThan(virtual_pixel, bundle.tile_origin))
-        || any(greaterThanEqual(virtual_pixel, bundle.tile_origin + bundle.tile_extent))) {
+    if (!in_tile(virtual_pixel)) {
         return false;
     }
     uvec2 pixel = virtual_pixel - raster_origin();
@@ -70,6 +69,13 @@ struct ListHit {
     uint radiance;
 };
 
+// Whether a fragment (its node's key) faces a ray along +axis_d (along_d)
+// or against it, or is two-sided: what the ray meets of it is its front.
+bool faces_ray(uint key, bool along_d) {
+    bool back_facing_along_d = (key & NODE_BACK_FACING_BIT) != 0u;
+    return (along_d ? !back_facing_along_d : back_facing_along_d) || (key & NODE_TWO_SIDED_BIT) != 0u;
+}
+
 // Whether `virtual_pixel` lies in this pass's tile or one pixel beside it:
 // a receiver whose own pixel does not can take none of the 3 × 3 around
 // it from this pass, and leaves before searching them (with tiles, most
@@ -93,9 +99,7 @@ ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bo
         FragmentNode node = fragment_node(node_index);
         node_index = node.next;
         uint node_depth = node.key >> NODE_DEPTH_SHIFT;
-        bool back_facing_along_d = (node.key & NODE_BACK_FACING_BIT) != 0u;
-        bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
-        uint bound = front_to_ray || (node.key & NODE_TWO_SIDED_BIT) != 0u ? front_bound : back_bound;
+        uint bound = faces_ray(node.key, along_d) ? front_bound : back_bound;
         bool ahead = along_d ? node_depth > bound : node_depth < bound;
         if (!ahead) {
             continue;
@@ -110,6 +114,30 @@ ListHit nearest_fragment(uint head, bool along_d, uint front_bound, uint back_bo
     return hit;
 }
 
+// The fragment of a list facing a ray along +axis_d (along_d) or against
+// it whose depth lies nearest `target`, within low..high (quantized
+// depths), ties broken by the radiance word as in nearest_fragment; none
+// where no fragment does.
+ListHit fragment_at_depth(uint head, bool along_d, uint target, uint low, uint high) {
+    ListHit found = ListHit(false, 0u, 0u);
+    uint found_gap = 0xffffffffu;
+    uint node_index = head;
+    while (node_index != LIST_END) {
+        FragmentNode node = fragment_node(node_index);
+        node_index = node.next;
+        uint node_depth = node.key >> NODE_DEPTH_SHIFT;
+        if (!faces_ray(node.key, along_d) || node_depth < low || node_depth > high) {
+            continue;
+        }
+        uint gap = node_depth > target ? node_depth - target : target - node_depth;
+        if (gap < found_gap || (gap == found_gap && node.radiance < found.radiance)) {
+            found_gap = gap;
+            found = ListHit(true, node.key, node.radiance);
+        }
+    }
+    return found;
+}
+
 // The radiance a ray meets: the sky of this direction if it escapes, the
 // fragment's if it faces the ray (or is two-sided), and nothing from the
 // back of a one-sided surface, which counts as a back-face hit.
@@ -117,9 +145,7 @@ vec3 hit_radiance(ListHit hit, bool along_d, inout float back_face_hits) {
     if (!hit.found) {
         return sky_radiance[2u * bundle.direction_index + (along_d ? 0u : 1u)].rgb;
     }
-    bool back_facing_along_d = (hit.key & NODE_BACK_FACING_BIT) != 0u;
-    bool front_to_ray = along_d ? !back_facing_along_d : back_facing_along_d;
-    if (front_to_ray || (hit.key & NODE_TWO_SIDED_BIT) != 0u) {
+    if (faces_ray(hit.key, along_d)) {
         return unpack_rgb9e5(hit.radiance);
     }
     back_face_hits += 1.0;

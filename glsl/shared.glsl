@@ -344,19 +344,32 @@ layout(push_constant) uniform BundlePush {
     uint mode;
 } bundle;
 
+// The rays of apron a tile pass rasterizes before its tile (low) and after
+// it (high), along screen x and y (MODE_FLAG_APRON_*).
+uvec2 apron_low() {
+    return uvec2((bundle.mode & MODE_FLAG_APRON_LOW_X) != 0u ? 1u : 0u,
+                 (bundle.mode & MODE_FLAG_APRON_LOW_Y) != 0u ? 1u : 0u);
+}
+
+uvec2 apron_high() {
+    return uvec2((bundle.mode & MODE_FLAG_APRON_HIGH_X) != 0u ? 1u : 0u,
+                 (bundle.mode & MODE_FLAG_APRON_HIGH_Y) != 0u ? 1u : 0u);
+}
+
 // The rectangle of the virtual screen a tile pass rasterizes and keeps
-// lists for: its tile with its apron (MODE_FLAG_APRON_*).
+// lists for: its tile with its apron.
 uvec2 raster_origin() {
-    uint mode = bundle.mode;
-    return bundle.tile_origin - uvec2((mode & MODE_FLAG_APRON_LOW_X) != 0u ? 1u : 0u,
-                                      (mode & MODE_FLAG_APRON_LOW_Y) != 0u ? 1u : 0u);
+    return bundle.tile_origin - apron_low();
 }
 
 uvec2 raster_extent() {
-    uint mode = bundle.mode;
-    uvec2 low = uvec2((mode & MODE_FLAG_APRON_LOW_X) != 0u ? 1u : 0u, (mode & MODE_FLAG_APRON_LOW_Y) != 0u ? 1u : 0u);
-    uvec2 high = uvec2((mode & MODE_FLAG_APRON_HIGH_X) != 0u ? 1u : 0u, (mode & MODE_FLAG_APRON_HIGH_Y) != 0u ? 1u : 0u);
-    return bundle.tile_extent + low + high;
+    return bundle.tile_extent + apron_low() + apron_high();
+}
+
+// Whether `virtual_pixel` lies in this pass's tile (not its apron).
+bool in_tile(uvec2 virtual_pixel) {
+    return all(greaterThanEqual(virtual_pixel, bundle.tile_origin))
+        && all(lessThan(virtual_pixel, bundle.tile_origin + bundle.tile_extent));
 }
 
 #ifdef SPECIALIZED_BUNDLE_MODE

@@ -256,8 +256,12 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
         });
         let distances = hits.each_ref().map(|hit| hit.as_ref().map(|h| (h.point - origin).length()));
         let found = clearance(&directions, &distances, n, MIN_CLEARANCE * texel)?;
-        let nearest =
-            hits.iter().flatten().min_by(|a, b| (a.point - origin).length().total_cmp(&(b.point - origin).length()))?;
+        let nearest = hits
+            .iter()
+            .zip(&distances)
+            .filter_map(|(hit, distance)| Some((hit.as_ref()?, (*distance)?)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?
+            .0;
         let toward = Vec3::from_slice(&found.edge[..3]);
         let surface = limiting_surface(bvh, n, toward, nearest.point, nearest.triangle, texel);
         Some(Clearance { edge: with_limiting_surface(found.edge, n, surface), ..found })

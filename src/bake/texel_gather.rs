@@ -181,6 +181,12 @@ fn glossy_workgroups(texels: &TexelData) -> Vec<bool> {
     lobes[..texels.receivers.len()].chunks(shared::GATHER_WORKGROUP_SIZE as usize).map(glossy).collect()
 }
 
+/// Whether some workgroups are of a kind and some are not: only then do
+/// its passes list the two apart.
+fn mixed(kinds: &[bool]) -> bool {
+    kinds.contains(&false) && kinds.contains(&true)
+}
+
 /// Per workgroup, whether any of its receivers' samples has a surface
 /// near (an edge clearance, `TexelSample::edge`).
 fn junction_workgroups(texels: &TexelData) -> Vec<bool> {
@@ -443,14 +449,14 @@ impl TexelGather {
     /// Whether transfer passes run the workgroups without a glossy
     /// receiver apart, with the pipeline built without the transfer.
     fn splits_transfer(&self) -> bool {
-        self.list_workgroups && self.glossy_groups.contains(&false) && self.glossy_groups.contains(&true)
+        self.list_workgroups && mixed(&self.glossy_groups)
     }
 
     /// Whether direction passes run the workgroups without a sample that
     /// has a surface near apart, with the pipeline built without the
     /// junctions' code.
     fn splits_junctions(&self) -> bool {
-        self.list_workgroups && self.junction_groups.contains(&false) && self.junction_groups.contains(&true)
+        self.list_workgroups && mixed(&self.junction_groups)
     }
 
     /// Workgroups the passes so far ran.
