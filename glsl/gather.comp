@@ -411,7 +411,7 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
 vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments moments) {
     moments = no_moments();
     vec3 rel = s.position.xyz - bundle.center_radius.xyz;
-    if (cube_face(rel) != face) {
+    if (light_cube_face(light, rel) != face) {
         return vec3(-1.0);
     }
     vec3 to_light = -normalize(rel);

@@ -8,7 +8,17 @@ layout(set = 0, binding = BINDING_LIGHTS) uniform samplerBuffer light_texels;
 LightParams light_params(uint light) {
     int t = int(light) * (LIGHT_BYTES / 16);
     return LightParams(texelFetch(light_texels, t), texelFetch(light_texels, t + 1), texelFetch(light_texels, t + 2),
-                       texelFetch(light_texels, t + 3), texelFetch(light_texels, t + 4), texelFetch(light_texels, t + 5));
+                       texelFetch(light_texels, t + 3), texelFetch(light_texels, t + 4), texelFetch(light_texels, t + 5),
+                       texelFetch(light_texels, t + 6), texelFetch(light_texels, t + 7));
+}
+
+// The face of the light's cube that the offset `rel` from it falls in
+// (cube_face in its turned frame). Every face pass of the cube computes
+// the same frame from the same words, so each point lies in one face.
+uint light_cube_face(LightParams light, vec3 rel) {
+    vec3 x = light.cube_x.xyz;
+    vec3 y = light.cube_y.xyz;
+    return cube_face(vec3(dot(rel, x), dot(rel, y), dot(rel, cross(x, y))));
 }
 
 // The glTF KHR_lights_punctual falloff at `to_point` from the light:

@@ -48,7 +48,8 @@ void gather_directional(uint probe, vec3 view) {
 
 void gather_point_face(uint probe, vec3 view) {
     vec3 rel = probe_positions[probe].xyz - bundle.center_radius.xyz;
-    if (cube_face(rel) != bundle.direction_index % 6u) {
+    LightParams light = light_params(bundle.direction_index / 6u);
+    if (light_cube_face(light, rel) != bundle.direction_index % 6u) {
         return;
     }
     uint head;
@@ -56,7 +57,6 @@ void gather_point_face(uint probe, vec3 view) {
         return;
     }
     if (!occluded_from_point(head, quantize_depth(point_face_depth(view.z) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
-        LightParams light = light_params(bundle.direction_index / 6u);
         add_light(probe, -normalize(rel), light.intensity_cos_inner.rgb * bundle.light.rgb * point_light_falloff(light, rel));
     }
 }

@@ -71,7 +71,7 @@
 // first one's w counts back-face hits.
 #define SH_COEFFICIENTS 9
 #define PROBE_ACCUMULATOR_BYTES 144
-#define LIGHT_BYTES 96
+#define LIGHT_BYTES 128
 // An emitter sample that carries at most 1/this of its patch's light
 // lights one footprint sample of each texel, in turn; others light all.
 #define ROTATED_EMITTER_SAMPLES 4
@@ -313,6 +313,10 @@ struct LightParams {
     vec4 emitter_corner_weight;
     vec4 emitter_corner_area;
     vec4 emitter_corner;
+    // The axes x and y of this cube of the light's passes (z = x × y),
+    // turned (src/bake/lights.rs, LightCube); w unused.
+    vec4 cube_x;
+    vec4 cube_y;
 };
 
 struct TexelSample {

@@ -119,6 +119,33 @@ pub fn bundle_frames(directions: &[Vec3], seed: u64, pass: u32) -> Vec<BundleFra
         .collect()
 }
 
+/// The turns of the `count` cubes of point light `light` (its index in
+/// the lights buffer) in a bake seeded with `seed`: uniform over all
+/// rotations, or, with `about` (an emitter sample's surface normal), about
+/// the cube axis nearest it alone, so that one face still looks straight
+/// out of the surface and the faces behind it stay wholly behind it.
+/// Reproducible, and independent of the directions' draws.
+pub fn light_cube_rotations(count: u32, seed: u64, light: u32, about: Option<Vec3>) -> Vec<Quat> {
+    let mut rng =
+        Pcg64::seed_from_u64(seed.rotate_left(17) ^ (u64::from(light) + 1).wrapping_mul(0xA24B_AED4_963E_E407));
+    let axis = |n: Vec3| {
+        let a = n.abs();
+        if a.x >= a.y && a.x >= a.z {
+            Vec3::X
+        } else if a.y >= a.z {
+            Vec3::Y
+        } else {
+            Vec3::Z
+        }
+    };
+    (0..count)
+        .map(|_| match about {
+            Some(normal) => Quat::from_axis_angle(axis(normal), std::f32::consts::TAU * rng.random::<f32>()),
+            None => random_rotation(&mut rng),
+        })
+        .collect()
+}
+
 /// The frames of a fixed grid: every bundle at its [`screen_basis`] with
 /// no offset, so its rays keep one phase relative to the scene (the grid
 /// before the frames were drawn; `--grid-jitter off` reproduces it for

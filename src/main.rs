@@ -248,8 +248,10 @@ struct BakeArgs {
     node_texels: Switch,
     /// `on`: every bundle's ray grid is turned about its direction and
     /// offset by a random fraction of a ray spacing, so its aliasing with
-    /// the geometry averages out into noise; `off`: fixed grids, which
-    /// print moiré (to compare; reported in bake.json as `jittered_grids`).
+    /// the geometry averages out into noise, and every point light's cubes
+    /// are turned; `off`: fixed grids, which print moiré, and one square
+    /// cube per point light (to compare; reported in bake.json as
+    /// `jittered_grids`).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     grid_jitter: Switch,
     /// `on`: a tile pass runs only the gather workgroups whose receivers
@@ -298,6 +300,11 @@ struct BakeArgs {
     /// that shadow edges are antialiased.
     #[arg(long, default_value_t = bake_defaults().sun_samples)]
     sun_samples: u32,
+    /// Cubes of light passes per point or spot light: each is turned by
+    /// its own random rotation and carries its share of the light, so that
+    /// shadow edges are antialiased. Each costs six passes.
+    #[arg(long, default_value_t = bake_defaults().point_light_samples)]
+    point_light_samples: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least four per patch (an emitter merged into patches takes
     /// four times its share): their direct light then comes from light
@@ -703,6 +710,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
             .collect(),
         sun_angle: args.sun_angle,
         sun_samples: args.sun_samples,
+        point_light_samples: args.point_light_samples,
         emitter_samples: args.emitter_samples,
         bounce_light_samples: args.bounce_light_samples,
         split_direct: args.split_direct,

@@ -43,15 +43,21 @@ fn texels_of(output: &BakeOutput, l: u32) -> Vec<(usize, Vec3, Vec3)> {
 const HALF: f32 = 0.25;
 const HEIGHT: f32 = 0.5;
 
-/// A 4 m floor with a box (without lightmap) standing on its middle.
-fn floor_with_a_box(name: &str) -> Scene {
+/// A 4 m floor with a box (without lightmap) standing on its middle, and
+/// `lights`.
+fn floor_with_a_box_lit(name: &str, lights: &[LightSpec]) -> Scene {
     let mut meshes = vec![floor(4.0)];
     meshes.extend(
         solid_box("box_", Vec3::new(-HALF, 0.0, -HALF), Vec3::new(HALF, HEIGHT, HALF), MaterialSpec::diffuse(0.5))
             .into_iter()
             .map(MeshSpec::without_lightmap),
     );
-    Scene::load(&write_gltf(&test_dir(name), name, &meshes), 1).unwrap()
+    Scene::load(&write_gltf_with_lights(&test_dir(name), name, &meshes, lights), 1).unwrap()
+}
+
+/// [`floor_with_a_box_lit`] without lights of its own.
+fn floor_with_a_box(name: &str) -> Scene {
+    floor_with_a_box_lit(name, &[])
 }
 
 #[test]
@@ -223,4 +229,71 @@ fn sixteen_shifted_sun_bundles_antialias_a_shadow_edge() {
     );
     assert!(sixteen.1 < 0.8 * one.1, "one {one:?}, sixteen {sixteen:?}");
     assert!(sixteen.0.abs() < 0.06, "{sixteen:?}");
+}
+
+/// The mean and RMS difference from `exact` of `output` at the edge
+/// texels of `exact`'s shadows on lightmap `l`: those with both shadow
+/// (under 5% of the most lit) and light among their 3 × 3; each
+/// difference over the most lit E beside it. Also how many there are.
+fn shadow_edge_error(exact: &BakeOutput, output: &BakeOutput, l: u32) -> (f32, f32, usize) {
+    let mut grid = std::collections::HashMap::new();
+    for (r, kind) in exact.texels.receivers.kinds.iter().enumerate() {
+        if let ReceiverKind::Texel { lightmap, x, y } = *kind {
+            if lightmap == l && !exact.resolved.invalid[r] {
+                grid.insert((x as i32, y as i32), (r, exact.resolved.irradiance[r].x));
+            }
+        }
+    }
+    let differences: Vec<f32> = grid
+        .iter()
+        .filter_map(|(&(x, y), &(r, e))| {
+            let around = (-1..=1).flat_map(|i| (-1..=1).map(move |j| (x + i, y + j)));
+            let around: Vec<f32> = around.filter_map(|k| grid.get(&k)).map(|t| t.1).collect();
+            let lit = around.iter().copied().fold(0.0, f32::max);
+            let edge = lit > 0.0 && around.iter().any(|&a| a < 0.05 * lit);
+            edge.then(|| (output.resolved.irradiance[r].x - e) / lit)
+        })
+        .collect();
+    let n = differences.len() as f32;
+    let mean = differences.iter().sum::<f32>() / n;
+    let rms = (differences.iter().map(|d| d * d).sum::<f32>() / n).sqrt();
+    (mean, rms, differences.len())
+}
+
+#[test]
+fn turned_point_light_cubes_antialias_its_shadow_edges() {
+    // A point light over the box: without turns its cubes' pixel grids
+    // lie square to the box's edges, so that every sample along an edge
+    // quantizes its shadow test alike, and a whole row of texels can read
+    // one wrong value. Where a row's samples lie against the edge depends
+    // on the light's position: the errors are pooled over seven of them.
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bounces = Some(0);
+    settings.sky = Vec3::ZERO;
+    settings.layout.fixed_resolution = Some(64);
+    settings.rays_per_texel = Some(2.0);
+    let square_settings = BakeSettings { jittered_grids: false, ..settings.clone() };
+    let (mut square, mut turned, mut edges) = ((0.0, 0.0), (0.0, 0.0), 0);
+    for k in 0..7 {
+        let light = point_light(10.0, Vec3::new(0.1 + 0.0037 * k as f32, 1.5, 0.2 + 0.0029 * k as f32));
+        let scene = floor_with_a_box_lit(&format!("point_edge_{k}"), &[light]);
+        let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+        let pool = |sum: &mut (f32, f32), (mean, rms, n): (f32, f32, usize)| {
+            sum.0 += mean * n as f32;
+            sum.1 += rms * rms * n as f32;
+            n
+        };
+        edges += pool(&mut square, shadow_edge_error(&exact, &bake_checked(&scene, &square_settings), 0));
+        pool(&mut turned, shadow_edge_error(&exact, &bake_checked(&scene, &settings), 0));
+    }
+    let pooled = |(sum, squares): (f32, f32)| (sum / edges as f32, (squares / edges as f32).sqrt());
+    let (square, turned) = (pooled(square), pooled(turned));
+    println!(
+        "{edges} edge texels, over the lit E: one square cube {:+.4} in the mean, {:.4} RMS; {} turned cubes {:+.4}, {:.4}",
+        square.0, square.1, settings.point_light_samples, turned.0, turned.1
+    );
+    assert!(edges > 300, "{edges} edge texels");
+    assert!(turned.1 < 0.6 * square.1, "square {square:?}, turned {turned:?}");
+    assert!(turned.0.abs() < 0.02, "{turned:?}");
 }

@@ -21,7 +21,7 @@ use crate::bake::bounce_lights::reserved_samples;
 use crate::bake::far_rays::FarRays;
 use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
-use crate::bake::lights::{light_params, light_templates, point_lights};
+use crate::bake::lights::{light_cubes, light_params, light_templates};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
 use crate::bake::resolve::{DirectLight, PassSums};
@@ -311,10 +311,17 @@ pub struct BundleTracer<'a> {
     settings: &'a BakeSettings,
 }
 
-/// The point lights the lights buffer has room for: the bake's, and the
-/// samples of lit surfaces it may add (`bounce_lights.rs`).
+/// The point-light cubes the lights buffer has room for: the bake's
+/// lights', and those of the samples of lit surfaces it may add
+/// (`bounce_lights.rs`, one cube each).
 fn light_room(texels: &TexelData, lights: &[PunctualLight], settings: &BakeSettings) -> usize {
-    point_lights(lights).len() + reserved_samples(settings, lights, texels) as usize
+    light_cubes(lights, settings, 0).len() + reserved_samples(settings, lights, texels) as usize
+}
+
+/// The lights buffer's words for the cubes of `lights`, the first of them
+/// its `first`-th light.
+fn lights_buffer_params(lights: &[PunctualLight], settings: &BakeSettings, first: usize) -> Vec<LightParams> {
+    light_cubes(lights, settings, first).iter().map(|(light, cube)| light_params(light, cube)).collect()
 }
 
 /// The memory plan of a bundle bake of `texels`, without touching a device.
@@ -337,7 +344,7 @@ impl<'a> BundleTracer<'a> {
         screen: BundleScreen,
         settings: &'a BakeSettings,
     ) -> Result<Self> {
-        let light_params: Vec<LightParams> = point_lights(lights).into_iter().map(light_params).collect();
+        let light_params = lights_buffer_params(lights, settings, 0);
         let lobes = texels.glossy_lobes.as_deref();
         let memory = BundleBakeMemory::new(texels, light_room(texels, lights, settings), &screen, settings, lobes);
         let plan = memory.plan();
@@ -458,7 +465,7 @@ impl<'a> BundleTracer<'a> {
         });
         // Every sun bundle gets its own turn and sub-ray offset of the ray
         // grid (lights.rs), drawn apart from the passes' frames.
-        let light_templates = light_templates(lights, texels, settings, light_template);
+        let light_templates = light_templates(lights, texels, settings, light_template, 0);
         let sun_axes: Vec<Vec3> = light_templates
             .iter()
             .filter(|t| t.mode & shared::MODE_MASK == shared::MODE_DIRECTIONAL)
@@ -569,15 +576,12 @@ impl Tracer for BundleTracer<'_> {
         let receivers = self.gpu.texel_gather.receivers();
         let start = Instant::now();
         let before = self.gpu.texel_gather.direct_light(&mut self.gpu.submitter)?;
-        let first = self.light_params.len();
-        self.light_params.extend(point_lights(lights).into_iter().map(light_params));
-        self.gpu.resources.upload_lights(&mut self.gpu.submitter, &self.light_params)?;
         // Point-light faces name their light by index: these follow the
         // bake's own.
-        let added: Vec<BundlePush> = light_templates(lights, texels, self.settings, self.light_template)
-            .into_iter()
-            .map(|t| BundlePush { direction_index: t.direction_index + 6 * first as u32, ..t })
-            .collect();
+        let first = self.light_params.len();
+        self.light_params.extend(lights_buffer_params(lights, self.settings, first));
+        self.gpu.resources.upload_lights(&mut self.gpu.submitter, &self.light_params)?;
+        let added = light_templates(lights, texels, self.settings, self.light_template, first);
         let node_reads = self.gpu.resources.node_reads_constant();
         self.gpu.texel_gather.build_pipelines(
             &self.device,

@@ -8,18 +8,24 @@
 //! grids (antialiased) rather than the steps of one. The CPU tracer's
 //! shadow rays start at the samples themselves, so a sharp sun takes one
 //! ray there. Point and spot lights are
-//! six perspective bundles each, one per cube face from the light;
-//! emitter samples ([`crate::bake::emitters`]) are too, less the faces
-//! wholly behind their surface. The
-//! ray-bundle tracer turns these into pass templates ([`light_templates`]);
-//! the CPU tracer casts shadow rays along the same cone directions.
+//! cubes of six perspective bundles, one per face from the light:
+//! `point_light_samples` cubes each, every one turned by its own random
+//! rotation and carrying its share of the intensity, so that a hard
+//! shadow edge is the average of that many ray grids rather than the
+//! steps of one grid held square to the scene's axes ([`light_cubes`]).
+//! Emitter samples ([`crate::bake::emitters`]) are one cube each, turned
+//! about the cube axis nearest their surface's normal (their many
+//! positions already spread the grids), less the faces wholly behind
+//! their surface. The ray-bundle tracer turns these into pass templates
+//! ([`light_templates`]); the CPU tracer casts shadow rays along the same
+//! cone directions, and to the point lights themselves.
 
-use glam::{Vec2, Vec3};
+use glam::{Quat, Vec2, Vec3};
 
 use crate::bake::screen::windowed_to;
 use crate::bake::settings::BakeSettings;
 use crate::bake::texels::TexelData;
-use crate::directions::{cone_directions, screen_basis};
+use crate::directions::{cone_directions, light_cube_rotations, screen_basis};
 use crate::gpu::interface::{BundlePush, LightParams};
 use crate::gpu::shared;
 use crate::scene::{EmitterPatch, LightKind, PunctualLight, Scene};
@@ -118,16 +124,84 @@ pub fn triangle_irradiance_vector(point: Vec3, normal: Vec3, corners: [Vec3; 3])
     }
 }
 
-/// Whether any direction of the cube face `axis` leaves the light on the
-/// side it shines to: all do for point and spot lights; for an emitter
-/// sample, those in front of its surface.
-fn face_lit(light: &PunctualLight, axis: Vec3) -> bool {
+/// Whether any direction of the cube face with screen axes `u`, `v` and
+/// view axis `d` leaves the light on the side it shines to: all do for
+/// point and spot lights; for an emitter sample, those in front of its
+/// surface.
+fn face_lit(light: &PunctualLight, [u, v, d]: [Vec3; 3]) -> bool {
     if !matches!(light.kind, LightKind::EmitterSample { .. }) {
         return true;
     }
-    let (u, v) = screen_basis(axis);
     let n = light.direction;
-    n.dot(axis) + n.dot(u).abs() + n.dot(v).abs() > 0.0
+    n.dot(d) + n.dot(u).abs() + n.dot(v).abs() > 0.0
+}
+
+/// One cube of light passes of a point light: the axes its faces look
+/// along (±x, ±y, ±z), and the share of the light's intensity it carries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightCube {
+    pub axes: [Vec3; 3],
+    pub share: f32,
+}
+
+impl LightCube {
+    pub fn turned(rotation: Quat, share: f32) -> LightCube {
+        let (x, y) = (rotation * Vec3::X, rotation * Vec3::Y);
+        LightCube { axes: [x, y, x.cross(y)], share }
+    }
+
+    /// Face `face`'s screen axes and view axis: those of the unturned face
+    /// ([`oriented`]), each a signed unit axis, turned with the cube. So
+    /// that every face of the cube meets its neighbours exactly, each is
+    /// one of the cube's axes with its sign flipped at most (no rounding),
+    /// as the gathers' `light_cube_face` reads them.
+    pub fn face_axes(&self, face: usize) -> [Vec3; 3] {
+        let d = CUBE_FACES[face];
+        let (u, v) = screen_basis(d);
+        [u, v, d].map(|w| self.axes[0] * w.x + self.axes[1] * w.y + self.axes[2] * w.z)
+    }
+
+    /// The face that the offset `rel` from the light falls in, as
+    /// `light_cube_face` in glsl/lights.glsl reads it.
+    #[cfg(test)]
+    pub fn face_of(&self, rel: Vec3) -> usize {
+        let q = Vec3::new(rel.dot(self.axes[0]), rel.dot(self.axes[1]), rel.dot(self.axes[0].cross(self.axes[1])));
+        let a = q.abs();
+        let (axis, positive) = if a.x >= a.y && a.x >= a.z {
+            (0, q.x >= 0.0)
+        } else if a.y >= a.z {
+            (1, q.y >= 0.0)
+        } else {
+            (2, q.z >= 0.0)
+        };
+        2 * axis + usize::from(!positive)
+    }
+}
+
+/// The cubes of each of `lights`' point and spot lights and emitter
+/// samples, in the order the lights buffer holds them: the first of them
+/// the `first`-th light the buffer holds. Without grid jitter, one square
+/// cube each.
+pub fn light_cubes<'l>(
+    lights: &'l [PunctualLight],
+    settings: &BakeSettings,
+    first: usize,
+) -> Vec<(&'l PunctualLight, LightCube)> {
+    let mut cubes = Vec::new();
+    for (index, light) in point_lights(lights).into_iter().enumerate() {
+        if !settings.jittered_grids {
+            cubes.push((light, LightCube::turned(Quat::IDENTITY, 1.0)));
+            continue;
+        }
+        let (count, about) = match light.kind {
+            LightKind::EmitterSample { .. } => (1, Some(light.direction)),
+            _ => (settings.point_light_samples, None),
+        };
+        let share = 1.0 / count as f32;
+        let rotations = light_cube_rotations(count, settings.seed, (first + index) as u32, about);
+        cubes.extend(rotations.into_iter().map(|r| (light, LightCube::turned(r, share))));
+    }
+    cubes
 }
 
 /// The directions toward a directional light that its shadow rays take:
@@ -144,8 +218,8 @@ pub fn sun_bundle_directions(light: &PunctualLight, settings: &BakeSettings) -> 
     cone.iter().copied().cycle().take(cone.len().max(settings.sun_samples as usize)).collect()
 }
 
-/// A point or spot light as the gathers read it.
-pub fn light_params(light: &PunctualLight) -> LightParams {
+/// One cube of a point or spot light as the gathers read it.
+pub fn light_params(light: &PunctualLight, cube: &LightCube) -> LightParams {
     let (cos_outer, cos_inner) = match light.kind {
         LightKind::Spot { inner_cone_angle, outer_cone_angle } => (outer_cone_angle.cos(), inner_cone_angle.cos()),
         _ => (-2.0, -2.0),
@@ -159,10 +233,12 @@ pub fn light_params(light: &PunctualLight) -> LightParams {
     LightParams {
         position_range: light.position.extend(light.range.unwrap_or(0.0)).to_array(),
         direction_cos_outer: light.direction.extend(cos_outer).to_array(),
-        intensity_cos_inner: light.intensity.extend(cos_inner).to_array(),
+        intensity_cos_inner: (light.intensity * cube.share).extend(cos_inner).to_array(),
         emitter_corner_weight: corners[0].extend(weight).to_array(),
         emitter_corner_area: corners[1].extend(weight * patch.area()).to_array(),
         emitter_corner: corners[2].extend(if patch.parallelogram { 1.0 } else { 0.0 }).to_array(),
+        cube_x: cube.axes[0].extend(0.0).to_array(),
+        cube_y: cube.axes[1].extend(0.0).to_array(),
     }
 }
 
@@ -184,13 +260,15 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
 }
 
 /// The bundle passes of direct light: one per directional-light bundle
-/// (not yet turned), then the lit cube faces of each point light, each
-/// from `template`.
+/// (not yet turned), then the lit faces of each point light's cubes, each
+/// from `template`, their lights named from the `first`-th light the
+/// lights buffer holds ([`light_cubes`]).
 pub fn light_templates(
     lights: &[PunctualLight],
     texels: &TexelData,
     settings: &BakeSettings,
     template: BundlePush,
+    first: usize,
 ) -> Vec<BundlePush> {
     // Probes weigh every pass by 2π/N at resolve; light.w undoes that.
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
@@ -210,19 +288,19 @@ pub fn light_templates(
             ));
         }
     }
-    for (index, light) in point_lights(lights).iter().enumerate() {
+    for (index, (light, cube)) in light_cubes(lights, settings, first).into_iter().enumerate() {
         let far = (light.position - texels.center).length() + texels.radius;
-        for (face, &d) in CUBE_FACES.iter().enumerate().filter(|(_, &d)| face_lit(light, d)) {
-            let face = oriented(
-                d,
-                BundlePush {
-                    center_radius: light.position.extend(far).to_array(),
-                    light: [1.0, 1.0, 1.0, probe_scale],
-                    direction_index: (index * 6 + face) as u32,
-                    mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
-                    ..template
-                },
-            );
+        for (face, [u, v, d]) in (0..6).map(|f| (f, cube.face_axes(f))).filter(|(_, axes)| face_lit(light, *axes)) {
+            let face = BundlePush {
+                axis_u: u.extend(0.0).to_array(),
+                axis_v: v.extend(0.0).to_array(),
+                axis_d: d.extend(0.0).to_array(),
+                center_radius: light.position.extend(far).to_array(),
+                light: [1.0, 1.0, 1.0, probe_scale],
+                direction_index: ((first + index) * 6 + face) as u32,
+                mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
+                ..template
+            };
             templates.push(match light.kind {
                 LightKind::EmitterSample { .. } => in_front_window(light.direction, face),
                 _ => face,
@@ -266,6 +344,8 @@ fn in_front_window(normal: Vec3, face: BundlePush) -> BundlePush {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
 
     /// π times the corner view factor of the rectangle [0, a] × [0, b] at
     /// height h, from the foot of its corner.
@@ -308,6 +388,41 @@ mod tests {
                     assert!(inside, "face {d}: ray ({i}, {j}) in front of the surface, outside the window");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_turned_cube_s_faces_see_the_directions_the_gathers_give_them() {
+        let mut turns = light_cube_rotations(4, 9, 2, None);
+        turns.extend(light_cube_rotations(2, 9, 3, Some(Vec3::new(0.2, -0.9, 0.1))));
+        let mut rng = Pcg64::seed_from_u64(5);
+        for cube in turns.into_iter().map(|r| LightCube::turned(r, 1.0)) {
+            for face in 0..6 {
+                let [u, v, d] = cube.face_axes(face);
+                assert!(
+                    (u.cross(v) - d).length() < 1e-5 && u.dot(d).abs() < 1e-6,
+                    "face {face} is not a right-handed frame"
+                );
+            }
+            for _ in 0..2000 {
+                let rel = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
+                let [u, v, d] = cube.face_axes(cube.face_of(rel));
+                let z = rel.dot(d);
+                let (x, y) = (rel.dot(u) / z, rel.dot(v) / z);
+                assert!(
+                    z > 0.0 && x.abs() <= 1.0 + 1e-5 && y.abs() <= 1.0 + 1e-5,
+                    "{rel} leaves its face's screen: {x}, {y}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn an_emitter_sample_s_turned_cube_keeps_a_face_square_to_its_surface() {
+        let normal = Vec3::new(0.1, -0.95, 0.2).normalize();
+        for turn in light_cube_rotations(8, 4, 0, Some(normal)) {
+            let cube = LightCube::turned(turn, 1.0);
+            assert!((cube.face_axes(3)[2] - Vec3::NEG_Y).length() < 1e-6, "{:?}", cube.face_axes(3));
         }
     }
 

@@ -73,8 +73,10 @@ pub struct BakeSettings {
     /// lightmaps, for comparison).
     pub list_workgroups: bool,
     /// Turn and offset every bundle's ray grid at random
-    /// ([`crate::directions::bundle_frames`]); off: fixed grids, whose
-    /// aliasing with the geometry adds up into moiré (for comparison).
+    /// ([`crate::directions::bundle_frames`]), and turn every point light's
+    /// cubes ([`crate::bake::lights::light_cubes`]); off: fixed grids,
+    /// whose aliasing with the geometry adds up into moiré, and one square
+    /// cube per point light (for comparison).
     pub jittered_grids: bool,
     /// Bundle passes (a direction, or one tile of it) per submission.
     pub directions_per_submit: u32,
@@ -99,6 +101,10 @@ pub struct BakeSettings {
     /// Bundles per directional light: over its disc when it has an angle,
     /// all toward it otherwise, each with its own ray-grid frame.
     pub sun_samples: u32,
+    /// Cubes of light passes per point or spot light, each turned by its
+    /// own random rotation and carrying its share of the intensity, so
+    /// that hard shadow edges are antialiased.
+    pub point_light_samples: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least [`crate::bake::emitters::PATCH_SAMPLES`] per patch (see
     /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.
@@ -167,6 +173,7 @@ impl Default for BakeSettings {
             suns: Vec::new(),
             sun_angle: 0.0,
             sun_samples: 16,
+            point_light_samples: 4,
             emitter_samples: 48,
             bounce_light_samples: 128,
             split_direct: false,
@@ -225,6 +232,9 @@ impl BakeSettings {
         }
         if self.sun_samples == 0 {
             return invalid("--sun-samples", "must be at least 1");
+        }
+        if self.point_light_samples == 0 {
+            return invalid("--point-light-samples", "must be at least 1");
         }
         if self
             .suns

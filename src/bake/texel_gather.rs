@@ -238,19 +238,26 @@ fn box_near_tile(push: &BundlePush, (lo, hi): (Vec3, Vec3), margin: f32) -> bool
 }
 
 /// Whether some point of a box may lie in the cube face of point-light
-/// pass `push` (`cube_face` in glsl/projection.glsl: face 2a + s holds the
-/// points whose axis a is the largest in magnitude, positive for s = 0).
-/// Exact for a box, whose coordinates vary independently, but for a
-/// margin of float rounding at the face's edges.
+/// pass `push` (`light_cube_face` in glsl/lights.glsl: the points whose
+/// coordinate along the face's view axis is the largest in magnitude of
+/// the cube's three, and positive). The box is taken in the face's frame
+/// as the bounds of its corners there: exact for a cube square to the
+/// box's axes, where the coordinates vary independently, and larger than
+/// the box where the cube is turned, never smaller; but for a margin of
+/// float rounding at the face's edges.
 fn box_in_cube_face(push: &BundlePush, (lo, hi): (Vec3, Vec3)) -> bool {
     let light = Vec3::from_slice(&push.center_radius[..3]);
-    let (lo, hi) = (lo - light, hi - light);
-    let face = (push.direction_index % 6) as usize;
-    let axis = face / 2;
-    let reach = if face % 2 == 0 { hi[axis] } else { -lo[axis] };
-    let margin = 1e-4 * lo.abs().max(hi.abs()).max_element();
-    let nearest = |k: usize| if lo[k] <= 0.0 && hi[k] >= 0.0 { 0.0 } else { lo[k].abs().min(hi[k].abs()) };
-    (0..3).filter(|&k| k != axis).all(|k| reach + margin >= nearest(k))
+    let axes = [push.axis_u, push.axis_v, push.axis_d].map(|a| Vec3::from_slice(&a[..3]));
+    let (mut face_lo, mut face_hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for corner in 0..8 {
+        let p = Vec3::select(glam::BVec3::new(corner & 1 != 0, corner & 2 != 0, corner & 4 != 0), hi, lo) - light;
+        let q = Vec3::new(p.dot(axes[0]), p.dot(axes[1]), p.dot(axes[2]));
+        (face_lo, face_hi) = (face_lo.min(q), face_hi.max(q));
+    }
+    let margin = 1e-4 * face_lo.abs().max(face_hi.abs()).max_element();
+    let nearest =
+        |k: usize| if face_lo[k] <= 0.0 && face_hi[k] >= 0.0 { 0.0 } else { face_lo[k].abs().min(face_hi[k].abs()) };
+    (0..2).all(|k| face_hi.z + margin >= nearest(k))
 }
 
 /// The name of the gather pipeline specialized for the mode bits `bits`.
@@ -589,5 +596,48 @@ impl Gather for TexelGather {
 
     fn invocations(&self, push: &BundlePush) -> u32 {
         push.texel_count
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bake::lights::LightCube;
+    use crate::directions::light_cube_rotations;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    #[test]
+    fn a_box_with_a_point_in_a_turned_cube_face_is_listed_for_that_face() {
+        let light = Vec3::new(0.3, 1.2, -0.4);
+        let mut rng = Pcg64::seed_from_u64(11);
+        let (mut listed, mut skipped) = (0, 0);
+        for cube in light_cube_rotations(6, 2, 0, None).into_iter().map(|r| LightCube::turned(r, 1.0)) {
+            for face in 0..6 {
+                let [u, v, d] = cube.face_axes(face);
+                let push = BundlePush {
+                    axis_u: u.extend(0.0).to_array(),
+                    axis_v: v.extend(0.0).to_array(),
+                    axis_d: d.extend(0.0).to_array(),
+                    center_radius: light.extend(10.0).to_array(),
+                    direction_index: face as u32,
+                    mode: shared::MODE_POINT_FACE,
+                    ..bytemuck::Zeroable::zeroed()
+                };
+                for _ in 0..200 {
+                    let lo = Vec3::new(rng.random(), rng.random(), rng.random()) * 4.0 - 2.0;
+                    let hi = lo + Vec3::new(rng.random(), rng.random(), rng.random()) * 0.6;
+                    let in_face = (0..64).any(|_| {
+                        let t = Vec3::new(rng.random(), rng.random(), rng.random());
+                        cube.face_of(lo + (hi - lo) * t - light) == face
+                    });
+                    let kept = box_in_cube_face(&push, (lo, hi));
+                    assert!(kept || !in_face, "face {face}: a box with a point in it was skipped");
+                    (listed, skipped) = if kept { (listed + 1, skipped) } else { (listed, skipped + 1) };
+                }
+            }
+        }
+        // The turned faces still skip most boxes outside them.
+        assert!(skipped > listed, "{listed} listed, {skipped} skipped");
     }
 }

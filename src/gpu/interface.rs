@@ -168,7 +168,7 @@ impl TexelSample {
     }
 }
 
-/// A point or spot light as the gathers read it.
+/// One cube of a point or spot light as the gathers read it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct LightParams {
@@ -178,6 +178,8 @@ pub struct LightParams {
     pub emitter_corner_weight: [f32; 4],
     pub emitter_corner_area: [f32; 4],
     pub emitter_corner: [f32; 4],
+    pub cube_x: [f32; 4],
+    pub cube_y: [f32; 4],
 }
 
 /// Push constants of the bundle raster and the gathers: one pass of one
@@ -376,7 +378,9 @@ mod tests {
                     intensity_cos_inner,
                     emitter_corner_weight,
                     emitter_corner_area,
-                    emitter_corner
+                    emitter_corner,
+                    cube_x,
+                    cube_y
                 ]
             ),
             host_struct!(
