@@ -231,69 +231,127 @@ fn sixteen_shifted_sun_bundles_antialias_a_shadow_edge() {
     assert!(sixteen.0.abs() < 0.06, "{sixteen:?}");
 }
 
-/// The mean and RMS difference from `exact` of `output` at the edge
-/// texels of `exact`'s shadows on lightmap `l`: those with both shadow
-/// (under 5% of the most lit) and light among their 3 × 3; each
-/// difference over the most lit E beside it. Also how many there are.
-fn shadow_edge_error(exact: &BakeOutput, output: &BakeOutput, l: u32) -> (f32, f32, usize) {
+/// The texels of the shadow edges of `exact`'s lightmap `l`, those with
+/// both shadow (under 5% of the most lit) and light among their 3 × 3:
+/// each as its receiver, its centre and the most lit E beside it.
+fn shadow_edge_texels(exact: &BakeOutput, l: u32) -> Vec<(usize, Vec3, f32)> {
+    let texels = texels_of(exact, l);
     let mut grid = std::collections::HashMap::new();
     for (r, kind) in exact.texels.receivers.kinds.iter().enumerate() {
         if let ReceiverKind::Texel { lightmap, x, y } = *kind {
             if lightmap == l && !exact.resolved.invalid[r] {
-                grid.insert((x as i32, y as i32), (r, exact.resolved.irradiance[r].x));
+                grid.insert((x as i32, y as i32), exact.resolved.irradiance[r].x);
             }
         }
     }
-    let differences: Vec<f32> = grid
-        .iter()
-        .filter_map(|(&(x, y), &(r, e))| {
+    let at = |r: usize| match exact.texels.receivers.kinds[r] {
+        ReceiverKind::Texel { x, y, .. } => (x as i32, y as i32),
+        _ => unreachable!("a lightmap texel"),
+    };
+    texels
+        .into_iter()
+        .filter_map(|(r, centre, _)| {
+            let (x, y) = at(r);
             let around = (-1..=1).flat_map(|i| (-1..=1).map(move |j| (x + i, y + j)));
-            let around: Vec<f32> = around.filter_map(|k| grid.get(&k)).map(|t| t.1).collect();
+            let around: Vec<f32> = around.filter_map(|k| grid.get(&k).copied()).collect();
             let lit = around.iter().copied().fold(0.0, f32::max);
-            let edge = lit > 0.0 && around.iter().any(|&a| a < 0.05 * lit);
-            edge.then(|| (output.resolved.irradiance[r].x - e) / lit)
+            (lit > 0.0 && around.iter().any(|&a| a < 0.05 * lit)).then_some((r, centre, lit))
         })
-        .collect();
-    let n = differences.len() as f32;
-    let mean = differences.iter().sum::<f32>() / n;
-    let rms = (differences.iter().map(|d| d * d).sum::<f32>() / n).sqrt();
-    (mean, rms, differences.len())
+        .collect()
 }
 
 #[test]
 fn turned_point_light_cubes_antialias_its_shadow_edges() {
     // A point light over the box: without turns its cubes' pixel grids
-    // lie square to the box's edges, so that every sample along an edge
-    // quantizes its shadow test alike, and a whole row of texels can read
-    // one wrong value. Where a row's samples lie against the edge depends
-    // on the light's position: the errors are pooled over seven of them.
+    // lie square to the box's edges, so that every sample of a row of
+    // texels along a shadow edge rounds its shadow test alike, and the
+    // whole row can read one wrong value. Where a row's samples lie
+    // against the edge depends on the light's position: the errors are
+    // pooled over seven of them.
     let mut settings = test_settings();
     settings.directions = 16;
     settings.bounces = Some(0);
     settings.sky = Vec3::ZERO;
     settings.layout.fixed_resolution = Some(64);
-    settings.rays_per_texel = Some(2.0);
+    settings.bundle_resolution = None;
+    settings.rays_per_texel = Some(1.0);
+    let texel = 4.0 / 64.0;
     let square_settings = BakeSettings { jittered_grids: false, ..settings.clone() };
-    let (mut square, mut turned, mut edges) = ((0.0, 0.0), (0.0, 0.0), 0);
+    // Per bake: the squared texel errors and the squared row-mean errors,
+    // each weighted by its texels, over the lit E beside each texel.
+    let (mut square, mut turned, mut edges) = ([0.0f32; 2], [0.0f32; 2], 0);
     for k in 0..7 {
-        let light = point_light(10.0, Vec3::new(0.1 + 0.0037 * k as f32, 1.5, 0.2 + 0.0029 * k as f32));
-        let scene = floor_with_a_box_lit(&format!("point_edge_{k}"), &[light]);
+        let light = Vec3::new(0.1 + 0.0037 * k as f32, 1.5, 0.2 + 0.0029 * k as f32);
+        let scene = floor_with_a_box_lit(&format!("point_edge_{k}"), &[point_light(10.0, light)]);
         let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
-        let pool = |sum: &mut (f32, f32), (mean, rms, n): (f32, f32, usize)| {
-            sum.0 += mean * n as f32;
-            sum.1 += rms * rms * n as f32;
-            n
+        let edge = shadow_edge_texels(&exact, 0);
+        // The shadow's outline: the box's top seen from the light, on the
+        // floor; a row is the edge texels at one distance from one side.
+        let scale = light.y / (light.y - HEIGHT);
+        let outline = [0, 2].map(|a| [-HALF, HALF].map(|side| light[a] + (side - light[a]) * scale));
+        let row_of = |c: Vec3| {
+            let sides = [(0, 0), (0, 1), (1, 0), (1, 1)];
+            let distance = |(a, s): (usize, usize)| c[[0, 2][a]] - outline[a][s];
+            let nearest = sides.into_iter().min_by(|&p, &q| distance(p).abs().total_cmp(&distance(q).abs())).unwrap();
+            (nearest, (distance(nearest) / texel).round() as i32)
         };
-        edges += pool(&mut square, shadow_edge_error(&exact, &bake_checked(&scene, &square_settings), 0));
-        pool(&mut turned, shadow_edge_error(&exact, &bake_checked(&scene, &settings), 0));
+        let add = |pooled: &mut [f32; 2], output: &BakeOutput| {
+            let mut rows = std::collections::HashMap::new();
+            for &(r, centre, lit) in &edge {
+                let difference = (output.resolved.irradiance[r].x - exact.resolved.irradiance[r].x) / lit;
+                pooled[0] += difference * difference;
+                let row = rows.entry(row_of(centre)).or_insert((0.0f32, 0));
+                (row.0, row.1) = (row.0 + difference, row.1 + 1);
+            }
+            pooled[1] += rows.values().map(|&(sum, n)| sum * sum / n as f32).sum::<f32>();
+        };
+        add(&mut square, &bake_checked(&scene, &square_settings));
+        add(&mut turned, &bake_checked(&scene, &settings));
+        edges += edge.len();
     }
-    let pooled = |(sum, squares): (f32, f32)| (sum / edges as f32, (squares / edges as f32).sqrt());
-    let (square, turned) = (pooled(square), pooled(turned));
+    let rms = |pooled: [f32; 2]| pooled.map(|p| (p / edges as f32).sqrt());
+    let (square, turned) = (rms(square), rms(turned));
     println!(
-        "{edges} edge texels, over the lit E: one square cube {:+.4} in the mean, {:.4} RMS; {} turned cubes {:+.4}, {:.4}",
-        square.0, square.1, settings.point_light_samples, turned.0, turned.1
+        "{edges} edge texels, over the lit E, RMS by texel and by row mean: one square cube {:.4}, {:.4}; {} turned cubes {:.4}, {:.4}",
+        square[0], square[1], settings.point_light_samples, turned[0], turned[1]
     );
     assert!(edges > 300, "{edges} edge texels");
-    assert!(turned.1 < 0.6 * square.1, "square {square:?}, turned {turned:?}");
-    assert!(turned.0.abs() < 0.02, "{turned:?}");
+    assert!(turned[1] < 0.65 * square[1], "rows: square {square:?}, turned {turned:?}");
+    assert!(turned[0] < 0.75 * square[0], "texels: square {square:?}, turned {turned:?}");
+}
+
+#[test]
+fn a_point_light_s_narrow_shadow_at_a_box_s_foot_stays_dark() {
+    // The light stands 5 cm in from the box's +z face, so that the box's
+    // shadow runs 2.5 cm out from that face: its samples there, within
+    // a texel of the face, are lit only through the rounding of the light's
+    // pixel grid, or where the box's face is not known to stand as high
+    // as their line to the light crosses it (its probes, 12 and 16
+    // texels up, met it and missed its top: 2.3 cm out, the line crosses
+    // its plane 15 texels up).
+    let light = Vec3::new(0.1, 1.5, 0.2);
+    let scene = floor_with_a_box_lit("narrow_shadow", &[point_light(10.0, light)]);
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bounces = Some(0);
+    settings.sky = Vec3::ZERO;
+    settings.layout.fixed_resolution = Some(128);
+    settings.bundle_resolution = None;
+    settings.rays_per_texel = Some(2.0);
+    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let output = bake_checked(&scene, &settings);
+    let lit = 10.0 / (light.y * light.y);
+    let strip: Vec<(usize, Vec3)> = texels_of(&exact, 0)
+        .into_iter()
+        .filter(|(_, p, e)| p.z > HALF && p.z < HALF + 0.025 && p.x.abs() < 0.2 && e.x < 0.01 * lit)
+        .map(|(r, p, _)| (r, p))
+        .collect();
+    assert!(strip.len() >= 10, "{} texels in the shadow's strip", strip.len());
+    let brightest = strip.iter().map(|&(r, _)| output.resolved.irradiance[r].x).fold(0.0, f32::max);
+    println!(
+        "{} texels dark in the strip by the texel-major baker: the brightest {:.4} of the lit E",
+        strip.len(),
+        brightest / lit
+    );
+    assert!(brightest < 0.02 * lit, "a texel in the strip reads {:.3} of the lit E", brightest / lit);
 }

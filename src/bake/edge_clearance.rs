@@ -124,6 +124,10 @@ fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor
 /// foot: up it, and along the foot either way (`limiting_surface`).
 pub const EXTENT_PROBES: [f32; 14] = [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0];
 
+/// How many times the interval between the last of [`EXTENT_PROBES`] that
+/// met the limiting surface and the first that did not is halved.
+const EXTENT_REFINEMENTS: u32 = 4;
+
 /// The least cosine between the direction a clearance ray met the
 /// limiting surface along and that surface's normal, along the sample's
 /// plane, for the surface to be measured (30°: the clearance's directions
@@ -210,7 +214,27 @@ fn limiting_surface(
     // sample's plane, a probe would start on that plane).
     let base = foot + up * (EXTENT_PROBES[0] * texel);
     let reach = |probe: &dyn Fn(f32) -> Vec3| {
-        EXTENT_PROBES.iter().map(|k| k * texel).take_while(|&d| on_plane(probe(d))).last().unwrap_or(0.0)
+        let met = EXTENT_PROBES.iter().take_while(|&&k| on_plane(probe(k * texel))).count();
+        if met == 0 {
+            return 0.0;
+        }
+        // Between the last probe that met it and the first that did not,
+        // halved EXTENT_REFINEMENTS times: the probes grow by up to half
+        // again, and a box's wall 16 texels high read 12 (the light of a
+        // point over it, crossing its plane at 15, came past it).
+        let mut known = EXTENT_PROBES[met - 1] * texel;
+        if let Some(&next) = EXTENT_PROBES.get(met) {
+            let mut past = next * texel;
+            for _ in 0..EXTENT_REFINEMENTS {
+                let middle = 0.5 * (known + past);
+                if on_plane(probe(middle)) {
+                    known = middle;
+                } else {
+                    past = middle;
+                }
+            }
+        }
+        known
     };
     LimitingSurface {
         tilt,
