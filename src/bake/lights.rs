@@ -125,15 +125,20 @@ pub fn triangle_irradiance_vector(point: Vec3, normal: Vec3, corners: [Vec3; 3])
 }
 
 /// Whether any direction of the cube face with screen axes `u`, `v` and
-/// view axis `d` leaves the light on the side it shines to: all do for
-/// point and spot lights; for an emitter sample, those in front of its
-/// surface.
+/// view axis `d` leaves the light on the side it shines to: all do for a
+/// point light; for a spot light, those within its outer cone, where the
+/// cone reaches within a face's half-diagonal (54.7°) of the face's axis;
+/// for an emitter sample, those in front of its surface.
 fn face_lit(light: &PunctualLight, [u, v, d]: [Vec3; 3]) -> bool {
-    if !matches!(light.kind, LightKind::EmitterSample { .. }) {
-        return true;
-    }
     let n = light.direction;
-    n.dot(d) + n.dot(u).abs() + n.dot(v).abs() > 0.0
+    match light.kind {
+        LightKind::Spot { outer_cone_angle, .. } => {
+            let half_diagonal = (1.0f32 / 3f32.sqrt()).acos();
+            n.dot(d).clamp(-1.0, 1.0).acos() < outer_cone_angle + half_diagonal + 1e-3
+        }
+        LightKind::EmitterSample { .. } => n.dot(d) + n.dot(u).abs() + n.dot(v).abs() > 0.0,
+        _ => true,
+    }
 }
 
 /// One cube of light passes of a point light: the axes its faces look
@@ -415,6 +420,35 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_spot_light_s_cubes_keep_the_faces_its_cone_reaches() {
+        let direction = Vec3::new(0.3, -1.0, 0.2).normalize();
+        let outer = 0.35f32;
+        let spot = PunctualLight {
+            name: "spot".into(),
+            kind: LightKind::Spot { inner_cone_angle: 0.2, outer_cone_angle: outer },
+            intensity: Vec3::ONE,
+            range: None,
+            position: Vec3::ZERO,
+            direction,
+        };
+        let mut rng = Pcg64::seed_from_u64(8);
+        let (mut kept, mut faces) = (0, 0);
+        for cube in light_cube_rotations(16, 5, 0, None).into_iter().map(|r| LightCube::turned(r, 1.0)) {
+            let lit: Vec<bool> = (0..6).map(|f| face_lit(&spot, cube.face_axes(f))).collect();
+            (kept, faces) = (kept + lit.iter().filter(|&&l| l).count(), faces + 6);
+            for _ in 0..500 {
+                // A direction in the cone, in the face the gathers give it.
+                let w = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.0 - 1.0;
+                let ray = (direction
+                    + w.reject_from(direction).normalize_or_zero() * (outer * rng.random::<f32>()).tan())
+                .normalize();
+                assert!(lit[cube.face_of(ray)], "a ray in the cone falls in an unlit face");
+            }
+        }
+        assert!(kept < faces / 2, "{kept} of {faces} faces kept");
     }
 
     #[test]
