@@ -231,6 +231,19 @@ fn sixteen_shifted_sun_bundles_antialias_a_shadow_edge() {
     assert!(sixteen.0.abs() < 0.06, "{sixteen:?}");
 }
 
+/// Direct light alone (16 directions, no bounces, no sky) on lightmaps of
+/// `resolution`² texels, the screen chosen for `rays_per_texel`.
+fn direct_light_settings(resolution: u32, rays_per_texel: f32) -> BakeSettings {
+    let mut settings = test_settings();
+    settings.directions = 16;
+    settings.bounces = Some(0);
+    settings.sky = Vec3::ZERO;
+    settings.layout.fixed_resolution = Some(resolution);
+    settings.bundle_resolution = None;
+    settings.rays_per_texel = Some(rays_per_texel);
+    settings
+}
+
 /// The texels of the shadow edges of `exact`'s lightmap `l`, those with
 /// both shadow (under 5% of the most lit) and light among their 3 × 3:
 /// each as its receiver, its centre and the most lit E beside it.
@@ -268,13 +281,7 @@ fn turned_point_light_cubes_antialias_its_shadow_edges() {
     // whole row can read one wrong value. Where a row's samples lie
     // against the edge depends on the light's position: the errors are
     // pooled over seven of them.
-    let mut settings = test_settings();
-    settings.directions = 16;
-    settings.bounces = Some(0);
-    settings.sky = Vec3::ZERO;
-    settings.layout.fixed_resolution = Some(64);
-    settings.bundle_resolution = None;
-    settings.rays_per_texel = Some(1.0);
+    let settings = direct_light_settings(64, 1.0);
     let texel = 4.0 / 64.0;
     let square_settings = BakeSettings { jittered_grids: false, ..settings.clone() };
     // Per bake: the squared texel errors and the squared row-mean errors,
@@ -331,13 +338,7 @@ fn a_point_light_s_narrow_shadow_at_a_box_s_foot_stays_dark() {
     // its plane 15 texels up).
     let light = Vec3::new(0.1, 1.5, 0.2);
     let scene = floor_with_a_box_lit("narrow_shadow", &[point_light(10.0, light)]);
-    let mut settings = test_settings();
-    settings.directions = 16;
-    settings.bounces = Some(0);
-    settings.sky = Vec3::ZERO;
-    settings.layout.fixed_resolution = Some(128);
-    settings.bundle_resolution = None;
-    settings.rays_per_texel = Some(2.0);
+    let settings = direct_light_settings(128, 2.0);
     let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
     let output = bake_checked(&scene, &settings);
     let lit = 10.0 / (light.y * light.y);
