@@ -37,17 +37,6 @@ bool pass_overflowed() {
     return fragment_count > bundle.node_capacity;
 }
 
-// The list head of `virtual_pixel` in this pass's tile, or false when the
-// pixel belongs to another tile's pass.
-bool tile_pixel(uvec2 virtual_pixel, out uint head) {
-    if (!in_tile(virtual_pixel)) {
-        return false;
-    }
-    uvec2 pixel = virtual_pixel - raster_origin();
-    head = heads[pixel.y * raster_extent().x + pixel.x];
-    return true;
-}
-
 // The list head of `virtual_pixel` in this pass's tile or its apron, or
 // false beyond them: for a receiver the tile gathers, the rays around the
 // one it takes (shared.glsl, MODE_FLAG_APRON_*).
@@ -60,6 +49,12 @@ bool raster_pixel(uvec2 virtual_pixel, out uint head) {
     uvec2 pixel = virtual_pixel - origin;
     head = heads[pixel.y * extent.x + pixel.x];
     return true;
+}
+
+// The list head of `virtual_pixel` in this pass's tile, or false when the
+// pixel belongs to another tile's pass.
+bool tile_pixel(uvec2 virtual_pixel, out uint head) {
+    return in_tile(virtual_pixel) && raster_pixel(virtual_pixel, head);
 }
 
 // The first surface a ray meets.
