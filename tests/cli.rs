@@ -79,6 +79,31 @@ fn out_of_range_index_is_reported() {
 }
 
 #[test]
+fn a_primitive_naming_an_accessor_the_file_lacks_is_reported() {
+    // gltf-json's validation indexes the POSITION accessor unchecked.
+    let dir = test_dir("cli_dangling_accessor");
+    let (_, path) = plane(&dir);
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    json["meshes"][0]["primitives"][0]["attributes"]["POSITION"] = 99.into();
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    assert_fails_cleanly(&path, "accessor 99 does not exist");
+}
+
+#[test]
+fn a_scene_without_lightmap_uvs_is_refused_by_bake_and_by_plan() {
+    let dir = test_dir("cli_no_lightmap_uvs");
+    let (mesh, _) = plane(&dir);
+    let path = write_gltf(&dir, "unmapped", &[mesh.without_lightmap()]);
+    assert_fails_cleanly(&path, "no mesh has the lightmap UV set");
+    let out = dir.join("plan");
+    let result = bundlebake(&["plan", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--regions", "2"]);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("unmapped.gltf") && stderr.contains("no mesh has the lightmap UV set"), "{stderr}");
+    assert!(!out.exists(), "a plan written for a scene with nothing to bake");
+}
+
+#[test]
 fn nan_position_is_reported() {
     let dir = test_dir("cli_nan");
     let (mut mesh, _) = plane(&dir);

@@ -236,6 +236,9 @@ pub fn plan_regions(
     plan_of: impl Fn(&BakeSettings) -> Result<MemoryPlan>,
 ) -> Result<RegionPlan> {
     let lightmapped = scene.instances.iter().filter(|i| i.lightmap_uv.is_some()).count();
+    if lightmapped == 0 {
+        return Err(crate::bake::texels::nothing_to_bake(scene));
+    }
     let mut last_problem = String::new();
     // 2, 3, 4, 6, 8, 12, 16, …: at most 1.5 times the fewest that fit.
     let mut counts: Vec<usize> = match count {

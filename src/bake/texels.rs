@@ -788,13 +788,18 @@ pub fn layout_receivers(scene: &Scene, settings: &BakeSettings, emitters: &Emitt
         (texels.center, texels.radius) = bounding_sphere(lo.min(Vec3::from(grid.min)), hi.max(Vec3::from(grid.max)));
     }
     if texels.lightmaps.is_empty() && settings.volume.is_none() {
-        return Err(BakeError::InvalidScene {
-            path: scene.path.clone(),
-            problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set, or --generate-uvs)"
-                .into(),
-        });
+        return Err(nothing_to_bake(scene));
     }
     Ok(texels)
+}
+
+/// The error for a scene none of whose meshes has the lightmap UV set.
+pub fn nothing_to_bake(scene: &Scene) -> BakeError {
+    BakeError::InvalidScene {
+        path: scene.path.clone(),
+        problem: "no mesh has the lightmap UV set, so there is nothing to bake (see --uv-set, or --generate-uvs)"
+            .into(),
+    }
 }
 
 /// The sphere that the bundles cover for the box `[min, max]`; a margin

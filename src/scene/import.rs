@@ -269,6 +269,15 @@ impl Importer<'_> {
                 data = data.with_flat_normals().map_err(mesh_error)?;
             }
             let material = self.material_index(&primitive.material())?;
+            let used = &self.materials[material as usize];
+            if let Some((slot, texture)) =
+                used.textures().find(|(_, t)| data.texcoords.get(t.tex_coord as usize).is_none_or(Option::is_none))
+            {
+                return Err(mesh_error(format!(
+                    "material '{}' samples its {slot} texture with TEXCOORD_{}, which the primitive does not have",
+                    used.name, texture.tex_coord
+                )));
+            }
 
             let vertex_end = instance.positions.len() + data.positions.len();
             if u32::try_from(vertex_end).is_err() {

@@ -40,6 +40,20 @@ impl Texture {
 }
 
 impl Material {
+    /// Every texture the bake samples, with its slot's glTF name.
+    pub fn textures(&self) -> impl Iterator<Item = (&'static str, &Texture)> {
+        let displacement =
+            self.tessellation.as_ref().and_then(|t| t.displacement.as_ref()).and_then(|d| d.texture.as_ref());
+        [
+            ("baseColor", self.base_color_texture.as_ref()),
+            ("metallicRoughness", self.metallic_roughness_texture.as_ref()),
+            ("emissive", self.emissive_texture.as_ref()),
+            ("displacementGeometry", displacement),
+        ]
+        .into_iter()
+        .filter_map(|(slot, texture)| Some((slot, texture?)))
+    }
+
     /// A one-sided, untextured diffuse material of `albedo`.
     pub fn diffuse(name: &str, albedo: Vec3) -> Self {
         Material {

@@ -70,7 +70,11 @@ impl Scene {
         // buffer or image that the file references; the steps after this are
         // the ones gltf::import takes.
         let bytes = std::fs::read(path).map_err(|source| BakeError::io(path, source))?;
-        let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| gltf_error(e.to_string()))?;
+        let gltf::Gltf { document, blob } =
+            gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| gltf_error(e.to_string()))?;
+        let json = document.into_json();
+        missing_position_accessor(&json).map_or(Ok(()), |problem| Err(gltf_error(problem)))?;
+        let document = gltf::Document::from_json(json).map_err(|e| gltf_error(e.to_string()))?;
         let base = path.parent().unwrap_or_else(|| Path::new("."));
         let buffers = gltf::import_buffers(&document, Some(base), blob)
             .map_err(|e| gltf_error(format!("loading buffers: {e}")))?;
@@ -134,6 +138,25 @@ impl Scene {
     pub fn bounds(&self) -> (Vec3, Vec3) {
         bounds_of(self.instances.iter().flat_map(|i| i.positions.iter().copied()))
     }
+}
+
+/// The first mesh primitive whose POSITION names an accessor the file
+/// does not have, as a message. gltf-json's validation reads that accessor
+/// without checking its index (1.4.1, `primitive_validate_hook`), so such a
+/// file would panic there instead of failing validation.
+fn missing_position_accessor(json: &gltf::json::Root) -> Option<String> {
+    json.meshes.iter().enumerate().find_map(|(m, mesh)| {
+        mesh.primitives.iter().enumerate().find_map(|(p, primitive)| {
+            let position = gltf::json::validation::Checked::Valid(gltf::json::mesh::Semantic::Positions);
+            let accessor = primitive.attributes.get(&position)?.value();
+            (accessor >= json.accessors.len()).then(|| {
+                format!(
+                    "meshes[{m}].primitives[{p}].attributes.POSITION: accessor {accessor} does not exist (the file has {})",
+                    json.accessors.len()
+                )
+            })
+        })
+    })
 }
 
 #[cfg(test)]
@@ -295,6 +318,31 @@ mod tests {
         assert_eq!(default.emissive, Vec3::ZERO);
         assert!(!default.double_sided);
         assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    }
+
+    #[test]
+    fn a_texture_on_a_uv_set_the_primitive_lacks_is_reported() {
+        // The triangle has no TEXCOORD_1; its material's base colour texture
+        // reads it (a 1 × 1 PNG).
+        let dir = TempDir::new("missing_uv_set");
+        let path = one_triangle(&dir, "missing_uv_set", json!([{"mesh": 0}]));
+        let mut document: Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        document["meshes"][0]["primitives"][0]["material"] = json!(0);
+        document["materials"] =
+            json!([{"name": "painted", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 1}}}]);
+        document["textures"] = json!([{"source": 0}]);
+        document["images"] = json!([{"uri": "data:image/png;base64,iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg=="}]);
+        std::fs::write(&path, document.to_string()).unwrap();
+        let message = Scene::load(&path, 0).expect_err("a texture on a missing UV set").to_string();
+        assert!(
+            message.contains("'painted'") && message.contains("baseColor") && message.contains("TEXCOORD_1"),
+            "{message}"
+        );
+        // On TEXCOORD_0, which it lacks too.
+        document["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["texCoord"] = json!(0);
+        std::fs::write(&path, document.to_string()).unwrap();
+        let message = Scene::load(&path, 0).expect_err("a texture on a missing UV set").to_string();
+        assert!(message.contains("TEXCOORD_0"), "{message}");
     }
 
     #[test]
