@@ -305,6 +305,12 @@ struct BakeArgs {
     /// shadow edges are antialiased. Each costs six passes.
     #[arg(long, default_value_t = bake_defaults().point_light_samples)]
     point_light_samples: u32,
+    /// Rays on a side of each cube face of a point or spot light, as a
+    /// multiple of the direction bundles': their hard shadow edges are
+    /// blurred by about one of those rays. Suns and emitter samples trace
+    /// at the directions' resolution.
+    #[arg(long, default_value_t = bake_defaults().light_resolution_scale)]
+    light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least four per patch (an emitter merged into patches takes
     /// four times its share): their direct light then comes from light
@@ -711,6 +717,7 @@ fn bake_settings(args: &BakeArgs, scene: &Scene) -> Result<BakeSettings, BakeErr
         sun_angle: args.sun_angle,
         sun_samples: args.sun_samples,
         point_light_samples: args.point_light_samples,
+        light_resolution_scale: args.light_resolution_scale,
         emitter_samples: args.emitter_samples,
         bounce_light_samples: args.bounce_light_samples,
         split_direct: args.split_direct,

@@ -209,8 +209,9 @@ fn texels_light(scene: &Scene, output: &BakeOutput, name: &str, selected: impl F
 /// across it where it is known to stand (edge_clearance's
 /// LimitingSurface): 1.10×. Known to stand more nearly as high and as far
 /// as it does (its probes refined), 0.97×: every texel that read bright
-/// reads as the texel-major baker's, and three read 12–13% dark, by the
-/// rounding of the light's pixel grid, as before.
+/// read as the texel-major baker's, and three read 12–13% dark, by the
+/// rounding of the light's pixel grid. With the light's bundles at three
+/// times the directions' rays (`light_resolution_scale`), 1.000×.
 #[test]
 fn the_floor_at_a_box_s_foot_keeps_the_shadow_of_a_light_behind_it() {
     let scene = point_lit_room("junctions_box_foot");

@@ -356,3 +356,30 @@ fn a_point_light_s_narrow_shadow_at_a_box_s_foot_stays_dark() {
     );
     assert!(brightest < 0.02 * lit, "a texel in the strip reads {:.3} of the lit E", brightest / lit);
 }
+
+#[test]
+fn light_bundles_finer_than_the_directions_sharpen_a_point_light_s_shadow() {
+    // The box's shadow under a point light at the default density: one
+    // depth per ray of the light's cube faces decides each sample's
+    // shadow, so an edge is blurred by about one of those rays (7 mm on
+    // the floor at the direction bundles' resolution). Samples within it
+    // of an edge read wrong: in the rows along the shadow's far edge,
+    // whole runs of texels read a quarter or more of the lit E dark.
+    let light = Vec3::new(0.1, 1.5, 0.2);
+    let scene = floor_with_a_box_lit("light_resolution", &[point_light(10.0, light)]);
+    let settings = direct_light_settings(128, 2.0);
+    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let lit = 10.0 / (light.y * light.y);
+    let wrong = |scale: u32| {
+        let output = bake_checked(&scene, &BakeSettings { light_resolution_scale: scale, ..settings.clone() });
+        texels_of(&exact, 0)
+            .iter()
+            .filter(|&&(r, _, e)| (output.resolved.irradiance[r].x - e.x).abs() > 0.05 * lit)
+            .count()
+    };
+    let default = settings.light_resolution_scale;
+    let (coarse, fine) = (wrong(1), wrong(default));
+    println!("floor texels over 5% of the lit E off the texel-major baker: {coarse} at the directions' resolution, {fine} at {default} times it");
+    assert!(default >= 2 && coarse >= 10, "scale {default}, {coarse} texels wrong at the directions' resolution");
+    assert!(3 * fine <= coarse, "{coarse} texels wrong at the directions' resolution, {fine} at {default} times it");
+}

@@ -42,7 +42,7 @@ use crate::gpu::{
     shared, BindingKind, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     Instance, PipelineLayout, Submitter, TimestampQueries,
 };
-use crate::scene::PunctualLight;
+use crate::scene::{LightKind, PunctualLight};
 use crate::volume::IrradianceVolume;
 
 /// A consumer of bundle passes: a compute pass that reads each tile pass's
@@ -137,13 +137,14 @@ impl BundleBakeMemory {
     fn new(
         texels: &TexelData,
         point_lights: usize,
+        fine_light_passes: bool,
         screen: &BundleScreen,
         settings: &BakeSettings,
         lobes: Option<&[GlossyReceiver]>,
     ) -> Self {
         let probes = settings.volume.as_ref().map_or(0, |g| g.probe_count());
         BundleBakeMemory {
-            bundles: BundleMemory::new(texels, point_lights, screen, settings),
+            bundles: BundleMemory::new(texels, point_lights, fine_light_passes, screen, settings),
             texels: TexelGatherMemory::new(
                 texels,
                 settings.directional == Directional::Sh1,
@@ -331,8 +332,15 @@ pub fn memory_plan(
     screen: &BundleScreen,
     settings: &BakeSettings,
 ) -> MemoryPlan {
-    let light_room = light_room(texels, lights, settings);
-    BundleBakeMemory::new(texels, light_room, screen, settings, texels.glossy_lobes.as_deref()).plan()
+    let room = light_room(texels, lights, settings);
+    let fine = fine_light_passes(lights);
+    BundleBakeMemory::new(texels, room, fine, screen, settings, texels.glossy_lobes.as_deref()).plan()
+}
+
+/// Whether any of `lights` traces its passes at the light bundles'
+/// resolution (`lights::light_templates`): point and spot lights.
+fn fine_light_passes(lights: &[PunctualLight]) -> bool {
+    lights.iter().any(|l| matches!(l.kind, LightKind::Point | LightKind::Spot { .. }))
 }
 
 impl<'a> BundleTracer<'a> {
@@ -341,17 +349,25 @@ impl<'a> BundleTracer<'a> {
     pub fn new(
         texels: &TexelData,
         lights: &[PunctualLight],
-        screen: BundleScreen,
+        mut screen: BundleScreen,
         settings: &'a BakeSettings,
     ) -> Result<Self> {
         let light_params = lights_buffer_params(lights, settings, 0);
         let lobes = texels.glossy_lobes.as_deref();
-        let memory = BundleBakeMemory::new(texels, light_room(texels, lights, settings), &screen, settings, lobes);
+        let room = light_room(texels, lights, settings);
+        let memory = BundleBakeMemory::new(texels, room, fine_light_passes(lights), &screen, settings, lobes);
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
         let device = Device::new(instance.clone(), &settings.device)?;
         plan.check(settings.vram_budget_mib, Some(&device.info))?;
+        // Light bundles as fine as the device rasterizes, and no coarser
+        // than a direction's; as a direction's without a light to use them.
+        screen.light_virtual_resolution = if fine_light_passes(lights) {
+            screen.light_virtual_resolution.min(device.info.max_screen()).max(screen.virtual_resolution())
+        } else {
+            screen.virtual_resolution()
+        };
 
         let binding_numbers: Vec<u32> = (0..shared::BINDING_COUNT).collect();
         let binding_kinds: Vec<(u32, BindingKind)> =
@@ -465,7 +481,8 @@ impl<'a> BundleTracer<'a> {
         });
         // Every sun bundle gets its own turn and sub-ray offset of the ray
         // grid (lights.rs), drawn apart from the passes' frames.
-        let light_templates = light_templates(lights, texels, settings, light_template, 0);
+        let light_templates =
+            light_templates(lights, texels, settings, light_template, screen.light_virtual_resolution, 0);
         let sun_axes: Vec<Vec3> = light_templates
             .iter()
             .filter(|t| t.mode & shared::MODE_MASK == shared::MODE_DIRECTIONAL)
@@ -488,6 +505,7 @@ impl<'a> BundleTracer<'a> {
         gpu.texel_gather.build_pipelines(&device, &gpu.pipeline_layout, pass_modes, node_reads)?;
         let queue = TileQueue {
             side: screen.resolution,
+            light_side: screen.heads_side(fine_light_passes(lights)),
             passes_per_submit: settings.directions_per_submit,
             capacity: memory.bundles.node_capacity(),
             pool_mib: settings.fragment_pool_mib,
@@ -581,7 +599,14 @@ impl Tracer for BundleTracer<'_> {
         let first = self.light_params.len();
         self.light_params.extend(lights_buffer_params(lights, self.settings, first));
         self.gpu.resources.upload_lights(&mut self.gpu.submitter, &self.light_params)?;
-        let added = light_templates(lights, texels, self.settings, self.light_template, first);
+        let added = light_templates(
+            lights,
+            texels,
+            self.settings,
+            self.light_template,
+            self.screen.light_virtual_resolution,
+            first,
+        );
         let node_reads = self.gpu.resources.node_reads_constant();
         self.gpu.texel_gather.build_pipelines(
             &self.device,
@@ -755,6 +780,7 @@ impl Tracer for BundleTracer<'_> {
             tessellation_difference,
             bundles: BundleStats {
                 bundle_resolution: screen.resolution,
+                light_bundle_resolution: screen.light_virtual_resolution,
                 bundle_resolution_auto: screen.auto,
                 jittered_grids: settings.jittered_grids,
                 typical_texel: screen.typical_texel,

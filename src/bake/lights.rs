@@ -267,14 +267,23 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
 /// The bundle passes of direct light: one per directional-light bundle
 /// (not yet turned), then the lit faces of each point light's cubes, each
 /// from `template`, their lights named from the `first`-th light the
-/// lights buffer holds ([`light_cubes`]).
+/// lights buffer holds ([`light_cubes`]). Point and spot lights' faces
+/// have `fine_resolution` rays on a side, suns' and emitter samples'
+/// `template`'s.
 pub fn light_templates(
     lights: &[PunctualLight],
     texels: &TexelData,
     settings: &BakeSettings,
     template: BundlePush,
+    fine_resolution: u32,
     first: usize,
 ) -> Vec<BundlePush> {
+    // Point and spot lights cast hard shadows, whose edges show the rays
+    // of their bundles' faces; an emitter's samples spread over its area,
+    // and are many (the Cornell box's lamp: 240 passes). A sun's sixteen
+    // bundles each turn and shift their grid; finer, they darkened
+    // Sponza's sunlit chart borders (BENCHMARKS, round twenty-two).
+    let fine = BundlePush { virtual_resolution: fine_resolution, tile_extent: [fine_resolution; 2], ..template };
     // Probes weigh every pass by 2π/N at resolve; light.w undoes that.
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
     let mut templates = Vec::new();
@@ -295,6 +304,7 @@ pub fn light_templates(
     }
     for (index, (light, cube)) in light_cubes(lights, settings, first).into_iter().enumerate() {
         let far = (light.position - texels.center).length() + texels.radius;
+        let emitter = matches!(light.kind, LightKind::EmitterSample { .. });
         for (face, [u, v, d]) in (0..6).map(|f| (f, cube.face_axes(f))).filter(|(_, axes)| face_lit(light, *axes)) {
             let face = BundlePush {
                 axis_u: u.extend(0.0).to_array(),
@@ -304,12 +314,9 @@ pub fn light_templates(
                 light: [1.0, 1.0, 1.0, probe_scale],
                 direction_index: ((first + index) * 6 + face) as u32,
                 mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
-                ..template
+                ..if emitter { template } else { fine }
             };
-            templates.push(match light.kind {
-                LightKind::EmitterSample { .. } => in_front_window(light.direction, face),
-                _ => face,
-            });
+            templates.push(if emitter { in_front_window(light.direction, face) } else { face });
         }
     }
     templates

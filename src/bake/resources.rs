@@ -65,8 +65,18 @@ pub struct BundleMemory {
 }
 
 impl BundleMemory {
-    pub fn new(texels: &TexelData, point_lights: usize, screen: &BundleScreen, settings: &BakeSettings) -> Self {
-        let side = u64::from(screen.resolution);
+    /// The buffers of bundle passes on `screen`, with room for
+    /// `point_lights` cubes in the lights buffer and, where
+    /// `fine_light_passes`, list heads for a tile of the light bundles'
+    /// finer screen.
+    pub fn new(
+        texels: &TexelData,
+        point_lights: usize,
+        fine_light_passes: bool,
+        screen: &BundleScreen,
+        settings: &BakeSettings,
+    ) -> Self {
+        let side = u64::from(screen.heads_side(fine_light_passes));
         let storage = |name, category, bytes| MemoryEntry::new(name, category, bytes, BufferUse::Storage);
         BundleMemory {
             pool: MemoryEntry::new(
@@ -501,8 +511,7 @@ impl BundleResources {
 /// Refuses a bundle screen or pool the device cannot serve.
 fn check_limits(device: &Device, memory: &BundleMemory, virtual_resolution: u32) -> Result<()> {
     let info = &device.info;
-    let max_screen =
-        info.max_viewport_dimensions[0].min(info.max_viewport_dimensions[1]).min(info.max_framebuffer_size);
+    let max_screen = info.max_screen();
     if memory.heads.bytes > info.max_storage_buffer_range {
         return Err(BakeError::InvalidSetting {
             setting: "--bundle-resolution",

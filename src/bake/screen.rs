@@ -90,6 +90,10 @@ pub const MAX_AUTO_RESOLUTION: u32 = 1024;
 /// The smallest side `auto` gives a bundle, however coarse the texels.
 pub const MIN_AUTO_RESOLUTION: u32 = 64;
 
+/// The largest side of one light pass's tile: 16 MiB of list heads. A
+/// light bundle finer than this is tiled.
+pub const MAX_LIGHT_RESOLUTION: u32 = 2048;
+
 /// The side a bundle has without `auto` and without a number (with
 /// `--tiles`).
 pub const DEFAULT_RESOLUTION: u32 = 512;
@@ -121,6 +125,13 @@ pub struct BundleScreen {
     pub auto: bool,
     /// The 10th percentile of the texel sizes, metres (0 without lightmaps).
     pub typical_texel: f32,
+    /// Rays on a side of one light pass's tile, and on a side of a light
+    /// bundle's whole screen (a point or spot light's cube face):
+    /// `light_resolution_scale` times a direction's (a light pass keeps one
+    /// depth per ray, and its shadow edges are as sharp as its rays are
+    /// fine).
+    pub light_resolution: u32,
+    pub light_virtual_resolution: u32,
     /// Lightmaps much finer than the spacing serves, for the user to see.
     pub warnings: Vec<String>,
 }
@@ -129,6 +140,17 @@ impl BundleScreen {
     /// Rays on a side of a direction's whole (virtual) screen.
     pub fn virtual_resolution(&self) -> u32 {
         self.resolution * self.tiles
+    }
+
+    /// Rays on a side of the list heads: a light pass's tile where the
+    /// bake has light passes on the light bundles' screen, else a
+    /// direction's.
+    pub fn heads_side(&self, fine_light_passes: bool) -> u32 {
+        if fine_light_passes {
+            self.resolution.max(self.light_resolution)
+        } else {
+            self.resolution
+        }
     }
 }
 
@@ -216,7 +238,18 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
             })
         })
         .collect();
-    Ok(BundleScreen { resolution, tiles, ray_spacing, auto, typical_texel: typical.unwrap_or(0.0), warnings })
+    let light_virtual_resolution = tiles * resolution * settings.light_resolution_scale;
+    let light_resolution = light_virtual_resolution.div_ceil(light_virtual_resolution.div_ceil(MAX_LIGHT_RESOLUTION));
+    Ok(BundleScreen {
+        resolution,
+        tiles,
+        ray_spacing,
+        auto,
+        typical_texel: typical.unwrap_or(0.0),
+        light_resolution,
+        light_virtual_resolution,
+        warnings,
+    })
 }
 
 #[cfg(test)]

@@ -14,6 +14,10 @@ use crate::scene::PunctualLight;
 use crate::sky::EnvironmentMap;
 use crate::volume::VolumeGrid;
 
+/// The largest [`BakeSettings::light_resolution_scale`]: 64 times the
+/// direction bundles' rays per light pass.
+pub const MAX_LIGHT_RESOLUTION_SCALE: u32 = 8;
+
 /// Which tracer answers the driver's passes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Backend {
@@ -105,6 +109,12 @@ pub struct BakeSettings {
     /// own random rotation and carrying its share of the intensity, so
     /// that hard shadow edges are antialiased.
     pub point_light_samples: u32,
+    /// Rays on a side of each cube face of a point or spot light, as a
+    /// multiple of the direction bundles': a hard shadow's edge is as sharp
+    /// as its light bundle's rays are fine, where a direction's is one of
+    /// hundreds. Suns and emitter samples trace at the directions'
+    /// resolution.
+    pub light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least [`crate::bake::emitters::PATCH_SAMPLES`] per patch (see
     /// [`crate::bake::emitters`]); 0 leaves every emitter to the bundles.
@@ -174,6 +184,7 @@ impl Default for BakeSettings {
             sun_angle: 0.0,
             sun_samples: 16,
             point_light_samples: 4,
+            light_resolution_scale: 3,
             emitter_samples: 48,
             bounce_light_samples: 128,
             split_direct: false,
@@ -235,6 +246,9 @@ impl BakeSettings {
         }
         if self.point_light_samples == 0 {
             return invalid("--point-light-samples", "must be at least 1");
+        }
+        if !(1..=MAX_LIGHT_RESOLUTION_SCALE).contains(&self.light_resolution_scale) {
+            return invalid("--light-resolution-scale", &format!("must be 1 to {MAX_LIGHT_RESOLUTION_SCALE}"));
         }
         if self
             .suns

@@ -29,6 +29,7 @@ use serde::Serialize;
 use crate::bake::fragment_prediction::{self, FragmentPredictor, PredictionGrid};
 use crate::error::{BakeError, Result};
 use crate::gpu::interface::BundlePush;
+use crate::gpu::shared;
 
 /// One bundle pass: a tile of one pass template's virtual screen.
 #[derive(Debug, Clone, Copy)]
@@ -125,8 +126,10 @@ impl PredictionCounts {
 /// How templates become tile passes.
 #[derive(Debug)]
 pub struct TileQueue {
-    /// Rays on a side of a tile (the bundle resolution).
+    /// Rays on a side of a direction's tile (the bundle resolution) and
+    /// of a light pass's (a sun's, or a point light's cube face).
     pub side: u32,
+    pub light_side: u32,
     pub passes_per_submit: u32,
     /// Nodes the fragment pool holds.
     pub capacity: u64,
@@ -157,7 +160,10 @@ impl TileQueue {
         let mut queue = VecDeque::new();
         let mut pending = vec![0u32; templates.len()];
         for (template, prediction) in predictions.iter().enumerate() {
-            for tile in TilePass::covering(template, &templates[template], side) {
+            let mode = templates[template].mode & shared::MODE_MASK;
+            let light = mode == shared::MODE_POINT_FACE || mode == shared::MODE_DIRECTIONAL;
+            let tile_side = if light { self.light_side } else { side };
+            for tile in TilePass::covering(template, &templates[template], tile_side) {
                 let before = queue.len();
                 match prediction {
                     Some(grid) => presplit(tile, grid, limit, &mut queue),

@@ -77,6 +77,11 @@ impl DeviceInfo {
         self.missing.is_empty()
     }
 
+    /// Rays on a side of the largest screen the device rasterizes.
+    pub fn max_screen(&self) -> u32 {
+        self.max_viewport_dimensions[0].min(self.max_viewport_dimensions[1]).min(self.max_framebuffer_size)
+    }
+
     fn preference(&self) -> u32 {
         match self.device_type {
             "discrete GPU" => 4,
