@@ -327,6 +327,18 @@ fn turned_point_light_cubes_antialias_its_shadow_edges() {
     assert!(turned[0] < 0.75 * square[0], "texels: square {square:?}, turned {turned:?}");
 }
 
+/// The box lit by a 10 cd point light 1.5 m over the floor, 5 cm in from
+/// the box's +z face, at the default density (128² texels on the floor, 2
+/// rays per texel): the scene, the settings of its direct light, the
+/// texel-major bake of it and the lit E under the light.
+fn box_under_a_point_light(name: &str) -> (Scene, BakeSettings, BakeOutput, f32) {
+    let light = Vec3::new(0.1, 1.5, 0.2);
+    let scene = floor_with_a_box_lit(name, &[point_light(10.0, light)]);
+    let settings = direct_light_settings(128, 2.0);
+    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    (scene, settings, exact, 10.0 / (light.y * light.y))
+}
+
 #[test]
 fn a_point_light_s_narrow_shadow_at_a_box_s_foot_stays_dark() {
     // The light stands 5 cm in from the box's +z face, so that the box's
@@ -336,12 +348,8 @@ fn a_point_light_s_narrow_shadow_at_a_box_s_foot_stays_dark() {
     // as their line to the light crosses it (its probes, 12 and 16
     // texels up, met it and missed its top: 2.3 cm out, the line crosses
     // its plane 15 texels up).
-    let light = Vec3::new(0.1, 1.5, 0.2);
-    let scene = floor_with_a_box_lit("narrow_shadow", &[point_light(10.0, light)]);
-    let settings = direct_light_settings(128, 2.0);
-    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let (scene, settings, exact, lit) = box_under_a_point_light("narrow_shadow");
     let output = bake_checked(&scene, &settings);
-    let lit = 10.0 / (light.y * light.y);
     let strip: Vec<(usize, Vec3)> = texels_of(&exact, 0)
         .into_iter()
         .filter(|(_, p, e)| p.z > HALF && p.z < HALF + 0.025 && p.x.abs() < 0.2 && e.x < 0.01 * lit)
@@ -365,11 +373,7 @@ fn light_bundles_finer_than_the_directions_sharpen_a_point_light_s_shadow() {
     // the floor at the direction bundles' resolution). Samples within it
     // of an edge read wrong: in the rows along the shadow's far edge,
     // whole runs of texels read a quarter or more of the lit E dark.
-    let light = Vec3::new(0.1, 1.5, 0.2);
-    let scene = floor_with_a_box_lit("light_resolution", &[point_light(10.0, light)]);
-    let settings = direct_light_settings(128, 2.0);
-    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
-    let lit = 10.0 / (light.y * light.y);
+    let (scene, settings, exact, lit) = box_under_a_point_light("light_resolution");
     let wrong = |scale: u32| {
         let output = bake_checked(&scene, &BakeSettings { light_resolution_scale: scale, ..settings.clone() });
         texels_of(&exact, 0)
