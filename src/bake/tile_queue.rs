@@ -2,8 +2,10 @@
 //! or a light's cube face) as the tiles of its window (its `tile_origin`
 //! and `tile_extent`: the whole virtual screen, or the part a split bake's
 //! region projects into, see [`crate::bake::far_rays`]) cut along the
-//! screen's grid of `side` × `side` tiles, recorded in batches, with the
-//! pool's promise kept.
+//! screen's grid of `side` × `side` tiles (a light pass's along
+//! `light_side`: the list heads of a bake whose point lights' faces are
+//! finer than its directions hold more rays), recorded in batches, with
+//! the pool's promise kept.
 //!
 //! Each tile pass's fragment count is read back. A pass that needed more
 //! nodes than the pool holds gathered nothing (the shaders check), so it is
