@@ -355,7 +355,10 @@ impl<'a> BundleTracer<'a> {
         let light_params = lights_buffer_params(lights, settings, 0);
         let lobes = texels.glossy_lobes.as_deref();
         let room = light_room(texels, lights, settings);
-        let memory = BundleBakeMemory::new(texels, room, fine_light_passes(lights), &screen, settings, lobes);
+        let fine = fine_light_passes(lights);
+        let memory = BundleBakeMemory::new(texels, room, fine, &screen, settings, lobes);
+        // The light passes' tiles are cut to the list heads planned here.
+        let heads_side = screen.heads_side(fine);
         let plan = memory.plan();
         plan.check(settings.vram_budget_mib, None)?;
         let instance = Instance::new(settings.validate)?;
@@ -363,7 +366,7 @@ impl<'a> BundleTracer<'a> {
         plan.check(settings.vram_budget_mib, Some(&device.info))?;
         // Light bundles as fine as the device rasterizes, and no coarser
         // than a direction's; as a direction's without a light to use them.
-        screen.light_virtual_resolution = if fine_light_passes(lights) {
+        screen.light_virtual_resolution = if fine {
             screen.light_virtual_resolution.min(device.info.max_screen()).max(screen.virtual_resolution())
         } else {
             screen.virtual_resolution()
@@ -505,7 +508,7 @@ impl<'a> BundleTracer<'a> {
         gpu.texel_gather.build_pipelines(&device, &gpu.pipeline_layout, pass_modes, node_reads)?;
         let queue = TileQueue {
             side: screen.resolution,
-            light_side: screen.heads_side(fine_light_passes(lights)),
+            light_side: heads_side,
             passes_per_submit: settings.directions_per_submit,
             capacity: memory.bundles.node_capacity(),
             pool_mib: settings.fragment_pool_mib,

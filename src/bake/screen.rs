@@ -125,12 +125,10 @@ pub struct BundleScreen {
     pub auto: bool,
     /// The 10th percentile of the texel sizes, metres (0 without lightmaps).
     pub typical_texel: f32,
-    /// Rays on a side of one light pass's tile, and on a side of a light
-    /// bundle's whole screen (a point or spot light's cube face):
-    /// `light_resolution_scale` times a direction's (a light pass keeps one
-    /// depth per ray, and its shadow edges are as sharp as its rays are
-    /// fine).
-    pub light_resolution: u32,
+    /// Rays on a side of a light bundle's whole screen (a point or spot
+    /// light's cube face): `light_resolution_scale` times a direction's (a
+    /// light pass keeps one depth per ray, and its shadow edges are as
+    /// sharp as its rays are fine).
     pub light_virtual_resolution: u32,
     /// Lightmaps much finer than the spacing serves, for the user to see.
     pub warnings: Vec<String>,
@@ -143,11 +141,14 @@ impl BundleScreen {
     }
 
     /// Rays on a side of the list heads: a light pass's tile where the
-    /// bake has light passes on the light bundles' screen, else a
-    /// direction's.
+    /// bake has light passes on the light bundles' screen (the light
+    /// screen in the fewest tiles of at most [`MAX_LIGHT_RESOLUTION`]),
+    /// else a direction's.
     pub fn heads_side(&self, fine_light_passes: bool) -> u32 {
+        let light = self.light_virtual_resolution;
+        let light_tile = light.div_ceil(light.div_ceil(MAX_LIGHT_RESOLUTION));
         if fine_light_passes {
-            self.resolution.max(self.light_resolution)
+            self.resolution.max(light_tile)
         } else {
             self.resolution
         }
@@ -238,16 +239,13 @@ pub fn bundle_screen(scene: &Scene, texels: &TexelData, settings: &BakeSettings)
             })
         })
         .collect();
-    let light_virtual_resolution = tiles * resolution * settings.light_resolution_scale;
-    let light_resolution = light_virtual_resolution.div_ceil(light_virtual_resolution.div_ceil(MAX_LIGHT_RESOLUTION));
     Ok(BundleScreen {
         resolution,
         tiles,
         ray_spacing,
         auto,
         typical_texel: typical.unwrap_or(0.0),
-        light_resolution,
-        light_virtual_resolution,
+        light_virtual_resolution: tiles * resolution * settings.light_resolution_scale,
         warnings,
     })
 }

@@ -128,8 +128,9 @@ impl PredictionCounts {
 /// How templates become tile passes.
 #[derive(Debug)]
 pub struct TileQueue {
-    /// Rays on a side of a direction's tile (the bundle resolution) and
-    /// of a light pass's (a sun's, or a point light's cube face).
+    /// Rays on a side of a direction's tile (the bundle resolution), and
+    /// of a light pass's (the list heads' side: a light pass uses no pool,
+    /// and a point light's faces may be finer than the directions).
     pub side: u32,
     pub light_side: u32,
     pub passes_per_submit: u32,
