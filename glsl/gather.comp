@@ -304,8 +304,8 @@ void gather_sample(uint texel) {
     // estimate stays normalized (src/bake/edge_clearance.rs).
     bool clear, nearest_clear;
     uvec2 virtual_pixel =
-        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), clear,
-                               nearest_clear);
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), false,
+                               clear, nearest_clear);
     vec3 crossing;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     if (!nearest_clear) {
@@ -384,8 +384,8 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     }
     bool nearest_trusted;
     uvec2 virtual_pixel =
-        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), trusted,
-                               nearest_trusted);
+        nearest_crossing_pixel(view, own_pixel, ng, cos_geometric, s.edge, s.shading_normal.w, gathers_junctions(), true,
+                               trusted, nearest_trusted);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);
@@ -430,7 +430,7 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
         return vec3(-1.0);
     }
     float lateral;
-    uvec2 virtual_pixel = point_face_nearest_crossing_pixel(rel, view.z, own_pixel, ng, s.edge, lateral);
+    uvec2 virtual_pixel = point_face_nearest_crossing_pixel(rel, view.z, own_pixel, ng, s.edge, s.shading_normal.w, lateral);
     uint head;
     if (!tile_pixel(virtual_pixel, head)) {
         return vec3(-1.0);

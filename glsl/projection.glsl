@@ -176,7 +176,7 @@ float clearance_toward(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     } else {
         k = x < 0.0 ? (-y < -x ? 4u : 5u) : (-y > x ? 6u : 7u);
     }
-    uint code = uint(levels);
+    uint code = uint(levels < 0.0 ? -1.0 - levels : levels);
     uint mask = (1u << uint(EDGE_LEVEL_BITS)) - 1u;
     uint level = min((code >> (uint(EDGE_LEVEL_BITS) * k)) & mask,
                      (code >> (uint(EDGE_LEVEL_BITS) * ((k + 1u) % uint(EDGE_DIRECTIONS)))) & mask);
@@ -287,6 +287,25 @@ bool clear_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     return edge.w <= 0.0 || length(crossing) <= 0.75 * clearance_toward(crossing, ng, edge, levels);
 }
 
+// Whether a sample lies nearer the surface that limits it than its
+// clearance edge.w, the floor (`levels`: TexelSample.shading_normal.w).
+bool floored_clearance(float levels) {
+    return levels < 0.0;
+}
+
+// As clear_crossing, for the light passes, whose one test per texel
+// sample decides its light, where a direction's is one of many: of a
+// sample nearer its limiting surface than the floor, only crossings that
+// lie no way toward that surface. Within 3/4 of the floor, a crossing
+// toward it started past the other surface, under or behind it: a
+// sample on a crease, where a chart ends at a wall or a step, read
+// shadowed (Sponza's sunlit chart borders, with the suns' bundles at three
+// times the directions' rays).
+bool clear_light_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
+    return clear_crossing(crossing, ng, edge, levels)
+        && (edge.w <= 0.0 || !floored_clearance(levels) || dot(crossing, limit_direction(edge, ng)) <= 0.0);
+}
+
 // Orthographic: where the ray of the pixel `dx`, `dy` from `virtual_pixel`
 // crosses the tangent plane through view-frame point `view`, as a vector
 // from it, and that pixel.
@@ -309,9 +328,10 @@ vec3 ortho_crossing(vec3 view, uvec2 virtual_pixel, int dx, int dy, vec3 ng, flo
 // Cornell box's gather 15% slower on lavapipe; this way it is within the
 // noise). `junctions` false (a pipeline for workgroups whose samples have
 // no surface near, gather.comp's gathers_junctions): every crossing is
-// clear, and the search is compiled out.
+// clear, and the search is compiled out. `light`: a light pass's test,
+// whose crossings must be clear as clear_light_crossing says.
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
-                             bool junctions, out bool clear, out bool nearest_clear) {
+                             bool junctions, bool light, out bool clear, out bool nearest_clear) {
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
     uvec2 best = virtual_pixel;
     vec3 best_crossing = vec3(0.0);
@@ -328,7 +348,8 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
             }
         }
     }
-    clear = !junctions || clear_crossing(best_crossing, ng, edge, levels);
+    clear = !junctions
+        || (light ? clear_light_crossing(best_crossing, ng, edge, levels) : clear_crossing(best_crossing, ng, edge, levels));
     nearest_clear = clear;
     if (clear) {
         return best;
@@ -355,7 +376,9 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
             vec3 crossing = ortho_crossing(view, virtual_pixel, dx, dy, ng, divisor, q);
             vec3 displacement = into < 0.0 ? crossing - ray * (dot(crossing, limiting_normal) / min(into, -1e-3)) : crossing;
             float distance = length(displacement);
-            if (distance < best_distance && clear_crossing(crossing, ng, edge, levels)) {
+            bool crossing_clear =
+                light ? clear_light_crossing(crossing, ng, edge, levels) : clear_crossing(crossing, ng, edge, levels);
+            if (distance < best_distance && crossing_clear) {
                 best_distance = distance;
                 best = q;
                 clear = true;
@@ -396,8 +419,12 @@ float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, v
 // nearest crossing may lie beyond the wall, while a neighbour's lies on
 // the sample's side (the Cornell box's lamp on its chart borders: 0.906
 // of the texel-major bake with the nearest, 0.984 with half, 0.999 with a
-// quarter, 1.003 with none). `lateral` is how far from the point it crosses.
-uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng, vec4 edge, out float lateral) {
+// quarter, 1.003 with none); of a sample nearer that surface than its
+// floored clearance (`levels`: TexelSample.shading_normal.w), those that lie
+// no way toward it (clear_light_crossing). `lateral` is how far from the
+// point it crosses.
+uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng, vec4 edge, float levels,
+                                        out float lateral) {
     uvec2 best = virtual_pixel;
     float best_distance = 1e30;
     bool best_clear = false;
@@ -409,7 +436,7 @@ uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pi
             vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
             vec3 offset = ray * point_face_tangent_distance(rel, view_z, q, ng) - rel;
             float distance = length(offset);
-            bool clear = edge.w <= 0.0 || dot(offset, toward_edge) <= 0.25 * edge.w;
+            bool clear = edge.w <= 0.0 || dot(offset, toward_edge) <= (floored_clearance(levels) ? 0.0 : 0.25 * edge.w);
             if ((clear && !best_clear) || (clear == best_clear && distance < best_distance)) {
                 best_distance = distance;
                 best = q;

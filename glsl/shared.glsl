@@ -158,7 +158,10 @@
 // Direction j's is edge.w · 2^(level / EDGE_LEVELS_PER_OCTAVE), rounded
 // down, its level in bits EDGE_LEVEL_BITS·j of TexelSample.shading_normal.w
 // (an integer below 2^24, so exact as a float); EDGE_LEVEL_CLEAR: nothing
-// within reach.
+// within reach. Where the nearest surface lies nearer than the least
+// clearance a sample gets (edge_clearance::MIN_CLEARANCE), edge.w is that
+// floor, and shading_normal.w holds −1 − the levels: the sample lies
+// nearer the surface than edge.w says (on a crease, often).
 #define EDGE_DIRECTIONS 8
 #define EDGE_LEVEL_BITS 3
 #define EDGE_LEVELS_PER_OCTAVE 2

@@ -305,10 +305,10 @@ struct BakeArgs {
     /// shadow edges are antialiased. Each costs six passes.
     #[arg(long, default_value_t = bake_defaults().point_light_samples)]
     point_light_samples: u32,
-    /// Rays on a side of each cube face of a point or spot light, as a
-    /// multiple of the direction bundles': their hard shadow edges are
-    /// blurred by about one of those rays. Suns and emitter samples trace
-    /// at the directions' resolution.
+    /// Rays on a side of each sun bundle and each cube face of a point or
+    /// spot light, as a multiple of the direction bundles': their hard
+    /// shadow edges are blurred by about one of those rays. Emitter samples
+    /// trace at the directions' resolution.
     #[arg(long, default_value_t = bake_defaults().light_resolution_scale)]
     light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power

@@ -387,3 +387,71 @@ fn light_bundles_finer_than_the_directions_sharpen_a_point_light_s_shadow() {
     assert!(default >= 2 && coarse >= 10, "scale {default}, {coarse} texels wrong at the directions' resolution");
     assert!(3 * fine <= coarse, "{coarse} texels wrong at the directions' resolution, {fine} at {default} times it");
 }
+
+/// A chart that ends at a crease: a floor whose lightmap ends 0.14 of the
+/// way across a column of texels, at the foot of a wall facing it, under a
+/// sun in front of the wall. The column's samples (its first covered
+/// subsamples) lie 1 mm from the wall, nearer than the least clearance a
+/// sample gets (`edge_clearance::MIN_CLEARANCE`, 0.2 texels, 1.3 cm). A
+/// light pass that took a crossing of its ray grid toward the wall within
+/// 3/4 of that floor as clear started its test past the wall's foot,
+/// behind the wall, and read the texel shadowed where the texel-major
+/// baker's shadow rays see the sun: measured so, the column's texels read
+/// down to 0.78 of the texel-major baker's with the sun's bundles at the
+/// directions' resolution (28 of 32 more than 5% dark) and down to 0.41 at
+/// three times it (all 32), whose crossings lie nearer (Sponza's sunlit
+/// chart borders read dark). Now a floored sample trusts no crossing
+/// toward the surface that limits it: every texel reads as the
+/// texel-major baker's (to 4 digits) at scales 1 to 3.
+#[test]
+fn a_sun_lights_the_border_texels_of_a_chart_that_ends_at_a_wall() {
+    let side = 32;
+    let end = 30.14 / 32.0;
+    let mut floor =
+        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    floor.lightmap_uv = Some(vec![[0.0, 0.0], [end, 0.0], [end, 1.0], [0.0, 1.0]]);
+    let wall = MeshSpec::quad(
+        "wall",
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::Z * -2.0,
+        Vec3::Y,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    let name = "sun_chart_at_a_wall";
+    let scene = Scene::load(&write_gltf(&test_dir(name), name, &[floor, wall]), 1).unwrap();
+    let travel = Vec3::new(0.6, -1.0, 0.3).normalize();
+    let e0 = 1000.0;
+    let mut settings = direct_light_settings(side, 2.0);
+    settings.suns = vec![sun(travel, e0)];
+    let bundles = bake_checked(&scene, &settings);
+    let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+    let border = (end * side as f32) as u32;
+    let column = |output: &BakeOutput| -> Vec<f32> {
+        let mut column: Vec<(u32, f32)> = output
+            .texels
+            .receivers
+            .kinds
+            .iter()
+            .enumerate()
+            .filter_map(|(r, k)| match *k {
+                ReceiverKind::Texel { x, y, .. } if x == border => Some((y, output.resolved.irradiance[r].x)),
+                _ => None,
+            })
+            .collect();
+        column.sort_by_key(|t| t.0);
+        column.into_iter().map(|t| t.1).collect()
+    };
+    let (column, exact_column) = (column(&bundles), column(&exact));
+    assert_eq!(column.len(), side as usize);
+    let lit = e0 * -travel.y;
+    assert!(exact_column.iter().all(|&e| (e - lit).abs() < 0.02 * lit), "texel-major {exact_column:?}");
+    let ratios: Vec<f32> = column.iter().zip(&exact_column).map(|(b, e)| b / e).collect();
+    let low = ratios.iter().copied().fold(f32::INFINITY, f32::min);
+    let high = ratios.iter().copied().fold(0.0, f32::max);
+    let dark = ratios.iter().filter(|&&r| r < 0.95).count();
+    println!(
+        "the chart's border column over the texel-major baker: {low:.4} to {high:.4}, {dark} of {side} under 0.95"
+    );
+    assert_eq!(dark, 0, "{ratios:?}");
+}

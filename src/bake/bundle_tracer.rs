@@ -338,9 +338,9 @@ pub fn memory_plan(
 }
 
 /// Whether any of `lights` traces its passes at the light bundles'
-/// resolution (`lights::light_templates`): point and spot lights.
+/// resolution (`lights::light_templates`): suns and point and spot lights.
 fn fine_light_passes(lights: &[PunctualLight]) -> bool {
-    lights.iter().any(|l| matches!(l.kind, LightKind::Point | LightKind::Spot { .. }))
+    lights.iter().any(|l| matches!(l.kind, LightKind::Directional | LightKind::Point | LightKind::Spot { .. }))
 }
 
 impl<'a> BundleTracer<'a> {

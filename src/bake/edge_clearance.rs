@@ -44,7 +44,15 @@
 //! sample on a crease (a thin chart's fallback point) is not starved of
 //! directions; vertex receivers, which sit on their mesh's corners, keep
 //! no limit. It travels in `TexelSample.edge.w` (0: no limit), the
-//! direction of the surface that limits it in `edge.xyz`.
+//! direction of the surface that limits it in `edge.xyz`. A sample whose
+//! nearest surface lies nearer than that floor stores its levels as
+//! −1 − levels: a light pass, whose one test per sample decides its light,
+//! then trusts no crossing toward that surface (`clear_light_crossing` in
+//! `glsl/projection.glsl`). Where a chart ends at a wall or a step, the
+//! samples of its border texels lie on the crease, a hair from the other
+//! surface, and a crossing within 3/4 of the floor toward it starts past
+//! it: with the suns' bundles at three times the directions' rays,
+//! Sponza's sunlit chart borders read shadowed.
 //!
 //! The surface that limits the clearance is measured too
 //! ([`LimitingSurface`]): its tilt against the sample's plane, and how far
@@ -117,7 +125,9 @@ fn clearance(directions: &[Vec3], distances: &[Option<f32>], normal: Vec3, floor
         };
         code | level << (shared::EDGE_LEVEL_BITS as usize * j)
     });
-    Some(Clearance { edge: first.extend(clearance).to_array(), levels: levels as f32 })
+    // Nearer than the floor: the light passes trust no crossing toward it.
+    let levels = if distance < floor { -1.0 - levels as f32 } else { levels as f32 };
+    Some(Clearance { edge: first.extend(clearance).to_array(), levels })
 }
 
 /// Where the surface that limits a sample is probed, in texels from its
@@ -302,7 +312,8 @@ mod tests {
     use super::*;
 
     fn level(c: &Clearance, j: usize) -> u32 {
-        (c.levels as u32 >> (shared::EDGE_LEVEL_BITS as usize * j)) & ((1 << shared::EDGE_LEVEL_BITS) - 1)
+        let code = if c.levels < 0.0 { -1.0 - c.levels } else { c.levels } as u32;
+        (code >> (shared::EDGE_LEVEL_BITS as usize * j)) & ((1 << shared::EDGE_LEVEL_BITS) - 1)
     }
 
     /// Eight directions about +y from +z, turning toward +x (or, mirrored,
@@ -345,6 +356,10 @@ mod tests {
         let c = clearance(&directions, &distances, Vec3::Y, 0.5).unwrap();
         assert_eq!(c.edge[3], 0.5);
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 0, 0, 7, 7, 1, 7, 0]);
+        // The nearest, 0.1 m, lies nearer than the floor: the levels are
+        // stored as −1 − levels; with the floor at 0.1 m, as they are.
+        assert!(c.levels < 0.0);
+        assert!(clearance(&directions, &distances, Vec3::Y, 0.1).unwrap().levels >= 0.0);
     }
 
     /// The run aside that level `level` stands for.

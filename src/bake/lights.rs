@@ -267,8 +267,8 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
 /// The bundle passes of direct light: one per directional-light bundle
 /// (not yet turned), then the lit faces of each point light's cubes, each
 /// from `template`, their lights named from the `first`-th light the
-/// lights buffer holds ([`light_cubes`]). Point and spot lights' faces
-/// have `fine_resolution` rays on a side, suns' and emitter samples'
+/// lights buffer holds ([`light_cubes`]). Suns' bundles and point and spot
+/// lights' faces have `fine_resolution` rays on a side, emitter samples'
 /// `template`'s.
 pub fn light_templates(
     lights: &[PunctualLight],
@@ -278,11 +278,9 @@ pub fn light_templates(
     fine_resolution: u32,
     first: usize,
 ) -> Vec<BundlePush> {
-    // Point and spot lights cast hard shadows, whose edges show the rays
-    // of their bundles' faces; an emitter's samples spread over its area,
-    // and are many (the Cornell box's lamp: 240 passes). A sun's sixteen
-    // bundles each turn and shift their grid; finer, they darkened
-    // Sponza's sunlit chart borders (BENCHMARKS, round twenty-two).
+    // Suns and point and spot lights cast hard shadows, whose edges show
+    // the rays of their bundles; an emitter's samples spread over its
+    // area, and are many (the Cornell box's lamp: 240 passes).
     let fine = BundlePush { virtual_resolution: fine_resolution, tile_extent: [fine_resolution; 2], ..template };
     // Probes weigh every pass by 2π/N at resolve; light.w undoes that.
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
@@ -297,7 +295,7 @@ pub fn light_templates(
                 BundlePush {
                     light,
                     mode: shared::MODE_DIRECTIONAL | template.mode & shared::MODE_FLAG_DIRECTIONAL,
-                    ..template
+                    ..fine
                 },
             ));
         }

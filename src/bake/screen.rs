@@ -125,8 +125,8 @@ pub struct BundleScreen {
     pub auto: bool,
     /// The 10th percentile of the texel sizes, metres (0 without lightmaps).
     pub typical_texel: f32,
-    /// Rays on a side of a light bundle's whole screen (a point or spot
-    /// light's cube face): `light_resolution_scale` times a direction's (a
+    /// Rays on a side of a light bundle's whole screen (a sun's bundle, a
+    /// point or spot light's cube face): `light_resolution_scale` times a direction's (a
     /// light pass keeps one depth per ray, and its shadow edges are as
     /// sharp as its rays are fine).
     pub light_virtual_resolution: u32,

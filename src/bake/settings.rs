@@ -109,11 +109,11 @@ pub struct BakeSettings {
     /// own random rotation and carrying its share of the intensity, so
     /// that hard shadow edges are antialiased.
     pub point_light_samples: u32,
-    /// Rays on a side of each cube face of a point or spot light, as a
-    /// multiple of the direction bundles': a hard shadow's edge is as sharp
-    /// as its light bundle's rays are fine, where a direction's is one of
-    /// hundreds. Suns and emitter samples trace at the directions'
-    /// resolution.
+    /// Rays on a side of each sun bundle and of each cube face of a point
+    /// or spot light, as a multiple of the direction bundles': a hard
+    /// shadow's edge is as sharp as its light bundle's rays are fine, where
+    /// a direction's is one of hundreds. Emitter samples trace at the
+    /// directions' resolution.
     pub light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least [`crate::bake::emitters::PATCH_SAMPLES`] per patch (see

@@ -3,8 +3,8 @@
 //! and `tile_extent`: the whole virtual screen, or the part a split bake's
 //! region projects into, see [`crate::bake::far_rays`]) cut along the
 //! screen's grid of `side` × `side` tiles (a light pass's along
-//! `light_side`: the list heads of a bake whose point lights' faces are
-//! finer than its directions hold more rays), recorded in batches, with
+//! `light_side`: the list heads of a bake whose suns' bundles or point
+//! lights' faces are finer than its directions hold more rays), recorded in batches, with
 //! the pool's promise kept.
 //!
 //! Each tile pass's fragment count is read back. A pass that needed more
@@ -130,7 +130,8 @@ impl PredictionCounts {
 pub struct TileQueue {
     /// Rays on a side of a direction's tile (the bundle resolution), and
     /// of a light pass's (the list heads' side: a light pass uses no pool,
-    /// and a point light's faces may be finer than the directions).
+    /// and a sun's bundles and a point light's faces may be finer than the
+    /// directions).
     pub side: u32,
     pub light_side: u32,
     pub passes_per_submit: u32,

@@ -120,7 +120,8 @@ pub struct TexelSample {
     /// ([`TexelSample::set_ray_class`], [`TexelSample::set_own_surface_rise`]).
     pub position: [f32; 4],
     /// xyz: the shading normal; w: the edge clearance's levels in each
-    /// measured direction (an integer, `src/bake/edge_clearance.rs`).
+    /// measured direction (an integer, `src/bake/edge_clearance.rs`), as
+    /// −1 − levels where the nearest surface lies nearer than the floor.
     pub shading_normal: [f32; 4],
     /// xyz: the geometric normal; w: the concavity κ (1/m) of the surface
     /// around the point (`src/bake/facet_concavity.rs`, or a tessellated
