@@ -308,7 +308,8 @@ struct BakeArgs {
     /// Rays on a side of each sun bundle and each cube face of a point or
     /// spot light, as a multiple of the direction bundles': their hard
     /// shadow edges are blurred by about one of those rays. Emitter samples
-    /// trace at the directions' resolution.
+    /// trace at it where their count times K² is at most --directions, else
+    /// at the directions' resolution.
     #[arg(long, default_value_t = bake_defaults().light_resolution_scale)]
     light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power

@@ -21,7 +21,7 @@ use crate::bake::bounce_lights::reserved_samples;
 use crate::bake::far_rays::FarRays;
 use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
-use crate::bake::lights::{light_cubes, light_params, light_templates};
+use crate::bake::lights::{fine_emitter_samples, fine_light_passes, light_cubes, light_params, light_templates};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
 use crate::bake::resolve::{DirectLight, PassSums};
@@ -309,6 +309,8 @@ pub struct BundleTracer<'a> {
     /// What "check tessellation" measured, when something tessellates.
     tessellation_difference: Option<f32>,
     screen: BundleScreen,
+    /// Rays on a side of the bake's emitter samples' faces (0 without).
+    emitter_bundle_resolution: u32,
     settings: &'a BakeSettings,
 }
 
@@ -333,14 +335,8 @@ pub fn memory_plan(
     settings: &BakeSettings,
 ) -> MemoryPlan {
     let room = light_room(texels, lights, settings);
-    let fine = fine_light_passes(lights);
+    let fine = fine_light_passes(lights, settings);
     BundleBakeMemory::new(texels, room, fine, screen, settings, texels.glossy_lobes.as_deref()).plan()
-}
-
-/// Whether any of `lights` traces its passes at the light bundles'
-/// resolution (`lights::light_templates`): suns and point and spot lights.
-fn fine_light_passes(lights: &[PunctualLight]) -> bool {
-    lights.iter().any(|l| matches!(l.kind, LightKind::Directional | LightKind::Point | LightKind::Spot { .. }))
 }
 
 impl<'a> BundleTracer<'a> {
@@ -355,7 +351,7 @@ impl<'a> BundleTracer<'a> {
         let light_params = lights_buffer_params(lights, settings, 0);
         let lobes = texels.glossy_lobes.as_deref();
         let room = light_room(texels, lights, settings);
-        let fine = fine_light_passes(lights);
+        let fine = fine_light_passes(lights, settings);
         let memory = BundleBakeMemory::new(texels, room, fine, &screen, settings, lobes);
         // The light passes' tiles are cut to the list heads planned here.
         let heads_side = screen.heads_side(fine);
@@ -515,6 +511,13 @@ impl<'a> BundleTracer<'a> {
             counts: PassCounts::default(),
             predictor: settings.predict_fragments.then(|| FragmentPredictor::new(&texels.vertices, &texels.indices)),
         };
+        let emitter_bundle_resolution = if !lights.iter().any(|l| matches!(l.kind, LightKind::EmitterSample { .. })) {
+            0
+        } else if fine_emitter_samples(lights, settings) {
+            screen.light_virtual_resolution
+        } else {
+            screen.virtual_resolution()
+        };
         Ok(BundleTracer {
             gpu,
             device,
@@ -528,6 +531,7 @@ impl<'a> BundleTracer<'a> {
             memory: plan,
             fragments: FragmentTally::default(),
             tessellation_difference,
+            emitter_bundle_resolution,
             screen,
             settings,
         })
@@ -784,6 +788,7 @@ impl Tracer for BundleTracer<'_> {
             bundles: BundleStats {
                 bundle_resolution: screen.resolution,
                 light_bundle_resolution: screen.light_virtual_resolution,
+                emitter_bundle_resolution: self.emitter_bundle_resolution,
                 bundle_resolution_auto: screen.auto,
                 jittered_grids: settings.jittered_grids,
                 typical_texel: screen.typical_texel,

@@ -264,12 +264,36 @@ pub fn oriented(d: Vec3, push: BundlePush) -> BundlePush {
     }
 }
 
+/// Whether the emitter samples among `lights` trace at the light bundles'
+/// resolution: where their count times `light_resolution_scale`² is at
+/// most the bake's `directions`: the rays of their passes (five faces
+/// each) then come to at most five times those of a bounce's direction
+/// passes (a light pass keeps one depth per ray, and no list). Emitter
+/// samples may be many and their shadows are soft, and a light pass costs
+/// its rays: the Cornell box's lamp (48 samples, 240 passes, 432 against the
+/// default 512 directions) is sharper for it at no cost to measure;
+/// `vr-gallery`'s strips (320 samples, 2 880) took 299 s to bake against
+/// 175 s, and came no nearer the texel-major baker (BENCHMARKS, rounds
+/// twenty-two and twenty-three).
+pub fn fine_emitter_samples(lights: &[PunctualLight], settings: &BakeSettings) -> bool {
+    let samples = lights.iter().filter(|l| matches!(l.kind, LightKind::EmitterSample { .. })).count() as u64;
+    samples > 0 && samples * u64::from(settings.light_resolution_scale).pow(2) <= u64::from(settings.directions)
+}
+
+/// Whether any of `lights` traces its passes at the light bundles'
+/// resolution ([`light_templates`]): suns, point and spot lights, and
+/// emitter samples where [`fine_emitter_samples`] says.
+pub fn fine_light_passes(lights: &[PunctualLight], settings: &BakeSettings) -> bool {
+    lights.iter().any(|l| matches!(l.kind, LightKind::Directional | LightKind::Point | LightKind::Spot { .. }))
+        || fine_emitter_samples(lights, settings)
+}
+
 /// The bundle passes of direct light: one per directional-light bundle
 /// (not yet turned), then the lit faces of each point light's cubes, each
 /// from `template`, their lights named from the `first`-th light the
 /// lights buffer holds ([`light_cubes`]). Suns' bundles and point and spot
 /// lights' faces have `fine_resolution` rays on a side, emitter samples'
-/// `template`'s.
+/// too where [`fine_emitter_samples`] says, else `template`'s.
 pub fn light_templates(
     lights: &[PunctualLight],
     texels: &TexelData,
@@ -280,8 +304,9 @@ pub fn light_templates(
 ) -> Vec<BundlePush> {
     // Suns and point and spot lights cast hard shadows, whose edges show
     // the rays of their bundles; an emitter's samples spread over its
-    // area, and are many (the Cornell box's lamp: 240 passes).
+    // area, and may be many.
     let fine = BundlePush { virtual_resolution: fine_resolution, tile_extent: [fine_resolution; 2], ..template };
+    let emitter_template = if fine_emitter_samples(lights, settings) { fine } else { template };
     // Probes weigh every pass by 2π/N at resolve; light.w undoes that.
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
     let mut templates = Vec::new();
@@ -312,7 +337,7 @@ pub fn light_templates(
                 light: [1.0, 1.0, 1.0, probe_scale],
                 direction_index: ((first + index) * 6 + face) as u32,
                 mode: shared::MODE_POINT_FACE | template.mode & shared::MODE_FLAG_DIRECTIONAL,
-                ..if emitter { template } else { fine }
+                ..if emitter { emitter_template } else { fine }
             };
             templates.push(if emitter { in_front_window(light.direction, face) } else { face });
         }
@@ -356,6 +381,31 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_pcg::Pcg64;
+
+    #[test]
+    fn emitter_samples_trace_finer_while_their_rays_stay_within_five_bounces_of_directions() {
+        let sample = PunctualLight {
+            name: "emitter sample".into(),
+            kind: LightKind::EmitterSample { patch: EmitterPatch::triangle([Vec3::X, Vec3::Y, Vec3::Z]), weight: 1.0 },
+            intensity: Vec3::ONE,
+            range: None,
+            position: Vec3::ZERO,
+            direction: Vec3::Y,
+        };
+        let sun = PunctualLight { kind: LightKind::Directional, ..sample.clone() };
+        let settings = BakeSettings { directions: 512, light_resolution_scale: 3, ..BakeSettings::default() };
+        // The Cornell box's 48 samples: 48 · 3² = 432 rays' worth, within 512.
+        let lamp = vec![sample.clone(); 48];
+        assert!(fine_emitter_samples(&lamp, &settings) && fine_light_passes(&lamp, &settings));
+        // 57 · 9 = 513: past it; at twice the rays, 57 · 4 = 228, within.
+        let many = vec![sample; 57];
+        assert!(!fine_emitter_samples(&many, &settings) && !fine_light_passes(&many, &settings));
+        assert!(fine_emitter_samples(&many, &BakeSettings { light_resolution_scale: 2, ..settings.clone() }));
+        // A sun traces finer whatever the samples.
+        let with_sun: Vec<PunctualLight> = many.iter().cloned().chain([sun.clone()]).collect();
+        assert!(!fine_emitter_samples(&with_sun, &settings) && fine_light_passes(&with_sun, &settings));
+        assert!(!fine_emitter_samples(&[sun], &settings));
+    }
 
     /// π times the corner view factor of the rectangle [0, a] × [0, b] at
     /// height h, from the foot of its corner.

@@ -112,8 +112,9 @@ pub struct BakeSettings {
     /// Rays on a side of each sun bundle and of each cube face of a point
     /// or spot light, as a multiple of the direction bundles': a hard
     /// shadow's edge is as sharp as its light bundle's rays are fine, where
-    /// a direction's is one of hundreds. Emitter samples trace at the
-    /// directions' resolution.
+    /// a direction's is one of hundreds. Emitter samples trace at it
+    /// where their count times the scale squared is at most `directions`,
+    /// else at the directions' resolution (`lights::fine_emitter_samples`).
     pub light_resolution_scale: u32,
     /// Light samples on small emissive surfaces, split over them by power
     /// and at least [`crate::bake::emitters::PATCH_SAMPLES`] per patch (see

@@ -78,9 +78,13 @@ pub struct BundleStats {
     pub bundle_resolution_auto: bool,
     /// The typical (10th-percentile) texel size `auto` aims at, metres.
     pub typical_texel: f32,
-    /// Rays on a side of a point or spot light's cube face (a sun's
-    /// bundles and an emitter sample's faces have a direction's).
+    /// Rays on a side of a sun's bundle and of a point or spot light's
+    /// cube face.
     pub light_bundle_resolution: u32,
+    /// Rays on a side of an emitter sample's cube face: the light
+    /// bundles' or a direction's (`lights::fine_emitter_samples`); 0
+    /// without emitter samples.
+    pub emitter_bundle_resolution: u32,
     pub fragment_pool_mib: u64,
     pub fragment_pool_capacity: u64,
     /// How fragments reserve their pool nodes: one atomic per fragment, or
