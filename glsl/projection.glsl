@@ -306,6 +306,12 @@ bool clear_light_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
         && (edge.w <= 0.0 || !floored_clearance(levels) || dot(crossing, limit_direction(edge, ng)) <= 0.0);
 }
 
+// The crossing test of a light pass (`light`: clear_light_crossing) or of a
+// direction pass (clear_crossing).
+bool clear_pass_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels, bool light) {
+    return light ? clear_light_crossing(crossing, ng, edge, levels) : clear_crossing(crossing, ng, edge, levels);
+}
+
 // Orthographic: where the ray of the pixel `dx`, `dy` from `virtual_pixel`
 // crosses the tangent plane through view-frame point `view`, as a vector
 // from it, and that pixel.
@@ -329,7 +335,7 @@ vec3 ortho_crossing(vec3 view, uvec2 virtual_pixel, int dx, int dy, vec3 ng, flo
 // noise). `junctions` false (a pipeline for workgroups whose samples have
 // no surface near, gather.comp's gathers_junctions): every crossing is
 // clear, and the search is compiled out. `light`: a light pass's test,
-// whose crossings must be clear as clear_light_crossing says.
+// whose crossings must be clear as clear_pass_crossing says.
 uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geometric, vec4 edge, float levels,
                              bool junctions, bool light, out bool clear, out bool nearest_clear) {
     float divisor = abs(cos_geometric) > 1e-4 ? cos_geometric : 1e-4;
@@ -348,8 +354,7 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
             }
         }
     }
-    clear = !junctions
-        || (light ? clear_light_crossing(best_crossing, ng, edge, levels) : clear_crossing(best_crossing, ng, edge, levels));
+    clear = !junctions || clear_pass_crossing(best_crossing, ng, edge, levels, light);
     nearest_clear = clear;
     if (clear) {
         return best;
@@ -376,9 +381,7 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
             vec3 crossing = ortho_crossing(view, virtual_pixel, dx, dy, ng, divisor, q);
             vec3 displacement = into < 0.0 ? crossing - ray * (dot(crossing, limiting_normal) / min(into, -1e-3)) : crossing;
             float distance = length(displacement);
-            bool crossing_clear =
-                light ? clear_light_crossing(crossing, ng, edge, levels) : clear_crossing(crossing, ng, edge, levels);
-            if (distance < best_distance && crossing_clear) {
+            if (distance < best_distance && clear_pass_crossing(crossing, ng, edge, levels, light)) {
                 best_distance = distance;
                 best = q;
                 clear = true;

@@ -21,7 +21,7 @@ use crate::bake::bounce_lights::reserved_samples;
 use crate::bake::far_rays::FarRays;
 use crate::bake::fragment_prediction::FragmentPredictor;
 use crate::bake::glossy::GLOSSY_WARM_UP;
-use crate::bake::lights::{fine_emitter_samples, fine_light_passes, light_cubes, light_params, light_templates};
+use crate::bake::lights::{emitter_bundle_resolution, fine_light_passes, light_cubes, light_params, light_templates};
 use crate::bake::memory::{BufferUse, MemoryEntry, MemoryPlan};
 use crate::bake::probe_gather::{ProbeGather, ProbeGatherMemory};
 use crate::bake::resolve::{DirectLight, PassSums};
@@ -42,7 +42,7 @@ use crate::gpu::{
     shared, BindingKind, Buffer, CommandRecorder, ComputePipeline, DescriptorSet, DescriptorSetLayout, Device,
     Instance, PipelineLayout, Submitter, TimestampQueries,
 };
-use crate::scene::{LightKind, PunctualLight};
+use crate::scene::PunctualLight;
 use crate::volume::IrradianceVolume;
 
 /// A consumer of bundle passes: a compute pass that reads each tile pass's
@@ -511,13 +511,8 @@ impl<'a> BundleTracer<'a> {
             counts: PassCounts::default(),
             predictor: settings.predict_fragments.then(|| FragmentPredictor::new(&texels.vertices, &texels.indices)),
         };
-        let emitter_bundle_resolution = if !lights.iter().any(|l| matches!(l.kind, LightKind::EmitterSample { .. })) {
-            0
-        } else if fine_emitter_samples(lights, settings) {
-            screen.light_virtual_resolution
-        } else {
-            screen.virtual_resolution()
-        };
+        let emitter_bundle_resolution =
+            emitter_bundle_resolution(lights, settings, screen.virtual_resolution(), screen.light_virtual_resolution);
         Ok(BundleTracer {
             gpu,
             device,

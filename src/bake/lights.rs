@@ -280,6 +280,25 @@ pub fn fine_emitter_samples(lights: &[PunctualLight], settings: &BakeSettings) -
     samples > 0 && samples * u64::from(settings.light_resolution_scale).pow(2) <= u64::from(settings.directions)
 }
 
+/// The rays on a side of the passes of `lights`' emitter samples: the light
+/// bundles' `fine_resolution` where [`fine_emitter_samples`] says, else the
+/// directions' `resolution`; 0 where there are none. [`light_templates`]
+/// traces them so, and `bake.json` reports it.
+pub fn emitter_bundle_resolution(
+    lights: &[PunctualLight],
+    settings: &BakeSettings,
+    resolution: u32,
+    fine_resolution: u32,
+) -> u32 {
+    if !lights.iter().any(|l| matches!(l.kind, LightKind::EmitterSample { .. })) {
+        0
+    } else if fine_emitter_samples(lights, settings) {
+        fine_resolution
+    } else {
+        resolution
+    }
+}
+
 /// Whether any of `lights` traces its passes at the light bundles'
 /// resolution ([`light_templates`]): suns, point and spot lights, and
 /// emitter samples where [`fine_emitter_samples`] says.
@@ -305,8 +324,10 @@ pub fn light_templates(
     // Suns and point and spot lights cast hard shadows, whose edges show
     // the rays of their bundles; an emitter's samples spread over its
     // area, and may be many.
-    let fine = BundlePush { virtual_resolution: fine_resolution, tile_extent: [fine_resolution; 2], ..template };
-    let emitter_template = if fine_emitter_samples(lights, settings) { fine } else { template };
+    let at = |resolution: u32| BundlePush { virtual_resolution: resolution, tile_extent: [resolution; 2], ..template };
+    let fine = at(fine_resolution);
+    let emitter_template =
+        at(emitter_bundle_resolution(lights, settings, template.virtual_resolution, fine_resolution));
     // Probes weigh every pass by 2π/N at resolve; light.w undoes that.
     let probe_scale = settings.directions as f32 / std::f32::consts::TAU;
     let mut templates = Vec::new();
