@@ -361,9 +361,44 @@ void gather_sample(uint texel) {
     cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
+// Whether a sun ray that reads shadowed met only a lit surface beside its
+// sample, where the sample lies on a crease (nearer the surface that
+// limits it than the floored clearance: floored_clearance). The edge
+// clearance takes a surface that bends up from the sample's plane by 45°
+// or less for a facet of a curved surface and sets no limit toward it
+// (SMOOTH_BEND_COS in src/bake/edge_clearance.rs), so the ray's crossing
+// (up to about a ray spacing beside the sample) can lie under it, and the
+// ray meets it first. On a bevel narrower than a ray spacing between a
+// floor and a wall (Sponza's bases and steps) every crossing lay under the
+// floor or behind the wall, and the bevel read shadowed where the
+// texel-major baker's shadow rays see the sun. Such a surface shadows no
+// point of the plane from a sun more than 45° over it. So, with the sun at
+// least 55° over the plane (cos_geometric is its sine), a first fragment
+// that rises no more than 45° over the plane as seen from the sample is
+// taken for such a neighbour, lit, and the sample for lit. Only on a
+// crease: a slab 1 cm over a floor is such a first fragment for the floor
+// under it wherever the crossing lies more than 1.4 cm beside the sample,
+// and read so the whole shadow under it was lit (tests/lights.rs). Not
+// where the light lies behind the surface that limits the sample (a step's
+// riser), which may shadow it. `crossing`, at depth `origin_depth`: where
+// the ray crosses the plane, from the sample.
+bool meets_a_neighbour_first(uint head, vec3 crossing, float origin_depth, vec3 ng, float cos_geometric, vec4 edge,
+                             float levels) {
+    if (edge.w <= 0.0 || !floored_clearance(levels)
+        || dot(bundle.axis_d.xyz, limiting_plane(edge, ng).normal) < 0.0) {
+        return false;
+    }
+    float margin = cos_geometric - sqrt(max(1.0 - cos_geometric * cos_geometric, 0.0));
+    float first = float(~head) / float(NODE_DEPTH_MAX);
+    vec3 hit = crossing + (first - origin_depth) * (2.0 * bundle.center_radius.w) * bundle.axis_d.xyz;
+    float rise = dot(hit, ng);
+    return margin >= 0.25 && rise <= length(hit - rise * ng);
+}
+
 // Directional light: axis_d points toward the light. Light reaches a
 // sample if no fragment lies ahead of where the pixel's line crosses the
-// sample's tangent plane. Negative: the sample is in another tile's pass.
+// sample's tangent plane, or the first is a lit surface beside the sample
+// (meets_a_neighbour_first). Negative: the sample is in another tile's pass.
 // `trusted` is false where no ray of the 3 × 3 crosses the tangent plane
 // clear of the surfaces near the sample (nearest_crossing_pixel), as for
 // the directions in gather_sample: the crossing may then lie beyond a
@@ -398,7 +433,8 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
     bool shadowed = occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)));
-    if (shadowed) {
+    if (shadowed
+        && !meets_a_neighbour_first(head, crossing, origin_depth, ng, cos_geometric, s.edge, s.shading_normal.w)) {
         return vec3(0.0);
     }
     moments = moments_of(bundle.light.rgb, bundle.axis_d.xyz);

@@ -455,3 +455,118 @@ fn a_sun_lights_the_border_texels_of_a_chart_that_ends_at_a_wall() {
     );
     assert_eq!(dark, 0, "{ratios:?}");
 }
+
+/// A bevel narrower than the sun's ray spacing, between a floor and a wall
+/// (Sponza's column bases and steps): a 45° strip 6 mm high and deep, its
+/// own chart, one row of 12.5 cm texels across it, under a sun 70° over it
+/// that lights it, the floor and the wall. The edge clearance takes the
+/// floor and the wall, each bent 45° from the bevel, for facets of a
+/// curved surface and sets no limit toward them, so the rays of the 3 × 3
+/// cross the bevel's plane under the floor or behind the wall, and what
+/// each meets first from the sun is the lit floor or wall beside the
+/// sample: read as an occluder, the bevel's texels read 0 to 0.25 of the
+/// texel-major baker at the directions' resolution and 0.06 to 0.56 at
+/// three times it (all 16 more than 5% dark). For a sample on a crease
+/// (nearer its limiting surface than the floored clearance), a first
+/// fragment rising no more than 45° over the plane, with the sun at least
+/// 55° over it, now counts as such a neighbour (`meets_a_neighbour_first`
+/// in glsl/gather.comp): every texel reads as the texel-major baker's.
+#[test]
+fn a_sun_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
+    let bevel = 0.006;
+    let floor = MeshSpec::quad(
+        "floor",
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::X * (2.0 - bevel),
+        Vec3::Z * -2.0,
+        MaterialSpec::diffuse(0.5),
+    );
+    let mut strip = MeshSpec::quad(
+        "bevel",
+        Vec3::new(1.0 - bevel, 0.0, 1.0),
+        Vec3::new(bevel, bevel, 0.0),
+        Vec3::Z * -2.0,
+        MaterialSpec::diffuse(0.5),
+    );
+    // The lightmap's scale both ways (2 m to its width): the strip runs
+    // through its first row of texels, 12.5 cm square, a fifteenth of one.
+    let (v0, across) = (0.03, bevel * std::f32::consts::SQRT_2 / 2.0);
+    strip.lightmap_uv = Some(vec![[0.0, v0], [0.0, v0 + across], [1.0, v0 + across], [1.0, v0]]);
+    let wall = MeshSpec::quad(
+        "wall",
+        Vec3::new(1.0, bevel, 1.0),
+        Vec3::Z * -2.0,
+        Vec3::Y,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    let name = "sun_bevel_at_a_wall";
+    let scene = Scene::load(&write_gltf(&test_dir(name), name, &[floor, strip, wall]), 1).unwrap();
+    let travel = Vec3::new(0.6, -1.0, 0.3).normalize();
+    let e0 = 1000.0;
+    let normal = Vec3::new(-1.0, 1.0, 0.0).normalize();
+    let lit = e0 * -travel.dot(normal);
+    for scale in [1, 3] {
+        let mut settings = direct_light_settings(16, 1.0);
+        settings.suns = vec![sun(travel, e0)];
+        settings.light_resolution_scale = scale;
+        let bundles = bake_checked(&scene, &settings);
+        let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+        let l = lightmap_of(&scene, &bundles, "bevel");
+        let exact_texels = texels_of(&exact, l);
+        assert!(exact_texels.iter().all(|t| (t.2.x - lit).abs() < 0.02 * lit), "texel-major {exact_texels:?}");
+        let ratios: Vec<f32> = texels_of(&bundles, l).iter().zip(&exact_texels).map(|(b, e)| b.2.x / e.2.x).collect();
+        assert_eq!(ratios.len(), exact_texels.len());
+        let low = ratios.iter().copied().fold(f32::INFINITY, f32::min);
+        let high = ratios.iter().copied().fold(0.0, f32::max);
+        let off = ratios.iter().filter(|&&r| (r - 1.0).abs() > 0.05).count();
+        println!(
+            "scale {scale}: the bevel's {} texels over the texel-major baker: {low:.4} to {high:.4}, {off} off by more than 5%",
+            ratios.len()
+        );
+        assert_eq!(off, 0, "scale {scale}: {ratios:?}");
+    }
+}
+
+/// The other side of `meets_a_neighbour_first`: a slab 1 cm thick held
+/// 1 cm over a floor (a bench, a door's gap), under a sun 70° over the
+/// floor. Seen from a floor sample under it, the slab's top rises less
+/// than 45° over the floor wherever the ray's crossing lies more than
+/// 1.4 cm beside the sample, but it is an occluder, not a neighbour. With
+/// the rule for every sample, not only those on a crease, all 36 texels
+/// the texel-major baker sees in its shadow read 0.33 to 0.64 of the lit
+/// E at the directions' resolution; they must read dark.
+#[test]
+fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
+    let floor =
+        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let mut meshes = vec![floor];
+    meshes.extend(
+        solid_box("slab", Vec3::new(-0.4, 0.01, -0.4), Vec3::new(0.4, 0.02, 0.4), MaterialSpec::diffuse(0.5))
+            .into_iter()
+            .map(MeshSpec::without_lightmap),
+    );
+    let name = "sun_slab_over_a_floor";
+    let scene = Scene::load(&write_gltf(&test_dir(name), name, &meshes), 1).unwrap();
+    let travel = Vec3::new(0.3, -1.0, 0.2).normalize();
+    let e0 = 1000.0;
+    for scale in [1, 3] {
+        let mut settings = direct_light_settings(16, 1.0);
+        settings.suns = vec![sun(travel, e0)];
+        settings.light_resolution_scale = scale;
+        let bundles = bake_checked(&scene, &settings);
+        let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+        let l = lightmap_of(&scene, &bundles, "floor");
+        let lit = e0 * -travel.y;
+        let pairs: Vec<(f32, f32)> =
+            texels_of(&bundles, l).iter().zip(texels_of(&exact, l)).map(|(b, e)| (b.2.x, e.2.x)).collect();
+        let dark = pairs.iter().filter(|(_, e)| *e < 0.05 * lit).count();
+        let leaks: Vec<f32> =
+            pairs.iter().filter(|(b, e)| *e < 0.05 * lit && *b > 0.1 * lit).map(|p| p.0 / lit).collect();
+        println!(
+            "scale {scale}: of the {dark} floor texels the texel-major baker sees in shadow, {} read lit: {leaks:?}",
+            leaks.len()
+        );
+        assert!(dark >= 16 && leaks.is_empty(), "scale {scale}");
+    }
+}

@@ -52,7 +52,11 @@
 //! samples of its border texels lie on the crease, a hair from the other
 //! surface, and a crossing within 3/4 of the floor toward it starts past
 //! it: with the suns' bundles at three times the directions' rays,
-//! Sponza's sunlit chart borders read shadowed.
+//! Sponza's sunlit chart borders read shadowed. A sun pass also takes a
+//! first fragment low over such a sample's plane for a lit neighbour that
+//! bends up by 45° or less, which sets no limit here
+//! (`meets_a_neighbour_first` in `glsl/gather.comp`: a bevel narrower than
+//! a ray between a floor and a wall).
 //!
 //! The surface that limits the clearance is measured too
 //! ([`LimitingSurface`]): its tilt against the sample's plane, and how far
