@@ -456,6 +456,18 @@ fn a_sun_lights_the_border_texels_of_a_chart_that_ends_at_a_wall() {
     assert_eq!(dark, 0, "{ratios:?}");
 }
 
+/// `scene` under a sun of `e0` lux travelling along `travel`, 16 texels a
+/// side at one ray per texel, the sun's bundles at `scale` times the
+/// directions' rays: the bundle bake and the texel-major one.
+fn sun_bakes(scene: &Scene, travel: Vec3, e0: f32, scale: u32) -> (BakeOutput, BakeOutput) {
+    let mut settings = direct_light_settings(16, 1.0);
+    settings.suns = vec![sun(travel, e0)];
+    settings.light_resolution_scale = scale;
+    let bundles = bake_checked(scene, &settings);
+    let exact = bake_checked(scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+    (bundles, exact)
+}
+
 /// A bevel narrower than the sun's ray spacing, between a floor and a wall
 /// (Sponza's column bases and steps): a 45° strip 6 mm high and deep, its
 /// own chart, one row of 12.5 cm texels across it, under a sun 70° over it
@@ -507,11 +519,7 @@ fn a_sun_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
     let normal = Vec3::new(-1.0, 1.0, 0.0).normalize();
     let lit = e0 * -travel.dot(normal);
     for scale in [1, 3] {
-        let mut settings = direct_light_settings(16, 1.0);
-        settings.suns = vec![sun(travel, e0)];
-        settings.light_resolution_scale = scale;
-        let bundles = bake_checked(&scene, &settings);
-        let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+        let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
         let l = lightmap_of(&scene, &bundles, "bevel");
         let exact_texels = texels_of(&exact, l);
         assert!(exact_texels.iter().all(|t| (t.2.x - lit).abs() < 0.02 * lit), "texel-major {exact_texels:?}");
@@ -551,11 +559,7 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
     let travel = Vec3::new(0.3, -1.0, 0.2).normalize();
     let e0 = 1000.0;
     for scale in [1, 3] {
-        let mut settings = direct_light_settings(16, 1.0);
-        settings.suns = vec![sun(travel, e0)];
-        settings.light_resolution_scale = scale;
-        let bundles = bake_checked(&scene, &settings);
-        let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings.clone() });
+        let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
         let l = lightmap_of(&scene, &bundles, "floor");
         let lit = e0 * -travel.y;
         let pairs: Vec<(f32, f32)> =
