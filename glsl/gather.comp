@@ -376,15 +376,17 @@ void gather_sample(uint texel) {
 // least 55° over the plane (cos_geometric is its sine), a first fragment
 // that rises no more than 45° over the plane as seen from the sample is
 // taken for such a neighbour, lit, and the sample for lit. Only on a
-// crease: a slab 1 cm over a floor is such a first fragment for the floor
+// crease beside such a surface (beside_a_smooth_bend: one nearer than the
+// floor): a slab 1 cm over a floor is such a first fragment for the floor
 // under it wherever the crossing lies more than 1.4 cm beside the sample,
-// and read so the whole shadow under it was lit (tests/lights.rs). Not
-// where the light lies behind the surface that limits the sample (a step's
-// riser), which may shadow it. `crossing`, at depth `origin_depth`: where
+// and read so the whole shadow under it was lit, and a shelf 1 cm over a
+// floor at a wall's foot the same for the floor's samples on that crease
+// (tests/lights.rs). Not where the light lies behind the surface that
+// limits the sample (a step's riser), which may shadow it. `crossing`, at depth `origin_depth`: where
 // the ray crosses the plane, from the sample.
 bool meets_a_neighbour_first(uint head, vec3 crossing, float origin_depth, vec3 ng, float cos_geometric, vec4 edge,
                              float levels) {
-    if (edge.w <= 0.0 || !floored_clearance(levels)
+    if (!floored_clearance(levels) || !beside_a_smooth_bend(levels)
         || dot(bundle.axis_d.xyz, limiting_plane(edge, ng).normal) < 0.0) {
         return false;
     }

@@ -159,6 +159,19 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
     return distance * (0.5 / bundle.center_radius.w);
 }
 
+// The edge clearance's levels as an integer (`levels`:
+// TexelSample.shading_normal.w, whose sign says floored_clearance),
+// direction 0's bits EDGE_SMOOTH_BEND_NEAR or 0.
+uint edge_level_code(float levels) {
+    return uint(levels < 0.0 ? -1.0 - levels : levels);
+}
+
+// Whether a surface bent up from a sample's plane by 45° or less lies
+// nearer the sample than the floored clearance (EDGE_SMOOTH_BEND_NEAR).
+bool beside_a_smooth_bend(float levels) {
+    return (edge_level_code(levels) & uint(EDGE_SMOOTH_BEND_NEAR)) != 0u;
+}
+
 // How far the tangent plane of a sample runs clear of other surfaces
 // toward `crossing`, a vector along it from the sample: the lesser of its
 // clearances in the two measured directions either side
@@ -176,8 +189,8 @@ float clearance_toward(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     } else {
         k = x < 0.0 ? (-y < -x ? 4u : 5u) : (-y > x ? 6u : 7u);
     }
-    uint code = uint(levels < 0.0 ? -1.0 - levels : levels);
     uint mask = (1u << uint(EDGE_LEVEL_BITS)) - 1u;
+    uint code = edge_level_code(levels) & ~mask;
     uint level = min((code >> (uint(EDGE_LEVEL_BITS) * k)) & mask,
                      (code >> (uint(EDGE_LEVEL_BITS) * ((k + 1u) % uint(EDGE_DIRECTIONS)))) & mask);
     return level == uint(EDGE_LEVEL_CLEAR) ? 1e30 : edge.w * exp2(float(level) / float(EDGE_LEVELS_PER_OCTAVE));
@@ -289,6 +302,7 @@ bool clear_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
 
 // Whether a sample lies nearer the surface that limits it than its
 // clearance edge.w, the floor (`levels`: TexelSample.shading_normal.w).
+// Only a sample with such a surface is floored: then edge.w > 0.
 bool floored_clearance(float levels) {
     return levels < 0.0;
 }
@@ -303,7 +317,7 @@ bool floored_clearance(float levels) {
 // times the directions' rays).
 bool clear_light_crossing(vec3 crossing, vec3 ng, vec4 edge, float levels) {
     return clear_crossing(crossing, ng, edge, levels)
-        && (edge.w <= 0.0 || !floored_clearance(levels) || dot(crossing, limit_direction(edge, ng)) <= 0.0);
+        && (!floored_clearance(levels) || dot(crossing, limit_direction(edge, ng)) <= 0.0);
 }
 
 // The crossing test of a light pass (`light`: clear_light_crossing) or of a

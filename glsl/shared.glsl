@@ -161,11 +161,16 @@
 // within reach. Where the nearest surface lies nearer than the least
 // clearance a sample gets (edge_clearance::MIN_CLEARANCE), edge.w is that
 // floor, and shading_normal.w holds −1 − the levels: the sample lies
-// nearer the surface than edge.w says (on a crease, often).
+// nearer the surface than edge.w says (on a crease, often). Direction 0's
+// level is 0 by construction (its surface is the nearest), so its bits
+// carry instead EDGE_SMOOTH_BEND_NEAR where a surface bent up from the
+// plane by 45° or less, which sets no limit, lies nearer than that floor
+// too (a bevel between a floor and a wall; meets_a_neighbour_first).
 #define EDGE_DIRECTIONS 8
 #define EDGE_LEVEL_BITS 3
 #define EDGE_LEVELS_PER_OCTAVE 2
 #define EDGE_LEVEL_CLEAR 7
+#define EDGE_SMOOTH_BEND_NEAR 1
 // How far the surface that limits the clearance runs along its foot
 // either way, in the levels of the clearance its level k stands for:
 // 2^((k − 1) / EDGE_ASIDE_LEVELS_PER_OCTAVE) clearances (k ≥ 1), each

@@ -574,3 +574,67 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
         assert!(dark >= 16 && leaks.is_empty(), "scale {scale}");
     }
 }
+
+/// A floor's samples on the crease at a wall's foot, under a shelf 1 cm
+/// over the floor that runs out 15 cm from the wall, the sun in front of
+/// the wall 70° over the floor. The floor's chart ends at the wall a
+/// tenth of a texel into its last column, whose texels take the chart's
+/// point nearest their centres, on the crease. On the wall's plane itself
+/// the edge clearance's rays met nothing and half the light passes'
+/// crossings lay behind the wall: away from the shelf those texels read
+/// 0.37 to 0.75 of the lit E where the texel-major baker reads it all
+/// (`FALLBACK_INSET` in src/bake/texels.rs). With the crease measured, the
+/// shelf over it is a first fragment as low as the lit neighbour of a
+/// bevel (`meets_a_neighbour_first`), and the shadowed texels under it read
+/// 0.75 to 0.94 of the lit E, until the rule was kept to samples beside a
+/// surface bent 45° or less (`EDGE_SMOOTH_BEND_NEAR`).
+#[test]
+fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shelf_there() {
+    let mut floor =
+        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    let u_wall = 0.945;
+    floor.lightmap_uv = Some(vec![[0.0, 0.0], [u_wall, 0.0], [u_wall, 1.0], [0.0, 1.0]]);
+    let wall = MeshSpec::quad(
+        "wall",
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::Z * -2.0,
+        Vec3::Y,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    let shelf_end = 0.7;
+    let mut meshes = vec![floor, wall];
+    meshes.extend(
+        solid_box(
+            "shelf",
+            Vec3::new(0.85, 0.01, -shelf_end),
+            Vec3::new(1.003, 0.02, shelf_end),
+            MaterialSpec::diffuse(0.5),
+        )
+        .into_iter()
+        .map(MeshSpec::without_lightmap),
+    );
+    let name = "sun_shelf_at_a_wall_s_foot";
+    let scene = Scene::load(&write_gltf(&test_dir(name), name, &meshes), 1).unwrap();
+    let travel = Vec3::new(0.3, -1.0, 0.2).normalize();
+    let e0 = 1000.0;
+    let lit = e0 * -travel.y;
+    for scale in [1, 3] {
+        let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
+        let l = lightmap_of(&scene, &bundles, "floor");
+        // The column on the crease, less the texels within a ray spacing
+        // (a texel) of the shadow's ends, where the light passes' pixel
+        // grid decides.
+        let crease: Vec<(f32, f32, f32)> = texels_of(&bundles, l)
+            .iter()
+            .zip(texels_of(&exact, l))
+            .filter(|(b, _)| b.1.x > 0.99 && (b.1.z.abs() - shelf_end).abs() > 0.13)
+            .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
+            .collect();
+        let (shadow, light): (Vec<(f32, f32, f32)>, Vec<_>) = crease.into_iter().partition(|t| t.0.abs() < shelf_end);
+        println!("scale {scale}: the crease's texels (z, bundles, texel-major) in the shelf's shadow {shadow:?}, beside it {light:?}");
+        assert!(shadow.len() >= 8 && light.len() >= 2, "scale {scale}");
+        assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "scale {scale}: {shadow:?}");
+        assert!(light.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "scale {scale}: {light:?}");
+    }
+}

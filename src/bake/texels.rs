@@ -10,8 +10,9 @@
 //! surface covers it), and its albedo and emission are
 //! the footprint averages. A triangle that touches a texel without covering
 //! any of its subsamples (a chart thinner than a texel) still gives the
-//! texel one sample, at the triangle point nearest the texel centre, so thin
-//! charts are not lost.
+//! texel one sample, at the triangle point nearest the texel centre (moved a
+//! hundredth of a texel inside the triangle's edge, off the crease where the
+//! chart ends at a wall), so thin charts are not lost.
 //!
 //! Every surface reflects light, with or without a lightmap: the vertices of
 //! instances without the UV set become receivers too, and the bundle pass
@@ -405,6 +406,25 @@ fn closest_on_triangle(p: [Vec2; 3], double_area: f32, q: Vec2) -> Vec2 {
         .unwrap_or(q)
 }
 
+/// How far a texel's nearest-point sample lies inside its triangle, in
+/// texels: on the edge itself, where a chart ends at a wall, the sample
+/// lies on the wall's plane, the edge clearance's rays along the plane
+/// start in it and meet nothing, and half the sample's light passes
+/// started behind the wall (a floor's texels at a wall's foot read 0.37 to
+/// 0.75 of the lit E under a sun in front of the wall).
+const FALLBACK_INSET: f32 = 0.01;
+
+/// `edge_point`, on the boundary of the 2D triangle `p`, moved
+/// [`FALLBACK_INSET`] toward its centroid (at most half way).
+fn inside_the_edge(p: [Vec2; 3], edge_point: Vec2) -> Vec2 {
+    let to_centroid = (p[0] + p[1] + p[2]) / 3.0 - edge_point;
+    let length = to_centroid.length();
+    if length <= 0.0 {
+        return edge_point;
+    }
+    edge_point + to_centroid * (FALLBACK_INSET / length).min(0.5)
+}
+
 /// Footprint accumulation for one texel.
 #[derive(Default)]
 struct TexelFootprint {
@@ -490,7 +510,7 @@ fn rasterize_lightmap(surface: &Surface<'_>, uv: &[Vec2], width: u32, height: u3
                     let nearest = closest_on_triangle(p, double_area, centre);
                     let offset = (nearest - centre).abs();
                     if offset.x <= 0.5 && offset.y <= 0.5 {
-                        let b = barycentric(p, double_area, nearest).map(|w| w.clamp(0.0, 1.0));
+                        let b = barycentric(p, double_area, inside_the_edge(p, nearest)).map(|w| w.clamp(0.0, 1.0));
                         let sum = b[0] + b[1] + b[2];
                         let point = surface_point(surface, triangle, b.map(|w| w / sum));
                         footprint.fallback = (!point.cut_away).then_some(point);
