@@ -49,6 +49,10 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
+// How far (radians, 10°) a sun must stand over a sample's plane beyond the
+// bend of the surface beside it for meets_a_neighbour_first.
+const float NEIGHBOUR_SUN_MARGIN = 0.17453293;
+
 // The least cosine between a ray and the limiting surface's normal for
 // limiting_surface_hit: nearer grazing, the lines meet the plane too far
 // apart to stand for each other.
@@ -362,39 +366,42 @@ void gather_sample(uint texel) {
 }
 
 // Whether a sun ray that reads shadowed met only a lit surface beside its
-// sample, where the sample lies on a crease (nearer the surface that
-// limits it than the floored clearance: floored_clearance). The edge
-// clearance takes a surface that bends up from the sample's plane by 45°
-// or less for a facet of a curved surface and sets no limit toward it
-// (SMOOTH_BEND_COS in src/bake/edge_clearance.rs), so the ray's crossing
-// (up to about a ray spacing beside the sample) can lie under it, and the
-// ray meets it first. On a bevel narrower than a ray spacing between a
-// floor and a wall (Sponza's bases and steps) every crossing lay under the
-// floor or behind the wall, and the bevel read shadowed where the
-// texel-major baker's shadow rays see the sun. Such a surface shadows no
-// point of the plane from a sun more than 45° over it. So, with the sun at
-// least 55° over the plane (cos_geometric is its sine), a first fragment
-// that rises no more than 45° over the plane as seen from the sample is
-// taken for such a neighbour, lit, and the sample for lit. Only on a
-// crease beside such a surface (beside_a_smooth_bend: one nearer than the
-// floor): a slab 1 cm over a floor is such a first fragment for the floor
-// under it wherever the crossing lies more than 1.4 cm beside the sample,
-// and read so the whole shadow under it was lit, and a shelf 1 cm over a
-// floor at a wall's foot the same for the floor's samples on that crease
-// (tests/lights.rs). Not where the light lies behind the surface that
-// limits the sample (a step's riser), which may shadow it. `crossing`, at depth `origin_depth`: where
+// sample. The edge clearance takes a surface that bends up from the
+// sample's plane by 45° or less for a facet of a curved surface and sets
+// no limit toward it (SMOOTH_BEND_COS in src/bake/edge_clearance.rs), so
+// the ray's crossing (up to about a ray spacing beside the sample) can lie
+// under it, and the ray meets it first. On a bevel narrower than a ray
+// spacing between a floor and a wall (Sponza's bases and steps) every
+// crossing lay under the floor or behind the wall, and the bevel read
+// shadowed where the texel-major baker's shadow rays see the sun. A
+// surface bent up by β shadows no point of the plane from a sun higher
+// than β over it, and a point on it rises over the plane by less than β
+// seen from the sample. So, where such a surface lies nearer the sample
+// than the floored clearance (smooth_bend_near gives the steepest β,
+// rounded up), with the sun at least NEIGHBOUR_SUN_MARGIN higher than β
+// over the plane (cos_geometric is the sine of its elevation), a first
+// fragment rising no more than β over the plane, seen from the sample, is
+// taken for such a neighbour, lit, and the sample for lit. Only beside
+// such a surface: a slab 1 cm over a floor is as low a first fragment for
+// the floor under it wherever the crossing lies more than 1.4 cm beside
+// the sample, and read so for every sample the whole shadow under it was
+// lit; a shelf 1 cm over a floor at a wall's foot the same for the floor's
+// samples on that crease (tests/lights.rs). Not where the light lies
+// behind the surface that limits the sample (a step's riser), which may
+// shadow it; a sample with a smooth bend near has a limiting surface (the
+// levels exist only with one). `crossing`, at depth `origin_depth`: where
 // the ray crosses the plane, from the sample.
 bool meets_a_neighbour_first(uint head, vec3 crossing, float origin_depth, vec3 ng, float cos_geometric, vec4 edge,
                              float levels) {
-    if (!floored_clearance(levels) || !beside_a_smooth_bend(levels)
-        || dot(bundle.axis_d.xyz, limiting_plane(edge, ng).normal) < 0.0) {
+    float bend = smooth_bend_near(levels);
+    if (bend <= 0.0 || dot(bundle.axis_d.xyz, limiting_plane(edge, ng).normal) < 0.0) {
         return false;
     }
-    float margin = cos_geometric - sqrt(max(1.0 - cos_geometric * cos_geometric, 0.0));
+    float elevation = asin(clamp(cos_geometric, 0.0, 1.0));
     float first = float(~head) / float(NODE_DEPTH_MAX);
     vec3 hit = crossing + (first - origin_depth) * (2.0 * bundle.center_radius.w) * bundle.axis_d.xyz;
     float rise = dot(hit, ng);
-    return margin >= 0.25 && rise <= length(hit - rise * ng);
+    return elevation >= bend + NEIGHBOUR_SUN_MARGIN && atan(rise, length(hit - rise * ng)) <= bend;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a

@@ -161,15 +161,18 @@ float concave_clearance(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_geome
 
 // The edge clearance's levels as an integer (`levels`:
 // TexelSample.shading_normal.w, whose sign says floored_clearance),
-// direction 0's bits EDGE_SMOOTH_BEND_NEAR or 0.
+// direction 0's bits the smooth bend near (smooth_bend_near).
 uint edge_level_code(float levels) {
     return uint(levels < 0.0 ? -1.0 - levels : levels);
 }
 
-// Whether a surface bent up from a sample's plane by 45° or less lies
-// nearer the sample than the floored clearance (EDGE_SMOOTH_BEND_NEAR).
-bool beside_a_smooth_bend(float levels) {
-    return (edge_level_code(levels) & uint(EDGE_SMOOTH_BEND_NEAR)) != 0u;
+// The steepest bend (radians, rounded up to a step of
+// EDGE_SMOOTH_BEND_STEPS) of the surfaces bent up from a sample's plane by
+// 45° or less that lie nearer the sample than the floored clearance; 0 for
+// none.
+float smooth_bend_near(float levels) {
+    uint steps = edge_level_code(levels) & ((1u << uint(EDGE_LEVEL_BITS)) - 1u);
+    return float(steps) * (0.78539816 / float(EDGE_SMOOTH_BEND_STEPS));
 }
 
 // How far the tangent plane of a sample runs clear of other surfaces

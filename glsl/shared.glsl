@@ -163,14 +163,15 @@
 // floor, and shading_normal.w holds −1 − the levels: the sample lies
 // nearer the surface than edge.w says (on a crease, often). Direction 0's
 // level is 0 by construction (its surface is the nearest), so its bits
-// carry instead EDGE_SMOOTH_BEND_NEAR where a surface bent up from the
-// plane by 45° or less, which sets no limit, lies nearer than that floor
-// too (a bevel between a floor and a wall; meets_a_neighbour_first).
+// carry instead the steepest bend of the surfaces bent up from the plane
+// by 45° or less (which set no limit) that lie nearer than that floor, in
+// steps of 45°/EDGE_SMOOTH_BEND_STEPS rounded up, 0 for none (a bevel
+// between a floor and a wall, a moulding's facets; meets_a_neighbour_first).
 #define EDGE_DIRECTIONS 8
 #define EDGE_LEVEL_BITS 3
 #define EDGE_LEVELS_PER_OCTAVE 2
 #define EDGE_LEVEL_CLEAR 7
-#define EDGE_SMOOTH_BEND_NEAR 1
+#define EDGE_SMOOTH_BEND_STEPS 7
 // How far the surface that limits the clearance runs along its foot
 // either way, in the levels of the clearance its level k stands for:
 // 2^((k − 1) / EDGE_ASIDE_LEVELS_PER_OCTAVE) clearances (k ≥ 1), each

@@ -469,70 +469,77 @@ fn sun_bakes(scene: &Scene, travel: Vec3, e0: f32, scale: u32) -> (BakeOutput, B
 }
 
 /// A bevel narrower than the sun's ray spacing, between a floor and a wall
-/// (Sponza's column bases and steps): a 45° strip 6 mm high and deep, its
-/// own chart, one row of 12.5 cm texels across it, under a sun 70° over it
-/// that lights it, the floor and the wall. The edge clearance takes the
-/// floor and the wall, each bent 45° from the bevel, for facets of a
-/// curved surface and sets no limit toward them, so the rays of the 3 × 3
-/// cross the bevel's plane under the floor or behind the wall, and what
-/// each meets first from the sun is the lit floor or wall beside the
-/// sample: read as an occluder, the bevel's texels read 0 to 0.25 of the
-/// texel-major baker at the directions' resolution and 0.06 to 0.56 at
-/// three times it (all 16 more than 5% dark). For a sample on a crease
-/// (nearer its limiting surface than the floored clearance), a first
-/// fragment rising no more than 45° over the plane, with the sun at least
-/// 55° over it, now counts as such a neighbour (`meets_a_neighbour_first`
-/// in glsl/gather.comp): every texel reads as the texel-major baker's.
+/// (Sponza's column bases and steps): a strip 6 mm deep, `angle` over the
+/// floor, its own chart, one row of 12.5 cm texels across it, under a sun
+/// (travelling along `travel`) that lights it, the floor and the wall. The
+/// edge clearance takes a surface bent 45° or less from the bevel for a
+/// facet of a curved surface and sets no limit toward it, so the rays of
+/// the 3 × 3 cross the bevel's plane under the floor or behind the wall,
+/// and what each meets first from the sun is the lit floor or wall beside
+/// the sample. Read as an occluder, the 45° bevel's texels, the sun 70°
+/// over it, read 0 to 0.25 of the texel-major baker at the directions'
+/// resolution and 0.06 to 0.56 at three times it (all 16 more than 5%
+/// dark). A first fragment rising over the plane no more than the bend
+/// beside the sample, with the sun at least 10° higher, now counts as such
+/// a neighbour (`meets_a_neighbour_first` in glsl/gather.comp). With the
+/// sun held 55° over the plane whatever the bend, a 30° bevel (the floor
+/// bent 30° from it, the wall 60°) under a sun 47° over it stayed dark.
 #[test]
 fn a_sun_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
-    let bevel = 0.006;
-    let floor = MeshSpec::quad(
-        "floor",
-        Vec3::new(-1.0, 0.0, 1.0),
-        Vec3::X * (2.0 - bevel),
-        Vec3::Z * -2.0,
-        MaterialSpec::diffuse(0.5),
-    );
-    let mut strip = MeshSpec::quad(
-        "bevel",
-        Vec3::new(1.0 - bevel, 0.0, 1.0),
-        Vec3::new(bevel, bevel, 0.0),
-        Vec3::Z * -2.0,
-        MaterialSpec::diffuse(0.5),
-    );
-    // The lightmap's scale both ways (2 m to its width): the strip runs
-    // through its first row of texels, 12.5 cm square, a fifteenth of one.
-    let (v0, across) = (0.03, bevel * std::f32::consts::SQRT_2 / 2.0);
-    strip.lightmap_uv = Some(vec![[0.0, v0], [0.0, v0 + across], [1.0, v0 + across], [1.0, v0]]);
-    let wall = MeshSpec::quad(
-        "wall",
-        Vec3::new(1.0, bevel, 1.0),
-        Vec3::Z * -2.0,
-        Vec3::Y,
-        MaterialSpec::diffuse(0.5).two_sided(),
-    )
-    .without_lightmap();
-    let name = "sun_bevel_at_a_wall";
-    let scene = Scene::load(&write_gltf(&test_dir(name), name, &[floor, strip, wall]), 1).unwrap();
-    let travel = Vec3::new(0.6, -1.0, 0.3).normalize();
-    let e0 = 1000.0;
-    let normal = Vec3::new(-1.0, 1.0, 0.0).normalize();
-    let lit = e0 * -travel.dot(normal);
-    for scale in [1, 3] {
-        let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
-        let l = lightmap_of(&scene, &bundles, "bevel");
-        let exact_texels = texels_of(&exact, l);
-        assert!(exact_texels.iter().all(|t| (t.2.x - lit).abs() < 0.02 * lit), "texel-major {exact_texels:?}");
-        let ratios: Vec<f32> = texels_of(&bundles, l).iter().zip(&exact_texels).map(|(b, e)| b.2.x / e.2.x).collect();
-        assert_eq!(ratios.len(), exact_texels.len());
-        let low = ratios.iter().copied().fold(f32::INFINITY, f32::min);
-        let high = ratios.iter().copied().fold(0.0, f32::max);
-        let off = ratios.iter().filter(|&&r| (r - 1.0).abs() > 0.05).count();
-        println!(
-            "scale {scale}: the bevel's {} texels over the texel-major baker: {low:.4} to {high:.4}, {off} off by more than 5%",
-            ratios.len()
+    let depth = 0.006;
+    let cases = [(45f32, Vec3::new(0.6, -1.0, 0.3)), (30.0, Vec3::new(0.3, -1.0, -0.9))];
+    for (angle, travel) in cases {
+        let height = depth * angle.to_radians().tan();
+        let floor = MeshSpec::quad(
+            "floor",
+            Vec3::new(-1.0, 0.0, 1.0),
+            Vec3::X * (2.0 - depth),
+            Vec3::Z * -2.0,
+            MaterialSpec::diffuse(0.5),
         );
-        assert_eq!(off, 0, "scale {scale}: {ratios:?}");
+        let mut strip = MeshSpec::quad(
+            "bevel",
+            Vec3::new(1.0 - depth, 0.0, 1.0),
+            Vec3::new(depth, height, 0.0),
+            Vec3::Z * -2.0,
+            MaterialSpec::diffuse(0.5),
+        );
+        // The lightmap's scale both ways (2 m to its width): the strip
+        // runs through its first row of texels, 12.5 cm square.
+        let (v0, across) = (0.03, depth.hypot(height) / 2.0);
+        strip.lightmap_uv = Some(vec![[0.0, v0], [0.0, v0 + across], [1.0, v0 + across], [1.0, v0]]);
+        let wall = MeshSpec::quad(
+            "wall",
+            Vec3::new(1.0, height, 1.0),
+            Vec3::Z * -2.0,
+            Vec3::Y,
+            MaterialSpec::diffuse(0.5).two_sided(),
+        )
+        .without_lightmap();
+        let name = format!("sun_bevel_{angle}_at_a_wall");
+        let scene = Scene::load(&write_gltf(&test_dir(&name), &name, &[floor, strip, wall]), 1).unwrap();
+        let travel = travel.normalize();
+        let e0 = 1000.0;
+        let normal = Vec3::new(-height, depth, 0.0).normalize();
+        let lit = e0 * -travel.dot(normal);
+        for scale in [1, 3] {
+            let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
+            let l = lightmap_of(&scene, &bundles, "bevel");
+            let exact_texels = texels_of(&exact, l);
+            assert!(exact_texels.iter().all(|t| (t.2.x - lit).abs() < 0.02 * lit), "texel-major {exact_texels:?}");
+            let ratios: Vec<f32> =
+                texels_of(&bundles, l).iter().zip(&exact_texels).map(|(b, e)| b.2.x / e.2.x).collect();
+            assert_eq!(ratios.len(), exact_texels.len());
+            let low = ratios.iter().copied().fold(f32::INFINITY, f32::min);
+            let high = ratios.iter().copied().fold(0.0, f32::max);
+            let off = ratios.iter().filter(|&&r| (r - 1.0).abs() > 0.05).count();
+            println!(
+                "{angle}° bevel, the sun {:.0}° over it, scale {scale}: the bevel's {} texels over the texel-major baker: {low:.4} to {high:.4}, {off} off by more than 5%",
+                (-travel.dot(normal)).asin().to_degrees(),
+                ratios.len()
+            );
+            assert_eq!(off, 0, "{angle}° bevel, scale {scale}: {ratios:?}");
+        }
     }
 }
 

@@ -57,8 +57,8 @@
 //! bends up by 45° or less, which sets no limit here
 //! (`meets_a_neighbour_first` in `glsl/gather.comp`: a bevel narrower than
 //! a ray between a floor and a wall), where such a surface lies nearer than
-//! the floor too: direction 0's level, 0 by construction, carries that in
-//! its bits ([`shared::EDGE_SMOOTH_BEND_NEAR`]). Elsewhere the first
+//! the floor: direction 0's level, 0 by construction, carries the steepest
+//! bend of those in its bits ([`smooth_bend_steps`]). Elsewhere the first
 //! fragment may be an occluder as low: a shelf 1 cm over the floor at a
 //! wall's foot.
 //!
@@ -114,15 +114,15 @@ struct Clearance {
 /// The clearance of a sample from the distances its tangent rays met a
 /// surface at, `None` where they met none, along `directions` (evenly
 /// spread about `normal`); `floor` is the least clearance; `smooth_bend_near`:
-/// whether a surface bent up by 45° or less ([`SMOOTH_BEND_COS`], which
-/// sets no limit) lies nearer than `floor`. `None` where no direction met
-/// one.
+/// the steepest bend of the surfaces bent up by 45° or less
+/// ([`SMOOTH_BEND_COS`], which set no limit) that lie nearer than `floor`,
+/// as [`smooth_bend_steps`] gives it. `None` where no direction met one.
 fn clearance(
     directions: &[Vec3],
     distances: &[Option<f32>],
     normal: Vec3,
     floor: f32,
-    smooth_bend_near: bool,
+    smooth_bend_near: u32,
 ) -> Option<Clearance> {
     let (nearest, distance) =
         distances.iter().enumerate().filter_map(|(i, d)| d.map(|d| (i, d))).min_by(|a, b| a.1.total_cmp(&b.1))?;
@@ -142,10 +142,18 @@ fn clearance(
         code | level << (shared::EDGE_LEVEL_BITS as usize * j)
     });
     // Direction 0's level is 0: its surface is the nearest.
-    let levels = if smooth_bend_near { levels | shared::EDGE_SMOOTH_BEND_NEAR } else { levels };
+    let levels = levels | smooth_bend_near;
     // Nearer than the floor: the light passes trust no crossing toward it.
     let levels = if distance < floor { -1.0 - levels as f32 } else { levels as f32 };
     Some(Clearance { edge: first.extend(clearance).to_array(), levels })
+}
+
+/// A bend of 45° or less, by the cosine between the two normals, in the
+/// steps of `TexelSample.shading_normal.w`'s direction 0
+/// ([`shared::EDGE_SMOOTH_BEND_STEPS`] to 45°), rounded up: 1 to that many.
+fn smooth_bend_steps(cos: f32) -> u32 {
+    let step = std::f32::consts::FRAC_PI_4 / shared::EDGE_SMOOTH_BEND_STEPS as f32;
+    ((cos.clamp(-1.0, 1.0).acos() / step).ceil() as u32).clamp(1, shared::EDGE_SMOOTH_BEND_STEPS)
 }
 
 /// Where the surface that limits a sample is probed, in texels from its
@@ -300,14 +308,16 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
             u * cos + v * sin
         });
         let floor = MIN_CLEARANCE * texel;
-        let mut smooth_bend_near = false;
+        let mut smooth_bend_near = 0;
         let hits = directions.map(|direction| {
             let hit = bvh.first_hit(origin, direction, reach)?;
             // A facet of the same smooth surface bending up is not a
             // junction.
             let bend = bvh.face_normal(hit.triangle).dot(n).abs();
             let limits = bend < SMOOTH_BEND_COS;
-            smooth_bend_near |= !limits && (hit.point - origin).length() < floor;
+            if !limits && (hit.point - origin).length() < floor {
+                smooth_bend_near = smooth_bend_near.max(smooth_bend_steps(bend));
+            }
             limits.then_some(hit)
         });
         let distances = hits.each_ref().map(|hit| hit.as_ref().map(|h| (h.point - origin).length()));
@@ -359,13 +369,13 @@ mod tests {
         // 0.15 m is 1.5× (0.58 octaves: level 1), 0.45 m 4.5× (4.3: 4),
         // 0.9 m 9× (6.3: 6), 0.3 m 3× (3.2: 3).
         let (directions, distances) = sample(false);
-        let c = clearance(&directions, &distances, Vec3::Y, 0.0, false).unwrap();
+        let c = clearance(&directions, &distances, Vec3::Y, 0.0, 0).unwrap();
         assert!(Vec3::from_slice(&c.edge[..3]).abs_diff_eq(Vec3::X, 1e-6) && (c.edge[3] - 0.1).abs() < 1e-6);
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 1, 4, 7, 7, 6, 7, 3]);
         // Mirrored, the nearest is -x and +y × -x = +z: the levels run the
         // other way round the same list.
         let (directions, distances) = sample(true);
-        let c = clearance(&directions, &distances, Vec3::Y, 0.0, false).unwrap();
+        let c = clearance(&directions, &distances, Vec3::Y, 0.0, 0).unwrap();
         assert!(Vec3::from_slice(&c.edge[..3]).abs_diff_eq(Vec3::NEG_X, 1e-6));
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 3, 7, 6, 7, 7, 4, 1]);
     }
@@ -375,22 +385,33 @@ mod tests {
         // Against 0.5 m: 0.9 m is 1.8× (0.85 octaves: level 1), the rest
         // nearer than the floor (level 0).
         let (directions, distances) = sample(false);
-        let c = clearance(&directions, &distances, Vec3::Y, 0.5, false).unwrap();
+        let c = clearance(&directions, &distances, Vec3::Y, 0.5, 0).unwrap();
         assert_eq!(c.edge[3], 0.5);
         assert_eq!((0..8).map(|j| level(&c, j)).collect::<Vec<_>>(), [0, 0, 0, 7, 7, 1, 7, 0]);
         // The nearest, 0.1 m, lies nearer than the floor: the levels are
         // stored as −1 − levels; with the floor at 0.1 m, as they are.
         assert!(c.levels < 0.0);
-        assert!(clearance(&directions, &distances, Vec3::Y, 0.1, false).unwrap().levels >= 0.0);
+        assert!(clearance(&directions, &distances, Vec3::Y, 0.1, 0).unwrap().levels >= 0.0);
+    }
+
+    #[test]
+    fn smooth_bends_round_up_to_their_steps() {
+        let steps = shared::EDGE_SMOOTH_BEND_STEPS;
+        let cos = |degrees: f32| degrees.to_radians().cos();
+        assert_eq!(smooth_bend_steps(1.0), 1);
+        assert_eq!(smooth_bend_steps(cos(45.0 / steps as f32 * 0.99)), 1);
+        assert_eq!(smooth_bend_steps(cos(45.0 / steps as f32 * 1.01)), 2);
+        assert_eq!(smooth_bend_steps(cos(30.0)), 5);
+        assert_eq!(smooth_bend_steps(SMOOTH_BEND_COS), steps);
     }
 
     #[test]
     fn a_smooth_bend_nearer_than_the_floor_is_told_in_direction_0_s_bits() {
         let (directions, distances) = sample(false);
-        let plain = clearance(&directions, &distances, Vec3::Y, 0.5, false).unwrap();
-        let beside = clearance(&directions, &distances, Vec3::Y, 0.5, true).unwrap();
+        let plain = clearance(&directions, &distances, Vec3::Y, 0.5, 0).unwrap();
+        let beside = clearance(&directions, &distances, Vec3::Y, 0.5, 5).unwrap();
         assert_eq!(level(&plain, 0), 0);
-        assert_eq!(level(&beside, 0), shared::EDGE_SMOOTH_BEND_NEAR);
+        assert_eq!(level(&beside, 0), 5);
         assert!(beside.levels < 0.0 && beside.edge == plain.edge);
         assert_eq!(
             (1..8).map(|j| level(&beside, j)).collect::<Vec<_>>(),
@@ -451,6 +472,6 @@ mod tests {
     #[test]
     fn no_surface_within_reach_gives_no_clearance() {
         let directions = [Vec3::X, Vec3::Z, Vec3::NEG_X, Vec3::NEG_Z];
-        assert_eq!(clearance(&directions, &[None; 4], Vec3::Y, 0.0, false), None);
+        assert_eq!(clearance(&directions, &[None; 4], Vec3::Y, 0.0, 0), None);
     }
 }
