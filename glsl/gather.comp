@@ -49,9 +49,9 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
-// How far (radians, 10°) a sun must stand over a sample's plane beyond the
-// bend of the surface beside it for meets_a_neighbour_first.
-const float NEIGHBOUR_SUN_MARGIN = 0.17453293;
+// How far (radians, 10°) a light must stand over a sample's plane beyond
+// the bend of the surface beside it for meets_a_neighbour_first.
+const float NEIGHBOUR_LIGHT_MARGIN = 0.17453293;
 
 // The least cosine between a ray and the limiting surface's normal for
 // limiting_surface_hit: nearer grazing, the lines meet the plane too far
@@ -365,21 +365,21 @@ void gather_sample(uint texel) {
     cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
-// Whether a sun ray that reads shadowed met only a lit surface beside its
-// sample. The edge clearance takes a surface that bends up from the
-// sample's plane by 45° or less for a facet of a curved surface and sets
-// no limit toward it (SMOOTH_BEND_COS in src/bake/edge_clearance.rs), so
-// the ray's crossing (up to about a ray spacing beside the sample) can lie
-// under it, and the ray meets it first. On a bevel narrower than a ray
-// spacing between a floor and a wall (Sponza's bases and steps) every
+// Whether a light pass's ray that reads shadowed met only a lit surface
+// beside its sample. The edge clearance takes a surface that bends up from
+// the sample's plane by 45° or less for a facet of a curved surface and
+// sets no limit toward it (SMOOTH_BEND_COS in src/bake/edge_clearance.rs),
+// so the ray's crossing (up to about a ray spacing beside the sample) can
+// lie under it, and the ray meets it first. On a bevel narrower than a
+// ray spacing between a floor and a wall (Sponza's bases and steps) every
 // crossing lay under the floor or behind the wall, and the bevel read
-// shadowed where the texel-major baker's shadow rays see the sun. A
-// surface bent up by β shadows no point of the plane from a sun higher
+// shadowed where the texel-major baker's shadow rays see the light. A
+// surface bent up by β shadows no point of the plane from a light higher
 // than β over it, and a point on it rises over the plane by less than β
 // seen from the sample. So, where such a surface lies nearer the sample
 // than the floored clearance (smooth_bend_near gives the steepest β,
-// rounded up), with the sun at least NEIGHBOUR_SUN_MARGIN higher than β
-// over the plane (cos_geometric is the sine of its elevation), a first
+// rounded up), with the light at least NEIGHBOUR_LIGHT_MARGIN higher than
+// β over the plane (cos_geometric is the sine of its elevation), a first
 // fragment rising no more than β over the plane, seen from the sample, is
 // taken for such a neighbour, lit, and the sample for lit. Only beside
 // such a surface: a slab 1 cm over a floor is as low a first fragment for
@@ -389,19 +389,22 @@ void gather_sample(uint texel) {
 // samples on that crease (tests/lights.rs). Not where the light lies
 // behind the surface that limits the sample (a step's riser), which may
 // shadow it; a sample with a smooth bend near has a limiting surface (the
-// levels exist only with one). `crossing`, at depth `origin_depth`: where
-// the ray crosses the plane, from the sample.
-bool meets_a_neighbour_first(uint head, vec3 crossing, float origin_depth, vec3 ng, float cos_geometric, vec4 edge,
+// levels exist only with one). `hit`: the first fragment from the light,
+// from the sample; `to_light`: a sun's direction, or (`point`) the light's
+// offset from the sample.
+bool meets_a_neighbour_first(vec3 hit, vec3 to_light, bool point, vec3 ng, float cos_geometric, vec4 edge,
                              float levels) {
     float bend = smooth_bend_near(levels);
-    if (bend <= 0.0 || dot(bundle.axis_d.xyz, limiting_plane(edge, ng).normal) < 0.0) {
+    if (bend <= 0.0) {
+        return false;
+    }
+    LimitingPlane plane = limiting_plane(edge, ng);
+    if (dot(point ? to_light - plane.foot : to_light, plane.normal) < 0.0) {
         return false;
     }
     float elevation = asin(clamp(cos_geometric, 0.0, 1.0));
-    float first = float(~head) / float(NODE_DEPTH_MAX);
-    vec3 hit = crossing + (first - origin_depth) * (2.0 * bundle.center_radius.w) * bundle.axis_d.xyz;
     float rise = dot(hit, ng);
-    return elevation >= bend + NEIGHBOUR_SUN_MARGIN && atan(rise, length(hit - rise * ng)) <= bend;
+    return elevation >= bend + NEIGHBOUR_LIGHT_MARGIN && atan(rise, length(hit - rise * ng)) <= bend;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a
@@ -441,10 +444,12 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     vec3 crossing;
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
-    bool shadowed = occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)));
-    if (shadowed
-        && !meets_a_neighbour_first(head, crossing, origin_depth, ng, cos_geometric, s.edge, s.shading_normal.w)) {
-        return vec3(0.0);
+    if (occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)))) {
+        float first = float(~head) / float(NODE_DEPTH_MAX);
+        vec3 hit = crossing + (first - origin_depth) * (2.0 * bundle.center_radius.w) * bundle.axis_d.xyz;
+        if (!meets_a_neighbour_first(hit, bundle.axis_d.xyz, false, ng, cos_geometric, s.edge, s.shading_normal.w)) {
+            return vec3(0.0);
+        }
     }
     moments = moments_of(bundle.light.rgb, bundle.axis_d.xyz);
     return bundle.light.rgb * cos_shading;
@@ -452,7 +457,9 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
 
 // One cube face of a point light at center_radius.xyz: anything closer to
 // the light than where the pixel's ray crosses the sample's tangent plane
-// casts a shadow. Negative: the sample is in another face's or tile's pass.
+// casts a shadow, unless it is a lit surface beside the sample
+// (meets_a_neighbour_first). Negative: the sample is in another face's or
+// tile's pass.
 vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments moments) {
     moments = no_moments();
     vec3 rel = s.position.xyz - bundle.center_radius.xyz;
@@ -488,9 +495,13 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     // plane where the ray crosses it, along the ray, at most `lateral`.
     float rise = concave_rise(s.geometric_normal.w, own_surface_rise(s), lateral);
     float clearance = min(rise / max(cos_geometric, 1e-4), lateral);
-    bool shadowed = occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)));
-    if (shadowed) {
-        return vec3(0.0);
+    if (occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
+        // The nearest fragment from the light, at head's depth along the
+        // pixel's ray.
+        vec3 hit = point_face_ray(virtual_pixel) * (float(head) / float(NODE_DEPTH_MAX) * bundle.center_radius.w) - rel;
+        if (!meets_a_neighbour_first(hit, -rel, true, ng, cos_geometric, s.edge, s.shading_normal.w)) {
+            return vec3(0.0);
+        }
     }
     vec3 irradiance_vector = light_irradiance_vector(light, s.position.xyz, s.shading_normal.xyz, rel);
     moments = moments_of(light.intensity_cos_inner.rgb, irradiance_vector);

@@ -408,6 +408,14 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
     return best;
 }
 
+// The ray of a point-light face's pixel `virtual_pixel` from the light,
+// scaled to 1 along the face's axis: the point at view-axis distance z
+// lies z times it from the light.
+vec3 point_face_ray(uvec2 virtual_pixel) {
+    vec2 centre = pixel_centre_ndc(virtual_pixel);
+    return centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
+}
+
 // Point-light face: the view-axis distance at which the ray from the light
 // through `virtual_pixel` crosses the tangent plane through the point at
 // `rel` from the light (view-axis distance view_z), at least half the
@@ -422,8 +430,7 @@ uvec2 nearest_crossing_pixel(vec3 view, uvec2 virtual_pixel, vec3 ng, float cos_
 // ceiling beside the Cornell lamp's 1 cm sides, lit from a degree below
 // its plane.
 float point_face_tangent_distance(vec3 rel, float view_z, uvec2 virtual_pixel, vec3 ng) {
-    vec2 centre = pixel_centre_ndc(virtual_pixel);
-    vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
+    vec3 ray = point_face_ray(virtual_pixel);
     float toward = dot(ray, ng);
     float t = toward < 0.0 ? dot(rel, ng) / toward : 1e30;
     return t > 2.0 * view_z ? view_z : max(t, 0.5 * view_z);
@@ -452,9 +459,7 @@ uvec2 point_face_nearest_crossing_pixel(vec3 rel, float view_z, uvec2 virtual_pi
     for (int dy = -1; dy <= 1; ++dy) {
         for (int dx = -1; dx <= 1; ++dx) {
             uvec2 q = uvec2(clamp(ivec2(virtual_pixel) + ivec2(dx, dy), ivec2(0), ivec2(bundle.virtual_resolution - 1u)));
-            vec2 centre = pixel_centre_ndc(q);
-            vec3 ray = centre.x * bundle.axis_u.xyz + centre.y * bundle.axis_v.xyz + bundle.axis_d.xyz;
-            vec3 offset = ray * point_face_tangent_distance(rel, view_z, q, ng) - rel;
+            vec3 offset = point_face_ray(q) * point_face_tangent_distance(rel, view_z, q, ng) - rel;
             float distance = length(offset);
             bool clear = edge.w <= 0.0 || dot(offset, toward_edge) <= (floored_clearance(levels) ? 0.0 : 0.25 * edge.w);
             if ((clear && !best_clear) || (clear == best_clear && distance < best_distance)) {

@@ -468,77 +468,114 @@ fn sun_bakes(scene: &Scene, travel: Vec3, e0: f32, scale: u32) -> (BakeOutput, B
     (bundles, exact)
 }
 
-/// A bevel narrower than the sun's ray spacing, between a floor and a wall
-/// (Sponza's column bases and steps): a strip 6 mm deep, `angle` over the
-/// floor, its own chart, one row of 12.5 cm texels across it, under a sun
-/// (travelling along `travel`) that lights it, the floor and the wall. The
-/// edge clearance takes a surface bent 45° or less from the bevel for a
-/// facet of a curved surface and sets no limit toward it, so the rays of
-/// the 3 × 3 cross the bevel's plane under the floor or behind the wall,
-/// and what each meets first from the sun is the lit floor or wall beside
-/// the sample. Read as an occluder, the 45° bevel's texels, the sun 70°
-/// over it, read 0 to 0.25 of the texel-major baker at the directions'
-/// resolution and 0.06 to 0.56 at three times it (all 16 more than 5%
-/// dark). A first fragment rising over the plane no more than the bend
-/// beside the sample, with the sun at least 10° higher, now counts as such
-/// a neighbour (`meets_a_neighbour_first` in glsl/gather.comp). With the
-/// sun held 55° over the plane whatever the bend, a 30° bevel (the floor
-/// bent 30° from it, the wall 60°) under a sun 47° over it stayed dark.
+/// A bevel narrower than the light bundles' ray spacing, between a floor
+/// and a wall (Sponza's column bases and steps): a strip 6 mm deep,
+/// `angle` over the floor, its own chart, one row of 12.5 cm texels
+/// across it, and `lights`.
+fn bevel_at_a_wall(name: &str, angle: f32, lights: &[LightSpec]) -> Scene {
+    let depth = 0.006;
+    let height = depth * angle.to_radians().tan();
+    let floor = MeshSpec::quad(
+        "floor",
+        Vec3::new(-1.0, 0.0, 1.0),
+        Vec3::X * (2.0 - depth),
+        Vec3::Z * -2.0,
+        MaterialSpec::diffuse(0.5),
+    );
+    let mut strip = MeshSpec::quad(
+        "bevel",
+        Vec3::new(1.0 - depth, 0.0, 1.0),
+        Vec3::new(depth, height, 0.0),
+        Vec3::Z * -2.0,
+        MaterialSpec::diffuse(0.5),
+    );
+    // The lightmap's scale both ways (2 m to its width): the strip runs
+    // through its first row of texels, 12.5 cm square.
+    let (v0, across) = (0.03, depth.hypot(height) / 2.0);
+    strip.lightmap_uv = Some(vec![[0.0, v0], [0.0, v0 + across], [1.0, v0 + across], [1.0, v0]]);
+    let wall = MeshSpec::quad(
+        "wall",
+        Vec3::new(1.0, height, 1.0),
+        Vec3::Z * -2.0,
+        Vec3::Y,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    let name = format!("{name}_{angle}");
+    Scene::load(&write_gltf_with_lights(&test_dir(&name), &name, &[floor, strip, wall], lights), 1).unwrap()
+}
+
+/// The normal of [`bevel_at_a_wall`]'s strip.
+fn bevel_normal(angle: f32) -> Vec3 {
+    let (sin, cos) = angle.to_radians().sin_cos();
+    Vec3::new(-sin, cos, 0.0)
+}
+
+/// The bevel's texels of `bundles` over those of `exact`, and how many are
+/// off by more than 5%.
+fn bevel_ratios(scene: &Scene, bundles: &BakeOutput, exact: &BakeOutput) -> (Vec<f32>, usize) {
+    let l = lightmap_of(scene, bundles, "bevel");
+    let ratios: Vec<f32> = texels_of(bundles, l).iter().zip(texels_of(exact, l)).map(|(b, e)| b.2.x / e.2.x).collect();
+    let off = ratios.iter().filter(|&&r| (r - 1.0).abs() > 0.05).count();
+    (ratios, off)
+}
+
+/// [`bevel_at_a_wall`] under a sun (travelling along `travel`) that lights
+/// the bevel, the floor and the wall. The edge clearance takes a surface
+/// bent 45° or less from the bevel for a facet of a curved surface and
+/// sets no limit toward it, so the rays of the 3 × 3 cross the bevel's
+/// plane under the floor or behind the wall, and what each meets first
+/// from the sun is the lit floor or wall beside the sample. Read as an
+/// occluder, the 45° bevel's texels, the sun 70° over it, read 0 to 0.25
+/// of the texel-major baker at the directions' resolution and 0.06 to 0.56
+/// at three times it (all 16 more than 5% dark). A first fragment rising
+/// over the plane no more than the bend beside the sample, with the light
+/// at least 10° higher, now counts as such a neighbour
+/// (`meets_a_neighbour_first` in glsl/gather.comp). With the sun held 55°
+/// over the plane whatever the bend, a 30° bevel (the floor bent 30° from
+/// it, the wall 60°) under a sun 47° over it stayed dark.
 #[test]
 fn a_sun_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
-    let depth = 0.006;
-    let cases = [(45f32, Vec3::new(0.6, -1.0, 0.3)), (30.0, Vec3::new(0.3, -1.0, -0.9))];
-    for (angle, travel) in cases {
-        let height = depth * angle.to_radians().tan();
-        let floor = MeshSpec::quad(
-            "floor",
-            Vec3::new(-1.0, 0.0, 1.0),
-            Vec3::X * (2.0 - depth),
-            Vec3::Z * -2.0,
-            MaterialSpec::diffuse(0.5),
-        );
-        let mut strip = MeshSpec::quad(
-            "bevel",
-            Vec3::new(1.0 - depth, 0.0, 1.0),
-            Vec3::new(depth, height, 0.0),
-            Vec3::Z * -2.0,
-            MaterialSpec::diffuse(0.5),
-        );
-        // The lightmap's scale both ways (2 m to its width): the strip
-        // runs through its first row of texels, 12.5 cm square.
-        let (v0, across) = (0.03, depth.hypot(height) / 2.0);
-        strip.lightmap_uv = Some(vec![[0.0, v0], [0.0, v0 + across], [1.0, v0 + across], [1.0, v0]]);
-        let wall = MeshSpec::quad(
-            "wall",
-            Vec3::new(1.0, height, 1.0),
-            Vec3::Z * -2.0,
-            Vec3::Y,
-            MaterialSpec::diffuse(0.5).two_sided(),
-        )
-        .without_lightmap();
-        let name = format!("sun_bevel_{angle}_at_a_wall");
-        let scene = Scene::load(&write_gltf(&test_dir(&name), &name, &[floor, strip, wall]), 1).unwrap();
+    for (angle, travel) in [(45f32, Vec3::new(0.6, -1.0, 0.3)), (30.0, Vec3::new(0.3, -1.0, -0.9))] {
+        let (scene, normal) = (bevel_at_a_wall("sun_bevel_at_a_wall", angle, &[]), bevel_normal(angle));
         let travel = travel.normalize();
         let e0 = 1000.0;
-        let normal = Vec3::new(-height, depth, 0.0).normalize();
         let lit = e0 * -travel.dot(normal);
         for scale in [1, 3] {
             let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
             let l = lightmap_of(&scene, &bundles, "bevel");
             let exact_texels = texels_of(&exact, l);
             assert!(exact_texels.iter().all(|t| (t.2.x - lit).abs() < 0.02 * lit), "texel-major {exact_texels:?}");
-            let ratios: Vec<f32> =
-                texels_of(&bundles, l).iter().zip(&exact_texels).map(|(b, e)| b.2.x / e.2.x).collect();
+            let (ratios, off) = bevel_ratios(&scene, &bundles, &exact);
             assert_eq!(ratios.len(), exact_texels.len());
-            let low = ratios.iter().copied().fold(f32::INFINITY, f32::min);
-            let high = ratios.iter().copied().fold(0.0, f32::max);
-            let off = ratios.iter().filter(|&&r| (r - 1.0).abs() > 0.05).count();
             println!(
-                "{angle}° bevel, the sun {:.0}° over it, scale {scale}: the bevel's {} texels over the texel-major baker: {low:.4} to {high:.4}, {off} off by more than 5%",
+                "{angle}° bevel, the sun {:.0}° over it, scale {scale}: the bevel's texels over the texel-major baker {ratios:.4?}, {off} off by more than 5%",
                 (-travel.dot(normal)).asin().to_degrees(),
-                ratios.len()
             );
-            assert_eq!(off, 0, "{angle}° bevel, scale {scale}: {ratios:?}");
+            assert_eq!(off, 0, "{angle}° bevel, scale {scale}");
+        }
+    }
+}
+
+/// [`bevel_at_a_wall`] under a point light 2.5 m out along the bevel's
+/// normal (70° or more over it along the whole strip), lighting the floor
+/// and the wall too: its cube faces' rays cross the bevel's plane under
+/// the floor or behind the wall as the sun's do. Before the point faces
+/// took a lit neighbour met first (`meets_a_neighbour_first`), the 45°
+/// bevel's texels read 0.25 to 1 of the texel-major baker at the
+/// directions' resolution, 14 of 16 more than 5% dark.
+#[test]
+fn a_point_light_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
+    for angle in [45f32, 30.0] {
+        let light = point_light(100.0, Vec3::X + 2.5 * bevel_normal(angle));
+        let scene = bevel_at_a_wall("point_bevel_at_a_wall", angle, &[light]);
+        for scale in [1, 3] {
+            let settings = BakeSettings { light_resolution_scale: scale, ..direct_light_settings(16, 1.0) };
+            let bundles = bake_checked(&scene, &settings);
+            let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+            let (ratios, off) = bevel_ratios(&scene, &bundles, &exact);
+            println!("{angle}° bevel, scale {scale}: the bevel's texels over the texel-major baker {ratios:.4?}, {off} off by more than 5%");
+            assert!(ratios.len() == 16 && off == 0, "{angle}° bevel, scale {scale}");
         }
     }
 }
