@@ -388,6 +388,23 @@ fn light_bundles_finer_than_the_directions_sharpen_a_point_light_s_shadow() {
     assert!(3 * fine <= coarse, "{coarse} texels wrong at the directions' resolution, {fine} at {default} times it");
 }
 
+/// A 2 m floor at y = 0 whose lightmap UVs end at `u_end` across, where
+/// the floor meets a wall (at x = 1, facing it, without lightmap).
+fn floor_chart_ending_at_a_wall(u_end: f32) -> Vec<MeshSpec> {
+    let mut floor =
+        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
+    floor.lightmap_uv = Some(vec![[0.0, 0.0], [u_end, 0.0], [u_end, 1.0], [0.0, 1.0]]);
+    let wall = MeshSpec::quad(
+        "wall",
+        Vec3::new(1.0, 0.0, 1.0),
+        Vec3::Z * -2.0,
+        Vec3::Y,
+        MaterialSpec::diffuse(0.5).two_sided(),
+    )
+    .without_lightmap();
+    vec![floor, wall]
+}
+
 /// A chart that ends at a crease: a floor whose lightmap ends 0.14 of the
 /// way across a column of texels, at the foot of a wall facing it, under a
 /// sun in front of the wall. The column's samples (its first covered
@@ -407,19 +424,8 @@ fn light_bundles_finer_than_the_directions_sharpen_a_point_light_s_shadow() {
 fn a_sun_lights_the_border_texels_of_a_chart_that_ends_at_a_wall() {
     let side = 32;
     let end = 30.14 / 32.0;
-    let mut floor =
-        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
-    floor.lightmap_uv = Some(vec![[0.0, 0.0], [end, 0.0], [end, 1.0], [0.0, 1.0]]);
-    let wall = MeshSpec::quad(
-        "wall",
-        Vec3::new(1.0, 0.0, 1.0),
-        Vec3::Z * -2.0,
-        Vec3::Y,
-        MaterialSpec::diffuse(0.5).two_sided(),
-    )
-    .without_lightmap();
     let name = "sun_chart_at_a_wall";
-    let scene = Scene::load(&write_gltf(&test_dir(name), name, &[floor, wall]), 1).unwrap();
+    let scene = Scene::load(&write_gltf(&test_dir(name), name, &floor_chart_ending_at_a_wall(end)), 1).unwrap();
     let travel = Vec3::new(0.6, -1.0, 0.3).normalize();
     let e0 = 1000.0;
     let mut settings = direct_light_settings(side, 2.0);
@@ -631,23 +637,12 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
 /// shelf over it is a first fragment as low as the lit neighbour of a
 /// bevel (`meets_a_neighbour_first`), and the shadowed texels under it read
 /// 0.75 to 0.94 of the lit E, until the rule was kept to samples beside a
-/// surface bent 45° or less (`EDGE_SMOOTH_BEND_NEAR`).
+/// surface bent 45° or less (`smooth_bend_steps` in
+/// src/bake/edge_clearance.rs).
 #[test]
 fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shelf_there() {
-    let mut floor =
-        MeshSpec::quad("floor", Vec3::new(-1.0, 0.0, 1.0), Vec3::X * 2.0, Vec3::Z * -2.0, MaterialSpec::diffuse(0.5));
-    let u_wall = 0.945;
-    floor.lightmap_uv = Some(vec![[0.0, 0.0], [u_wall, 0.0], [u_wall, 1.0], [0.0, 1.0]]);
-    let wall = MeshSpec::quad(
-        "wall",
-        Vec3::new(1.0, 0.0, 1.0),
-        Vec3::Z * -2.0,
-        Vec3::Y,
-        MaterialSpec::diffuse(0.5).two_sided(),
-    )
-    .without_lightmap();
     let shelf_end = 0.7;
-    let mut meshes = vec![floor, wall];
+    let mut meshes = floor_chart_ending_at_a_wall(0.945);
     meshes.extend(
         solid_box(
             "shelf",
