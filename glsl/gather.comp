@@ -49,9 +49,9 @@
 
 layout(local_size_x = GATHER_WORKGROUP_SIZE) in;
 
-// How far (radians, 10°) a light must stand over a sample's plane beyond
-// the bend of the surface beside it for meets_a_neighbour_first.
-const float NEIGHBOUR_LIGHT_MARGIN = 0.17453293;
+// How far a light must stand over a sample's plane beyond the bend of the
+// surface beside it for meets_a_neighbour_first.
+const float NEIGHBOUR_LIGHT_MARGIN = radians(float(NEIGHBOUR_LIGHT_MARGIN_DEGREES));
 
 // The least cosine between a ray and the limiting surface's normal for
 // limiting_surface_hit: nearer grazing, the lines meet the plane too far
@@ -63,6 +63,11 @@ const float LIMITING_PLANE_MIN_COS = 0.05;
 // gathers, where it reads a storage buffer lane by lane, one component at
 // a time (on the Cornell box the direction gather took a fifth less time).
 layout(set = 0, binding = BINDING_TEXEL_SAMPLES) uniform samplerBuffer sample_texels;
+// Per sample, the directions over it where something stands near
+// (shared.glsl, OVERHANG_RINGS; meets_a_neighbour_first).
+layout(std430, set = 0, binding = BINDING_OVERHANGS) readonly buffer Overhangs {
+    uint overhangs[];
+};
 layout(std430, set = 0, binding = BINDING_GATHER_GROUPS) readonly buffer GatherGroups {
     uint gather_groups[];
 };
@@ -247,7 +252,7 @@ ListHit limiting_surface_hit(ListHit hit, vec3 view, uvec2 hit_pixel, vec3 ng, v
     vec2 hit_lateral = pixel_centre_ndc(hit_pixel) * bundle.center_radius.w - view.xy;
     vec3 hit_offset = hit_lateral.x * bundle.axis_u.xyz + hit_lateral.y * bundle.axis_v.xyz;
     float hit_along = reach + dot(hit_offset, plane.normal) / -into;
-    float hit_depth = float(hit.key >> NODE_DEPTH_SHIFT) / float(NODE_DEPTH_MAX);
+    float hit_depth = dequantize_depth(hit.key >> NODE_DEPTH_SHIFT);
     if (abs(hit_depth - (sample_depth + hit_along * depth_scale)) > tolerance) {
         return hit;
     }
@@ -365,6 +370,31 @@ void gather_sample(uint texel) {
     cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
+// Whether the light along `l` (unit) from a sample lies among the
+// directions over it where the edge clearance's rays met something near
+// (`word`, its overhangs; shared.glsl, OVERHANG_RINGS): whether the ray
+// nearest it did, of the ring nearest its elevation, at the azimuth
+// nearest its own. `lowest`: the elevation of the rays' lowest ring. (With
+// any of the four rays about it, a ring below and above, two azimuths in
+// each, 40 of Sponza's sunlit texels read dark that the texel-major baker
+// sees lit; with the nearest, 10.)
+bool overhang_toward(uint word, vec3 l, vec3 ng, vec4 edge, float lowest) {
+    if (word == 0u) {
+        return false;
+    }
+    vec3 toward = normalize(edge.xyz - dot(edge.xyz, ng) * ng);
+    float step = (1.57079633 - lowest) / float(OVERHANG_RINGS);
+    float ring = clamp((asin(clamp(dot(l, ng), 0.0, 1.0)) - lowest) / step, 0.0, float(OVERHANG_RINGS));
+    uint r = uint(round(ring));
+    if (r == uint(OVERHANG_RINGS)) {
+        return (word & (1u << uint(OVERHANG_AZIMUTHS * OVERHANG_RINGS))) != 0u;
+    }
+    float azimuth = atan(dot(l, cross(ng, toward)), dot(l, toward)) / (6.28318531 / float(OVERHANG_AZIMUTHS));
+    int k = int(round(azimuth - 0.5 * float(r % 2u)));
+    uint turn = uint((k % OVERHANG_AZIMUTHS + OVERHANG_AZIMUTHS) % OVERHANG_AZIMUTHS);
+    return (word & (1u << (uint(OVERHANG_AZIMUTHS) * r + turn))) != 0u;
+}
+
 // Whether a light pass's ray that reads shadowed met only a lit surface
 // beside its sample. The edge clearance takes a surface that bends up from
 // the sample's plane by 45° or less for a facet of a curved surface and
@@ -386,14 +416,17 @@ void gather_sample(uint texel) {
 // the floor under it wherever the crossing lies more than 1.4 cm beside
 // the sample, and read so for every sample the whole shadow under it was
 // lit; a shelf 1 cm over a floor at a wall's foot the same for the floor's
-// samples on that crease (tests/lights.rs). Not where the light lies
-// behind the surface that limits the sample (a step's riser), which may
-// shadow it; a sample with a smooth bend near has a limiting surface (the
-// levels exist only with one). `hit`: the first fragment from the light,
-// from the sample; `to_light`: a sun's direction, or (`point`) the light's
-// offset from the sample.
+// samples on that crease (tests/lights.rs). Nor toward a light where the
+// edge clearance's rays over the sample met something near: a shelf a few
+// millimetres over a bevel read so (overhang_toward; overhangs in
+// src/bake/edge_clearance.rs). Not where the light lies behind the surface
+// that limits the sample (a step's riser), which may shadow it; a sample
+// with a smooth bend near has a limiting surface (the levels exist only
+// with one). `hit`: the first fragment from the light, from the sample;
+// `to_light`: a sun's direction, or (`point`) the light's offset from the
+// sample; `sample_index`: the sample's, for its overhangs.
 bool meets_a_neighbour_first(vec3 hit, vec3 to_light, bool point, vec3 ng, float cos_geometric, vec4 edge,
-                             float levels) {
+                             float levels, uint sample_index) {
     float bend = smooth_bend_near(levels);
     if (bend <= 0.0) {
         return false;
@@ -403,8 +436,12 @@ bool meets_a_neighbour_first(vec3 hit, vec3 to_light, bool point, vec3 ng, float
         return false;
     }
     float elevation = asin(clamp(cos_geometric, 0.0, 1.0));
+    float lowest = bend + NEIGHBOUR_LIGHT_MARGIN;
+    if (elevation < lowest || overhang_toward(overhangs[sample_index], normalize(to_light), ng, edge, lowest)) {
+        return false;
+    }
     float rise = dot(hit, ng);
-    return elevation >= bend + NEIGHBOUR_LIGHT_MARGIN && atan(rise, length(hit - rise * ng)) <= bend;
+    return atan(rise, length(hit - rise * ng)) <= bend;
 }
 
 // Directional light: axis_d points toward the light. Light reaches a
@@ -415,7 +452,7 @@ bool meets_a_neighbour_first(vec3 hit, vec3 to_light, bool point, vec3 ng, float
 // clear of the surfaces near the sample (nearest_crossing_pixel), as for
 // the directions in gather_sample: the crossing may then lie beyond a
 // junction, where the light of the other side of a wall leaks in.
-vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
+vec3 directional_sample(TexelSample s, uint sample_index, out Moments moments, out bool trusted) {
     moments = no_moments();
     trusted = true;
     vec3 ng = s.geometric_normal.xyz;
@@ -445,9 +482,10 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
     float origin_depth = tangent_plane_depth(view, virtual_pixel, ng, cos_geometric, crossing);
     float clearance = concave_clearance(view, virtual_pixel, ng, cos_geometric, s.geometric_normal.w, own_surface_rise(s));
     if (occluded_toward_sun(head, quantize_depth(origin_depth + (DEPTH_EPSILON + clearance)))) {
-        float first = float(~head) / float(NODE_DEPTH_MAX);
+        float first = farthest_depth_toward_sun(head);
         vec3 hit = crossing + (first - origin_depth) * (2.0 * bundle.center_radius.w) * bundle.axis_d.xyz;
-        if (!meets_a_neighbour_first(hit, bundle.axis_d.xyz, false, ng, cos_geometric, s.edge, s.shading_normal.w)) {
+        if (!meets_a_neighbour_first(hit, bundle.axis_d.xyz, false, ng, cos_geometric, s.edge, s.shading_normal.w,
+                                     sample_index)) {
             return vec3(0.0);
         }
     }
@@ -460,7 +498,7 @@ vec3 directional_sample(TexelSample s, out Moments moments, out bool trusted) {
 // casts a shadow, unless it is a lit surface beside the sample
 // (meets_a_neighbour_first). Negative: the sample is in another face's or
 // tile's pass.
-vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments moments) {
+vec3 point_face_sample(TexelSample s, uint sample_index, LightParams light, uint face, out Moments moments) {
     moments = no_moments();
     vec3 rel = s.position.xyz - bundle.center_radius.xyz;
     if (light_cube_face(light, rel) != face) {
@@ -498,8 +536,8 @@ vec3 point_face_sample(TexelSample s, LightParams light, uint face, out Moments 
     if (occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
         // The nearest fragment from the light, at head's depth along the
         // pixel's ray.
-        vec3 hit = point_face_ray(virtual_pixel) * (float(head) / float(NODE_DEPTH_MAX) * bundle.center_radius.w) - rel;
-        if (!meets_a_neighbour_first(hit, -rel, true, ng, cos_geometric, s.edge, s.shading_normal.w)) {
+        vec3 hit = point_face_ray(virtual_pixel) * (nearest_depth_from_point(head) * bundle.center_radius.w) - rel;
+        if (!meets_a_neighbour_first(hit, -rel, true, ng, cos_geometric, s.edge, s.shading_normal.w, sample_index)) {
             return vec3(0.0);
         }
     }
@@ -529,7 +567,8 @@ void gather_light(uint texel) {
     uint in_tile = 0u;
     uint trusted_count = 0u;
     for (uint k = first; k < first + count; ++k) {
-        TexelSample s = texel_sample(texel * SAMPLES_PER_TEXEL + k);
+        uint sample_index = texel * SAMPLES_PER_TEXEL + k;
+        TexelSample s = texel_sample(sample_index);
         if (!serves(s)) {
             return;
         }
@@ -537,9 +576,9 @@ void gather_light(uint texel) {
         Moments m;
         bool trusted = false;
         if (bundle_mode() == MODE_DIRECTIONAL) {
-            e = directional_sample(s, m, trusted);
+            e = directional_sample(s, sample_index, m, trusted);
         } else {
-            e = point_face_sample(s, light, bundle.direction_index % 6u, m);
+            e = point_face_sample(s, sample_index, light, bundle.direction_index % 6u, m);
             e.rgb *= bundle.light.rgb;
             m = scaled_moments(m, bundle.light.rgb);
         }

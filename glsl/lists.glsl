@@ -161,3 +161,13 @@ bool occluded_toward_sun(uint head, uint depth) {
 bool occluded_from_point(uint head, uint depth) {
     return head < depth;
 }
+
+// The depths those heads hold, where they are occluded: the farthest
+// fragment's toward a sun, the nearest's from a point light.
+float farthest_depth_toward_sun(uint head) {
+    return dequantize_depth(~head);
+}
+
+float nearest_depth_from_point(uint head) {
+    return dequantize_depth(head);
+}

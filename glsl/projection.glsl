@@ -17,6 +17,12 @@ uint quantize_depth(float depth) {
     return min(uint(clamp(depth, 0.0, 1.0) * float(NODE_DEPTH_MAX)), uint(NODE_DEPTH_MAX));
 }
 
+// The depth a quantized depth stands for: quantize_depth's inverse, to
+// within one step.
+float dequantize_depth(uint depth) {
+    return float(depth) / float(NODE_DEPTH_MAX);
+}
+
 // A world point in the pass's view frame: (screen x, screen y, depth axis)
 // relative to the sphere centre, or to the light for a point-light face.
 vec3 bundle_view(vec3 position) {

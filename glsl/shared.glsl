@@ -31,7 +31,8 @@
 #define BINDING_GLOSSY_HISTORY 24
 #define BINDING_GATHER_GROUPS 25
 #define BINDING_FRAGMENT_NODES 26
-#define BINDING_COUNT 27
+#define BINDING_OVERHANGS 27
+#define BINDING_COUNT 28
 
 #define BUNDLE_VERTEX_BYTES 64
 #define TESSELLATION_PARAMS_BYTES 48
@@ -172,6 +173,22 @@
 #define EDGE_LEVELS_PER_OCTAVE 2
 #define EDGE_LEVEL_CLEAR 7
 #define EDGE_SMOOTH_BEND_STEPS 7
+// The light passes take a first fragment low over a sample for a lit
+// neighbour bent up by β or less only with the light this much higher than
+// β over the sample's plane (meets_a_neighbour_first in glsl/gather.comp).
+#define NEIGHBOUR_LIGHT_MARGIN_DEGREES 10
+// And only toward a light no surface stands before within a few texels:
+// a sample with such a bend near is probed along the directions of that
+// cone (src/bake/edge_clearance.rs, overhangs), in OVERHANG_RINGS rings of
+// OVERHANG_AZIMUTHS each, from the cone's lowest elevation up in steps of
+// 1/OVERHANG_RINGS of the way to the zenith, then the zenith: bit
+// OVERHANG_AZIMUTHS·r + k of the sample's word in BINDING_OVERHANGS is set
+// where the ray of ring r at azimuth (k + (r mod 2)/2)·360°/
+// OVERHANG_AZIMUTHS met one (ring OVERHANG_RINGS, the zenith, has one
+// ray), the azimuth turning from the direction of the surface that limits
+// the sample (TexelSample.edge) toward normal × it.
+#define OVERHANG_RINGS 3
+#define OVERHANG_AZIMUTHS 10
 // How far the surface that limits the clearance runs along its foot
 // either way, in the levels of the clearance its level k stands for:
 // 2^((k − 1) / EDGE_ASIDE_LEVELS_PER_OCTAVE) clearances (k ≥ 1), each

@@ -474,12 +474,24 @@ fn sun_bakes(scene: &Scene, travel: Vec3, e0: f32, scale: u32) -> (BakeOutput, B
     (bundles, exact)
 }
 
+/// How deep [`bevel_at_a_wall`]'s strip runs, across the floor.
+const BEVEL_DEPTH: f32 = 0.006;
+
+/// The suns of the bevel tests, by the bevel's angle: 70° over the 45°
+/// bevel, 47° over the 30° one.
+const BEVEL_SUNS: [(f32, Vec3); 2] = [(45.0, Vec3::new(0.6, -1.0, 0.3)), (30.0, Vec3::new(0.3, -1.0, -0.9))];
+
 /// A bevel narrower than the light bundles' ray spacing, between a floor
 /// and a wall (Sponza's column bases and steps): a strip 6 mm deep,
 /// `angle` over the floor, its own chart, one row of 12.5 cm texels
 /// across it, and `lights`.
 fn bevel_at_a_wall(name: &str, angle: f32, lights: &[LightSpec]) -> Scene {
-    let depth = 0.006;
+    bevel_at_a_wall_with(name, angle, lights, Vec::new())
+}
+
+/// [`bevel_at_a_wall`] with `more` meshes.
+fn bevel_at_a_wall_with(name: &str, angle: f32, lights: &[LightSpec], more: Vec<MeshSpec>) -> Scene {
+    let depth = BEVEL_DEPTH;
     let height = depth * angle.to_radians().tan();
     let floor = MeshSpec::quad(
         "floor",
@@ -508,7 +520,9 @@ fn bevel_at_a_wall(name: &str, angle: f32, lights: &[LightSpec]) -> Scene {
     )
     .without_lightmap();
     let name = format!("{name}_{angle}");
-    Scene::load(&write_gltf_with_lights(&test_dir(&name), &name, &[floor, strip, wall], lights), 1).unwrap()
+    let mut meshes = vec![floor, strip, wall];
+    meshes.extend(more);
+    Scene::load(&write_gltf_with_lights(&test_dir(&name), &name, &meshes, lights), 1).unwrap()
 }
 
 /// The normal of [`bevel_at_a_wall`]'s strip.
@@ -542,7 +556,7 @@ fn bevel_ratios(scene: &Scene, bundles: &BakeOutput, exact: &BakeOutput) -> (Vec
 /// it, the wall 60°) under a sun 47° over it stayed dark.
 #[test]
 fn a_sun_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wall() {
-    for (angle, travel) in [(45f32, Vec3::new(0.6, -1.0, 0.3)), (30.0, Vec3::new(0.3, -1.0, -0.9))] {
+    for (angle, travel) in BEVEL_SUNS {
         let (scene, normal) = (bevel_at_a_wall("sun_bevel_at_a_wall", angle, &[]), bevel_normal(angle));
         let travel = travel.normalize();
         let e0 = 1000.0;
@@ -675,5 +689,60 @@ fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shel
         assert!(shadow.len() >= 8 && light.len() >= 2, "scale {scale}");
         assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "scale {scale}: {shadow:?}");
         assert!(light.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "scale {scale}: {light:?}");
+    }
+}
+
+/// The other side of `meets_a_neighbour_first` on a bevel: a shelf 1 cm
+/// thick over [`bevel_at_a_wall`]'s strip, 4 mm and 1 cm over its top,
+/// running 10 cm out from the wall over 1.4 m of it, under the suns of
+/// the bevel test. From a sample on the bevel the shelf's top is as low a
+/// first fragment as the lit floor or wall beside it wherever the ray's
+/// crossing lies a few centimetres aside, so the bevel's texels under the
+/// shelf, in its shadow for the texel-major baker, read 0.75 to 1 of the
+/// lit E at the directions' resolution and up to 0.56 at three times it
+/// (the 45° bevel). The edge clearance now probes the directions over
+/// such a sample, and the rule serves no light whose nearest probes met
+/// something (`overhangs` in src/bake/edge_clearance.rs).
+#[test]
+fn a_sun_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
+    let (shelf_end, reach) = (0.7, 0.1);
+    for (angle, travel) in BEVEL_SUNS {
+        let travel = travel.normalize();
+        let top = BEVEL_DEPTH * angle.to_radians().tan();
+        for gap in [0.004, 0.01] {
+            let shelf = solid_box(
+                "shelf",
+                Vec3::new(1.0 - reach, top + gap, -shelf_end),
+                Vec3::new(1.003, top + gap + 0.01, shelf_end),
+                MaterialSpec::diffuse(0.5),
+            )
+            .into_iter()
+            .map(MeshSpec::without_lightmap)
+            .collect();
+            let scene = bevel_at_a_wall_with(&format!("sun_shelf_{gap}_over_a_bevel"), angle, &[], shelf);
+            let e0 = 1000.0;
+            let lit = e0 * -travel.dot(bevel_normal(angle));
+            for scale in [1, 3] {
+                let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
+                let l = lightmap_of(&scene, &bundles, "bevel");
+                // Less the texels within a ray spacing (a texel) of the
+                // shadow's ends, where the light passes' pixel grid decides.
+                let texels: Vec<(f32, f32, f32)> = texels_of(&bundles, l)
+                    .iter()
+                    .zip(texels_of(&exact, l))
+                    .filter(|(b, _)| (b.1.z.abs() - shelf_end).abs() > 0.13)
+                    .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
+                    .collect();
+                let (shadow, beside): (Vec<(f32, f32, f32)>, Vec<_>) =
+                    texels.into_iter().partition(|t| t.0.abs() < shelf_end);
+                println!(
+                    "{angle}° bevel, the shelf {gap} m over it, scale {scale}: (z, bundles, texel-major) over the lit E, under the shelf {shadow:.3?}, beside it {beside:.3?}"
+                );
+                let case = format!("{angle}°, {gap} m, scale {scale}");
+                assert!(shadow.len() >= 8 && beside.len() >= 2, "{case}");
+                assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "{case}: {shadow:?}");
+                assert!(beside.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "{case}: {beside:?}");
+            }
+        }
     }
 }

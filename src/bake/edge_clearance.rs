@@ -60,7 +60,15 @@
 //! the floor: direction 0's level, 0 by construction, carries the steepest
 //! bend of those in its bits ([`smooth_bend_steps`]). Elsewhere the first
 //! fragment may be an occluder as low: a shelf 1 cm over the floor at a
-//! wall's foot.
+//! wall's foot. And beside such a bend too, where something stands over
+//! the sample: a shelf a few millimetres over a bevel. So a sample with
+//! such a bend near is probed by rays over it in the cone of lights the
+//! rule serves, and the rule does not serve toward a light whose nearest
+//! rays met something within [`OVERHANG_REACH`] texels ([`overhangs`]).
+//! Rays that rise over the plane more steeply than any neighbour the rule
+//! takes meet no such neighbour. Taking the rule away from a sample with
+//! anything over it, whatever the light, darkened 350 of Sponza's sunlit
+//! texels that the texel-major baker sees lit.
 //!
 //! The surface that limits the clearance is measured too
 //! ([`LimitingSurface`]): its tilt against the sample's plane, and how far
@@ -147,6 +155,9 @@ fn clearance(
     let levels = if distance < floor { -1.0 - levels as f32 } else { levels as f32 };
     Some(Clearance { edge: first.extend(clearance).to_array(), levels })
 }
+
+// The steps fill direction 0's level bits, never the next direction's.
+const _: () = assert!(shared::EDGE_SMOOTH_BEND_STEPS < 1 << shared::EDGE_LEVEL_BITS);
 
 /// A bend of 45° or less, by the cosine between the two normals, in the
 /// steps of `TexelSample.shading_normal.w`'s direction 0
@@ -296,6 +307,52 @@ pub fn with_limiting_surface(edge: [f32; 4], n: Vec3, surface: LimitingSurface) 
     toward.extend(clearance).to_array()
 }
 
+/// How far over a sample its overhang rays reach ([`overhangs`]), in
+/// texels.
+const OVERHANG_REACH: f32 = 8.0;
+
+// The overhang rays' bits, the zenith's last, fill at most a word.
+const _: () = assert!(shared::OVERHANG_AZIMUTHS * shared::OVERHANG_RINGS < 32);
+
+/// The directions over a sample at normal `n` toward which something stands
+/// within [`OVERHANG_REACH`] texels, in the cone of lights the light passes'
+/// lit-neighbour rule serves beside a bend of `bend_steps`
+/// ([`smooth_bend_steps`]): from `NEIGHBOUR_LIGHT_MARGIN_DEGREES` over the
+/// bend up, as bits of the rays `OVERHANG_RINGS` in `glsl/shared.glsl`
+/// describes, the azimuths turning from `toward` (the direction of the
+/// surface that limits the sample, along its plane) toward `n` × it. A
+/// light pass keeps one depth per ray, a ray spacing or more beside the
+/// sample, so from a sample on a bevel a shelf a few millimetres over it is
+/// as low a first fragment as the bevel's lit neighbour; toward a light
+/// whose nearest rays here met something, the rule does not serve
+/// (`meets_a_neighbour_first` in glsl/gather.comp).
+fn overhangs(
+    bvh: &crate::bake::scene_bvh::SceneBvh<'_>,
+    origin: Vec3,
+    n: Vec3,
+    toward: Vec3,
+    bend_steps: u32,
+    texel: f32,
+) -> u32 {
+    use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, TAU};
+    let (rings, azimuths) = (shared::OVERHANG_RINGS, shared::OVERHANG_AZIMUTHS);
+    let bend = FRAC_PI_4 * bend_steps as f32 / shared::EDGE_SMOOTH_BEND_STEPS as f32;
+    let lowest = bend + (shared::NEIGHBOUR_LIGHT_MARGIN_DEGREES as f32).to_radians();
+    let aside = n.cross(toward);
+    let reach = OVERHANG_REACH * texel;
+    let rays = (0..rings).flat_map(|r| (0..azimuths).map(move |k| (r, k))).chain([(rings, 0)]);
+    rays.fold(0, |bits, (r, k)| {
+        let (rise, out) = (lowest + (FRAC_PI_2 - lowest) * r as f32 / rings as f32).sin_cos();
+        let (sin, cos) = (TAU * (k as f32 + 0.5 * (r % 2) as f32) / azimuths as f32).sin_cos();
+        let direction = (toward * cos + aside * sin) * out + n * rise;
+        if bvh.first_hit(origin, direction, reach).is_some() {
+            bits | 1 << (azimuths * r + k)
+        } else {
+            bits
+        }
+    })
+}
+
 /// Measures every texel sample's clearance and stores it in the sample.
 pub fn measure_edge_clearance(texels: &mut TexelData) {
     let clearances = per_texel_sample(texels, |bvh, sample| {
@@ -330,10 +387,13 @@ pub fn measure_edge_clearance(texels: &mut TexelData) {
             .0;
         let toward = Vec3::from_slice(&found.edge[..3]);
         let surface = limiting_surface(bvh, n, toward, nearest.point, nearest.triangle, texel);
-        Some(Clearance { edge: with_limiting_surface(found.edge, n, surface), ..found })
+        let overhangs =
+            if smooth_bend_near > 0 { overhangs(bvh, origin, n, toward, smooth_bend_near, texel) } else { 0 };
+        Some((Clearance { edge: with_limiting_surface(found.edge, n, surface), ..found }, overhangs))
     });
+    texels.overhangs = clearances.iter().map(|c| c.map_or(0, |c| c.1)).collect();
     for (sample, clearance) in texels.receivers.samples.iter_mut().zip(clearances) {
-        let Clearance { edge, levels } = clearance.unwrap_or(Clearance { edge: [0.0; 4], levels: 0.0 });
+        let Clearance { edge, levels } = clearance.map_or(Clearance { edge: [0.0; 4], levels: 0.0 }, |c| c.0);
         sample.edge = edge;
         sample.shading_normal[3] = levels;
     }

@@ -79,6 +79,8 @@ use crate::scene::bounds_of;
 #[derive(Debug, Clone)]
 pub struct TexelGatherMemory {
     pub samples: MemoryEntry,
+    /// A word per sample (`TexelData::overhangs`).
+    pub overhangs: MemoryEntry,
     pub accumulators: MemoryEntry,
     pub direct_accumulators: MemoryEntry,
     pub cosine_weights: MemoryEntry,
@@ -115,6 +117,12 @@ impl TexelGatherMemory {
         let group_bytes = u64::from(workgroups(texels.receivers.len())) * u64::from(passes_per_submit.max(1)) * 4;
         TexelGatherMemory {
             samples: MemoryEntry::new("texel samples", "texel data", sample_bytes, BufferUse::StorageTexels),
+            overhangs: MemoryEntry::new(
+                "sample overhangs",
+                "texel data",
+                texels.receivers.samples.len() as u64 * 4,
+                BufferUse::Storage,
+            ),
             accumulators: MemoryEntry::new("accumulators", "accumulators", accumulator_bytes, BufferUse::Storage),
             direct_accumulators: MemoryEntry::new(
                 "direct accumulators",
@@ -146,6 +154,7 @@ impl TexelGatherMemory {
     pub fn entries(&self) -> Vec<MemoryEntry> {
         vec![
             self.samples.clone(),
+            self.overhangs.clone(),
             self.accumulators.clone(),
             self.direct_accumulators.clone(),
             self.cosine_weights.clone(),
@@ -285,6 +294,7 @@ pub struct TexelGather {
     sample_texels: TexelView,
     /// The receivers' samples, read only through `sample_texels`.
     _samples: Buffer,
+    overhangs: Buffer,
     /// The workgroups of each pass of a submission, one region per pass.
     groups: Buffer,
     boxes: Vec<(Vec3, Vec3)>,
@@ -316,6 +326,11 @@ impl TexelGather {
         let samples = Buffer::new(device, memory.samples.buffer_desc())?;
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
         let sample_texels = TexelView::vec4s(device, &samples)?;
+        let overhangs = Buffer::new(device, memory.overhangs.buffer_desc())?;
+        // Before the edge clearance is measured, no sample has any.
+        let mut words = texels.overhangs.clone();
+        words.resize(texels.receivers.samples.len(), 0);
+        submitter.upload(&overhangs, bytemuck::cast_slice(&words))?;
         Ok(TexelGather {
             pipelines: Vec::new(),
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,
@@ -325,6 +340,7 @@ impl TexelGather {
             direct_directional_accumulators: Buffer::new(device, memory.direct_directional_accumulators.buffer_desc())?,
             sample_texels,
             _samples: samples,
+            overhangs,
             groups: Buffer::new(device, memory.groups.buffer_desc())?,
             boxes: workgroup_boxes(&texels.receivers.samples, texels.receivers.len()),
             glossy_groups: glossy_workgroups(texels),
@@ -585,6 +601,7 @@ impl Gather for TexelGather {
             (shared::BINDING_DIRECTIONAL_ACCUMULATORS, &self.directional_accumulators),
             (shared::BINDING_DIRECT_DIRECTIONAL_ACCUMULATORS, &self.direct_directional_accumulators),
             (shared::BINDING_GATHER_GROUPS, &self.groups),
+            (shared::BINDING_OVERHANGS, &self.overhangs),
         ]
     }
 

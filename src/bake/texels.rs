@@ -218,6 +218,12 @@ pub struct TexelData {
     /// atlas check): set by [`crate::bake::glossy::route_through_atlas`].
     pub glossy_lobes: Option<Vec<GlossyReceiver>>,
     pub diffuse_through_atlas: bool,
+    /// Per receiver sample, the directions over it toward which a light
+    /// pass takes no lit neighbour met first (`glsl/shared.glsl`,
+    /// `OVERHANG_RINGS`): set by
+    /// [`crate::bake::edge_clearance::measure_edge_clearance`], empty
+    /// before it (and read as none).
+    pub overhangs: Vec<u32>,
     /// The box around the scene, tessellated surfaces included, and its
     /// bounding sphere.
     pub bounds: (Vec3, Vec3),
@@ -683,6 +689,7 @@ pub fn rasterize_split(
         cut_outs,
         glossy_lobes: None,
         diffuse_through_atlas: false,
+        overhangs: Vec::new(),
         bounds,
         center,
         radius,
