@@ -639,6 +639,35 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
     }
 }
 
+/// Asserts that the texels of lightmap `name` whose sample positions
+/// `keep` picks read dark under a shelf that runs to ±`shelf_end` along z,
+/// in the bundles' bake and the texel-major one, and beside it lit at
+/// `lit`, as the texel-major baker reads them: less the texels within a
+/// ray spacing (a texel) of the shadow's ends, where the light passes'
+/// pixel grid decides.
+fn assert_a_shelf_s_shadow(
+    scene: &Scene,
+    (bundles, exact): (&BakeOutput, &BakeOutput),
+    name: &str,
+    keep: impl Fn(Vec3) -> bool,
+    shelf_end: f32,
+    lit: f32,
+    case: &str,
+) {
+    let l = lightmap_of(scene, bundles, name);
+    let texels: Vec<(f32, f32, f32)> = texels_of(bundles, l)
+        .iter()
+        .zip(texels_of(exact, l))
+        .filter(|(b, _)| keep(b.1) && (b.1.z.abs() - shelf_end).abs() > 0.13)
+        .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
+        .collect();
+    let (shadow, beside): (Vec<(f32, f32, f32)>, Vec<_>) = texels.into_iter().partition(|t| t.0.abs() < shelf_end);
+    println!("{case}: (z, bundles, texel-major) over the lit E, under the shelf {shadow:.3?}, beside it {beside:.3?}");
+    assert!(shadow.len() >= 8 && beside.len() >= 2, "{case}");
+    assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "{case}: {shadow:?}");
+    assert!(beside.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "{case}: {beside:?}");
+}
+
 /// A floor's samples on the crease at a wall's foot, under a shelf 1 cm
 /// over the floor that runs out 15 cm from the wall, the sun in front of
 /// the wall 70° over the floor. The floor's chart ends at the wall a
@@ -674,21 +703,9 @@ fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shel
     let lit = e0 * -travel.y;
     for scale in [1, 3] {
         let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
-        let l = lightmap_of(&scene, &bundles, "floor");
-        // The column on the crease, less the texels within a ray spacing
-        // (a texel) of the shadow's ends, where the light passes' pixel
-        // grid decides.
-        let crease: Vec<(f32, f32, f32)> = texels_of(&bundles, l)
-            .iter()
-            .zip(texels_of(&exact, l))
-            .filter(|(b, _)| b.1.x > 0.99 && (b.1.z.abs() - shelf_end).abs() > 0.13)
-            .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
-            .collect();
-        let (shadow, light): (Vec<(f32, f32, f32)>, Vec<_>) = crease.into_iter().partition(|t| t.0.abs() < shelf_end);
-        println!("scale {scale}: the crease's texels (z, bundles, texel-major) in the shelf's shadow {shadow:?}, beside it {light:?}");
-        assert!(shadow.len() >= 8 && light.len() >= 2, "scale {scale}");
-        assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "scale {scale}: {shadow:?}");
-        assert!(light.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "scale {scale}: {light:?}");
+        // The column on the crease.
+        let case = format!("the crease's texels, scale {scale}");
+        assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "floor", |p| p.x > 0.99, shelf_end, lit, &case);
     }
 }
 
@@ -724,24 +741,8 @@ fn a_sun_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
             let lit = e0 * -travel.dot(bevel_normal(angle));
             for scale in [1, 3] {
                 let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
-                let l = lightmap_of(&scene, &bundles, "bevel");
-                // Less the texels within a ray spacing (a texel) of the
-                // shadow's ends, where the light passes' pixel grid decides.
-                let texels: Vec<(f32, f32, f32)> = texels_of(&bundles, l)
-                    .iter()
-                    .zip(texels_of(&exact, l))
-                    .filter(|(b, _)| (b.1.z.abs() - shelf_end).abs() > 0.13)
-                    .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
-                    .collect();
-                let (shadow, beside): (Vec<(f32, f32, f32)>, Vec<_>) =
-                    texels.into_iter().partition(|t| t.0.abs() < shelf_end);
-                println!(
-                    "{angle}° bevel, the shelf {gap} m over it, scale {scale}: (z, bundles, texel-major) over the lit E, under the shelf {shadow:.3?}, beside it {beside:.3?}"
-                );
-                let case = format!("{angle}°, {gap} m, scale {scale}");
-                assert!(shadow.len() >= 8 && beside.len() >= 2, "{case}");
-                assert!(shadow.iter().all(|t| t.2 < 0.05 && t.1 < 0.1), "{case}: {shadow:?}");
-                assert!(beside.iter().all(|t| t.2 > 0.98 && (t.1 - t.2).abs() < 0.05), "{case}: {beside:?}");
+                let case = format!("{angle}° bevel, the shelf {gap} m over it, scale {scale}");
+                assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "bevel", |_| true, shelf_end, lit, &case);
             }
         }
     }
