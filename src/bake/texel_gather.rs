@@ -294,6 +294,8 @@ pub struct TexelGather {
     sample_texels: TexelView,
     /// The receivers' samples, read only through `sample_texels`.
     _samples: Buffer,
+    /// A word per sample: the directions over it where something stands
+    /// near, which the light passes' lit-neighbour rule does not serve.
     overhangs: Buffer,
     /// The workgroups of each pass of a submission, one region per pass.
     groups: Buffer,
