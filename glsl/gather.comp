@@ -370,21 +370,21 @@ void gather_sample(uint texel) {
     cosine_weights[texel] += cos_shading / cosine_integral;
 }
 
-// Whether the light along `l` (unit) from a sample lies among the
-// directions over it where the edge clearance's rays met something near
-// (`word`, its overhangs; shared.glsl, OVERHANG_RINGS): whether the ray
-// nearest it did, of the ring nearest its elevation, at the azimuth
-// nearest its own. `lowest`: the elevation of the rays' lowest ring. (With
-// any of the four rays about it, a ring below and above, two azimuths in
-// each, 40 of Sponza's sunlit texels read dark that the texel-major baker
-// sees lit; with the nearest, 10.)
-bool overhang_toward(uint word, vec3 l, vec3 ng, vec4 edge, float lowest) {
+// Whether the light along `l` (unit) from a sample, `elevation` (radians)
+// over its plane, lies among the directions over it where the edge
+// clearance's rays met something near (`word`, its overhangs; shared.glsl,
+// OVERHANG_RINGS): whether the ray nearest it did, of the ring nearest its
+// elevation, at the azimuth nearest its own. `lowest`: the elevation of
+// the rays' lowest ring. (With any of the four rays about it, a ring below
+// and above, two azimuths in each, 40 of Sponza's sunlit texels read dark
+// that the texel-major baker sees lit; with the nearest, 10.)
+bool overhang_toward(uint word, vec3 l, float elevation, vec3 ng, vec4 edge, float lowest) {
     if (word == 0u) {
         return false;
     }
     vec3 toward = normalize(edge.xyz - dot(edge.xyz, ng) * ng);
     float step = (1.57079633 - lowest) / float(OVERHANG_RINGS);
-    float ring = clamp((asin(clamp(dot(l, ng), 0.0, 1.0)) - lowest) / step, 0.0, float(OVERHANG_RINGS));
+    float ring = clamp((elevation - lowest) / step, 0.0, float(OVERHANG_RINGS));
     uint r = uint(round(ring));
     if (r == uint(OVERHANG_RINGS)) {
         return (word & (1u << uint(OVERHANG_AZIMUTHS * OVERHANG_RINGS))) != 0u;
@@ -437,7 +437,7 @@ bool meets_a_neighbour_first(vec3 hit, vec3 to_light, bool point, vec3 ng, float
     }
     float elevation = asin(clamp(cos_geometric, 0.0, 1.0));
     float lowest = bend + NEIGHBOUR_LIGHT_MARGIN;
-    if (elevation < lowest || overhang_toward(overhangs[sample_index], normalize(to_light), ng, edge, lowest)) {
+    if (elevation < lowest || overhang_toward(overhangs[sample_index], normalize(to_light), elevation, ng, edge, lowest)) {
         return false;
     }
     float rise = dot(hit, ng);
@@ -533,10 +533,25 @@ vec3 point_face_sample(TexelSample s, uint sample_index, LightParams light, uint
     // plane where the ray crosses it, along the ray, at most `lateral`.
     float rise = concave_rise(s.geometric_normal.w, own_surface_rise(s), lateral);
     float clearance = min(rise / max(cos_geometric, 1e-4), lateral);
-    if (occluded_from_point(head, quantize_depth(point_face_depth(z - 0.5 * lateral - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
+    // The sample's own surface is rasterized at the pixel as its plane
+    // is, to within a fraction of a pixel across: along the ray, a
+    // fraction of the pixel's width (at most 2·z·|ray|/resolution at the
+    // crossing) times the tangent of the ray's angle to the plane's
+    // normal, steep where the light grazes the plane. Half of that, at
+    // most half the crossing's offset from the sample, keeps the surface
+    // from shadowing itself (the Cornell box's ceiling around its lamp).
+    // Half the offset whatever the angle also passed an occluder low over
+    // the sample: a shelf 4 mm over a bevel, under a point light 70° over
+    // it, read 0.25 to 1 of the lit E where the texel-major baker reads 0.
+    vec3 ray = point_face_ray(virtual_pixel);
+    float cos_ray = max(abs(dot(normalize(ray), ng)), 1e-4);
+    float width = 2.0 * z * length(ray) / float(bundle.virtual_resolution);
+    float slope = width * sqrt(max(1.0 - cos_ray * cos_ray, 0.0)) / cos_ray;
+    float tolerance = min(0.5 * slope, 0.5 * lateral);
+    if (occluded_from_point(head, quantize_depth(point_face_depth(z - tolerance - clearance) * (1.0 - 4.0 * DEPTH_EPSILON)))) {
         // The nearest fragment from the light, at head's depth along the
         // pixel's ray.
-        vec3 hit = point_face_ray(virtual_pixel) * (nearest_depth_from_point(head) * bundle.center_radius.w) - rel;
+        vec3 hit = ray * (nearest_depth_from_point(head) * bundle.center_radius.w) - rel;
         if (!meets_a_neighbour_first(hit, -rel, true, ng, cos_geometric, s.edge, s.shading_normal.w, sample_index)) {
             return vec3(0.0);
         }

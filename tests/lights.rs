@@ -642,7 +642,7 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
 /// Asserts that the texels of lightmap `name` whose sample positions
 /// `keep` picks read dark under a shelf that runs to ±`shelf_end` along z,
 /// in the bundles' bake and the texel-major one, and beside it lit at
-/// `lit`, as the texel-major baker reads them: less the texels within a
+/// `lit` (of the sample's position), as the texel-major baker reads them: less the texels within a
 /// ray spacing (a texel) of the shadow's ends, where the light passes'
 /// pixel grid decides.
 fn assert_a_shelf_s_shadow(
@@ -651,7 +651,7 @@ fn assert_a_shelf_s_shadow(
     name: &str,
     keep: impl Fn(Vec3) -> bool,
     shelf_end: f32,
-    lit: f32,
+    lit: impl Fn(Vec3) -> f32,
     case: &str,
 ) {
     let l = lightmap_of(scene, bundles, name);
@@ -659,7 +659,7 @@ fn assert_a_shelf_s_shadow(
         .iter()
         .zip(texels_of(exact, l))
         .filter(|(b, _)| keep(b.1) && (b.1.z.abs() - shelf_end).abs() > 0.13)
-        .map(|(b, e)| (b.1.z, b.2.x / lit, e.2.x / lit))
+        .map(|(b, e)| (b.1.z, b.2.x / lit(b.1), e.2.x / lit(b.1)))
         .collect();
     let (shadow, beside): (Vec<(f32, f32, f32)>, Vec<_>) = texels.into_iter().partition(|t| t.0.abs() < shelf_end);
     println!("{case}: (z, bundles, texel-major) over the lit E, under the shelf {shadow:.3?}, beside it {beside:.3?}");
@@ -705,8 +705,27 @@ fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shel
         let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
         // The column on the crease.
         let case = format!("the crease's texels, scale {scale}");
-        assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "floor", |p| p.x > 0.99, shelf_end, lit, &case);
+        assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "floor", |p| p.x > 0.99, shelf_end, |_| lit, &case);
     }
+}
+
+/// How far [`shelf_over_a_bevel`]'s shelf runs along the wall each way.
+const SHELF_END: f32 = 0.7;
+
+/// [`bevel_at_a_wall_with`] a shelf 1 cm thick `gap` over the bevel's top,
+/// running 10 cm out from the wall to ±[`SHELF_END`] along it.
+fn shelf_over_a_bevel(name: &str, angle: f32, gap: f32, lights: &[LightSpec]) -> Scene {
+    let top = BEVEL_DEPTH * angle.to_radians().tan();
+    let shelf = solid_box(
+        "shelf",
+        Vec3::new(0.9, top + gap, -SHELF_END),
+        Vec3::new(1.003, top + gap + 0.01, SHELF_END),
+        MaterialSpec::diffuse(0.5),
+    )
+    .into_iter()
+    .map(MeshSpec::without_lightmap)
+    .collect();
+    bevel_at_a_wall_with(&format!("{name}_{gap}"), angle, lights, shelf)
 }
 
 /// The other side of `meets_a_neighbour_first` on a bevel: a shelf 1 cm
@@ -722,27 +741,49 @@ fn a_high_sun_lights_a_floor_at_a_wall_s_foot_and_keeps_the_shadow_of_a_low_shel
 /// something (`overhangs` in src/bake/edge_clearance.rs).
 #[test]
 fn a_sun_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
-    let (shelf_end, reach) = (0.7, 0.1);
     for (angle, travel) in BEVEL_SUNS {
         let travel = travel.normalize();
-        let top = BEVEL_DEPTH * angle.to_radians().tan();
         for gap in [0.004, 0.01] {
-            let shelf = solid_box(
-                "shelf",
-                Vec3::new(1.0 - reach, top + gap, -shelf_end),
-                Vec3::new(1.003, top + gap + 0.01, shelf_end),
-                MaterialSpec::diffuse(0.5),
-            )
-            .into_iter()
-            .map(MeshSpec::without_lightmap)
-            .collect();
-            let scene = bevel_at_a_wall_with(&format!("sun_shelf_{gap}_over_a_bevel"), angle, &[], shelf);
+            let scene = shelf_over_a_bevel("sun_shelf_over_a_bevel", angle, gap, &[]);
             let e0 = 1000.0;
             let lit = e0 * -travel.dot(bevel_normal(angle));
             for scale in [1, 3] {
                 let (bundles, exact) = sun_bakes(&scene, travel, e0, scale);
                 let case = format!("{angle}° bevel, the shelf {gap} m over it, scale {scale}");
-                assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "bevel", |_| true, shelf_end, lit, &case);
+                assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "bevel", |_| true, SHELF_END, |_| lit, &case);
+            }
+        }
+    }
+}
+
+/// [`shelf_over_a_bevel`] under the point light of the point-light bevel
+/// test, 2.5 m out along the bevel's normal, 70° or more over it. A point
+/// face's test left out fragments nearer the sample's plane, along the
+/// ray, than half the crossing's offset from the sample, and on a bevel
+/// narrower than a ray every crossing lies a few centimetres aside: at the
+/// directions' resolution the bevel's texels under the shelf read 0.25 to
+/// 1 of the lit E (45°, the shelf 4 mm over it), 0.25 to 0.75 (1 cm), and
+/// up to 0.25 over the 30° bevel, where the texel-major baker reads 0. The
+/// margin now follows how steeply the sample's plane runs along the ray
+/// (`point_face_sample` in glsl/gather.comp).
+#[test]
+fn a_point_light_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
+    for angle in [45f32, 30.0] {
+        let (candela, position) = (100.0, Vec3::X + 2.5 * bevel_normal(angle));
+        let normal = bevel_normal(angle);
+        // E = I cos θ / d² of an unshadowed point on the bevel.
+        let lit = |p: Vec3| {
+            let to_light = position - p;
+            candela * to_light.normalize().dot(normal) / to_light.length_squared()
+        };
+        for gap in [0.004, 0.01] {
+            let scene = shelf_over_a_bevel("point_shelf_over_a_bevel", angle, gap, &[point_light(candela, position)]);
+            for scale in [1, 3] {
+                let settings = BakeSettings { light_resolution_scale: scale, ..direct_light_settings(16, 1.0) };
+                let bundles = bake_checked(&scene, &settings);
+                let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+                let case = format!("{angle}° bevel, the shelf {gap} m over it, scale {scale}");
+                assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "bevel", |_| true, SHELF_END, lit, &case);
             }
         }
     }

@@ -159,12 +159,15 @@ fn clearance(
 // The steps fill direction 0's level bits, never the next direction's.
 const _: () = assert!(shared::EDGE_SMOOTH_BEND_STEPS < 1 << shared::EDGE_LEVEL_BITS);
 
-/// A bend of 45° or less, by the cosine between the two normals, in the
-/// steps of `TexelSample.shading_normal.w`'s direction 0
-/// ([`shared::EDGE_SMOOTH_BEND_STEPS`] to 45°), rounded up: 1 to that many.
+/// One step of a smooth bend in `TexelSample.shading_normal.w`'s direction
+/// 0, in radians: [`shared::EDGE_SMOOTH_BEND_STEPS`] of them make 45°
+/// (`smooth_bend_near` in glsl/projection.glsl reads them so).
+const SMOOTH_BEND_STEP: f32 = std::f32::consts::FRAC_PI_4 / shared::EDGE_SMOOTH_BEND_STEPS as f32;
+
+/// A bend of 45° or less, by the cosine between the two normals, in
+/// [`SMOOTH_BEND_STEP`]s, rounded up: 1 to `EDGE_SMOOTH_BEND_STEPS`.
 fn smooth_bend_steps(cos: f32) -> u32 {
-    let step = std::f32::consts::FRAC_PI_4 / shared::EDGE_SMOOTH_BEND_STEPS as f32;
-    ((cos.clamp(-1.0, 1.0).acos() / step).ceil() as u32).clamp(1, shared::EDGE_SMOOTH_BEND_STEPS)
+    ((cos.clamp(-1.0, 1.0).acos() / SMOOTH_BEND_STEP).ceil() as u32).clamp(1, shared::EDGE_SMOOTH_BEND_STEPS)
 }
 
 /// Where the surface that limits a sample is probed, in texels from its
@@ -334,9 +337,9 @@ fn overhangs(
     bend_steps: u32,
     texel: f32,
 ) -> u32 {
-    use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, TAU};
+    use std::f32::consts::{FRAC_PI_2, TAU};
     let (rings, azimuths) = (shared::OVERHANG_RINGS, shared::OVERHANG_AZIMUTHS);
-    let bend = FRAC_PI_4 * bend_steps as f32 / shared::EDGE_SMOOTH_BEND_STEPS as f32;
+    let bend = SMOOTH_BEND_STEP * bend_steps as f32;
     let lowest = bend + (shared::NEIGHBOUR_LIGHT_MARGIN_DEGREES as f32).to_radians();
     let aside = n.cross(toward);
     let reach = OVERHANG_REACH * texel;
