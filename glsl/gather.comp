@@ -541,8 +541,9 @@ vec3 point_face_sample(TexelSample s, uint sample_index, LightParams light, uint
     // most half the crossing's offset from the sample, keeps the surface
     // from shadowing itself (the Cornell box's ceiling around its lamp).
     // Half the offset whatever the angle also passed an occluder low over
-    // the sample: a shelf 4 mm over a bevel, under a point light 70° over
-    // it, read 0.25 to 1 of the lit E where the texel-major baker reads 0.
+    // the sample: a shelf 4 mm over a bevel, under a point light 68° or
+    // more over it, read 0.25 to 1 of the lit E where the texel-major
+    // baker reads 0.
     vec3 ray = point_face_ray(virtual_pixel);
     float cos_ray = max(abs(dot(normalize(ray), ng)), 1e-4);
     float width = 2.0 * z * length(ray) / float(bundle.virtual_resolution);

@@ -642,9 +642,9 @@ fn a_high_sun_keeps_the_shadow_of_a_slab_just_over_the_floor() {
 /// Asserts that the texels of lightmap `name` whose sample positions
 /// `keep` picks read dark under a shelf that runs to ±`shelf_end` along z,
 /// in the bundles' bake and the texel-major one, and beside it lit at
-/// `lit` (of the sample's position), as the texel-major baker reads them: less the texels within a
-/// ray spacing (a texel) of the shadow's ends, where the light passes'
-/// pixel grid decides.
+/// `lit` (of the sample's position), as the texel-major baker reads them:
+/// less the texels within a ray spacing (a texel) of the shadow's ends,
+/// where the light passes' pixel grid decides.
 fn assert_a_shelf_s_shadow(
     scene: &Scene,
     (bundles, exact): (&BakeOutput, &BakeOutput),
@@ -757,7 +757,7 @@ fn a_sun_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
 }
 
 /// [`shelf_over_a_bevel`] under the point light of the point-light bevel
-/// test, 2.5 m out along the bevel's normal, 70° or more over it. A point
+/// test, 2.5 m out along the bevel's normal, 68° or more over it. A point
 /// face's test left out fragments nearer the sample's plane, along the
 /// ray, than half the crossing's offset from the sample, and on a bevel
 /// narrower than a ray every crossing lies a few centimetres aside: at the
@@ -769,8 +769,8 @@ fn a_sun_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
 #[test]
 fn a_point_light_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
     for angle in [45f32, 30.0] {
-        let (candela, position) = (100.0, Vec3::X + 2.5 * bevel_normal(angle));
         let normal = bevel_normal(angle);
+        let (candela, position) = (100.0, Vec3::X + 2.5 * normal);
         // E = I cos θ / d² of an unshadowed point on the bevel.
         let lit = |p: Vec3| {
             let to_light = position - p;
