@@ -474,6 +474,16 @@ fn sun_bakes(scene: &Scene, travel: Vec3, e0: f32, scale: u32) -> (BakeOutput, B
     (bundles, exact)
 }
 
+/// [`sun_bakes`] for `scene`'s own lights: the bundle bake and the
+/// texel-major one, the light bundles at `scale` times the directions'
+/// rays.
+fn point_light_bakes(scene: &Scene, scale: u32) -> (BakeOutput, BakeOutput) {
+    let settings = BakeSettings { light_resolution_scale: scale, ..direct_light_settings(16, 1.0) };
+    let bundles = bake_checked(scene, &settings);
+    let exact = bake_checked(scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+    (bundles, exact)
+}
+
 /// How deep [`bevel_at_a_wall`]'s strip runs, across the floor.
 const BEVEL_DEPTH: f32 = 0.006;
 
@@ -590,9 +600,7 @@ fn a_point_light_lights_a_bevel_narrower_than_its_rays_between_a_floor_and_a_wal
         let light = point_light(100.0, Vec3::X + 2.5 * bevel_normal(angle));
         let scene = bevel_at_a_wall("point_bevel_at_a_wall", angle, &[light]);
         for scale in [1, 3] {
-            let settings = BakeSettings { light_resolution_scale: scale, ..direct_light_settings(16, 1.0) };
-            let bundles = bake_checked(&scene, &settings);
-            let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+            let (bundles, exact) = point_light_bakes(&scene, scale);
             let (ratios, off) = bevel_ratios(&scene, &bundles, &exact);
             println!("{angle}° bevel, scale {scale}: the bevel's texels over the texel-major baker {ratios:.4?}, {off} off by more than 5%");
             assert!(ratios.len() == 16 && off == 0, "{angle}° bevel, scale {scale}");
@@ -779,9 +787,7 @@ fn a_point_light_keeps_the_shadow_of_a_shelf_low_over_a_bevel() {
         for gap in [0.004, 0.01] {
             let scene = shelf_over_a_bevel("point_shelf_over_a_bevel", angle, gap, &[point_light(candela, position)]);
             for scale in [1, 3] {
-                let settings = BakeSettings { light_resolution_scale: scale, ..direct_light_settings(16, 1.0) };
-                let bundles = bake_checked(&scene, &settings);
-                let exact = bake_checked(&scene, &BakeSettings { backend: Backend::Cpu, ..settings });
+                let (bundles, exact) = point_light_bakes(&scene, scale);
                 let case = format!("{angle}° bevel, the shelf {gap} m over it, scale {scale}");
                 assert_a_shelf_s_shadow(&scene, (&bundles, &exact), "bevel", |_| true, SHELF_END, lit, &case);
             }

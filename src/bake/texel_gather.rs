@@ -329,10 +329,10 @@ impl TexelGather {
         submitter.upload(&samples, bytemuck::cast_slice(&texels.receivers.samples))?;
         let sample_texels = TexelView::vec4s(device, &samples)?;
         let overhangs = Buffer::new(device, memory.overhangs.buffer_desc())?;
-        // Before the edge clearance is measured, no sample has any.
-        let mut words = texels.overhangs.clone();
-        words.resize(texels.receivers.samples.len(), 0);
-        submitter.upload(&overhangs, bytemuck::cast_slice(&words))?;
+        // The bake measures the edge clearance, overhangs included, before
+        // it builds the bundles' tracer (`run` in src/bake/mod.rs).
+        assert_eq!(texels.overhangs.len(), texels.receivers.samples.len(), "overhangs measured for every sample");
+        submitter.upload(&overhangs, bytemuck::cast_slice(&texels.overhangs))?;
         Ok(TexelGather {
             pipelines: Vec::new(),
             accumulators: Buffer::new(device, memory.accumulators.buffer_desc())?,

@@ -221,8 +221,8 @@ pub struct TexelData {
     /// Per receiver sample, the directions over it toward which a light
     /// pass takes no lit neighbour met first (`glsl/shared.glsl`,
     /// `OVERHANG_RINGS`): set by
-    /// [`crate::bake::edge_clearance::measure_edge_clearance`], empty
-    /// before it (and read as none).
+    /// [`crate::bake::edge_clearance::measure_edge_clearance`] (only the
+    /// bundles measure it; the texel-major tracer leaves it empty).
     pub overhangs: Vec<u32>,
     /// The box around the scene, tessellated surfaces included, and its
     /// bounding sphere.
